@@ -1,0 +1,49 @@
+cmake_minimum_required(VERSION 3.22)
+project(sindy VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SINDY_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(SINDY_BUILD_BENCH "Build the benchmark programs in bench/" ON)
+option(SINDY_BUILD_TESTS "Build the Boost.Test suites in tests/" ON)
+
+add_compile_options(-Wall -Wextra -Wpedantic -Wno-unused-parameter)
+if(SINDY_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Dependencies: Debian 12 packages only (scripts/setup installs them). Nothing is fetched.
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(SUNDIALS 6.4 REQUIRED)
+find_package(Ceres 2.1 REQUIRED)
+find_package(mujoco 2.2 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3.11 REQUIRED)
+find_package(Threads REQUIRED)
+
+# Where run-time assets (the MJCF models) live in the source tree; the build copies them next to
+# the executables too, so a binary finds them without depending on the working directory.
+set(SINDY_SOURCE_ASSETS "${CMAKE_SOURCE_DIR}/envs/models")
+
+add_subdirectory(integrators)
+add_subdirectory(sysid)
+add_subdirectory(envs)
+add_subdirectory(validation)
+add_subdirectory(rl)
+add_subdirectory(apps)
+if(SINDY_BUILD_TESTS)
+  find_package(Boost 1.74 REQUIRED COMPONENTS unit_test_framework)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(SINDY_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,31 @@
+// The `sindy` command line: subcommands registered from apps/cmd_*.cpp.
+#include <exception>
+#include <iostream>
+
+#include "cli_common.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "sindy: sparse identification of nonlinear dynamics, and model-based RL on the result"};
+  app.require_subcommand(1);
+  app.set_help_all_flag("--help-all", "Every subcommand's help");
+  app::AddFitCommand(app);
+  app::AddPredictCommand(app);
+  app::AddSimulateCommand(app);
+  app::AddRecordCommand(app);
+  app::AddEnvsCommand(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // CLI11 names the option at fault; --help is a "success" parse error with exit code 0.
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  } catch (const app::MethodFailure& e) {
+    std::cerr << "sindy: failed: " << e.what() << '\n';
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "sindy: error: " << e.what() << '\n';
+    return 2;
+  }
+  return 0;
+}

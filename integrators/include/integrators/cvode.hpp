@@ -1,0 +1,43 @@
+#pragma once
+// SUNDIALS CVODE (6.4) behind the Integrator interface. No SUNDIALS type appears here.
+
+#include "integrators/ode.hpp"
+
+namespace integrators {
+
+/// Options of the CVODE integrator (Hindmarsh et al., ACM TOMS 31:363, 2005).
+struct CvodeOptions {
+  enum class Method { kBdf, kAdams };
+  /// BDF (stiff problems, Newton iteration with a dense linear solver) or Adams-Moulton
+  /// (non-stiff problems, also with Newton iteration and the dense solver).
+  Method method = Method::kBdf;
+  /// Relative tolerance of the local error test (dimensionless); > 0.
+  double relative_tolerance = 1e-8;
+  /// Absolute tolerance of the local error test (units of x); > 0.
+  double absolute_tolerance = 1e-10;
+  /// Maximum internal steps between two requested output times (CVodeSetMaxNumSteps); > 0.
+  long max_steps_per_interval = 10000;
+  /// Maximum internal step size [s]; 0 means no limit.
+  double max_step_size = 0.0;
+  /// Use the system's analytic Jacobian when it has one; otherwise CVODE's difference quotients.
+  bool use_jacobian = true;
+  /// Throws std::invalid_argument naming the first field that is out of range.
+  void Validate() const;
+};
+
+/// Integrates with CVODE. At each sample time the control may jump, so the solver is stopped
+/// exactly there (CVodeSetStopTime) and re-initialised when the control changes; the state at a
+/// requested time is CVODE's own solution there, not an interpolant across a jump.
+class CvodeIntegrator final : public Integrator {
+ public:
+  explicit CvodeIntegrator(const CvodeOptions& options = {});
+  SimulationResult Integrate(const OdeSystem& system, const Eigen::VectorXd& x0,
+                             const Eigen::VectorXd& times,
+                             const Eigen::MatrixXd& controls) const override;
+  const CvodeOptions& options() const { return options_; }
+
+ private:
+  CvodeOptions options_;
+};
+
+}  // namespace integrators

@@ -1,0 +1,120 @@
+#pragma once
+// The integrators library: vector fields, discrete maps and the simulations that step them.
+// It knows nothing of SINDy; a learned model, an environment or a test system all look the same.
+
+#include <Eigen/Core>
+#include <functional>
+#include <iosfwd>
+#include <string>
+
+namespace integrators {
+
+/// A controlled vector field  dx/dt = f(t, x, u),  x ∈ R^n, u ∈ R^m.
+/// Simulations hold u constant over each sample interval [t_k, t_{k+1}) (zero-order hold), as a
+/// sampled system sees its inputs, so f is only ever evaluated with a constant u inside a step.
+class OdeSystem {
+ public:
+  virtual ~OdeSystem() = default;
+  /// n, the number of states.
+  virtual int state_dim() const = 0;
+  /// m, the number of control inputs (0 for an autonomous system).
+  virtual int control_dim() const { return 0; }
+  /// Writes f(t, x, u) into dxdt (size n, already allocated). x has size n, u size m.
+  /// A value that cannot be computed is written as NaN; integrators report it as a failure.
+  virtual void Rhs(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                   const Eigen::Ref<const Eigen::VectorXd>& u,
+                   Eigen::Ref<Eigen::VectorXd> dxdt) const = 0;
+  /// True when Jacobian() is implemented; CVODE then uses it instead of finite differences.
+  virtual bool has_jacobian() const { return false; }
+  /// Writes ∂f/∂x (n × n, already allocated) at (t, x, u). Only called when has_jacobian().
+  virtual void Jacobian(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                        const Eigen::Ref<const Eigen::VectorXd>& u,
+                        Eigen::Ref<Eigen::MatrixXd> jacobian) const;
+};
+
+/// An OdeSystem from callables, for tests and small systems. `jacobian` may be empty.
+class FunctionOde final : public OdeSystem {
+ public:
+  using RhsFunction = std::function<void(double, const Eigen::Ref<const Eigen::VectorXd>&,
+                                         const Eigen::Ref<const Eigen::VectorXd>&,
+                                         Eigen::Ref<Eigen::VectorXd>)>;
+  using JacobianFunction = std::function<void(double, const Eigen::Ref<const Eigen::VectorXd>&,
+                                              const Eigen::Ref<const Eigen::VectorXd>&,
+                                              Eigen::Ref<Eigen::MatrixXd>)>;
+  FunctionOde(int state_dim, int control_dim, RhsFunction rhs, JacobianFunction jacobian = {});
+  int state_dim() const override { return state_dim_; }
+  int control_dim() const override { return control_dim_; }
+  void Rhs(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+           const Eigen::Ref<const Eigen::VectorXd>& u,
+           Eigen::Ref<Eigen::VectorXd> dxdt) const override;
+  bool has_jacobian() const override { return static_cast<bool>(jacobian_); }
+  void Jacobian(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                const Eigen::Ref<const Eigen::VectorXd>& u,
+                Eigen::Ref<Eigen::MatrixXd> jacobian) const override;
+
+ private:
+  int state_dim_;
+  int control_dim_;
+  RhsFunction rhs_;
+  JacobianFunction jacobian_;
+};
+
+/// A controlled discrete map  x[k+1] = g(k, x[k], u[k]).
+class DiscreteMap {
+ public:
+  virtual ~DiscreteMap() = default;
+  virtual int state_dim() const = 0;
+  virtual int control_dim() const { return 0; }
+  /// Writes g(k, x, u) into x_next (size n, already allocated; never aliases x).
+  virtual void Step(long k, const Eigen::Ref<const Eigen::VectorXd>& x,
+                    const Eigen::Ref<const Eigen::VectorXd>& u,
+                    Eigen::Ref<Eigen::VectorXd> x_next) const = 0;
+};
+
+/// How a simulation ended. Failures are outcomes, not exceptions: the result holds every sample
+/// computed before the failure.
+enum class SimulationStatus {
+  kSuccess,        // every requested time was reached
+  kSolverFailure,  // the integrator gave up (CVODE flag in `message`, e.g. CV_TOO_MUCH_WORK)
+  kNonFinite,      // the state or the right-hand side became NaN or infinite
+};
+const char* ToString(SimulationStatus status);  // "success", "solver failure", "non-finite"
+std::ostream& operator<<(std::ostream& os, SimulationStatus status);
+
+/// The output of a simulation at the requested sample times.
+struct SimulationResult {
+  /// The requested times that were reached, t_0 first (size K ≤ requested).
+  Eigen::VectorXd times;
+  /// The state at each reached time: K × n, row k is x(times[k]).
+  Eigen::MatrixXd states;
+  SimulationStatus status = SimulationStatus::kSuccess;
+  /// The last time the integrator reached (for a failure, possibly between two samples) [s].
+  double time_reached = 0.0;
+  /// For a failure: the solver's own flag name and what it means, e.g. "CV_TOO_MUCH_WORK: ...".
+  std::string message;
+  /// Right-hand-side evaluations and internal steps taken (cost accounting for benchmarks).
+  long rhs_evaluations = 0;
+  long steps = 0;
+  bool ok() const { return status == SimulationStatus::kSuccess; }
+};
+
+/// An integrator of OdeSystems over a grid of sample times with zero-order-hold controls.
+class Integrator {
+ public:
+  virtual ~Integrator() = default;
+  /// Integrates from x(times[0]) = x0 and returns x at every entry of `times` (strictly
+  /// increasing, at least one entry). `controls` is K × m (or (K-1) × m): row k is held over
+  /// [times[k], times[k+1]). With m = 0 pass a K × 0 matrix.
+  /// Throws std::invalid_argument on mismatched sizes or non-increasing times.
+  virtual SimulationResult Integrate(const OdeSystem& system, const Eigen::VectorXd& x0,
+                                     const Eigen::VectorXd& times,
+                                     const Eigen::MatrixXd& controls) const = 0;
+};
+
+/// Iterates x[k+1] = g(k, x[k], u[k]) for k = 0..steps-1 from x0. `controls` has at least `steps`
+/// rows (m columns). The result's times are 0, dt, 2dt, ... (dt only labels the samples).
+/// Stops with kNonFinite at the first non-finite state, keeping the samples before it.
+SimulationResult IterateMap(const DiscreteMap& map, const Eigen::VectorXd& x0,
+                            const Eigen::MatrixXd& controls, long steps, double dt = 1.0);
+
+}  // namespace integrators

@@ -1,0 +1,1 @@
+# rl: filled in by the RL issue.

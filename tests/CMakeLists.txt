@@ -1,0 +1,18 @@
+# One Boost.Test executable per library; main.cpp in each folder defines BOOST_TEST_MODULE.
+function(sindy_add_tests module)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cpp)
+  add_executable(${module}_tests ${module}/main.cpp ${sources})
+  target_link_libraries(${module}_tests PRIVATE ${ARGN} Boost::unit_test_framework)
+  target_include_directories(${module}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${module}_tests PRIVATE BOOST_TEST_DYN_LINK
+    SINDY_SOURCE_DIR="${CMAKE_SOURCE_DIR}" SINDY_BINARY_DIR="${CMAKE_BINARY_DIR}"
+    SINDY_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
+  add_test(NAME ${module} COMMAND ${module}_tests)
+endfunction()
+
+sindy_add_tests(integrators integrators)
+sindy_add_tests(sysid sysid)
+sindy_add_tests(envs envs)
+# The command-line tests run build/sindy as a user would.
+sindy_add_tests(apps sysid)
+add_dependencies(apps_tests sindy)

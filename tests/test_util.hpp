@@ -1,0 +1,83 @@
+#pragma once
+// Small helpers shared by the test executables (header-only, test code only).
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <sys/wait.h>
+
+namespace test_util {
+
+/// A predicate for BOOST_CHECK_EXCEPTION: the exception's message contains `needle`.
+struct MessageContains {
+  std::string needle;
+  explicit MessageContains(std::string n) : needle(std::move(n)) {}
+  bool operator()(const std::exception& e) const {
+    const bool ok = std::string(e.what()).find(needle) != std::string::npos;
+    if (!ok) std::fprintf(stderr, "message was: %s\n(expected to contain: %s)\n", e.what(), needle.c_str());
+    return ok;
+  }
+};
+
+/// A fresh, empty directory under the system temp dir, removed when the object dies.
+class TempDir {
+ public:
+  explicit TempDir(const std::string& tag = "sindy_test") {
+    std::random_device device;
+    path_ = std::filesystem::temp_directory_path() /
+            (tag + "_" + std::to_string(::getpid()) + "_" + std::to_string(device()));
+    std::filesystem::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ignored;
+    std::filesystem::remove_all(path_, ignored);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+  std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+inline void WriteText(const std::filesystem::path& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+}
+inline std::string ReadText(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return buffer.str();
+}
+
+/// The outcome of running a command.
+struct RunResult {
+  int exit_code = -1;
+  std::string out;  // stdout
+  std::string err;  // stderr
+};
+
+/// Runs build/sindy with `args` (a shell-quoted string) and captures stdout, stderr and the exit
+/// code. `dir` holds the captured streams.
+inline RunResult RunSindy(const std::string& args, const std::filesystem::path& dir) {
+  const std::string exe = std::string(SINDY_BINARY_DIR) + "/sindy";
+  const auto out = dir / "stdout.txt";
+  const auto err = dir / "stderr.txt";
+  const std::string command =
+      exe + " " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
+  const int status = std::system(command.c_str());
+  RunResult result;
+  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  result.out = ReadText(out);
+  result.err = ReadText(err);
+  return result;
+}
+
+}  // namespace test_util

@@ -1,0 +1,1 @@
+# validation: filled in by the validation issue.
