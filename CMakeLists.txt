@@ -14,6 +14,16 @@ option(SINDY_BUILD_BENCH "Build the benchmark programs in bench/" ON)
 option(SINDY_BUILD_TESTS "Build the Boost.Test suites in tests/" ON)
 
 add_compile_options(-Wall -Wextra -Wpedantic -Wno-unused-parameter)
+# GCC 12 reports hundreds of false "may be used uninitialized" in Eigen's AVX kernels.
+add_compile_options(-Wno-maybe-uninitialized)
+# No fused multiply-add contraction in our own arithmetic: the environments must reproduce
+# Gymnasium's double-precision results bit for bit, and results must not depend on the compiler's
+# choice. (Eigen's matrix kernels still use FMA instructions explicitly where the CPU has them.)
+add_compile_options(-ffp-contract=off)
+option(SINDY_NATIVE "Optimise for this machine's CPU (-march=native): AVX2/FMA for Eigen's kernels" ON)
+if(SINDY_NATIVE)
+  add_compile_options(-march=native)
+endif()
 if(SINDY_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=address,undefined)

@@ -27,3 +27,24 @@ void AddRecordCommand(CLI::App& app);
 void AddEnvsCommand(CLI::App& app);
 
 }  // namespace app
+
+#include <string_view>
+#include <vector>
+
+#include "sysid/csv.hpp"
+#include "sysid/trajectory.hpp"
+
+namespace app {
+
+/// Splits "a,b,c" (and several repeats of an option) into names; empty items are an error naming
+/// the option.
+std::vector<std::string> SplitNames(const std::vector<std::string>& values, std::string_view option);
+/// Parses "1.5,-2,3e-4" into numbers (exactly, with from_chars); errors name the option and the item.
+std::vector<double> ParseNumbers(std::string_view text, std::string_view option);
+/// Writes to `path` atomically, or to stdout when path is empty or "-".
+void WriteOutput(const std::string& path, std::string_view contents);
+/// The command line as one string, for provenance in output files.
+std::string CommandLine();
+void SetCommandLine(int argc, char** argv);
+
+}  // namespace app

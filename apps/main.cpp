@@ -7,6 +7,7 @@
 int main(int argc, char** argv) {
   CLI::App app{
       "sindy: sparse identification of nonlinear dynamics, and model-based RL on the result"};
+  app::SetCommandLine(argc, argv);
   app.require_subcommand(1);
   app.set_help_all_flag("--help-all", "Every subcommand's help");
   app::AddFitCommand(app);

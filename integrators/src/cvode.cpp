@@ -1,0 +1,325 @@
+#include "integrators/cvode.hpp"
+
+#include <cvode/cvode.h>
+#include <nvector/nvector_serial.h>
+#include <sundials/sundials_context.h>
+#include <sunlinsol/sunlinsol_dense.h>
+#include <sunmatrix/sunmatrix_dense.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <exception>
+#include <iomanip>
+#include <memory>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+
+#include "simulation_inputs.hpp"
+
+namespace integrators {
+namespace {
+
+constexpr const char* kWhere = "CvodeIntegrator::Integrate";
+
+// After this many non-finite evaluations within one CVode() call the callbacks stop returning
+// "recoverable" and return "fatal". Each recoverable failure makes CVODE cut its step by 4, so by
+// then the step has long fallen to roundoff: without the cap CVODE would only creep towards the
+// point where f breaks down until max_steps_per_interval runs out.
+constexpr long kMaxNonFiniteRetries = 100;
+
+// CVODE's name for a return flag, e.g. "CV_TOO_MUCH_WORK". CVodeGetReturnFlagName returns a
+// malloc'ed string that the caller frees.
+std::string FlagName(int flag) {
+  char* name = CVodeGetReturnFlagName(flag);
+  std::string text = name != nullptr ? name : "CV_UNKNOWN";
+  std::free(name);
+  return text;
+}
+
+// Throws std::runtime_error when a setup call fails. Setup only fails for lack of memory or a bug
+// of ours (the options and sizes were checked), never because of the dynamics.
+void CheckSetup(int flag, const char* call) {
+  if (flag < 0) {
+    std::ostringstream message;
+    message << kWhere << ": " << call << " failed with " << FlagName(flag);
+    throw std::runtime_error(message.str());
+  }
+}
+
+// ---- RAII owners of the SUNDIALS handles -------------------------------------------------------
+
+struct ContextDeleter {
+  void operator()(std::remove_pointer_t<SUNContext>* context) const { SUNContext_Free(&context); }
+};
+struct VectorDeleter {
+  void operator()(std::remove_pointer_t<N_Vector>* vector) const { N_VDestroy(vector); }
+};
+struct MatrixDeleter {
+  void operator()(std::remove_pointer_t<SUNMatrix>* matrix) const { SUNMatDestroy(matrix); }
+};
+struct LinearSolverDeleter {
+  void operator()(std::remove_pointer_t<SUNLinearSolver>* solver) const { SUNLinSolFree(solver); }
+};
+struct CvodeMemoryDeleter {
+  void operator()(void* memory) const { CVodeFree(&memory); }
+};
+
+// ---- What the C callbacks see through CVODE's user_data pointer --------------------------------
+
+struct CallbackData {
+  const OdeSystem* system = nullptr;
+  sunindextype state_dim = 0;
+  // The control held over the current interval: a contiguous copy of one row of `controls`.
+  Eigen::VectorXd u;
+  long rhs_evaluations = 0;
+  // Callbacks that saw a non-finite x, f or ∂f/∂x during the current CVode() call, and the time of
+  // the last one [s].
+  long non_finite_evaluations = 0;
+  double non_finite_time = 0.0;
+  // The first exception thrown by the system; rethrown once CVode() has returned.
+  std::exception_ptr exception;
+  // CVODE's explanation of its last error, from the error handler.
+  std::string solver_message;
+};
+
+// Records a non-finite evaluation at t and returns 1 (recoverable: CVODE retries with a smaller
+// step), or -1 (fatal) once kMaxNonFiniteRetries is reached.
+int NonFinite(CallbackData& data, sunrealtype t) {
+  data.non_finite_time = t;
+  return ++data.non_finite_evaluations < kMaxNonFiniteRetries ? 1 : -1;
+}
+
+// f(t, y) for CVODE. Returns 0 on success, NonFinite() when x or f is not finite, and -1 (fatal)
+// when the system throws; the exception is kept, never allowed to unwind through CVODE's C frames.
+int RhsCallback(sunrealtype t, N_Vector y, N_Vector ydot, void* user_data) noexcept {
+  auto& data = *static_cast<CallbackData*>(user_data);
+  ++data.rhs_evaluations;
+  const Eigen::Map<const Eigen::VectorXd> x(NV_DATA_S(y), data.state_dim);
+  Eigen::Map<Eigen::VectorXd> dxdt(NV_DATA_S(ydot), data.state_dim);
+  if (x.allFinite()) {
+    try {
+      data.system->Rhs(t, x, data.u, dxdt);
+    } catch (...) {
+      data.exception = std::current_exception();
+      return -1;
+    }
+    if (dxdt.allFinite()) return 0;
+  }
+  return NonFinite(data, t);
+}
+
+// ∂f/∂x for CVODE's dense linear solver, written in place into the column-major SUNMatrix.
+// Same return convention as RhsCallback.
+int JacobianCallback(sunrealtype t, N_Vector y, N_Vector /*fy*/, SUNMatrix jacobian,
+                     void* user_data, N_Vector /*tmp1*/, N_Vector /*tmp2*/,
+                     N_Vector /*tmp3*/) noexcept {
+  auto& data = *static_cast<CallbackData*>(user_data);
+  const Eigen::Map<const Eigen::VectorXd> x(NV_DATA_S(y), data.state_dim);
+  Eigen::Map<Eigen::MatrixXd> dfdx(SM_DATA_D(jacobian), data.state_dim, data.state_dim);
+  try {
+    data.system->Jacobian(t, x, data.u, dfdx);
+  } catch (...) {
+    data.exception = std::current_exception();
+    return -1;
+  }
+  return dfdx.allFinite() ? 0 : NonFinite(data, t);
+}
+
+// Keeps CVODE's error text for the result instead of printing it to stderr. Warnings (for
+// example "t + h = t on the next step") do not stop the solver and are dropped.
+void ErrorHandler(int error_code, const char* /*module*/, const char* /*function*/, char* message,
+                  void* user_data) noexcept {
+  if (error_code == CV_WARNING) return;
+  auto& data = *static_cast<CallbackData*>(user_data);
+  try {
+    data.solver_message = message != nullptr ? message : "";
+  } catch (...) {  // out of memory while copying a message: keep the previous one
+  }
+}
+
+// One CVODE solver with its vector, matrix and linear solver, created once per Integrate() call.
+// Members are destroyed in reverse order: the CVODE memory first, the context last.
+class CvodeSession {
+ public:
+  CvodeSession(const CvodeOptions& options, bool use_jacobian, CallbackData& data, double t0,
+               const Eigen::VectorXd& x0) {
+    const auto n = static_cast<sunindextype>(x0.size());
+    SUNContext context = nullptr;
+    CheckSetup(SUNContext_Create(nullptr, &context), "SUNContext_Create");
+    context_.reset(context);
+
+    y_.reset(N_VNew_Serial(n, context));
+    if (!y_) CheckSetup(CV_MEM_FAIL, "N_VNew_Serial");
+    Eigen::Map<Eigen::VectorXd>(NV_DATA_S(y()), n) = x0;
+
+    const int method = options.method == CvodeOptions::Method::kBdf ? CV_BDF : CV_ADAMS;
+    memory_.reset(CVodeCreate(method, context));
+    if (!memory_) CheckSetup(CV_MEM_FAIL, "CVodeCreate");
+    void* memory = memory_.get();
+    CheckSetup(CVodeSetErrHandlerFn(memory, ErrorHandler, &data), "CVodeSetErrHandlerFn");
+    CheckSetup(CVodeInit(memory, RhsCallback, t0, y()), "CVodeInit");
+    CheckSetup(CVodeSetUserData(memory, &data), "CVodeSetUserData");
+    CheckSetup(CVodeSStolerances(memory, options.relative_tolerance, options.absolute_tolerance),
+               "CVodeSStolerances");
+    CheckSetup(CVodeSetMaxNumSteps(memory, options.max_steps_per_interval), "CVodeSetMaxNumSteps");
+    if (options.max_step_size > 0.0) {
+      CheckSetup(CVodeSetMaxStep(memory, options.max_step_size), "CVodeSetMaxStep");
+    }
+
+    // Newton iterations (both methods) solve with a dense LU of I − γ ∂f/∂x.
+    matrix_.reset(SUNDenseMatrix(n, n, context));
+    if (!matrix_) CheckSetup(CV_MEM_FAIL, "SUNDenseMatrix");
+    linear_solver_.reset(SUNLinSol_Dense(y(), matrix_.get(), context));
+    if (!linear_solver_) CheckSetup(CV_MEM_FAIL, "SUNLinSol_Dense");
+    CheckSetup(CVodeSetLinearSolver(memory, linear_solver_.get(), matrix_.get()),
+               "CVodeSetLinearSolver");
+    if (use_jacobian) CheckSetup(CVodeSetJacFn(memory, JacobianCallback), "CVodeSetJacFn");
+  }
+
+  void* memory() const { return memory_.get(); }
+  N_Vector y() const { return y_.get(); }
+  // Internal steps since the last (re-)initialisation.
+  long steps() const {
+    long steps = 0;
+    CVodeGetNumSteps(memory(), &steps);
+    return steps;
+  }
+  // The first step of the run since the last (re-)initialisation, to start the next run with
+  // (CVodeSetInitStep) instead of paying for CVODE's initial-step estimate (a few f evaluations
+  // and norms) at every control change. 0, "estimate afresh", when the run had an error-test
+  // failure: the reused step may have been too bold for the new control.
+  sunrealtype ReusableInitialStep() const {
+    long error_test_failures = 0;
+    CVodeGetNumErrTestFails(memory(), &error_test_failures);
+    sunrealtype initial_step = 0.0;
+    if (error_test_failures == 0) CVodeGetActualInitStep(memory(), &initial_step);
+    return initial_step;
+  }
+
+ private:
+  std::unique_ptr<std::remove_pointer_t<SUNContext>, ContextDeleter> context_;
+  std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter> y_;
+  std::unique_ptr<std::remove_pointer_t<SUNMatrix>, MatrixDeleter> matrix_;
+  std::unique_ptr<std::remove_pointer_t<SUNLinearSolver>, LinearSolverDeleter> linear_solver_;
+  std::unique_ptr<void, CvodeMemoryDeleter> memory_;
+};
+
+}  // namespace
+
+void CvodeOptions::Validate() const {
+  if (method != Method::kBdf && method != Method::kAdams) {
+    internal::ThrowBadOption("CvodeOptions::method", static_cast<int>(method),
+                             "must be Method::kBdf or Method::kAdams");
+  }
+  const auto check_tolerance = [](const char* field, double value) {
+    if (!(value > 0.0)) internal::ThrowBadOption(field, value, "must be > 0");
+    if (!std::isfinite(value)) internal::ThrowBadOption(field, value, "must be finite");
+  };
+  check_tolerance("CvodeOptions::relative_tolerance", relative_tolerance);
+  check_tolerance("CvodeOptions::absolute_tolerance", absolute_tolerance);
+  if (max_steps_per_interval <= 0) {
+    internal::ThrowBadOption("CvodeOptions::max_steps_per_interval", max_steps_per_interval,
+                             "must be > 0");
+  }
+  if (!(max_step_size >= 0.0)) {
+    internal::ThrowBadOption("CvodeOptions::max_step_size", max_step_size,
+                             "must be >= 0 (0 means no limit)");
+  }
+}
+
+CvodeIntegrator::CvodeIntegrator(const CvodeOptions& options) : options_(options) {
+  options_.Validate();
+}
+
+SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen::VectorXd& x0,
+                                            const Eigen::VectorXd& times,
+                                            const Eigen::MatrixXd& controls) const {
+  internal::CheckSimulationInputs(kWhere, system, x0, times, controls);
+  const Eigen::Index num_times = times.size();
+  const int n = system.state_dim();
+
+  SimulationResult result;
+  result.times = times;
+  result.states.resize(num_times, n);
+  result.states.row(0) = x0.transpose();
+  result.time_reached = times[0];
+  if (num_times == 1) return result;
+
+  CallbackData data;
+  data.system = &system;
+  data.state_dim = n;
+  data.u.resize(system.control_dim());
+  internal::CopyControlRow(controls, 0, data.u);
+  const bool use_jacobian = options_.use_jacobian && system.has_jacobian();
+  CvodeSession session(options_, use_jacobian, data, times[0], x0);
+  const Eigen::Map<const Eigen::VectorXd> y(NV_DATA_S(session.y()), n);
+  long steps_before_reinit = 0;  // CVodeReInit resets CVODE's step counter
+
+  // Ends the simulation with a failure at time t_failed, keeping the samples 0..reached-1.
+  const auto fail = [&](SimulationStatus status, double t_failed, Eigen::Index reached,
+                        const std::string& message) {
+    result.status = status;
+    result.message = message;
+    result.time_reached = t_failed;
+    result.times.conservativeResize(reached);
+    result.states.conservativeResize(reached, n);
+    result.rhs_evaluations = data.rhs_evaluations;
+    result.steps = steps_before_reinit + session.steps();
+    return result;
+  };
+
+  Eigen::Index k = 0;  // the solver stands at times[k] with the state of row k
+  while (k + 1 < num_times) {
+    // Intervals k .. end-1 hold the same control row: one run, stopped exactly at times[end].
+    Eigen::Index end = k + 1;
+    while (end + 1 < num_times && internal::ControlRowsEqual(controls, k, end)) ++end;
+    if (k > 0) {
+      // The control jumps at times[k]: restart the multistep history from the state there, so no
+      // step or interpolant mixes the two controls.
+      steps_before_reinit += session.steps();
+      const sunrealtype initial_step = session.ReusableInitialStep();
+      internal::CopyControlRow(controls, k, data.u);
+      CheckSetup(CVodeReInit(session.memory(), times[k], session.y()), "CVodeReInit");
+      CheckSetup(CVodeSetInitStep(session.memory(), initial_step), "CVodeSetInitStep");
+    }
+    CheckSetup(CVodeSetStopTime(session.memory(), times[end]), "CVodeSetStopTime");
+
+    // Inside the run CVODE steps freely and interpolates its own solution at each sample time.
+    for (Eigen::Index i = k + 1; i <= end; ++i) {
+      sunrealtype t_returned = times[i - 1];
+      data.non_finite_evaluations = 0;
+      const int flag = CVode(session.memory(), times[i], session.y(), &t_returned, CV_NORMAL);
+      if (data.exception) std::rethrow_exception(data.exception);
+      if (flag < 0) {
+        // Non-finite evaluations in the failed interval are what drove CVODE to give up, whichever
+        // flag it ends with (repeated failures, convergence failures, or too much work).
+        const bool not_finite = data.non_finite_evaluations > 0;
+        std::ostringstream message;
+        message << FlagName(flag) << ": "
+                << (data.solver_message.empty() ? "CVODE failed" : data.solver_message);
+        if (not_finite) {
+          message << std::setprecision(10) << " [non-finite: the right-hand side or its Jacobian "
+                  << "returned NaN or Inf " << data.non_finite_evaluations
+                  << " times in this interval, the last at t = " << data.non_finite_time << "]";
+        }
+        return fail(not_finite ? SimulationStatus::kNonFinite : SimulationStatus::kSolverFailure,
+                    t_returned, i, message.str());
+      }
+      if (!y.allFinite()) {
+        std::ostringstream message;
+        message << kWhere << ": the state is not finite at t = " << times[i];
+        return fail(SimulationStatus::kNonFinite, times[i - 1], i, message.str());
+      }
+      result.states.row(i) = y.transpose();
+    }
+    k = end;
+  }
+  result.time_reached = times[num_times - 1];
+  result.rhs_evaluations = data.rhs_evaluations;
+  result.steps = steps_before_reinit + session.steps();
+  return result;
+}
+
+}  // namespace integrators

@@ -1,1 +1,165 @@
-// placeholder: implemented by the integrators work.
+#include "integrators/ode.hpp"
+
+#include <cmath>
+#include <ostream>
+#include <sstream>
+#include <stdexcept>
+#include <utility>
+
+#include "simulation_inputs.hpp"
+
+namespace integrators {
+
+void OdeSystem::Jacobian(double /*t*/, const Eigen::Ref<const Eigen::VectorXd>& /*x*/,
+                         const Eigen::Ref<const Eigen::VectorXd>& /*u*/,
+                         Eigen::Ref<Eigen::MatrixXd> /*jacobian*/) const {
+  throw std::logic_error(
+      "OdeSystem::Jacobian: this system has no analytic Jacobian (has_jacobian() is false); "
+      "override both Jacobian() and has_jacobian()");
+}
+
+FunctionOde::FunctionOde(int state_dim, int control_dim, RhsFunction rhs, JacobianFunction jacobian)
+    : state_dim_(state_dim),
+      control_dim_(control_dim),
+      rhs_(std::move(rhs)),
+      jacobian_(std::move(jacobian)) {
+  if (state_dim < 1)
+    internal::ThrowInvalid("FunctionOde", "state_dim = ", state_dim, "; must be >= 1");
+  if (control_dim < 0) {
+    internal::ThrowInvalid("FunctionOde", "control_dim = ", control_dim, "; must be >= 0");
+  }
+  if (!rhs_) internal::ThrowInvalid("FunctionOde", "rhs is empty; a callable is required");
+}
+
+void FunctionOde::Rhs(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                      const Eigen::Ref<const Eigen::VectorXd>& u,
+                      Eigen::Ref<Eigen::VectorXd> dxdt) const {
+  rhs_(t, x, u, dxdt);
+}
+
+void FunctionOde::Jacobian(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                           const Eigen::Ref<const Eigen::VectorXd>& u,
+                           Eigen::Ref<Eigen::MatrixXd> jacobian) const {
+  if (!jacobian_) return OdeSystem::Jacobian(t, x, u, jacobian);  // throws: none was given
+  jacobian_(t, x, u, jacobian);
+}
+
+const char* ToString(SimulationStatus status) {
+  switch (status) {
+    case SimulationStatus::kSuccess:
+      return "success";
+    case SimulationStatus::kSolverFailure:
+      return "solver failure";
+    case SimulationStatus::kNonFinite:
+      return "non-finite";
+  }
+  return "unknown";
+}
+
+std::ostream& operator<<(std::ostream& os, SimulationStatus status) {
+  return os << ToString(status);
+}
+
+SimulationResult IterateMap(const DiscreteMap& map, const Eigen::VectorXd& x0,
+                            const Eigen::MatrixXd& controls, long steps, double dt) {
+  // Check the inputs.
+  constexpr const char* kWhere = "IterateMap";
+  const int n = map.state_dim();
+  const int m = map.control_dim();
+  if (n < 1) internal::ThrowInvalid(kWhere, "map.state_dim() = ", n, "; must be >= 1");
+  if (m < 0) internal::ThrowInvalid(kWhere, "map.control_dim() = ", m, "; must be >= 0");
+  if (steps < 0) internal::ThrowInvalid(kWhere, "steps = ", steps, "; must be >= 0");
+  if (!(dt > 0.0) || !std::isfinite(dt)) {
+    internal::ThrowInvalid(kWhere, "dt = ", dt, "; must be finite and > 0");
+  }
+  if (x0.size() != n) {
+    internal::ThrowInvalid(kWhere, "x0 has ", x0.size(), " entries but the map has ", n, " states");
+  }
+  if (!x0.allFinite()) {
+    internal::ThrowInvalid(kWhere, "x0 is not finite; every initial state must be a number");
+  }
+  internal::CheckControls(kWhere, m, controls, steps);
+
+  // Iterate into two scratch vectors (x_next never aliases x) and copy each state into its row.
+  SimulationResult result;
+  result.times.resize(steps + 1);
+  for (long k = 0; k <= steps; ++k) result.times[k] = static_cast<double>(k) * dt;
+  result.states.resize(steps + 1, n);
+  result.states.row(0) = x0.transpose();
+  Eigen::VectorXd x = x0;
+  Eigen::VectorXd x_next(n);
+  Eigen::VectorXd u(m);
+  for (long k = 0; k < steps; ++k) {
+    internal::CopyControlRow(controls, k, u);
+    map.Step(k, x, u, x_next);
+    if (!x_next.allFinite()) {
+      std::ostringstream message;
+      message << "IterateMap: the state at step " << k + 1 << " (t = " << result.times[k + 1]
+              << ") is not finite";
+      result.status = SimulationStatus::kNonFinite;
+      result.message = message.str();
+      result.times.conservativeResize(k + 1);
+      result.states.conservativeResize(k + 1, n);
+      result.time_reached = result.times[k];
+      result.steps = k;
+      return result;
+    }
+    result.states.row(k + 1) = x_next.transpose();
+    x.swap(x_next);
+  }
+  result.time_reached = result.times[steps];
+  result.steps = steps;
+  return result;
+}
+
+namespace internal {
+
+void CheckControls(const char* caller, int control_dim, const Eigen::MatrixXd& controls,
+                   Eigen::Index min_rows) {
+  if (control_dim == 0 && controls.cols() == 0) return;  // autonomous: any K × 0 matrix will do
+  if (controls.cols() != control_dim) {
+    ThrowInvalid(caller, "controls has ", controls.cols(), " columns but the system has ",
+                 control_dim, " control inputs; pass one column per input");
+  }
+  if (controls.rows() < min_rows) {
+    ThrowInvalid(caller, "controls has ", controls.rows(), " rows but at least ", min_rows,
+                 " are needed (one per sample interval)");
+  }
+  for (Eigen::Index j = 0; j < controls.cols(); ++j) {
+    for (Eigen::Index i = 0; i < min_rows; ++i) {
+      if (!std::isfinite(controls(i, j))) {
+        ThrowInvalid(caller, "controls(", i, ", ", j, ") = ", controls(i, j),
+                     "; every control must be finite");
+      }
+    }
+  }
+}
+
+void CheckSimulationInputs(const char* caller, const OdeSystem& system, const Eigen::VectorXd& x0,
+                           const Eigen::VectorXd& times, const Eigen::MatrixXd& controls) {
+  const int n = system.state_dim();
+  const int m = system.control_dim();
+  if (n < 1) ThrowInvalid(caller, "system.state_dim() = ", n, "; must be >= 1");
+  if (m < 0) ThrowInvalid(caller, "system.control_dim() = ", m, "; must be >= 0");
+  if (x0.size() != n) {
+    ThrowInvalid(caller, "x0 has ", x0.size(), " entries but the system has ", n, " states");
+  }
+  if (!x0.allFinite()) {
+    ThrowInvalid(caller, "x0 is not finite; every initial state must be a number");
+  }
+  if (times.size() == 0) {
+    ThrowInvalid(caller, "times is empty; at least one sample time (the initial time) is needed");
+  }
+  for (Eigen::Index k = 0; k < times.size(); ++k) {
+    if (!std::isfinite(times[k]))
+      ThrowInvalid(caller, "times[", k, "] = ", times[k], "; must be finite");
+    if (k > 0 && !(times[k] > times[k - 1])) {
+      ThrowInvalid(caller, "times[", k, "] = ", times[k], " is not greater than times[", k - 1,
+                   "] = ", times[k - 1], "; times must be strictly increasing");
+    }
+  }
+  CheckControls(caller, m, controls, times.size() - 1);
+}
+
+}  // namespace internal
+}  // namespace integrators

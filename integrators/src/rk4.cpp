@@ -1,0 +1,105 @@
+#include "integrators/rk4.hpp"
+
+#include <cmath>
+#include <sstream>
+
+#include "simulation_inputs.hpp"
+
+namespace integrators {
+namespace {
+
+// A ratio interval / max_step within this (relative) of an integer counts as that integer, so
+// 0.01 / 0.001 = 10.000000000000002 gives 10 steps, not 11. The step is then longer than
+// max_step by at most this fraction.
+constexpr double kStepCountSlack = 1e-9;
+
+long NumSubsteps(double interval, double max_step) {
+  const double ratio = interval / max_step;
+  const double count = std::ceil(ratio * (1.0 - kStepCountSlack));
+  return count < 1.0 ? 1L : static_cast<long>(count);
+}
+
+}  // namespace
+
+void Rk4Options::Validate() const {
+  constexpr const char* kField = "Rk4Options::max_step";
+  if (!(max_step > 0.0)) internal::ThrowBadOption(kField, max_step, "must be > 0");
+  if (!std::isfinite(max_step)) internal::ThrowBadOption(kField, max_step, "must be finite");
+}
+
+Rk4Integrator::Rk4Integrator(const Rk4Options& options) : options_(options) { options_.Validate(); }
+
+SimulationResult Rk4Integrator::Integrate(const OdeSystem& system, const Eigen::VectorXd& x0,
+                                          const Eigen::VectorXd& times,
+                                          const Eigen::MatrixXd& controls) const {
+  constexpr const char* kWhere = "Rk4Integrator::Integrate";
+  internal::CheckSimulationInputs(kWhere, system, x0, times, controls);
+  const Eigen::Index num_times = times.size();
+  const int n = system.state_dim();
+
+  SimulationResult result;
+  result.times = times;
+  result.states.resize(num_times, n);
+  result.states.row(0) = x0.transpose();
+  result.time_reached = times[0];
+
+  // Scratch: the state, the four stages, the stage argument and the held control. Nothing is
+  // allocated inside the loops.
+  Eigen::VectorXd x = x0;
+  Eigen::VectorXd k1(n), k2(n), k3(n), k4(n), stage_x(n);
+  Eigen::VectorXd u(system.control_dim());
+
+  // Reports kNonFinite in the step from t, keeping the samples 0..reached-1. stage is 1..4 for a
+  // right-hand side k1..k4, 0 for the state after the step.
+  auto fail = [&](Eigen::Index reached, double t, int stage) {
+    std::ostringstream message;
+    message << kWhere << ": ";
+    if (stage > 0) {
+      message << "the right-hand side (stage k" << stage << ") is not finite";
+    } else {
+      message << "the state is not finite";
+    }
+    message << (stage > 0 ? " in" : " after") << " the step from t = " << t;
+    result.status = SimulationStatus::kNonFinite;
+    result.message = message.str();
+    result.time_reached = t;
+    result.times.conservativeResize(reached);
+    result.states.conservativeResize(reached, n);
+    return result;
+  };
+
+  for (Eigen::Index k = 0; k + 1 < num_times; ++k) {
+    internal::CopyControlRow(controls, k, u);
+    const double t_start = times[k];
+    const double interval = times[k + 1] - t_start;
+    const long num_steps = NumSubsteps(interval, options_.max_step);
+    const double h = interval / static_cast<double>(num_steps);
+    for (long j = 0; j < num_steps; ++j) {
+      // t from the interval start, not accumulated, so roundoff does not drift across steps.
+      const double t = t_start + static_cast<double>(j) * h;
+      system.Rhs(t, x, u, k1);
+      ++result.rhs_evaluations;
+      if (!k1.allFinite()) return fail(k + 1, t, 1);
+      stage_x = x + (0.5 * h) * k1;
+      system.Rhs(t + 0.5 * h, stage_x, u, k2);
+      ++result.rhs_evaluations;
+      if (!k2.allFinite()) return fail(k + 1, t, 2);
+      stage_x = x + (0.5 * h) * k2;
+      system.Rhs(t + 0.5 * h, stage_x, u, k3);
+      ++result.rhs_evaluations;
+      if (!k3.allFinite()) return fail(k + 1, t, 3);
+      stage_x = x + h * k3;
+      system.Rhs(t + h, stage_x, u, k4);
+      ++result.rhs_evaluations;
+      if (!k4.allFinite()) return fail(k + 1, t, 4);
+      x += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+      if (!x.allFinite()) return fail(k + 1, t, 0);
+      ++result.steps;
+      result.time_reached = (j + 1 == num_steps) ? times[k + 1] : t + h;
+    }
+    result.states.row(k + 1) = x.transpose();
+  }
+  return result;
+}
+
+}  // namespace integrators

@@ -27,7 +27,12 @@ struct CvodeOptions {
 
 /// Integrates with CVODE. At each sample time the control may jump, so the solver is stopped
 /// exactly there (CVodeSetStopTime) and re-initialised when the control changes; the state at a
-/// requested time is CVODE's own solution there, not an interpolant across a jump.
+/// requested time is CVODE's own solution there, not an interpolant across a jump. Consecutive
+/// identical control rows form one run: no stop, no restart, CVODE interpolates inside the run.
+/// A NaN or Inf from f is answered "recoverable" (CVODE retries a smaller step); if it persists the
+/// result is kNonFinite. Other give-ups are kSolverFailure. Either way `message` starts with
+/// CVODE's flag name (CVodeGetReturnFlagName). Integrate() keeps all solver state local, so one
+/// integrator can serve several threads.
 class CvodeIntegrator final : public Integrator {
  public:
   explicit CvodeIntegrator(const CvodeOptions& options = {});

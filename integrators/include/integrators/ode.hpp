@@ -104,16 +104,20 @@ class Integrator {
   virtual ~Integrator() = default;
   /// Integrates from x(times[0]) = x0 and returns x at every entry of `times` (strictly
   /// increasing, at least one entry). `controls` is K × m (or (K-1) × m): row k is held over
-  /// [times[k], times[k+1]). With m = 0 pass a K × 0 matrix.
-  /// Throws std::invalid_argument on mismatched sizes or non-increasing times.
+  /// [times[k], times[k+1]). With m = 0 pass a K × 0 matrix (an empty matrix is accepted too).
+  /// Throws std::invalid_argument on mismatched sizes, non-increasing or non-finite times, or a
+  /// non-finite x0 or control. An exception thrown by the system propagates to the caller.
+  /// Numerical failures are not exceptions: they come back as the result's status.
   virtual SimulationResult Integrate(const OdeSystem& system, const Eigen::VectorXd& x0,
                                      const Eigen::VectorXd& times,
                                      const Eigen::MatrixXd& controls) const = 0;
 };
 
 /// Iterates x[k+1] = g(k, x[k], u[k]) for k = 0..steps-1 from x0. `controls` has at least `steps`
-/// rows (m columns). The result's times are 0, dt, 2dt, ... (dt only labels the samples).
-/// Stops with kNonFinite at the first non-finite state, keeping the samples before it.
+/// rows (m columns; with m = 0 any K × 0 matrix, even an empty one). The result's times are
+/// 0, dt, 2dt, ... (dt only labels the samples). Stops with kNonFinite at the first non-finite
+/// state, keeping the samples before it. Throws std::invalid_argument on mismatched sizes,
+/// steps < 0, dt ≤ 0, or a non-finite x0 or control.
 SimulationResult IterateMap(const DiscreteMap& map, const Eigen::VectorXd& x0,
                             const Eigen::MatrixXd& controls, long steps, double dt = 1.0);
 

@@ -1,0 +1,83 @@
+#include "cli_common.hpp"
+
+#include <charconv>
+#include <cmath>
+#include <iostream>
+
+namespace app {
+
+namespace {
+std::string& StoredCommandLine() {
+  static std::string line;
+  return line;
+}
+}  // namespace
+
+std::vector<std::string> SplitNames(const std::vector<std::string>& values, std::string_view option) {
+  std::vector<std::string> names;
+  for (const std::string& value : values) {
+    std::size_t start = 0;
+    while (true) {
+      const std::size_t comma = value.find(',', start);
+      std::string item = value.substr(start, comma == std::string::npos ? std::string::npos
+                                                                       : comma - start);
+      const auto first = item.find_first_not_of(" \t");
+      const auto last = item.find_last_not_of(" \t");
+      item = first == std::string::npos ? "" : item.substr(first, last - first + 1);
+      if (item.empty()) {
+        throw UsageError(std::string(option) + " '" + value +
+                         "': empty name; expected comma-separated column names");
+      }
+      names.push_back(item);
+      if (comma == std::string::npos) break;
+      start = comma + 1;
+    }
+  }
+  return names;
+}
+
+std::vector<double> ParseNumbers(std::string_view text, std::string_view option) {
+  std::vector<double> numbers;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = text.find(',', start);
+    std::string_view item =
+        text.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start);
+    while (!item.empty() && (item.front() == ' ' || item.front() == '\t')) item.remove_prefix(1);
+    while (!item.empty() && (item.back() == ' ' || item.back() == '\t')) item.remove_suffix(1);
+    if (!item.empty() && item.front() == '+') item.remove_prefix(1);
+    double value = 0.0;
+    const auto result = std::from_chars(item.data(), item.data() + item.size(), value);
+    if (item.empty() || result.ec != std::errc() || result.ptr != item.data() + item.size() ||
+        !std::isfinite(value)) {
+      throw UsageError(std::string(option) + " '" + std::string(text) + "': item " +
+                       std::to_string(numbers.size() + 1) + " '" + std::string(item) +
+                       "' is not a finite number; expected comma-separated numbers");
+    }
+    numbers.push_back(value);
+    if (comma == std::string_view::npos) break;
+    start = comma + 1;
+  }
+  return numbers;
+}
+
+void WriteOutput(const std::string& path, std::string_view contents) {
+  if (path.empty() || path == "-") {
+    std::cout << contents;
+    std::cout.flush();
+    return;
+  }
+  sysid::WriteFileAtomically(path, contents);
+}
+
+void SetCommandLine(int argc, char** argv) {
+  std::string line;
+  for (int i = 0; i < argc; ++i) {
+    if (i) line += ' ';
+    line += argv[i];
+  }
+  StoredCommandLine() = line;
+}
+std::string CommandLine() { return StoredCommandLine(); }
+
+}  // namespace app

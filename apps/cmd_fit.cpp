@@ -1,0 +1,213 @@
+// sindy fit DATA.csv --state NAMES [--control NAMES] [--discrete] [--library SPEC]... [--term EXPR]...
+//   [--threshold T] [--alpha A] [--derivative fd|fd4|savgol:W:O] [--derive NEW=d(COLUMN)]... -o MODEL.json
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "cli_common.hpp"
+#include "sysid/fit.hpp"
+
+namespace app {
+
+namespace {
+
+struct FitArgs {
+  std::string data;
+  std::vector<std::string> state;
+  std::vector<std::string> control;
+  bool discrete = false;
+  std::vector<std::string> libraries;
+  std::vector<std::string> terms;
+  double threshold = 0.1;
+  double alpha = 0.05;
+  int max_iterations = 20;
+  bool normalize = false;
+  bool no_unbias = false;
+  std::string derivative = "fd";
+  std::vector<std::string> derive;
+  std::vector<std::string> derivative_columns;
+  std::string time = "t";
+  std::string episode;
+  bool allow_rank_deficient = false;
+  std::string output;
+  bool json = false;
+};
+
+// "--derive v=d(q)" → (v, q).
+std::pair<std::string, std::string> ParseDerive(const std::string& text) {
+  const std::size_t eq = text.find('=');
+  const bool ok = eq != std::string::npos && eq > 0 && text.size() > eq + 4 &&
+                  text.compare(eq + 1, 2, "d(") == 0 && text.back() == ')';
+  if (!ok) {
+    throw UsageError("--derive '" + text + "': expected NEW=d(COLUMN), e.g. v=d(x)");
+  }
+  return {text.substr(0, eq), text.substr(eq + 3, text.size() - eq - 4)};
+}
+
+void RunFit(const FitArgs& args) {
+  sysid::FitOptions options;
+  options.time = args.discrete ? sysid::TimeKind::kDiscrete : sysid::TimeKind::kContinuous;
+  options.stlsq.threshold = args.threshold;
+  options.stlsq.alpha = args.alpha;
+  options.stlsq.max_iterations = args.max_iterations;
+  options.stlsq.normalize_columns = args.normalize;
+  options.stlsq.unbias = !args.no_unbias;
+  options.allow_rank_deficient = args.allow_rank_deficient;
+  try {
+    options.derivative = sysid::ParseDerivativeSpec(args.derivative);
+    options.Validate();
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--threshold/--alpha/--derivative: ") + e.what());
+  }
+
+  sysid::Table table = sysid::ReadCsv(args.data);
+  sysid::TrajectoryColumns layout;
+  layout.state = SplitNames(args.state, "--state");
+  layout.control = SplitNames(args.control, "--control");
+  layout.time = args.time;
+  if (!args.episode.empty()) layout.episode = args.episode;
+  layout.Validate();
+  for (const std::string& spec : args.derive) {
+    const auto [name, source] = ParseDerive(spec);
+    sysid::AddDerivedColumn(table, name, source, layout, options.derivative);
+  }
+  const sysid::Trajectory trajectory = sysid::MakeTrajectory(table, layout);
+
+  // User-supplied derivative columns replace numerical differentiation.
+  std::vector<Eigen::MatrixXd> supplied;
+  const std::vector<std::string> derivative_names =
+      SplitNames(args.derivative_columns, "--derivative-columns");
+  if (!derivative_names.empty()) {
+    if (args.discrete) throw UsageError("--derivative-columns: a discrete fit needs no derivatives");
+    if (derivative_names.size() != layout.state.size()) {
+      throw UsageError("--derivative-columns: " + std::to_string(derivative_names.size()) +
+                       " names for " + std::to_string(layout.state.size()) +
+                       " states; expected one per state, in --state order");
+    }
+    sysid::TrajectoryColumns d_layout = layout;
+    d_layout.state = derivative_names;
+    d_layout.control.clear();
+    for (const sysid::Episode& e : sysid::MakeTrajectory(table, d_layout).episodes) {
+      supplied.push_back(e.x);
+    }
+  }
+
+  // The library: every --library and --term, concatenated in order; poly:2 by default.
+  sysid::Library library;
+  std::vector<std::string> specs = args.libraries;
+  if (specs.empty() && args.terms.empty()) specs.push_back("poly:2");
+  for (const std::string& spec : specs) {
+    library = library.Concatenate(
+        sysid::LibraryFromSpec(spec, trajectory.state_names, trajectory.control_names));
+  }
+  if (!args.terms.empty()) {
+    try {
+      library = library.Concatenate(sysid::Library::FromStrings(args.terms));
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--term: ") + e.what());
+    }
+  }
+
+  const sysid::FitResult fit =
+      sysid::FitModel(trajectory, library, options, supplied.empty() ? nullptr : &supplied);
+
+  nlohmann::json provenance = {
+      {"command", CommandLine()},
+      {"data", args.data},
+      {"samples", fit.num_samples},
+      {"episodes", trajectory.episodes.size()},
+      {"library", specs},
+      {"extra_terms", args.terms},
+      {"threshold", args.threshold},
+      {"alpha", args.alpha},
+      {"normalize_columns", args.normalize},
+      {"unbias", !args.no_unbias},
+      {"derivative", args.discrete ? "none" : sysid::ToString(options.derivative)},
+  };
+  nlohmann::json metrics = {{"condition_number", fit.stlsq.conditioning.condition_number},
+                            {"rank", fit.stlsq.conditioning.rank},
+                            {"iterations", fit.stlsq.iterations},
+                            {"status", sysid::ToString(fit.stlsq.status)}};
+  for (int k = 0; k < fit.model.state_dim(); ++k) {
+    metrics["r_squared"][fit.model.state_names()[k]] = fit.r_squared[k];
+  }
+  if (!std::isfinite(fit.stlsq.conditioning.condition_number)) metrics["condition_number"] = nullptr;
+  const nlohmann::json extra = {{"provenance", provenance}, {"fit", metrics},
+                                {"warnings", fit.warnings}};
+  if (!args.output.empty()) fit.model.Save(args.output, extra.dump());
+
+  if (args.json) {
+    nlohmann::json out = nlohmann::json::parse(fit.model.ToJson(extra.dump()));
+    std::vector<std::string> lines;
+    std::istringstream equations(fit.model.Equations());
+    for (std::string line; std::getline(equations, line);) lines.push_back(line);
+    out["equations"] = lines;
+    std::cout << out.dump(2) << '\n';
+    return;
+  }
+  std::ostringstream report;
+  report << (args.discrete ? "Discrete" : "Continuous") << " model from " << fit.num_samples
+         << " samples in " << trajectory.episodes.size() << " episode(s); library of "
+         << library.size() << " terms, " << fit.model.num_nonzero() << " of "
+         << library.size() * fit.model.state_dim() << " coefficients non-zero";
+  if (args.discrete) report << "; dt = " << sysid::FormatDouble(fit.model.dt()) << " s";
+  report << "\n"
+         << (args.discrete ? "(x[k+1] is the next sample)\n" : "(x' is dx/dt)\n")
+         << fit.model.Equations() << "R^2:";
+  for (int k = 0; k < fit.model.state_dim(); ++k) {
+    report << ' ' << fit.model.state_names()[k] << ' ' << fit.r_squared[k];
+  }
+  report << "\ncondition number of the normalised library: "
+         << fit.stlsq.conditioning.condition_number << "; STLSQ "
+         << sysid::ToString(fit.stlsq.status) << " in " << fit.stlsq.iterations << " passes\n";
+  for (const std::string& w : fit.warnings) report << "warning: " << w << '\n';
+  if (!args.output.empty()) report << "model written to " << args.output << '\n';
+  std::cout << report.str();
+}
+
+}  // namespace
+
+void AddFitCommand(CLI::App& app) {
+  auto args = std::make_shared<FitArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "fit", "Fit a sparse model dx/dt = Theta(x;u) Xi (or x[k+1] = Theta(x[k];u[k]) Xi) by STLSQ");
+  cmd->add_option("DATA", args->data, "CSV file: header row, one column per signal")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--state", args->state, "State columns (comma-separated or repeated)")->required();
+  cmd->add_option("--control", args->control, "Control input columns");
+  cmd->add_flag("--discrete", args->discrete,
+                "Fit the difference equation x[k+1] = Theta Xi over consecutive rows");
+  cmd->add_option("--library", args->libraries,
+                  "Library SPEC, repeatable: poly:D[:VARS], polync:D[:VARS], trig:K[:VARS], "
+                  "paper:pendulum, paper:mountaincar, paper:cartpole (default poly:2)");
+  cmd->add_option("--term", args->terms, "An extra candidate term (expression), repeatable");
+  cmd->add_option("--threshold", args->threshold,
+                  "STLSQ threshold: |xi| below it is set to 0 (the paper: 0.0009)")
+      ->capture_default_str();
+  cmd->add_option("--alpha", args->alpha, "Ridge weight alpha")->capture_default_str();
+  cmd->add_option("--max-iterations", args->max_iterations, "STLSQ passes at most")
+      ->capture_default_str();
+  cmd->add_flag("--normalize", args->normalize,
+                "Threshold the coefficients of unit-norm columns (terms of any scale compete equally)");
+  cmd->add_flag("--no-unbias", args->no_unbias,
+                "Keep the ridge coefficients (default: refit the support by least squares)");
+  cmd->add_option("--derivative", args->derivative,
+                  "dx/dt estimate for continuous fits: fd (2nd order), fd4, savgol:WINDOW:ORDER")
+      ->capture_default_str();
+  cmd->add_option("--derive", args->derive,
+                  "NEW=d(COLUMN): add column NEW, the time derivative of COLUMN (repeatable)");
+  cmd->add_option("--derivative-columns", args->derivative_columns,
+                  "Columns holding dx/dt of each state, in --state order (instead of --derivative)");
+  cmd->add_option("--time", args->time, "Time column")->capture_default_str();
+  cmd->add_option("--episode", args->episode,
+                  "Episode column (default: 'episode' if present); a change starts a new episode");
+  cmd->add_flag("--allow-rank-deficient", args->allow_rank_deficient,
+                "Fit even when the library is rank-deficient on the data");
+  cmd->add_option("-o,--output", args->output, "Write the model (JSON) here");
+  cmd->add_flag("--json", args->json, "Print one JSON object instead of the report");
+  cmd->callback([args] { RunFit(*args); });
+}
+
+}  // namespace app

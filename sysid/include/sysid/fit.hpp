@@ -1,0 +1,79 @@
+#pragma once
+// The SINDy fit: from a trajectory and a library to a sparse model, with the diagnostics a user
+// needs to trust it (conditioning, residuals, sample counts).
+
+#include <Eigen/Core>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sysid/csv.hpp"
+#include "sysid/derivative.hpp"
+#include "sysid/library.hpp"
+#include "sysid/model.hpp"
+#include "sysid/stlsq.hpp"
+#include "sysid/trajectory.hpp"
+
+namespace sysid {
+
+struct FitOptions {
+  /// Continuous: targets are dx/dt from `derivative`. Discrete: targets are x[k+1] for the
+  /// pairs (x[k], u[k]) of consecutive rows inside each episode; dt is the (uniform) sampling
+  /// interval.
+  TimeKind time = TimeKind::kContinuous;
+  DerivativeOptions derivative;
+  StlsqOptions stlsq;
+  /// Fit even when the library is rank-deficient on the data (the support is then not unique;
+  /// the report still names the collinear terms).
+  bool allow_rank_deficient = false;
+  void Validate() const;
+};
+
+/// The regression problem Θ(inputs)Ξ ≈ targets, before Θ is evaluated.
+struct RegressionData {
+  Eigen::MatrixXd inputs;   // N × (n + m): states then controls, one row per sample
+  Eigen::MatrixXd targets;  // N × n: dx/dt or x[k+1]
+  double dt = 0.0;          // sampling interval (uniform for discrete; median for continuous) [s]
+};
+
+/// Builds the regression rows of every episode. `derivatives` (one N_e × n matrix per episode)
+/// overrides the numerical differentiation of a continuous fit (user-supplied derivative
+/// columns). Throws std::runtime_error for an episode too short for the method, or non-uniform
+/// sampling in a discrete fit, naming the source and line.
+RegressionData BuildRegression(const Trajectory& trajectory, const FitOptions& options,
+                               const std::vector<Eigen::MatrixXd>* derivatives = nullptr);
+
+/// Θ(inputs) for a library over [states, controls]: N × F, evaluated in cache-sized blocks.
+Eigen::MatrixXd EvaluateLibrary(const Library& library, const std::vector<std::string>& variables,
+                                const Eigen::MatrixXd& inputs);
+
+/// The normal equations of Θ(inputs)Ξ ≈ targets, streamed block by block so that Θ is never
+/// stored whole (memory O(F² + block·F) beyond the data).
+NormalEquations AssembleNormalEquations(const Library& library,
+                                        const std::vector<std::string>& variables,
+                                        const Eigen::MatrixXd& inputs,
+                                        const Eigen::MatrixXd& targets);
+
+struct FitResult {
+  SparseModel model;
+  StlsqResult stlsq;
+  long num_samples = 0;
+  /// R² of each state's regression on the fitting data: 1 − RSS/Σ(y − ȳ)².
+  Eigen::VectorXd r_squared;
+  /// Human-readable warnings (ill-conditioning, iteration limit); empty when all is well.
+  std::vector<std::string> warnings;
+};
+
+/// The whole fit. Throws std::runtime_error when the library is rank-deficient on the data and
+/// !options.allow_rank_deficient ("the library is rank-deficient on <source>: terms ... are
+/// collinear"), so that a singular problem is never silently solved.
+FitResult FitModel(const Trajectory& trajectory, const Library& library, const FitOptions& options,
+                   const std::vector<Eigen::MatrixXd>* derivatives = nullptr);
+
+/// Appends a column `name` holding the time derivative of column `source_column`, computed per
+/// episode with `derivative` (CLI `--derive NEW=d(COLUMN)`). Throws std::runtime_error for a
+/// name that exists already or a missing column.
+void AddDerivedColumn(Table& table, const std::string& name, const std::string& source_column,
+                      const TrajectoryColumns& layout, const DerivativeOptions& derivative);
+
+}  // namespace sysid

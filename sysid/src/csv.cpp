@@ -1,0 +1,528 @@
+#include "sysid/csv.hpp"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+#include <system_error>
+#include <unordered_map>
+
+namespace sysid {
+namespace {
+
+constexpr std::string_view kUtf8ByteOrderMark = "\xEF\xBB\xBF";
+// Field gaps of this value or more are kept in Table::far_fields.
+constexpr int kFarGap = 255;
+// Longest field text quoted in a message.
+constexpr std::size_t kMaxQuoted = 40;
+
+[[noreturn]] void ThrowAt(std::string_view source, long line, long column, std::string_view what) {
+  std::ostringstream message;
+  message << source << ':' << line << ':' << column << ": " << what;
+  throw std::runtime_error(message.str());
+}
+
+bool IsBlank(char c) { return c == ' ' || c == '\t'; }
+
+std::string_view Trim(std::string_view text) {
+  std::size_t begin = 0;
+  std::size_t end = text.size();
+  while (begin < end && IsBlank(text[begin])) ++begin;
+  while (end > begin && IsBlank(text[end - 1])) --end;
+  return text.substr(begin, end - begin);
+}
+
+// 'text' for a message, shortened to kMaxQuoted characters.
+std::string Quoted(std::string_view text) {
+  std::string quoted = "'";
+  if (text.size() > kMaxQuoted) {
+    quoted.append(text.substr(0, kMaxQuoted));
+    quoted.append("...");
+  } else {
+    quoted.append(text);
+  }
+  quoted.push_back('\'');
+  return quoted;
+}
+
+// One line of the text without its '\n' (and '\r' of a CRLF ending), and where the next begins.
+struct Line {
+  std::string_view text;
+  std::size_t next = 0;
+};
+
+Line NextLine(std::string_view text, std::size_t begin) {
+  const char* start = text.data() + begin;
+  const std::size_t remaining = text.size() - begin;
+  const void* newline = std::memchr(start, '\n', remaining);
+  std::size_t length = newline ? static_cast<std::size_t>(static_cast<const char*>(newline) - start)
+                               : remaining;
+  const std::size_t next = begin + length + (newline ? 1 : 0);
+  if (length > 0 && start[length - 1] == '\r') --length;
+  return {std::string_view(start, length), next};
+}
+
+// True for a line to skip: only blanks, or a '#' comment after optional blanks.
+bool IsSkipped(std::string_view line) {
+  for (char c : line) {
+    if (IsBlank(c)) continue;
+    return c == '#';
+  }
+  return true;
+}
+
+enum class NumberStatus { kOk, kNotANumber, kNotFinite, kOutOfRange };
+
+// Parses the whole of [begin, end) (non-empty, already trimmed) as a double.
+NumberStatus ParseNumber(const char* begin, const char* end, double& value) {
+  const char* start = begin;
+  // std::from_chars does not take a leading '+'; accept one before a digit or a '.'.
+  if (*start == '+') {
+    ++start;
+    if (start == end || *start == '+' || *start == '-') return NumberStatus::kNotANumber;
+  }
+  const std::from_chars_result result = std::from_chars(start, end, value);
+  if (result.ptr != end) return NumberStatus::kNotANumber;
+  if (result.ec == std::errc::result_out_of_range) {
+    // Both overflow and underflow land here; strtod tells them apart (an underflow is a
+    // legitimate, tiny number that rounds to 0 or a subnormal).
+    const std::string copy(start, end);
+    value = std::strtod(copy.c_str(), nullptr);
+    return std::isinf(value) ? NumberStatus::kOutOfRange : NumberStatus::kOk;
+  }
+  if (result.ec != std::errc()) return NumberStatus::kNotANumber;
+  return std::isfinite(value) ? NumberStatus::kOk : NumberStatus::kNotFinite;
+}
+
+std::size_t CountFields(std::string_view line) {
+  return 1 + static_cast<std::size_t>(std::count(line.begin(), line.end(), ','));
+}
+
+[[noreturn]] void ThrowRaggedRow(std::string_view source, long line_number, std::size_t fields,
+                                 std::size_t expected) {
+  std::ostringstream what;
+  what << "row has " << fields << (fields == 1 ? " field" : " fields") << "; the header has "
+       << expected;
+  ThrowAt(source, line_number, 1, what.str());
+}
+
+// Parses the header line into table.names; throws for an empty or repeated name.
+void ParseHeader(std::string_view line, long line_number, Table& table) {
+  std::unordered_map<std::string_view, std::size_t> seen;  // name -> 0-based column
+  std::size_t field_begin = 0;
+  while (true) {
+    std::size_t field_end = line.find(',', field_begin);
+    if (field_end == std::string_view::npos) field_end = line.size();
+    const std::string_view raw = line.substr(field_begin, field_end - field_begin);
+    const std::string_view name = Trim(raw);
+    const std::size_t index = table.names.size();
+    std::size_t leading_blanks = 0;
+    while (leading_blanks < raw.size() && IsBlank(raw[leading_blanks])) ++leading_blanks;
+    // 1-based; an empty name is reported where its field begins.
+    const std::size_t position = field_begin + (name.empty() ? 0 : leading_blanks) + 1;
+    if (name.empty()) {
+      std::ostringstream what;
+      what << "column " << index + 1 << " of the header has an empty name; expected a name for "
+           << "every column";
+      ThrowAt(table.source, line_number, static_cast<long>(position), what.str());
+    }
+    const auto [previous, inserted] = seen.emplace(name, index);
+    if (!inserted) {
+      std::ostringstream what;
+      what << "column name " << Quoted(name) << " appears twice (also column "
+           << previous->second + 1 << "); expected unique names";
+      ThrowAt(table.source, line_number, static_cast<long>(position), what.str());
+    }
+    table.names.emplace_back(name);
+    if (field_end == line.size()) break;
+    field_begin = field_end + 1;
+  }
+}
+
+}  // namespace
+
+int Table::ColumnIndex(std::string_view name) const {
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    if (names[i] == name) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+int Table::RequireColumn(std::string_view name, std::string_view role) const {
+  const int index = ColumnIndex(name);
+  if (index >= 0) return index;
+  std::ostringstream what;
+  what << "no column " << Quoted(name) << " (needed as " << role << "); the columns are ";
+  for (std::size_t i = 0; i < names.size(); ++i) what << (i ? ", " : "") << names[i];
+  ThrowAt(source, header_line, 1, what.str());
+}
+
+long Table::LineOf(long row) const {
+  if (row >= 0 && row < static_cast<long>(lines.size())) return lines[row];
+  return row + 2;
+}
+
+int Table::FieldColumn(long row, int column) const {
+  const long num_columns = static_cast<long>(values.cols());
+  if (row < 0 || column < 0 || column >= num_columns ||
+      static_cast<long>(field_gaps.size()) < (row + 1) * num_columns) {
+    return 1;
+  }
+  // Walk back from the field, adding gaps, until the start of the line or a far field.
+  long offset = 0;
+  for (int c = column; c >= 0; --c) {
+    const int gap = field_gaps[row * num_columns + c];
+    if (gap == kFarGap) {
+      const FarField key{row, c, 0};
+      const auto far = std::lower_bound(
+          far_fields.begin(), far_fields.end(), key, [](const FarField& a, const FarField& b) {
+            return a.row != b.row ? a.row < b.row : a.column < b.column;
+          });
+      if (far == far_fields.end() || far->row != row || far->column != c) return 1;
+      return static_cast<int>(far->position + offset);
+    }
+    offset += gap;
+  }
+  return static_cast<int>(1 + offset);
+}
+
+void Table::ThrowAtCell(long row, int column, std::string_view what) const {
+  ThrowAt(source, LineOf(row), FieldColumn(row, column), what);
+}
+
+Table ParseCsv(std::string_view text, std::string_view source) {
+  Table table;
+  table.source = std::string(source);
+  if (text.substr(0, kUtf8ByteOrderMark.size()) == kUtf8ByteOrderMark) {
+    ThrowAt(source, 1, 1,
+            "the file starts with a UTF-8 byte-order mark (bytes EF BB BF); expected plain text "
+            "(save it without a BOM, or it would become part of the first column name)");
+  }
+
+  // The header: the first line that is neither blank nor a comment.
+  std::size_t offset = 0;
+  long line_number = 0;
+  bool have_header = false;
+  while (offset < text.size()) {
+    const Line line = NextLine(text, offset);
+    offset = line.next;
+    ++line_number;
+    if (IsSkipped(line.text)) continue;
+    table.header_line = line_number;
+    ParseHeader(line.text, line_number, table);
+    have_header = true;
+    break;
+  }
+  if (!have_header) {
+    ThrowAt(source, 1, 1,
+            line_number == 0 ? "empty file; expected a header row"
+                             : "the file has only blank and comment lines; expected a header row");
+  }
+
+  // Every remaining line may be a row: size the storage for that many, shrink at the end.
+  const std::string_view rest = text.substr(offset);
+  long max_rows = static_cast<long>(std::count(rest.begin(), rest.end(), '\n'));
+  if (!rest.empty() && rest.back() != '\n') ++max_rows;
+  const long num_columns = static_cast<long>(table.names.size());
+  const std::size_t expected_fields = table.names.size();
+  table.values.resize(max_rows, num_columns);
+  table.lines.resize(static_cast<std::size_t>(max_rows));
+  table.field_gaps.resize(static_cast<std::size_t>(max_rows * num_columns));
+  double* const values = table.values.data();  // column-major: (r, c) at c * max_rows + r
+  std::uint8_t* gaps = table.field_gaps.data();
+
+  long row = 0;
+  while (offset < text.size()) {
+    const Line line = NextLine(text, offset);
+    offset = line.next;
+    ++line_number;
+    if (IsSkipped(line.text)) continue;
+
+    const char* const line_begin = line.text.data();
+    const char* const line_end = line_begin + line.text.size();
+    const char* field_begin = line_begin;
+    long previous_position = 1;
+    for (long c = 0; c < num_columns; ++c) {
+      const void* comma = std::memchr(field_begin, ',', static_cast<std::size_t>(line_end - field_begin));
+      const char* const field_end = comma ? static_cast<const char*>(comma) : line_end;
+      if (!comma && c + 1 < num_columns) {
+        ThrowRaggedRow(source, line_number, static_cast<std::size_t>(c + 1), expected_fields);
+      }
+      if (comma && c + 1 == num_columns) {
+        ThrowRaggedRow(source, line_number, CountFields(line.text), expected_fields);
+      }
+      // Trim the blanks around the field.
+      const char* begin = field_begin;
+      const char* end = field_end;
+      while (begin < end && IsBlank(*begin)) ++begin;
+      while (end > begin && IsBlank(end[-1])) --end;
+
+      // Record where the field starts (one byte per cell): its first non-blank character, or for
+      // an empty field the character after the separator.
+      const long position = 1 + ((begin == end ? field_begin : begin) - line_begin);
+      const long gap = c == 0 ? position - 1 : position - previous_position;
+      if (gap < kFarGap) {
+        *gaps++ = static_cast<std::uint8_t>(gap);
+      } else {
+        *gaps++ = static_cast<std::uint8_t>(kFarGap);
+        table.far_fields.push_back({row, static_cast<int>(c), static_cast<int>(position)});
+      }
+      previous_position = position;
+
+      double& value = values[c * max_rows + row];
+      if (begin == end) {
+        value = std::numeric_limits<double>::quiet_NaN();
+        table.empty_cells.push_back({row, static_cast<int>(c)});
+      } else {
+        const NumberStatus status = ParseNumber(begin, end, value);
+        if (status != NumberStatus::kOk) {
+          // A ragged row explains a misplaced field better than the field itself.
+          const std::size_t fields = CountFields(line.text);
+          if (fields != expected_fields) {
+            ThrowRaggedRow(source, line_number, fields, expected_fields);
+          }
+          const std::string_view field(begin, static_cast<std::size_t>(end - begin));
+          std::string what;
+          switch (status) {
+            case NumberStatus::kNotFinite:
+              what = Quoted(field) + " is not a finite number in column '" + table.names[c] +
+                     "'; expected a finite number (leave the field empty for a missing value)";
+              break;
+            case NumberStatus::kOutOfRange:
+              what = Quoted(field) + " is out of the range of a double in column '" +
+                     table.names[c] + "'; expected a magnitude below 1.8e308";
+              break;
+            default:
+              what = "cannot parse " + Quoted(field) + " as a number in column '" +
+                     table.names[c] + "'";
+              break;
+          }
+          ThrowAt(source, line_number, position, what);
+        }
+      }
+      field_begin = field_end + 1;
+    }
+    table.lines[static_cast<std::size_t>(row)] = line_number;
+    ++row;
+  }
+  if (row == 0) ThrowAt(source, table.header_line + 1, 1, "no data rows after the header");
+
+  if (row < max_rows) {
+    // Blank or comment lines after the header: drop the unused storage (one linear copy).
+    table.values.conservativeResize(row, num_columns);
+    table.lines.resize(static_cast<std::size_t>(row));
+    table.lines.shrink_to_fit();
+    table.field_gaps.resize(static_cast<std::size_t>(row * num_columns));
+    table.field_gaps.shrink_to_fit();
+  }
+  return table;
+}
+
+namespace {
+
+// Closes a POSIX file descriptor when it goes out of scope.
+class FileDescriptor {
+ public:
+  explicit FileDescriptor(int fd) : fd_(fd) {}
+  ~FileDescriptor() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  FileDescriptor(const FileDescriptor&) = delete;
+  FileDescriptor& operator=(const FileDescriptor&) = delete;
+  int get() const { return fd_; }
+  // Closes now and returns close()'s result (0 or -1 with errno).
+  int Close() {
+    const int result = ::close(fd_);
+    fd_ = -1;
+    return result;
+  }
+
+ private:
+  int fd_;
+};
+
+[[noreturn]] void ThrowFileError(const std::filesystem::path& path, std::string_view action,
+                                 int error) {
+  std::ostringstream message;
+  message << path.string() << ": " << action << ": " << std::strerror(error);
+  throw std::runtime_error(message.str());
+}
+
+// For WriteFileAtomically: closes and removes the temporary, then throws with errno's reason.
+[[noreturn]] void RemoveTemporaryAndThrow(FileDescriptor& file,
+                                          const std::filesystem::path& temporary,
+                                          const std::filesystem::path& path,
+                                          std::string_view action) {
+  const int error = errno;
+  if (file.get() >= 0) file.Close();
+  ::unlink(temporary.c_str());
+  ThrowFileError(path, action, error);
+}
+
+}  // namespace
+
+Table ReadCsv(const std::filesystem::path& path) {
+  FileDescriptor file(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
+  if (file.get() < 0) ThrowFileError(path, "cannot open the file", errno);
+  struct stat status {};
+  if (::fstat(file.get(), &status) != 0) ThrowFileError(path, "cannot read the file", errno);
+
+  // Read it whole: one allocation of the file's size for a regular file; doubling for a pipe.
+  std::string text;
+  std::size_t size = 0;
+  text.resize(status.st_size > 0 ? static_cast<std::size_t>(status.st_size) + 1 : 1 << 16);
+  while (true) {
+    if (size == text.size()) text.resize(2 * text.size());
+    const ssize_t count = ::read(file.get(), text.data() + size, text.size() - size);
+    if (count < 0) {
+      if (errno == EINTR) continue;
+      ThrowFileError(path, "cannot read the file", errno);
+    }
+    if (count == 0) break;
+    size += static_cast<std::size_t>(count);
+  }
+  text.resize(size);
+  return ParseCsv(text, path.string());
+}
+
+std::string FormatDouble(double value) {
+  char buffer[32];
+  const std::to_chars_result result = std::to_chars(buffer, buffer + sizeof buffer, value);
+  return std::string(buffer, result.ptr);
+}
+
+void WriteFileAtomically(const std::filesystem::path& path, std::string_view contents) {
+  const std::string file_name = path.filename().string();
+  if (file_name.empty() || file_name == "." || file_name == "..") {
+    throw std::runtime_error(path.string() + ": cannot write the file: not a file name");
+  }
+  const std::filesystem::path directory = path.has_parent_path() ? path.parent_path() : ".";
+
+  // A fresh hidden temporary beside the target (O_EXCL: never someone else's file). Mode 0666
+  // lets the umask decide the permissions, as for any new file.
+  static std::atomic<unsigned> counter{0};
+  std::filesystem::path temporary;
+  int fd = -1;
+  for (int attempt = 0; attempt < 100 && fd < 0; ++attempt) {
+    temporary = directory / ("." + file_name + ".tmp." + std::to_string(::getpid()) + "." +
+                             std::to_string(counter++));
+    fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+    if (fd < 0 && errno != EEXIST) break;
+  }
+  if (fd < 0) {
+    ThrowFileError(path, "cannot write the file (creating a temporary file in '" +
+                             directory.string() + "')",
+                   errno);
+  }
+  FileDescriptor file(fd);
+  const auto fail = [&](std::string_view action) {
+    RemoveTemporaryAndThrow(file, temporary, path, action);
+  };
+
+  const char* data = contents.data();
+  std::size_t remaining = contents.size();
+  while (remaining > 0) {
+    const ssize_t written = ::write(file.get(), data, remaining);
+    if (written < 0) {
+      if (errno == EINTR) continue;
+      fail("cannot write the file");
+    }
+    data += written;
+    remaining -= static_cast<std::size_t>(written);
+  }
+  if (::fsync(file.get()) != 0) fail("cannot write the file (flushing it to disk)");
+  if (file.Close() != 0) fail("cannot write the file (closing it)");
+  if (::rename(temporary.c_str(), path.c_str()) != 0) {
+    fail("cannot write the file (renaming '" + temporary.filename().string() + "' over it)");
+  }
+  // Make the rename itself durable; a failure here leaves a correct file, so it is not an error.
+  const int directory_fd = ::open(directory.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (directory_fd >= 0) {
+    ::fsync(directory_fd);
+    ::close(directory_fd);
+  }
+}
+
+std::string FormatCsv(const std::vector<std::string>& names, const Eigen::MatrixXd& values) {
+  if (static_cast<Eigen::Index>(names.size()) != values.cols()) {
+    std::ostringstream message;
+    message << "FormatCsv: " << names.size() << " column names for " << values.cols()
+            << " columns of values; expected one name per column";
+    throw std::invalid_argument(message.str());
+  }
+  // Refuse names that would not read back as themselves.
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    const std::string& name = names[i];
+    const char* problem = nullptr;
+    if (name.empty()) {
+      problem = "is empty";
+    } else if (name.find(',') != std::string::npos) {
+      problem = "contains a comma";
+    } else if (name.find_first_of("\r\n") != std::string::npos) {
+      problem = "contains a line break";
+    } else if (Trim(name).size() != name.size()) {
+      problem = "has leading or trailing blanks";
+    } else if (i == 0 && name.front() == '#') {
+      problem = "starts with '#' (the header would read as a comment)";
+    } else if (std::find(names.begin(), names.begin() + static_cast<long>(i), name) !=
+               names.begin() + static_cast<long>(i)) {
+      problem = "appears twice";
+    }
+    if (problem) {
+      std::ostringstream message;
+      message << "FormatCsv: column name " << Quoted(name) << " (column " << i + 1 << ") "
+              << problem << "; expected a name that reads back unchanged";
+      throw std::invalid_argument(message.str());
+    }
+  }
+
+  std::string out;
+  out.reserve(static_cast<std::size_t>(values.size()) * 20 + 16 * names.size() + 16);
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    if (i) out.push_back(',');
+    out.append(names[i]);
+  }
+  out.push_back('\n');
+  char buffer[32];
+  for (Eigen::Index r = 0; r < values.rows(); ++r) {
+    for (Eigen::Index c = 0; c < values.cols(); ++c) {
+      if (c) out.push_back(',');
+      const double value = values(r, c);
+      if (std::isnan(value)) {
+        if (values.cols() == 1) {
+          throw std::invalid_argument("FormatCsv: row " + std::to_string(r + 1) +
+                                      " of a one-column table is NaN; its empty field would read "
+                                      "back as a blank line");
+        }
+        continue;
+      }
+      if (std::isinf(value)) {
+        std::ostringstream message;
+        message << "FormatCsv: row " << r + 1 << ", column '" << names[c] << "' is " << value
+                << "; expected a finite number or NaN (written as an empty field)";
+        throw std::invalid_argument(message.str());
+      }
+      const std::to_chars_result result = std::to_chars(buffer, buffer + sizeof buffer, value);
+      out.append(buffer, result.ptr);
+    }
+    out.push_back('\n');
+  }
+  return out;
+}
+
+void WriteCsv(const std::filesystem::path& path, const std::vector<std::string>& names,
+              const Eigen::MatrixXd& values) {
+  WriteFileAtomically(path, FormatCsv(names, values));
+}
+
+}  // namespace sysid

@@ -1,0 +1,361 @@
+#include "sysid/derivative.hpp"
+
+#include <Eigen/QR>
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace sysid {
+namespace {
+
+using Method = DerivativeOptions::Method;
+
+// Largest Savitzky-Golay degree accepted: beyond it the local fits gain nothing and lose digits.
+constexpr int kMaxOrder = 10;
+// fd4 accepts steps within this relative distance of the mean step.
+constexpr double kFd4StepTolerance = 1e-6;
+// Savitzky-Golay uses its precomputed weights when the steps agree this closely (otherwise it fits
+// each window on its own times, which is exact but slower).
+constexpr double kUniformWeightsTolerance = 1e-9;
+
+// The weights w of the derivative at z of the polynomial through (nodes[j], f_j), j < count:
+// p'(z) = Σ w_j f_j. From the Lagrange form: l_j'(z) = Σ_{k≠j} 1/(s_j − s_k) Π_{i≠j,k} (z − s_i)/(s_j − s_i).
+// For the few nodes of an end stencil (3 or 5) the O(count³) cost is nothing.
+Eigen::VectorXd InterpolantDerivativeWeights(const double* nodes, int count, double z) {
+  Eigen::VectorXd weights = Eigen::VectorXd::Zero(count);
+  for (int j = 0; j < count; ++j) {
+    for (int k = 0; k < count; ++k) {
+      if (k == j) continue;
+      double term = 1.0 / (nodes[j] - nodes[k]);
+      for (int i = 0; i < count; ++i) {
+        if (i != j && i != k) term *= (z - nodes[i]) / (nodes[j] - nodes[i]);
+      }
+      weights(j) += term;
+    }
+  }
+  return weights;
+}
+
+// The mean step of t (N ≥ 2) and the first k ≥ 1 whose step t_k − t_{k−1} differs from it by more
+// than relative_tolerance·mean, or 0 when every step is within.
+struct StepCheck {
+  double mean_step = 0.0;
+  long first_irregular = 0;
+};
+
+StepCheck CheckUniformSteps(const Eigen::VectorXd& t, double relative_tolerance) {
+  const long n = t.size();
+  StepCheck check;
+  check.mean_step = (t(n - 1) - t(0)) / static_cast<double>(n - 1);
+  for (long k = 1; k < n; ++k) {
+    if (std::abs((t(k) - t(k - 1)) - check.mean_step) > relative_tolerance * check.mean_step) {
+      check.first_irregular = k;
+      break;
+    }
+  }
+  return check;
+}
+
+const char* MethodName(Method method) {
+  switch (method) {
+    case Method::kFiniteDifference2:
+      return "fd2";
+    case Method::kFiniteDifference4:
+      return "fd4";
+    case Method::kSavitzkyGolay:
+      return "savgol";
+  }
+  return "?";
+}
+
+// Throws std::invalid_argument for mismatched sizes, too few samples, or times that do not
+// strictly increase.
+void CheckSamples(const char* caller, const Eigen::VectorXd& t, const Eigen::MatrixXd& y,
+                  const DerivativeOptions& options) {
+  std::ostringstream message;
+  message << caller << ": ";
+  if (t.size() != y.rows()) {
+    message << "t has " << t.size() << " samples but y has " << y.rows()
+            << " rows; expected one row per sample";
+    throw std::invalid_argument(message.str());
+  }
+  if (t.size() < options.MinimumSamples()) {
+    message << t.size() << " samples; " << ToString(options) << " needs at least "
+            << options.MinimumSamples();
+    throw std::invalid_argument(message.str());
+  }
+  for (long k = 0; k < t.size(); ++k) {
+    if (!std::isfinite(t(k))) {
+      message << "t(" << k << ") = " << t(k) << "; expected finite times";
+      throw std::invalid_argument(message.str());
+    }
+    if (k > 0 && !(t(k) > t(k - 1))) {
+      message << "t(" << k << ") = " << FormatDouble(t(k)) << " is not after t(" << k - 1
+              << ") = " << FormatDouble(t(k - 1)) << "; expected strictly increasing times";
+      throw std::invalid_argument(message.str());
+    }
+  }
+}
+
+// Second order: the central formula of the header inside, one-sided 3-point formulas (the
+// derivative of the parabola through the three end samples, at the end sample) at both ends.
+Eigen::MatrixXd FiniteDifference2(const Eigen::VectorXd& t, const Eigen::MatrixXd& y) {
+  const long n = t.size();
+  Eigen::MatrixXd dydt(n, y.cols());
+  for (long i = 1; i + 1 < n; ++i) {
+    const double h_minus = t(i) - t(i - 1);
+    const double h_plus = t(i + 1) - t(i);
+    const double denominator = h_plus * h_minus * (h_plus + h_minus);
+    dydt.row(i) = (h_minus * h_minus * y.row(i + 1) - h_plus * h_plus * y.row(i - 1) +
+                   (h_plus * h_plus - h_minus * h_minus) * y.row(i)) /
+                  denominator;
+  }
+  // Ends: nodes relative to the end sample, so no digits are lost to a large t.
+  for (const long first : {0L, n - 3}) {
+    const long at = first == 0 ? 0 : n - 1;
+    const double nodes[3] = {t(first) - t(at), t(first + 1) - t(at), t(first + 2) - t(at)};
+    const Eigen::VectorXd w = InterpolantDerivativeWeights(nodes, 3, 0.0);
+    dydt.row(at) = w(0) * y.row(first) + w(1) * y.row(first + 1) + w(2) * y.row(first + 2);
+  }
+  return dydt;
+}
+
+// Fourth order on a uniform grid of step h: (y_{i−2} − 8y_{i−1} + 8y_{i+1} − y_{i+2})/(12h) inside,
+// and at the two samples nearest each end the derivative of the quartic through the five end
+// samples (the one-sided 5-point formulas, also O(h⁴)).
+Eigen::MatrixXd FiniteDifference4(const Eigen::VectorXd& t, const Eigen::MatrixXd& y, double h) {
+  const long n = t.size();
+  Eigen::MatrixXd dydt(n, y.cols());
+  for (long i = 2; i + 2 < n; ++i) {
+    dydt.row(i) = (y.row(i - 2) - 8.0 * y.row(i - 1) + 8.0 * y.row(i + 1) - y.row(i + 2)) /
+                  (12.0 * h);
+  }
+  const double nodes[5] = {0.0, 1.0, 2.0, 3.0, 4.0};  // in units of h
+  for (int position = 0; position < 2; ++position) {
+    // Start: samples 0..4 evaluated at `position`; end: the mirror image, samples n−5..n−1.
+    const Eigen::VectorXd w = InterpolantDerivativeWeights(nodes, 5, position) / h;
+    Eigen::RowVectorXd start = Eigen::RowVectorXd::Zero(y.cols());
+    Eigen::RowVectorXd end = Eigen::RowVectorXd::Zero(y.cols());
+    for (int j = 0; j < 5; ++j) {
+      start += w(j) * y.row(j);
+      end -= w(j) * y.row(n - 1 - j);
+    }
+    dydt.row(position) = start;
+    dydt.row(n - 1 - position) = end;
+  }
+  return dydt;
+}
+
+// Savitzky-Golay: at each t_i, the least-squares polynomial of degree `order` through the `window`
+// samples centred on i (or the first/last `window` samples near the ends), evaluated
+// (derivative = 0) or differentiated (derivative = 1) at t_i. The fit variable is
+// s = (t − t_i)/scale so the Vandermonde matrix stays well conditioned.
+Eigen::MatrixXd SavitzkyGolay(const Eigen::VectorXd& t, const Eigen::MatrixXd& y, int window,
+                              int order, int derivative) {
+  const long n = t.size();
+  const int half = window / 2;
+  const int num_coefficients = order + 1;
+  Eigen::MatrixXd result(n, y.cols());
+  const auto window_start = [&](long i) {
+    return std::clamp<long>(i - half, 0, n - window);
+  };
+
+  const StepCheck steps = CheckUniformSteps(t, kUniformWeightsTolerance);
+  if (steps.first_irregular == 0) {
+    // Uniform: the weights depend only on where t_i sits in its window (the centre inside, the
+    // first or last `half` places near the ends), so compute the `window` weight vectors once.
+    // Column q: nodes s_j = (j − q)/half, j < window; weights = row `derivative` of pinv(V).
+    const double scale = half * steps.mean_step;
+    Eigen::MatrixXd weights(window, window);
+    Eigen::MatrixXd vandermonde(window, num_coefficients);
+    for (int q = 0; q < window; ++q) {
+      for (int j = 0; j < window; ++j) {
+        const double s = static_cast<double>(j - q) / half;
+        double power = 1.0;
+        for (int k = 0; k < num_coefficients; ++k, power *= s) vandermonde(j, k) = power;
+      }
+      const Eigen::MatrixXd pseudo_inverse =
+          vandermonde.colPivHouseholderQr().solve(Eigen::MatrixXd::Identity(window, window));
+      weights.col(q) = pseudo_inverse.row(derivative).transpose();
+    }
+    if (derivative == 1) weights /= scale;
+    for (long i = 0; i < n; ++i) {
+      const long start = window_start(i);
+      result.row(i).noalias() =
+          weights.col(i - start).transpose() * y.middleRows(start, window);
+    }
+    return result;
+  }
+
+  // Non-uniform: fit each window on its own times.
+  Eigen::MatrixXd vandermonde(window, num_coefficients);
+  for (long i = 0; i < n; ++i) {
+    const long start = window_start(i);
+    const double scale = std::max(t(i) - t(start), t(start + window - 1) - t(i));
+    for (int j = 0; j < window; ++j) {
+      const double s = (t(start + j) - t(i)) / scale;
+      double power = 1.0;
+      for (int k = 0; k < num_coefficients; ++k, power *= s) vandermonde(j, k) = power;
+    }
+    const Eigen::MatrixXd coefficients =
+        vandermonde.colPivHouseholderQr().solve(y.middleRows(start, window));
+    result.row(i) = coefficients.row(derivative);
+    if (derivative == 1) result.row(i) /= scale;
+  }
+  return result;
+}
+
+}  // namespace
+
+void DerivativeOptions::Validate() const {
+  if (method != Method::kSavitzkyGolay) return;  // window and order are Savitzky-Golay's only
+  std::ostringstream message;
+  if (window % 2 == 0) {
+    message << "DerivativeOptions::window = " << window << "; must be odd";
+  } else if (window < 3) {
+    message << "DerivativeOptions::window = " << window << "; must be >= 3";
+  } else if (order < 1) {
+    message << "DerivativeOptions::order = " << order << "; must be >= 1 for a derivative";
+  } else if (order > kMaxOrder) {
+    message << "DerivativeOptions::order = " << order << "; must be <= " << kMaxOrder;
+  } else if (window <= order) {
+    message << "DerivativeOptions::window = " << window << "; must be > order = " << order;
+  } else {
+    return;
+  }
+  throw std::invalid_argument(message.str());
+}
+
+int DerivativeOptions::MinimumSamples() const {
+  switch (method) {
+    case Method::kFiniteDifference2:
+      return 3;
+    case Method::kFiniteDifference4:
+      return 5;
+    case Method::kSavitzkyGolay:
+      return window;
+  }
+  return 3;
+}
+
+DerivativeOptions ParseDerivativeSpec(std::string_view spec) {
+  const std::string expected =
+      "--derivative '" + std::string(spec) + "': expected fd, fd2, fd4 or savgol:WINDOW:ORDER";
+  DerivativeOptions options;
+  if (spec == "fd" || spec == "fd2") {
+    options.method = Method::kFiniteDifference2;
+    return options;
+  }
+  if (spec == "fd4") {
+    options.method = Method::kFiniteDifference4;
+    return options;
+  }
+  constexpr std::string_view kPrefix = "savgol:";
+  if (spec.substr(0, kPrefix.size()) != kPrefix) throw std::invalid_argument(expected);
+  const std::string_view rest = spec.substr(kPrefix.size());
+  const std::size_t colon = rest.find(':');
+  if (colon == std::string_view::npos) throw std::invalid_argument(expected);
+  const auto parse_int = [&](std::string_view text, int& value) {
+    const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), value);
+    if (text.empty() || error != std::errc() || end != text.data() + text.size()) {
+      throw std::invalid_argument(expected + " (WINDOW and ORDER are integers)");
+    }
+  };
+  options.method = Method::kSavitzkyGolay;
+  parse_int(rest.substr(0, colon), options.window);
+  parse_int(rest.substr(colon + 1), options.order);
+  try {
+    options.Validate();
+  } catch (const std::invalid_argument& error) {
+    throw std::invalid_argument("--derivative '" + std::string(spec) + "': " + error.what());
+  }
+  return options;
+}
+
+std::string ToString(const DerivativeOptions& options) {
+  if (options.method != Method::kSavitzkyGolay) return MethodName(options.method);
+  return std::string(MethodName(options.method)) + ":" + std::to_string(options.window) + ":" +
+         std::to_string(options.order);
+}
+
+Eigen::MatrixXd Differentiate(const Eigen::VectorXd& t, const Eigen::MatrixXd& y,
+                              const DerivativeOptions& options) {
+  options.Validate();
+  CheckSamples("Differentiate", t, y, options);
+  switch (options.method) {
+    case Method::kFiniteDifference2:
+      return FiniteDifference2(t, y);
+    case Method::kFiniteDifference4: {
+      const StepCheck steps = CheckUniformSteps(t, kFd4StepTolerance);
+      if (steps.first_irregular != 0) {
+        const long k = steps.first_irregular;
+        std::ostringstream message;
+        message << "Differentiate: fd4 needs uniform sampling, but the step from t(" << k - 1
+                << ") = " << FormatDouble(t(k - 1)) << " to t(" << k
+                << ") = " << FormatDouble(t(k)) << " is " << FormatDouble(t(k) - t(k - 1))
+                << " and the mean step is " << FormatDouble(steps.mean_step)
+                << "; use fd2 or savgol on non-uniform times";
+        throw std::invalid_argument(message.str());
+      }
+      return FiniteDifference4(t, y, steps.mean_step);
+    }
+    case Method::kSavitzkyGolay:
+      return SavitzkyGolay(t, y, options.window, options.order, /*derivative=*/1);
+  }
+  return {};
+}
+
+Eigen::MatrixXd Smooth(const Eigen::VectorXd& t, const Eigen::MatrixXd& y,
+                       const DerivativeOptions& options) {
+  options.Validate();
+  if (options.method != Method::kSavitzkyGolay) return y;
+  CheckSamples("Smooth", t, y, options);
+  return SavitzkyGolay(t, y, options.window, options.order, /*derivative=*/0);
+}
+
+std::vector<Eigen::MatrixXd> StateDerivatives(const Trajectory& trajectory,
+                                              const DerivativeOptions& options) {
+  options.Validate();
+  // "path:line: " of sample k of an episode ("path: " without source lines).
+  const auto where = [&trajectory](const Episode& episode, long k) {
+    std::ostringstream text;
+    text << trajectory.source;
+    if (k >= 0 && k < static_cast<long>(episode.lines.size())) {
+      text << ':' << episode.lines[static_cast<std::size_t>(k)];
+    }
+    text << ": ";
+    return text.str();
+  };
+  std::vector<Eigen::MatrixXd> derivatives;
+  derivatives.reserve(trajectory.episodes.size());
+  for (const Episode& episode : trajectory.episodes) {
+    const long n = episode.num_samples();
+    if (n < options.MinimumSamples()) {
+      std::ostringstream message;
+      message << where(episode, 0) << "episode " << FormatDouble(episode.id) << " has " << n
+              << (n == 1 ? " sample; " : " samples; ") << ToString(options)
+              << " needs at least " << options.MinimumSamples();
+      throw std::runtime_error(message.str());
+    }
+    if (options.method == Method::kFiniteDifference4) {
+      const StepCheck steps = CheckUniformSteps(episode.t, kFd4StepTolerance);
+      if (steps.first_irregular != 0) {
+        const long k = steps.first_irregular;
+        std::ostringstream message;
+        message << where(episode, k) << "episode " << FormatDouble(episode.id)
+                << " is not uniformly sampled: the step from t = " << FormatDouble(episode.t(k - 1))
+                << " to " << FormatDouble(episode.t(k)) << " is "
+                << FormatDouble(episode.t(k) - episode.t(k - 1)) << ", the mean step "
+                << FormatDouble(steps.mean_step) << "; fd4 needs uniform sampling (use fd2 or "
+                << "savgol)";
+        throw std::runtime_error(message.str());
+      }
+    }
+    derivatives.push_back(Differentiate(episode.t, episode.x, options));
+  }
+  return derivatives;
+}
+
+}  // namespace sysid

@@ -1,0 +1,208 @@
+#include "sysid/fit.hpp"
+
+#include <algorithm>
+#include <sstream>
+#include <stdexcept>
+
+namespace sysid {
+
+namespace {
+
+constexpr long kBlockRows = 512;
+
+std::vector<std::string> Variables(const Trajectory& trajectory) {
+  std::vector<std::string> v = trajectory.state_names;
+  v.insert(v.end(), trajectory.control_names.begin(), trajectory.control_names.end());
+  return v;
+}
+
+double MedianStep(const Trajectory& trajectory) {
+  std::vector<double> steps;
+  for (const Episode& e : trajectory.episodes) {
+    for (Eigen::Index k = 1; k < e.t.size(); ++k) steps.push_back(e.t[k] - e.t[k - 1]);
+  }
+  if (steps.empty()) return 0.0;
+  std::nth_element(steps.begin(), steps.begin() + static_cast<long>(steps.size() / 2), steps.end());
+  return steps[steps.size() / 2];
+}
+
+}  // namespace
+
+void FitOptions::Validate() const {
+  stlsq.Validate();
+  if (time == TimeKind::kContinuous) derivative.Validate();
+}
+
+RegressionData BuildRegression(const Trajectory& trajectory, const FitOptions& options,
+                               const std::vector<Eigen::MatrixXd>* derivatives) {
+  options.Validate();
+  const int n = trajectory.state_dim();
+  const int m = trajectory.control_dim();
+  RegressionData data;
+  long rows = 0;
+  for (const Episode& e : trajectory.episodes) {
+    rows += options.time == TimeKind::kDiscrete ? std::max<long>(e.num_samples() - 1, 0)
+                                                : e.num_samples();
+  }
+  data.inputs.resize(rows, n + m);
+  data.targets.resize(rows, n);
+  std::vector<Eigen::MatrixXd> computed;
+  if (options.time == TimeKind::kContinuous) {
+    data.dt = MedianStep(trajectory);
+    if (derivatives == nullptr) {
+      computed = StateDerivatives(trajectory, options.derivative);
+      derivatives = &computed;
+    } else if (derivatives->size() != trajectory.episodes.size()) {
+      throw std::invalid_argument("BuildRegression: " + std::to_string(derivatives->size()) +
+                                  " derivative matrices for " +
+                                  std::to_string(trajectory.episodes.size()) + " episodes");
+    }
+  } else {
+    data.dt = UniformTimeStep(trajectory);
+  }
+  long row = 0;
+  for (std::size_t e = 0; e < trajectory.episodes.size(); ++e) {
+    const Episode& episode = trajectory.episodes[e];
+    const long count = options.time == TimeKind::kDiscrete
+                           ? std::max<long>(episode.num_samples() - 1, 0)
+                           : episode.num_samples();
+    if (count == 0) continue;
+    data.inputs.block(row, 0, count, n) = episode.x.topRows(count);
+    if (m > 0) data.inputs.block(row, n, count, m) = episode.u.topRows(count);
+    if (options.time == TimeKind::kDiscrete) {
+      data.targets.middleRows(row, count) = episode.x.bottomRows(count);
+    } else {
+      const Eigen::MatrixXd& d = (*derivatives)[e];
+      if (d.rows() != count || d.cols() != n) {
+        throw std::invalid_argument("BuildRegression: the derivatives of episode " +
+                                    std::to_string(e) + " are " + std::to_string(d.rows()) + "x" +
+                                    std::to_string(d.cols()) + "; expected " +
+                                    std::to_string(count) + "x" + std::to_string(n));
+      }
+      data.targets.middleRows(row, count) = d;
+    }
+    row += count;
+  }
+  if (rows == 0) {
+    throw std::runtime_error(trajectory.source + ": no samples to fit (" +
+                             std::string(options.time == TimeKind::kDiscrete
+                                             ? "a discrete fit needs two consecutive rows in an episode"
+                                             : "the data is empty") +
+                             ")");
+  }
+  return data;
+}
+
+Eigen::MatrixXd EvaluateLibrary(const Library& library, const std::vector<std::string>& variables,
+                                const Eigen::MatrixXd& inputs) {
+  const CompiledExpressions compiled(library.terms(), variables);
+  Eigen::MatrixXd theta;
+  compiled.EvaluateColumns(inputs, theta);
+  return theta;
+}
+
+NormalEquations AssembleNormalEquations(const Library& library,
+                                        const std::vector<std::string>& variables,
+                                        const Eigen::MatrixXd& inputs,
+                                        const Eigen::MatrixXd& targets) {
+  const CompiledExpressions compiled(library.terms(), variables);
+  NormalEquations normal;
+  normal.Reset(library.size(), static_cast<int>(targets.cols()));
+  Eigen::MatrixXd block(kBlockRows, library.size());
+  for (long begin = 0; begin < inputs.rows(); begin += kBlockRows) {
+    const long rows = std::min<long>(kBlockRows, inputs.rows() - begin);
+    compiled.EvaluateBlock(inputs, begin, rows, block.topRows(rows));
+    normal.Accumulate(block.topRows(rows), targets.middleRows(begin, rows));
+  }
+  return normal;
+}
+
+FitResult FitModel(const Trajectory& trajectory, const Library& library, const FitOptions& options,
+                   const std::vector<Eigen::MatrixXd>* derivatives) {
+  const RegressionData data = BuildRegression(trajectory, options, derivatives);
+  const std::vector<std::string> variables = Variables(trajectory);
+  const NormalEquations normal =
+      AssembleNormalEquations(library, variables, data.inputs, data.targets);
+  if (!normal.gram.allFinite()) {
+    // A term that is not finite on the data (log of a negative value, 1/0, overflow) would make
+    // the fit NaN: name the term and the first sample.
+    const Eigen::MatrixXd theta = EvaluateLibrary(library, variables, data.inputs);
+    for (int j = 0; j < library.size(); ++j) {
+      for (Eigen::Index i = 0; i < theta.rows(); ++i) {
+        if (!std::isfinite(theta(i, j))) {
+          std::ostringstream message;
+          message << trajectory.source << ": the term '" << library.terms()[j].ToString()
+                  << "' is " << theta(i, j) << " at regression sample " << i
+                  << "; every term must be finite on the data";
+          throw std::runtime_error(message.str());
+        }
+      }
+    }
+    throw std::runtime_error(trajectory.source +
+                             ": the library's Gram matrix overflowed; rescale the data");
+  }
+  StlsqResult stlsq = FitStlsq(normal, options.stlsq);
+  const std::vector<std::string> names = library.names();
+  std::vector<std::string> warnings;
+  if (stlsq.status == StlsqStatus::kRankDeficient) {
+    const std::string description = DescribeCollinearity(stlsq.conditioning, names);
+    std::ostringstream message;
+    message << "the library (" << library.size() << " terms) is rank-deficient on "
+            << trajectory.source << " (" << normal.num_samples << " samples, numerical rank "
+            << stlsq.conditioning.rank << "): " << description;
+    if (!options.allow_rank_deficient) {
+      throw std::runtime_error(message.str() +
+                               "; remove a term of each group, add more exciting data, or pass "
+                               "--allow-rank-deficient to fit anyway");
+    }
+    warnings.push_back(message.str());
+  } else if (stlsq.conditioning.condition_number > 1e5) {
+    std::ostringstream message;
+    message.precision(3);
+    message << "the library is badly conditioned on this data (condition number "
+            << stlsq.conditioning.condition_number
+            << " of the normalised columns): coefficients of nearly collinear terms are uncertain";
+    warnings.push_back(message.str());
+  }
+  if (stlsq.status == StlsqStatus::kMaxIterations) {
+    warnings.push_back("STLSQ stopped at max_iterations without a stable support");
+  }
+  FitResult result{SparseModel(options.time, data.dt, trajectory.state_names,
+                               trajectory.control_names, library, stlsq.coefficients),
+                   std::move(stlsq), normal.num_samples, Eigen::VectorXd(), std::move(warnings)};
+  result.r_squared.resize(trajectory.state_dim());
+  for (int k = 0; k < trajectory.state_dim(); ++k) {
+    const double mean = data.targets.col(k).mean();
+    const double total = (data.targets.col(k).array() - mean).square().sum();
+    result.r_squared[k] =
+        total > 0.0 ? 1.0 - result.stlsq.residual_sum_of_squares[k] / total : 1.0;
+  }
+  return result;
+}
+
+void AddDerivedColumn(Table& table, const std::string& name, const std::string& source_column,
+                      const TrajectoryColumns& layout, const DerivativeOptions& derivative) {
+  if (table.ColumnIndex(name) >= 0) {
+    throw std::runtime_error(table.source + ":1:1: --derive " + name + "=d(" + source_column +
+                             "): the table already has a column '" + name + "'");
+  }
+  const int source_index = table.RequireColumn(source_column, "the source of --derive " + name);
+  TrajectoryColumns columns;
+  columns.state = {source_column};
+  columns.time = layout.time;
+  columns.episode = layout.episode;
+  const Trajectory trajectory = MakeTrajectory(table, columns);
+  const std::vector<Eigen::MatrixXd> d = StateDerivatives(trajectory, derivative);
+  Eigen::MatrixXd values(table.values.rows(), table.values.cols() + 1);
+  values.leftCols(table.values.cols()) = table.values;
+  long row = 0;
+  for (const Eigen::MatrixXd& episode : d) {
+    values.col(values.cols() - 1).segment(row, episode.rows()) = episode.col(0);
+    row += episode.rows();
+  }
+  (void)source_index;
+  table.values = std::move(values);
+  table.names.push_back(name);
+}
+
+}  // namespace sysid

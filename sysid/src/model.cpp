@@ -1,0 +1,424 @@
+#include "sysid/model.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <stdexcept>
+
+#include "sysid/csv.hpp"
+
+namespace sysid {
+
+namespace {
+
+using nlohmann::json;
+
+constexpr const char* kFormat = "sindy-model";
+constexpr int kVersion = 1;
+const char* const kReservedKeys[] = {"format", "version", "time", "dt", "state", "control",
+                                     "terms", "coefficients"};
+
+std::vector<std::string> Concat(const std::vector<std::string>& a,
+                                const std::vector<std::string>& b) {
+  std::vector<std::string> out = a;
+  out.insert(out.end(), b.begin(), b.end());
+  return out;
+}
+
+// Scratch for one evaluation: [x, u] then the active term values. Per thread, grown once.
+std::vector<double>& Scratch(std::size_t size) {
+  thread_local std::vector<double> scratch;
+  if (scratch.size() < size) scratch.resize(size);
+  return scratch;
+}
+
+std::string FormatCoefficient(double value, int digits) {
+  std::ostringstream out;
+  out << std::setprecision(digits) << value;
+  return out.str();
+}
+
+class ModelOde final : public integrators::OdeSystem {
+ public:
+  explicit ModelOde(const SparseModel& model) : model_(model) {}
+  int state_dim() const override { return model_.state_dim(); }
+  int control_dim() const override { return model_.control_dim(); }
+  void Rhs(double, const Eigen::Ref<const Eigen::VectorXd>& x,
+           const Eigen::Ref<const Eigen::VectorXd>& u,
+           Eigen::Ref<Eigen::VectorXd> dxdt) const override {
+    model_.Evaluate(x.data(), u.data(), dxdt.data());
+  }
+  bool has_jacobian() const override { return true; }
+  void Jacobian(double, const Eigen::Ref<const Eigen::VectorXd>& x,
+                const Eigen::Ref<const Eigen::VectorXd>& u,
+                Eigen::Ref<Eigen::MatrixXd> jacobian) const override {
+    model_.Jacobian(x.data(), u.data(), jacobian);
+  }
+
+ private:
+  const SparseModel& model_;
+};
+
+class ModelMap final : public integrators::DiscreteMap {
+ public:
+  explicit ModelMap(const SparseModel& model) : model_(model) {}
+  int state_dim() const override { return model_.state_dim(); }
+  int control_dim() const override { return model_.control_dim(); }
+  void Step(long, const Eigen::Ref<const Eigen::VectorXd>& x,
+            const Eigen::Ref<const Eigen::VectorXd>& u,
+            Eigen::Ref<Eigen::VectorXd> x_next) const override {
+    model_.Evaluate(x.data(), u.data(), x_next.data());
+  }
+
+ private:
+  const SparseModel& model_;
+};
+
+[[noreturn]] void FileError(std::string_view source, const std::string& what) {
+  throw std::runtime_error(std::string(source) + ": " + what);
+}
+
+std::vector<std::string> StringList(const json& doc, const char* key, std::string_view source,
+                                    bool required) {
+  if (!doc.contains(key)) {
+    if (required) FileError(source, std::string("missing key \"") + key + "\"");
+    return {};
+  }
+  const json& value = doc.at(key);
+  if (!value.is_array()) {
+    FileError(source, std::string("\"") + key + "\" must be an array of strings");
+  }
+  std::vector<std::string> out;
+  for (std::size_t i = 0; i < value.size(); ++i) {
+    if (!value[i].is_string()) {
+      FileError(source, std::string("\"") + key + "\"[" + std::to_string(i) +
+                            "] is " + value[i].dump() + "; expected a string");
+    }
+    out.push_back(value[i].get<std::string>());
+  }
+  return out;
+}
+
+}  // namespace
+
+const char* ToString(TimeKind kind) {
+  return kind == TimeKind::kContinuous ? "continuous" : "discrete";
+}
+
+SparseModel::SparseModel(TimeKind time, double dt, std::vector<std::string> state_names,
+                         std::vector<std::string> control_names, Library library,
+                         Eigen::MatrixXd coefficients)
+    : time_(time),
+      dt_(dt),
+      state_names_(std::move(state_names)),
+      control_names_(std::move(control_names)),
+      library_(std::move(library)),
+      coefficients_(std::move(coefficients)) {
+  if (state_names_.empty()) throw std::invalid_argument("SparseModel: no state variables");
+  if (coefficients_.rows() != library_.size() ||
+      coefficients_.cols() != static_cast<Eigen::Index>(state_names_.size())) {
+    throw std::invalid_argument(
+        "SparseModel: the coefficient matrix is " + std::to_string(coefficients_.rows()) + "x" +
+        std::to_string(coefficients_.cols()) + "; expected terms x states = " +
+        std::to_string(library_.size()) + "x" + std::to_string(state_names_.size()));
+  }
+  if (!coefficients_.allFinite()) {
+    throw std::invalid_argument("SparseModel: a coefficient is not finite");
+  }
+  if (time_ == TimeKind::kDiscrete && !(dt_ > 0.0)) {
+    throw std::invalid_argument("SparseModel: a discrete model needs dt > 0 (got " +
+                                FormatDouble(dt_) + ")");
+  }
+  if (!(dt_ >= 0.0) || !std::isfinite(dt_)) {
+    throw std::invalid_argument("SparseModel: dt = " + FormatDouble(dt_) + "; must be >= 0");
+  }
+  Compile();
+}
+
+void SparseModel::Compile() {
+  const std::vector<std::string> variables = Concat(state_names_, control_names_);
+  // Every term must be over known variables, even an inactive one (the file must read back).
+  CompiledExpressions all(library_.terms(), variables);
+  active_.clear();
+  for (int j = 0; j < library_.size(); ++j) {
+    if ((coefficients_.row(j).array() != 0.0).any()) active_.push_back(j);
+  }
+  std::vector<Expression> active_terms;
+  std::vector<Expression> derivatives;
+  active_coefficients_.resize(static_cast<Eigen::Index>(active_.size()), state_dim());
+  for (std::size_t a = 0; a < active_.size(); ++a) {
+    const Expression& term = library_.terms()[static_cast<std::size_t>(active_[a])];
+    active_terms.push_back(term);
+    active_coefficients_.row(static_cast<Eigen::Index>(a)) = coefficients_.row(active_[a]);
+    for (const std::string& state : state_names_) derivatives.push_back(term.Derivative(state));
+  }
+  active_terms_ = CompiledExpressions(active_terms, variables);
+  active_derivatives_ = CompiledExpressions(derivatives, variables);
+}
+
+int SparseModel::num_nonzero() const {
+  return static_cast<int>((coefficients_.array() != 0.0).count());
+}
+
+void SparseModel::Evaluate(const double* x, const double* u, double* out) const {
+  const int n = state_dim();
+  const int m = control_dim();
+  const std::size_t a = active_.size();
+  std::vector<double>& scratch = Scratch(static_cast<std::size_t>(n + m) + a);
+  double* point = scratch.data();
+  double* values = point + n + m;
+  for (int i = 0; i < n; ++i) point[i] = x[i];
+  for (int i = 0; i < m; ++i) point[n + i] = u[i];
+  active_terms_.EvaluatePoint(point, values);
+  // out_k = Σ_a θ_a ξ_ak, summed in term order (the same order as EvaluateRows).
+  for (int k = 0; k < n; ++k) {
+    double sum = 0.0;
+    for (std::size_t i = 0; i < a; ++i) {
+      sum += values[i] * active_coefficients_(static_cast<Eigen::Index>(i), k);
+    }
+    out[k] = sum;
+  }
+}
+
+Eigen::MatrixXd SparseModel::EvaluateRows(const Eigen::MatrixXd& x, const Eigen::MatrixXd& u) const {
+  if (x.cols() != state_dim() || u.cols() != control_dim() || u.rows() != x.rows()) {
+    throw std::invalid_argument("SparseModel::EvaluateRows: got states " +
+                                std::to_string(x.rows()) + "x" + std::to_string(x.cols()) +
+                                " and controls " + std::to_string(u.rows()) + "x" +
+                                std::to_string(u.cols()) + "; expected N x " +
+                                std::to_string(state_dim()) + " and N x " +
+                                std::to_string(control_dim()));
+  }
+  Eigen::MatrixXd out(x.rows(), state_dim());
+  std::vector<double> xi(static_cast<std::size_t>(state_dim()));
+  Eigen::VectorXd xrow(state_dim());
+  Eigen::VectorXd urow(control_dim());
+  for (Eigen::Index r = 0; r < x.rows(); ++r) {
+    xrow = x.row(r).transpose();
+    urow = u.row(r).transpose();
+    Evaluate(xrow.data(), urow.data(), xi.data());
+    for (int k = 0; k < state_dim(); ++k) out(r, k) = xi[static_cast<std::size_t>(k)];
+  }
+  return out;
+}
+
+void SparseModel::Jacobian(const double* x, const double* u, Eigen::Ref<Eigen::MatrixXd> out) const {
+  const int n = state_dim();
+  const int m = control_dim();
+  const std::size_t a = active_.size();
+  std::vector<double>& scratch = Scratch(static_cast<std::size_t>(n + m) + a * n);
+  double* point = scratch.data();
+  double* values = point + n + m;
+  for (int i = 0; i < n; ++i) point[i] = x[i];
+  for (int i = 0; i < m; ++i) point[n + i] = u[i];
+  active_derivatives_.EvaluatePoint(point, values);
+  out.setZero();
+  // ∂f_i/∂x_k = Σ_a ξ_ai ∂θ_a/∂x_k
+  for (std::size_t t = 0; t < a; ++t) {
+    for (int k = 0; k < n; ++k) {
+      const double d = values[t * static_cast<std::size_t>(n) + static_cast<std::size_t>(k)];
+      if (d == 0.0) continue;
+      for (int i = 0; i < n; ++i) out(i, k) += active_coefficients_(static_cast<Eigen::Index>(t), i) * d;
+    }
+  }
+}
+
+std::string SparseModel::Equations(int significant_digits) const {
+  std::ostringstream out;
+  for (int k = 0; k < state_dim(); ++k) {
+    out << state_names_[static_cast<std::size_t>(k)]
+        << (time_ == TimeKind::kContinuous ? "' = " : "[k+1] = ");
+    bool first = true;
+    for (int j = 0; j < library_.size(); ++j) {
+      const double c = coefficients_(j, k);
+      if (c == 0.0) continue;
+      const std::string term = library_.terms()[static_cast<std::size_t>(j)].ToString();
+      const bool is_one = term == "1";
+      const std::string magnitude = FormatCoefficient(std::abs(c), significant_digits);
+      if (first) {
+        out << (c < 0 ? "-" : "");
+      } else {
+        out << (c < 0 ? " - " : " + ");
+      }
+      if (is_one) {
+        out << magnitude;
+      } else if (magnitude == "1") {
+        out << term;
+      } else {
+        out << magnitude << ' ' << term;
+      }
+      first = false;
+    }
+    if (first) out << '0';
+    out << '\n';
+  }
+  return out.str();
+}
+
+integrators::SimulationResult SparseModel::Simulate(const Eigen::VectorXd& x0,
+                                                    const Eigen::VectorXd& times,
+                                                    const Eigen::MatrixXd& controls,
+                                                    const integrators::CvodeOptions& options) const {
+  if (x0.size() != state_dim()) {
+    throw std::invalid_argument("SparseModel::Simulate: x0 has " + std::to_string(x0.size()) +
+                                " entries; the model has " + std::to_string(state_dim()) +
+                                " states");
+  }
+  if (time_ == TimeKind::kContinuous) {
+    const ModelOde ode(*this);
+    return integrators::CvodeIntegrator(options).Integrate(ode, x0, times, controls);
+  }
+  const long steps = static_cast<long>(times.size()) - 1;
+  if (steps < 0) throw std::invalid_argument("SparseModel::Simulate: no sample times");
+  const ModelMap map(*this);
+  integrators::SimulationResult result = integrators::IterateMap(map, x0, controls, steps, dt_);
+  result.times.array() += times[0];
+  result.time_reached += times[0];
+  return result;
+}
+
+std::unique_ptr<integrators::OdeSystem> SparseModel::AsOde() const {
+  return std::make_unique<ModelOde>(*this);
+}
+
+std::string SparseModel::ToJson(std::string_view extra_json) const {
+  json doc = json::object();
+  doc["format"] = kFormat;
+  doc["version"] = kVersion;
+  doc["time"] = ToString(time_);
+  doc["dt"] = dt_;
+  doc["state"] = state_names_;
+  doc["control"] = control_names_;
+  doc["terms"] = library_.names();
+  json rows = json::array();
+  for (int k = 0; k < state_dim(); ++k) {
+    json row = json::array();
+    for (int j = 0; j < library_.size(); ++j) row.push_back(coefficients_(j, k));
+    rows.push_back(row);
+  }
+  doc["coefficients"] = rows;
+  json extra = json::parse(extra_json.begin(), extra_json.end());
+  if (!extra.is_object()) throw std::invalid_argument("SparseModel::ToJson: extra is not an object");
+  for (const char* key : kReservedKeys) {
+    if (extra.contains(key)) {
+      throw std::invalid_argument(std::string("SparseModel::ToJson: extra key \"") + key +
+                                  "\" is reserved");
+    }
+  }
+  for (auto it = extra.begin(); it != extra.end(); ++it) doc[it.key()] = it.value();
+  return doc.dump(2) + "\n";
+}
+
+SparseModel SparseModel::FromJson(std::string_view text, std::string_view source) {
+  json doc;
+  try {
+    doc = json::parse(text.begin(), text.end());
+  } catch (const json::parse_error& e) {
+    // nlohmann reports the byte offset; turn it into line:column.
+    const std::size_t offset = std::min<std::size_t>(e.byte == 0 ? 0 : e.byte - 1, text.size());
+    long line = 1;
+    long column = 1;
+    for (std::size_t i = 0; i < offset; ++i) {
+      if (text[i] == '\n') {
+        ++line;
+        column = 1;
+      } else {
+        ++column;
+      }
+    }
+    std::string what = e.what();
+    const std::size_t colon = what.find("parse error");
+    throw std::runtime_error(std::string(source) + ":" + std::to_string(line) + ":" +
+                             std::to_string(column) + ": not a JSON model file (" +
+                             (colon == std::string::npos ? what : what.substr(colon)) + ")");
+  }
+  if (!doc.is_object()) FileError(source, "the model file must hold a JSON object");
+  if (!doc.contains("format") || !doc["format"].is_string() || doc["format"] != kFormat) {
+    FileError(source, std::string("\"format\" is ") +
+                          (doc.contains("format") ? doc["format"].dump() : "missing") +
+                          "; expected \"" + kFormat + "\"");
+  }
+  if (!doc.contains("version") || !doc["version"].is_number_integer() ||
+      doc["version"].get<long>() != kVersion) {
+    FileError(source, std::string("\"version\" is ") +
+                          (doc.contains("version") ? doc["version"].dump() : "missing") +
+                          "; this build reads version " + std::to_string(kVersion));
+  }
+  if (!doc.contains("time") || !doc["time"].is_string() ||
+      (doc["time"] != "continuous" && doc["time"] != "discrete")) {
+    FileError(source, std::string("\"time\" is ") +
+                          (doc.contains("time") ? doc["time"].dump() : "missing") +
+                          "; expected \"continuous\" or \"discrete\"");
+  }
+  const TimeKind time = doc["time"] == "continuous" ? TimeKind::kContinuous : TimeKind::kDiscrete;
+  double dt = 0.0;
+  if (doc.contains("dt")) {
+    if (!doc["dt"].is_number()) FileError(source, "\"dt\" is " + doc["dt"].dump() + "; expected a number");
+    dt = doc["dt"].get<double>();
+  }
+  const std::vector<std::string> states = StringList(doc, "state", source, true);
+  const std::vector<std::string> controls = StringList(doc, "control", source, false);
+  const std::vector<std::string> term_texts = StringList(doc, "terms", source, true);
+  std::vector<Expression> terms;
+  for (std::size_t j = 0; j < term_texts.size(); ++j) {
+    try {
+      terms.push_back(Expression::Parse(term_texts[j]));
+    } catch (const std::invalid_argument& e) {
+      FileError(source, "\"terms\"[" + std::to_string(j) + "]: " + e.what());
+    }
+  }
+  if (!doc.contains("coefficients") || !doc["coefficients"].is_array()) {
+    FileError(source, "missing key \"coefficients\" (an array with one row per state)");
+  }
+  const json& rows = doc["coefficients"];
+  if (rows.size() != states.size()) {
+    FileError(source, "\"coefficients\" has " + std::to_string(rows.size()) +
+                          " rows; expected one per state (" + std::to_string(states.size()) + ")");
+  }
+  Eigen::MatrixXd xi(static_cast<Eigen::Index>(terms.size()),
+                     static_cast<Eigen::Index>(states.size()));
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    if (!rows[k].is_array() || rows[k].size() != terms.size()) {
+      FileError(source, "\"coefficients\"[" + std::to_string(k) + "] has " +
+                            (rows[k].is_array() ? std::to_string(rows[k].size()) : "no") +
+                            " entries; expected one per term (" + std::to_string(terms.size()) +
+                            ")");
+    }
+    for (std::size_t j = 0; j < terms.size(); ++j) {
+      if (!rows[k][j].is_number()) {
+        FileError(source, "\"coefficients\"[" + std::to_string(k) + "][" + std::to_string(j) +
+                              "] is " + rows[k][j].dump() + "; expected a number");
+      }
+      xi(static_cast<Eigen::Index>(j), static_cast<Eigen::Index>(k)) = rows[k][j].get<double>();
+    }
+  }
+  json extra = json::object();
+  for (auto it = doc.begin(); it != doc.end(); ++it) {
+    bool reserved = false;
+    for (const char* key : kReservedKeys) reserved = reserved || it.key() == key;
+    if (!reserved) extra[it.key()] = it.value();
+  }
+  try {
+    SparseModel model(time, dt, states, controls, Library(std::move(terms)), xi);
+    model.metadata_json_ = extra.dump();
+    return model;
+  } catch (const std::invalid_argument& e) {
+    FileError(source, e.what());
+  }
+}
+
+void SparseModel::Save(const std::filesystem::path& path, std::string_view extra_json) const {
+  WriteFileAtomically(path, ToJson(extra_json));
+}
+
+SparseModel SparseModel::Load(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path.string() + ": cannot open the model file");
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return FromJson(buffer.str(), path.string());
+}
+
+}  // namespace sysid

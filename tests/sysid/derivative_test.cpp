@@ -1,0 +1,379 @@
+// Tests for sysid/derivative.hpp: finite differences and Savitzky-Golay against closed forms,
+// their orders of convergence, exactness on polynomials (ends included), and episode boundaries.
+
+#include "sysid/derivative.hpp"
+
+#include <boost/test/unit_test.hpp>
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <stdexcept>
+#include <string>
+
+#include "test_util.hpp"
+
+namespace {
+
+using sysid::DerivativeOptions;
+using Method = sysid::DerivativeOptions::Method;
+using test_util::MessageContains;
+
+DerivativeOptions Fd2() { return {}; }
+
+DerivativeOptions Fd4() {
+  DerivativeOptions options;
+  options.method = Method::kFiniteDifference4;
+  return options;
+}
+
+DerivativeOptions SavGol(int window, int order) {
+  DerivativeOptions options;
+  options.method = Method::kSavitzkyGolay;
+  options.window = window;
+  options.order = order;
+  return options;
+}
+
+Eigen::VectorXd UniformTimes(long n, double h, double t0 = 0.0) {
+  Eigen::VectorXd t(n);
+  for (long k = 0; k < n; ++k) t(k) = t0 + static_cast<double>(k) * h;
+  return t;
+}
+
+// Steps drawn from [0.5 h, 1.5 h] with a fixed seed.
+Eigen::VectorXd NonUniformTimes(long n, double h, unsigned seed) {
+  std::mt19937 generator(seed);
+  std::uniform_real_distribution<double> factor(0.5, 1.5);
+  Eigen::VectorXd t(n);
+  t(0) = 0.3;
+  for (long k = 1; k < n; ++k) t(k) = t(k - 1) + h * factor(generator);
+  return t;
+}
+
+double MaxStep(const Eigen::VectorXd& t) {
+  return (t.tail(t.size() - 1) - t.head(t.size() - 1)).maxCoeff();
+}
+
+// Max |d/dt sin(t) estimate − cos(t)| on n uniform samples of step h from 0.
+double MaxSinDerivativeError(const DerivativeOptions& options, long n, double h) {
+  const Eigen::VectorXd t = UniformTimes(n, h);
+  const Eigen::MatrixXd derivative = sysid::Differentiate(t, t.array().sin().matrix(), options);
+  return (derivative.col(0) - t.array().cos().matrix()).cwiseAbs().maxCoeff();
+}
+
+// y = p(t) and dy/dt = p'(t) for p(t) = Σ c_k (t − 0.7)^k (shifted so no term vanishes at 0).
+struct Polynomial {
+  std::vector<double> coefficients;
+  double Value(double t) const {
+    double value = 0.0;
+    for (std::size_t k = coefficients.size(); k-- > 0;) value = value * (t - 0.7) + coefficients[k];
+    return value;
+  }
+  double Derivative(double t) const {
+    double value = 0.0;
+    for (std::size_t k = coefficients.size(); k-- > 1;) {
+      value = value * (t - 0.7) + static_cast<double>(k) * coefficients[k];
+    }
+    return value;
+  }
+};
+
+// Max |estimate − exact| of the derivative (derivative = true) or the smoothed value of p at t.
+double MaxPolynomialError(const Polynomial& p, const Eigen::VectorXd& t,
+                          const DerivativeOptions& options, bool derivative = true) {
+  Eigen::MatrixXd y(t.size(), 1);
+  for (long k = 0; k < t.size(); ++k) y(k, 0) = p.Value(t(k));
+  const Eigen::MatrixXd estimate =
+      derivative ? sysid::Differentiate(t, y, options) : sysid::Smooth(t, y, options);
+  double error = 0.0;
+  for (long k = 0; k < t.size(); ++k) {
+    const double exact = derivative ? p.Derivative(t(k)) : p.Value(t(k));
+    error = std::max(error, std::abs(estimate(k, 0) - exact));
+  }
+  return error;
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(derivative)
+
+BOOST_AUTO_TEST_CASE(validate_names_the_field_and_the_rule) {
+  BOOST_CHECK_NO_THROW(SavGol(9, 3).Validate());
+  BOOST_CHECK_EXCEPTION(SavGol(8, 3).Validate(), std::invalid_argument,
+                        MessageContains("DerivativeOptions::window = 8; must be odd"));
+  BOOST_CHECK_EXCEPTION(SavGol(1, 3).Validate(), std::invalid_argument,
+                        MessageContains("DerivativeOptions::window = 1; must be >= 3"));
+  BOOST_CHECK_EXCEPTION(SavGol(9, 0).Validate(), std::invalid_argument,
+                        MessageContains("DerivativeOptions::order = 0; must be >= 1"));
+  BOOST_CHECK_EXCEPTION(SavGol(31, 11).Validate(), std::invalid_argument,
+                        MessageContains("DerivativeOptions::order = 11; must be <= 10"));
+  BOOST_CHECK_EXCEPTION(SavGol(3, 3).Validate(), std::invalid_argument,
+                        MessageContains("DerivativeOptions::window = 3; must be > order = 3"));
+  // Window and order belong to Savitzky-Golay; the finite differences ignore them.
+  DerivativeOptions fd = Fd2();
+  fd.window = 8;
+  BOOST_CHECK_NO_THROW(fd.Validate());
+  BOOST_TEST(Fd2().MinimumSamples() == 3);
+  BOOST_TEST(Fd4().MinimumSamples() == 5);
+  BOOST_TEST(SavGol(11, 3).MinimumSamples() == 11);
+}
+
+BOOST_AUTO_TEST_CASE(parses_and_prints_the_cli_spec) {
+  BOOST_TEST((sysid::ParseDerivativeSpec("fd").method == Method::kFiniteDifference2));
+  BOOST_TEST((sysid::ParseDerivativeSpec("fd2").method == Method::kFiniteDifference2));
+  BOOST_TEST((sysid::ParseDerivativeSpec("fd4").method == Method::kFiniteDifference4));
+  const DerivativeOptions savgol = sysid::ParseDerivativeSpec("savgol:11:4");
+  BOOST_TEST((savgol.method == Method::kSavitzkyGolay));
+  BOOST_TEST(savgol.window == 11);
+  BOOST_TEST(savgol.order == 4);
+  for (const std::string spec : {"fd2", "fd4", "savgol:11:4"}) {
+    BOOST_TEST(sysid::ToString(sysid::ParseDerivativeSpec(spec)) == spec);
+  }
+  for (const std::string spec : {"", "fd3", "savgol", "savgol:9", "savgol:a:3", "savgol:9:3x",
+                                 "savgol:9:3:1", "spline"}) {
+    BOOST_TEST_CONTEXT("spec '" << spec << "'") {
+      BOOST_CHECK_EXCEPTION(sysid::ParseDerivativeSpec(spec), std::invalid_argument,
+                            MessageContains("--derivative '" + spec +
+                                            "': expected fd, fd2, fd4 or savgol:WINDOW:ORDER"));
+    }
+  }
+  BOOST_CHECK_EXCEPTION(
+      sysid::ParseDerivativeSpec("savgol:8:3"), std::invalid_argument,
+      MessageContains("--derivative 'savgol:8:3': DerivativeOptions::window = 8; must be odd"));
+}
+
+BOOST_AUTO_TEST_CASE(fd2_matches_cos_for_sin_on_uniform_and_non_uniform_times) {
+  // Taylor: the central formula errs by h₊h₋/6·|y'''| and the one-sided end formula by
+  // h₁(h₁+h₂)/6·|y'''|, both ≤ h_max²/3 for |y'''| ≤ 1.
+  const Eigen::VectorXd uniform = UniformTimes(201, 2.0 * std::numbers::pi / 200);
+  const Eigen::VectorXd non_uniform = NonUniformTimes(201, 2.0 * std::numbers::pi / 200, 11);
+  for (const Eigen::VectorXd& t : {uniform, non_uniform}) {
+    const Eigen::MatrixXd derivative = sysid::Differentiate(t, t.array().sin().matrix(), Fd2());
+    const double error = (derivative.col(0) - t.array().cos().matrix()).cwiseAbs().maxCoeff();
+    const double h = MaxStep(t);
+    BOOST_TEST(error <= h * h / 3.0);
+    BOOST_TEST(error > 0.0);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(fd2_converges_at_second_order_and_fd4_at_fourth) {
+  // Halving h divides an O(h^p) error by 2^p; ends included, since the maximum is taken over
+  // every sample. The ranges allow for the O(h^(p+1)) terms at these step sizes.
+  const double fd2_ratio =
+      MaxSinDerivativeError(Fd2(), 101, 0.02) / MaxSinDerivativeError(Fd2(), 201, 0.01);
+  BOOST_TEST(fd2_ratio > 3.8);
+  BOOST_TEST(fd2_ratio < 4.2);
+  const double fd4_ratio =
+      MaxSinDerivativeError(Fd4(), 51, 0.04) / MaxSinDerivativeError(Fd4(), 101, 0.02);
+  BOOST_TEST(fd4_ratio > 15.0);
+  BOOST_TEST(fd4_ratio < 17.0);
+  // And fd4 beats fd2 at the same step by orders of magnitude.
+  BOOST_TEST(MaxSinDerivativeError(Fd4(), 101, 0.02) < 1e-3 * MaxSinDerivativeError(Fd2(), 101, 0.02));
+}
+
+BOOST_AUTO_TEST_CASE(fd2_converges_at_second_order_on_non_uniform_times) {
+  // The same random step pattern at half the size: every step halves, so the error quarters.
+  std::mt19937 generator(5);
+  std::uniform_real_distribution<double> factor(0.5, 1.5);
+  std::vector<double> steps(100);
+  for (double& step : steps) step = factor(generator);
+  double errors[2];
+  for (int level = 0; level < 2; ++level) {
+    const double h = 0.02 / (1 << level);
+    Eigen::VectorXd t(101);
+    t(0) = 0.0;
+    for (long k = 1; k <= 100; ++k) t(k) = t(k - 1) + h * steps[k - 1];
+    const Eigen::MatrixXd derivative = sysid::Differentiate(t, t.array().sin().matrix(), Fd2());
+    errors[level] = (derivative.col(0) - t.array().cos().matrix()).cwiseAbs().maxCoeff();
+  }
+  BOOST_TEST(errors[0] / errors[1] > 3.6);
+  BOOST_TEST(errors[0] / errors[1] < 4.4);
+}
+
+BOOST_AUTO_TEST_CASE(stencils_are_exact_for_polynomials_of_their_order_up_to_the_ends) {
+  // Tolerance: rounding only; the values are O(10) and the steps 0.1, so ~1e-14/0.1 per term.
+  const Polynomial quadratic{{1.5, -2.0, 3.0}};
+  const Polynomial quartic{{1.0, 2.0, -1.0, 0.5, 0.25}};
+  const Eigen::VectorXd uniform = UniformTimes(20, 0.1);
+  const Eigen::VectorXd non_uniform = NonUniformTimes(20, 0.1, 3);
+  // fd2: second order, so exact for quadratics, on any spacing, one-sided ends included.
+  BOOST_TEST(MaxPolynomialError(quadratic, uniform, Fd2()) < 1e-11);
+  BOOST_TEST(MaxPolynomialError(quadratic, non_uniform, Fd2()) < 1e-11);
+  BOOST_TEST(MaxPolynomialError(Polynomial{{0.0, 0.0, 0.0, 1.0}}, uniform, Fd2()) > 1e-3);
+  // fd4: fourth order, exact for quartics, including the 5-point one-sided ends.
+  BOOST_TEST(MaxPolynomialError(quartic, uniform, Fd4()) < 1e-11);
+  BOOST_TEST(MaxPolynomialError(Polynomial{{0.0, 0.0, 0.0, 0.0, 0.0, 1.0}}, uniform, Fd4()) >
+             1e-6);
+}
+
+BOOST_AUTO_TEST_CASE(savitzky_golay_is_exact_for_polynomials_up_to_its_order) {
+  // A least-squares fit of degree `order` reproduces any polynomial of that degree, so both the
+  // derivative and the smoothed value are exact, in the shifted windows at the ends too.
+  // Tolerance: rounding in the local QR fits of O(10) values.
+  const Eigen::VectorXd uniform = UniformTimes(40, 0.05);
+  const Eigen::VectorXd non_uniform = NonUniformTimes(40, 0.05, 17);
+  const Polynomial cubic{{2.0, -1.0, 3.0, -4.0}};
+  const Polynomial quartic{{2.0, -1.0, 3.0, -4.0, 5.0}};
+  const Polynomial sextic{{1.0, 0.5, -2.0, 1.0, 3.0, -1.0, 2.0}};
+  for (const Eigen::VectorXd& t : {uniform, non_uniform}) {
+    BOOST_TEST(MaxPolynomialError(cubic, t, SavGol(9, 3)) < 1e-9);
+    BOOST_TEST(MaxPolynomialError(cubic, t, SavGol(9, 3), /*derivative=*/false) < 1e-10);
+    BOOST_TEST(MaxPolynomialError(quartic, t, SavGol(11, 4)) < 1e-9);
+    BOOST_TEST(MaxPolynomialError(sextic, t, SavGol(15, 6)) < 1e-8);
+    BOOST_TEST(MaxPolynomialError(Polynomial{{0.0, 1.0, 1.0}}, t, SavGol(3, 2)) < 1e-10);
+    // One degree more is not reproduced (the fit really is of degree `order`).
+    BOOST_TEST(MaxPolynomialError(quartic, t, SavGol(9, 3)) > 1e-4);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(savitzky_golay_uniform_weights_agree_with_per_window_fits) {
+  // Times jittered by 1e-10 (1e-8 of a step) take the per-window path; on the same samples the
+  // result must agree with the precomputed-weights path to within what the jitter itself moves:
+  // about |y'|·1e-10 in value and that over a step (0.01) in slope, i.e. relative to the signal
+  // (|y'| ≤ 2|y| here) ~2e-10 and ~2e-8, allowed up to 5e-10 and 2e-8; rounding is far below.
+  const Eigen::VectorXd uniform = UniformTimes(300, 0.01);
+  Eigen::VectorXd jittered = uniform;
+  for (long k = 1; k < jittered.size(); k += 2) jittered(k) += 1e-10;
+  Eigen::MatrixXd y(300, 2);
+  y.col(0) = uniform.array().sin();
+  y.col(1) = (2.0 * uniform.array()).exp();
+  for (const DerivativeOptions& options : {SavGol(11, 3), SavGol(21, 5)}) {
+    const Eigen::MatrixXd a = sysid::Differentiate(uniform, y, options);
+    const Eigen::MatrixXd b = sysid::Differentiate(jittered, y, options);
+    BOOST_TEST(((a - b).array() / (1.0 + a.array().abs())).abs().maxCoeff() < 2e-8);
+    const Eigen::MatrixXd smooth_a = sysid::Smooth(uniform, y, options);
+    const Eigen::MatrixXd smooth_b = sysid::Smooth(jittered, y, options);
+    BOOST_TEST(((smooth_a - smooth_b).array() / (1.0 + smooth_a.array().abs())).abs().maxCoeff() <
+               5e-10);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(savitzky_golay_reduces_the_error_of_fd2_on_noisy_data) {
+  // sin(t) + white noise (σ = 1e-3) at h = 0.01: fd2 amplifies the noise by ~1/(√2 h) ≈ 70,
+  // a 31-sample cubic fit averages it away. Require a fivefold smaller RMS error.
+  const Eigen::VectorXd t = UniformTimes(629, 0.01);
+  std::mt19937 generator(42);
+  std::normal_distribution<double> noise(0.0, 1e-3);
+  Eigen::MatrixXd y(t.size(), 1);
+  for (long k = 0; k < t.size(); ++k) y(k, 0) = std::sin(t(k)) + noise(generator);
+  const Eigen::VectorXd exact = t.array().cos();
+  const auto rms = [&exact](const Eigen::MatrixXd& estimate) {
+    return std::sqrt((estimate.col(0) - exact).squaredNorm() / static_cast<double>(exact.size()));
+  };
+  const double fd2_error = rms(sysid::Differentiate(t, y, Fd2()));
+  const double savgol_error = rms(sysid::Differentiate(t, y, SavGol(31, 3)));
+  BOOST_TEST(fd2_error > 0.03);  // the noise dominates fd2
+  BOOST_TEST(savgol_error < 0.2 * fd2_error);
+  // The smoothed values are closer to sin(t) than the noisy samples.
+  const Eigen::MatrixXd smooth = sysid::Smooth(t, y, SavGol(31, 3));
+  const Eigen::VectorXd truth = t.array().sin();
+  BOOST_TEST((smooth.col(0) - truth).norm() < 0.5 * (y.col(0) - truth).norm());
+}
+
+BOOST_AUTO_TEST_CASE(smooth_returns_the_data_unchanged_for_finite_differences) {
+  const Eigen::VectorXd t = UniformTimes(5, 0.1);
+  Eigen::MatrixXd y(5, 2);
+  y << 0.3, -1.0, 2.0, 0.5, -0.7, 4.0, 1.1, 1.2, 9.0, -3.0;
+  BOOST_TEST((sysid::Smooth(t, y, Fd2()) - y).norm() == 0.0);
+}
+
+BOOST_AUTO_TEST_CASE(differentiate_rejects_bad_samples) {
+  const Eigen::VectorXd t = UniformTimes(4, 0.1);
+  BOOST_CHECK_EXCEPTION(sysid::Differentiate(t, Eigen::MatrixXd::Zero(3, 1), Fd2()),
+                        std::invalid_argument,
+                        MessageContains("Differentiate: t has 4 samples but y has 3 rows"));
+  BOOST_CHECK_EXCEPTION(sysid::Differentiate(t, Eigen::MatrixXd::Zero(4, 1), Fd4()),
+                        std::invalid_argument,
+                        MessageContains("Differentiate: 4 samples; fd4 needs at least 5"));
+  BOOST_CHECK_EXCEPTION(sysid::Differentiate(t, Eigen::MatrixXd::Zero(4, 1), SavGol(5, 2)),
+                        std::invalid_argument,
+                        MessageContains("Differentiate: 4 samples; savgol:5:2 needs at least 5"));
+  Eigen::VectorXd repeated = t;
+  repeated(2) = repeated(1);
+  BOOST_CHECK_EXCEPTION(sysid::Differentiate(repeated, Eigen::MatrixXd::Zero(4, 1), Fd2()),
+                        std::invalid_argument,
+                        MessageContains("Differentiate: t(2) = 0.1 is not after t(1) = 0.1"));
+  Eigen::VectorXd irregular = UniformTimes(6, 0.1);
+  irregular(4) = 0.41;
+  BOOST_CHECK_EXCEPTION(sysid::Differentiate(irregular, Eigen::MatrixXd::Zero(6, 1), Fd4()),
+                        std::invalid_argument,
+                        MessageContains("Differentiate: fd4 needs uniform sampling, but the step "
+                                        "from t(3) = 0.30000000000000004 to t(4) = 0.41"));
+  BOOST_CHECK_EXCEPTION(sysid::Differentiate(t, Eigen::MatrixXd::Zero(4, 1), SavGol(4, 2)),
+                        std::invalid_argument,
+                        MessageContains("DerivativeOptions::window = 4; must be odd"));
+}
+
+BOOST_AUTO_TEST_CASE(episodes_never_share_a_stencil) {
+  // Episode 0: x = t², y = t³ on t = 0..0.9; episode 1 continues in time but jumps to x = 7 − 3t,
+  // y = 2t (values far from episode 0's). Each method is exact on each episode's own polynomial, so
+  // any leak across the boundary would show as an error at the boundary samples.
+  std::string csv = "episode,t,x,y\n";
+  for (int k = 0; k < 20; ++k) {
+    const int episode = k < 10 ? 0 : 1;
+    const double t = 0.1 * k;
+    const double x = episode == 0 ? t * t : 7.0 - 3.0 * t;
+    const double y = episode == 0 ? t * t * t : 2.0 * t;
+    csv += std::to_string(episode) + "," + sysid::FormatDouble(t) + "," + sysid::FormatDouble(x) +
+           "," + sysid::FormatDouble(y) + "\n";
+  }
+  sysid::TrajectoryColumns columns;
+  columns.state = {"x", "y"};
+  const sysid::Trajectory trajectory =
+      sysid::MakeTrajectory(sysid::ParseCsv(csv, "data.csv"), columns);
+  BOOST_REQUIRE(trajectory.episodes.size() == 2u);
+  const auto exact = [](int episode, double t) {
+    return episode == 0 ? Eigen::RowVector2d(2.0 * t, 3.0 * t * t) : Eigen::RowVector2d(-3.0, 2.0);
+  };
+  // fd2 is exact for x (quadratic) only, so compare x alone for it; fd4 and savgol:5:3 for both.
+  for (const DerivativeOptions& options : {Fd2(), Fd4(), SavGol(5, 3)}) {
+    BOOST_TEST_CONTEXT("method " << sysid::ToString(options)) {
+      const std::vector<Eigen::MatrixXd> derivatives =
+          sysid::StateDerivatives(trajectory, options);
+      BOOST_REQUIRE(derivatives.size() == 2u);
+      for (int e = 0; e < 2; ++e) {
+        const sysid::Episode& episode = trajectory.episodes[e];
+        BOOST_REQUIRE(derivatives[e].rows() == 10);
+        for (long k = 0; k < 10; ++k) {
+          const Eigen::RowVector2d expected = exact(e, episode.t(k));
+          BOOST_TEST(std::abs(derivatives[e](k, 0) - expected(0)) < 1e-10);
+          if (options.method != Method::kFiniteDifference2) {
+            BOOST_TEST(std::abs(derivatives[e](k, 1) - expected(1)) < 1e-9);
+          }
+        }
+      }
+    }
+  }
+  // The check is sharp: differentiating across the boundary gives a large error there.
+  const Eigen::MatrixXd stacked =
+      sysid::Differentiate(UniformTimes(20, 0.1), trajectory.StackedStates(), Fd2());
+  BOOST_TEST(std::abs(stacked(9, 0) - 2.0 * 0.9) > 1.0);
+}
+
+BOOST_AUTO_TEST_CASE(state_derivatives_name_the_short_episode_and_its_line) {
+  const std::string csv =
+      "episode,t,x\n"
+      "0,0,0\n0,1,1\n0,2,4\n0,3,9\n0,4,16\n"
+      "# second episode\n"
+      "1,0,0\n1,1,1\n1,2,2\n";
+  sysid::TrajectoryColumns columns;
+  columns.state = {"x"};
+  const sysid::Trajectory trajectory =
+      sysid::MakeTrajectory(sysid::ParseCsv(csv, "data.csv"), columns);
+  BOOST_CHECK_NO_THROW(sysid::StateDerivatives(trajectory, Fd2()));
+  BOOST_CHECK_EXCEPTION(sysid::StateDerivatives(trajectory, SavGol(5, 2)), std::runtime_error,
+                        MessageContains("data.csv:8: episode 1 has 3 samples; savgol:5:2 needs at "
+                                        "least 5"));
+  BOOST_CHECK_EXCEPTION(sysid::StateDerivatives(trajectory, Fd4()), std::runtime_error,
+                        MessageContains("data.csv:8: episode 1 has 3 samples; fd4 needs at least "
+                                        "5"));
+  const std::string irregular = "t,x\n0,0\n1,1\n2,2\n3.5,3\n4,4\n";
+  const sysid::Trajectory uneven =
+      sysid::MakeTrajectory(sysid::ParseCsv(irregular, "data.csv"), columns);
+  BOOST_CHECK_EXCEPTION(sysid::StateDerivatives(uneven, Fd4()), std::runtime_error,
+                        MessageContains("data.csv:5: episode 0 is not uniformly sampled: the step "
+                                        "from t = 2 to 3.5 is 1.5"));
+  BOOST_CHECK_NO_THROW(sysid::StateDerivatives(uneven, SavGol(5, 2)));
+}
+
+BOOST_AUTO_TEST_SUITE_END()
