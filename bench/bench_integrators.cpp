@@ -112,17 +112,18 @@ BENCHMARK_CAPTURE(Cvode, adams_jacobian, Method::kAdams, true, false, 1e-8)
 BENCHMARK_CAPTURE(Cvode, adams_difference_quotients, Method::kAdams, false, false, 1e-8)
     ->Unit(benchmark::kMicrosecond);
 // Looser tolerances (rtol 1e-6), a new control at every sample.
-BENCHMARK_CAPTURE(Cvode, bdf_jacobian_rtol_1e - 6, Method::kBdf, true, false, 1e-6)
+BENCHMARK_CAPTURE(Cvode, bdf_jacobian_loose_tolerance, Method::kBdf, true, false, 1e-6)
     ->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(Cvode, adams_jacobian_rtol_1e - 6, Method::kAdams, true, false, 1e-6)
+BENCHMARK_CAPTURE(Cvode, adams_jacobian_loose_tolerance, Method::kAdams, true, false, 1e-6)
     ->Unit(benchmark::kMicrosecond);
 // One held control: a single run with no restarts, CVODE interpolating at the samples.
 BENCHMARK_CAPTURE(Cvode, bdf_jacobian_held_control, Method::kBdf, true, true, 1e-8)
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(Cvode, adams_jacobian_held_control, Method::kAdams, true, true, 1e-8)
     ->Unit(benchmark::kMicrosecond);
+
 // The fixed cost of one Integrate() call (SUNDIALS context, vector, matrix, solver and CVODE
-// memory, created and freed once per call): a single 0.01 s interval.
+// memory, created and freed once per call), measured on a single 0.01 s interval.
 void CvodeSetup(benchmark::State& state) {
   const CoupledPendulums system;
   const Eigen::VectorXd x0 = Eigen::VectorXd::Constant(4, 0.1);
@@ -135,6 +136,7 @@ void CvodeSetup(benchmark::State& state) {
   }
 }
 BENCHMARK(CvodeSetup)->Unit(benchmark::kMicrosecond);
+
 // RK4 with one step per sample (h = 0.01 s) and with ten (h = 1 ms, the default).
 BENCHMARK_CAPTURE(Rk4, h_10ms, 0.01, false)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(Rk4, h_1ms, 1e-3, false)->Unit(benchmark::kMicrosecond);

@@ -38,6 +38,7 @@ EnvSpec MakeSpec() {
       .observation_names = {"x", "x_dot", "theta", "theta_dot"},
       .observation_low = -high,
       .observation_high = high,
+      .float32_observation = true,
       .effects = {Effect::kViscous, Effect::kCoulomb, Effect::kDrag, Effect::kSaturation,
                   Effect::kBias},
       .effects_act_on = "the cart track, in N (v = x_dot)",

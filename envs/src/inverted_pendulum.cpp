@@ -45,6 +45,7 @@ EnvSpec MakeSpec() {
       .observation_names = {"x", "theta", "x_dot", "theta_dot"},
       .observation_low = Vec({-kInf, -kInf, -kInf, -kInf}),
       .observation_high = Vec({kInf, kInf, kInf, kInf}),
+      .float32_observation = false,
       .effects = {Effect::kViscous, Effect::kCoulomb, Effect::kDrag, Effect::kDeadzone,
                   Effect::kSaturation, Effect::kBias},
       .effects_act_on = "the cart track (slider), in N (v = x_dot)",

@@ -34,6 +34,7 @@ EnvSpec MakeSpec() {
       .observation_names = {"position", "velocity"},
       .observation_low = Vec({RoundToFloat32(P::kMinPosition), RoundToFloat32(-P::kMaxSpeed)}),
       .observation_high = Vec({RoundToFloat32(P::kMaxPosition), RoundToFloat32(P::kMaxSpeed)}),
+      .float32_observation = true,
       .effects = {Effect::kViscous, Effect::kCoulomb, Effect::kDrag, Effect::kDeadzone,
                   Effect::kSaturation, Effect::kBias},
       .effects_act_on = "the car, in force units (v = velocity)",

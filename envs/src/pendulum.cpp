@@ -37,6 +37,7 @@ EnvSpec MakeSpec() {
       .observation_names = {"cos(theta)", "sin(theta)", "theta_dot"},
       .observation_low = Vec({-1.0, -1.0, -P::kMaxSpeed}),
       .observation_high = Vec({1.0, 1.0, P::kMaxSpeed}),
+      .float32_observation = true,
       .effects = {Effect::kViscous, Effect::kCoulomb, Effect::kDrag, Effect::kDeadzone,
                   Effect::kSaturation, Effect::kBias},
       .effects_act_on = "the pendulum joint, in N*m (v = theta_dot)",

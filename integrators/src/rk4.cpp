@@ -13,9 +13,18 @@ namespace {
 // max_step by at most this fraction.
 constexpr double kStepCountSlack = 1e-9;
 
-long NumSubsteps(double interval, double max_step) {
+// More substeps than this in one interval is a mistake in the options (and would overflow long).
+constexpr double kMaxSubsteps = 1e15;
+
+// ceil(interval / max_step), at least 1. Throws std::invalid_argument above kMaxSubsteps.
+long NumSubsteps(double interval, double max_step, Eigen::Index k) {
   const double ratio = interval / max_step;
   const double count = std::ceil(ratio * (1.0 - kStepCountSlack));
+  if (!(count <= kMaxSubsteps)) {
+    internal::ThrowInvalid("Rk4Integrator::Integrate", "sample interval ", k, " (", interval,
+                           " s) needs ", count, " steps of Rk4Options::max_step = ", max_step,
+                           "; at most ", kMaxSubsteps, " are allowed");
+  }
   return count < 1.0 ? 1L : static_cast<long>(count);
 }
 
@@ -72,7 +81,7 @@ SimulationResult Rk4Integrator::Integrate(const OdeSystem& system, const Eigen::
     internal::CopyControlRow(controls, k, u);
     const double t_start = times[k];
     const double interval = times[k + 1] - t_start;
-    const long num_steps = NumSubsteps(interval, options_.max_step);
+    const long num_steps = NumSubsteps(interval, options_.max_step, k);
     const double h = interval / static_cast<double>(num_steps);
     for (long j = 0; j < num_steps; ++j) {
       // t from the interval start, not accumulated, so roundoff does not drift across steps.

@@ -65,8 +65,8 @@ Line NextLine(std::string_view text, std::size_t begin) {
   const char* start = text.data() + begin;
   const std::size_t remaining = text.size() - begin;
   const void* newline = std::memchr(start, '\n', remaining);
-  std::size_t length = newline ? static_cast<std::size_t>(static_cast<const char*>(newline) - start)
-                               : remaining;
+  std::size_t length =
+      newline ? static_cast<std::size_t>(static_cast<const char*>(newline) - start) : remaining;
   const std::size_t next = begin + length + (newline ? 1 : 0);
   if (length > 0 && start[length - 1] == '\r') --length;
   return {std::string_view(start, length), next};
@@ -253,7 +253,8 @@ Table ParseCsv(std::string_view text, std::string_view source) {
     const char* field_begin = line_begin;
     long previous_position = 1;
     for (long c = 0; c < num_columns; ++c) {
-      const void* comma = std::memchr(field_begin, ',', static_cast<std::size_t>(line_end - field_begin));
+      const void* comma =
+          std::memchr(field_begin, ',', static_cast<std::size_t>(line_end - field_begin));
       const char* const field_end = comma ? static_cast<const char*>(comma) : line_end;
       if (!comma && c + 1 < num_columns) {
         ThrowRaggedRow(source, line_number, static_cast<std::size_t>(c + 1), expected_fields);
@@ -303,14 +304,14 @@ Table ParseCsv(std::string_view text, std::string_view source) {
                      table.names[c] + "'; expected a magnitude below 1.8e308";
               break;
             default:
-              what = "cannot parse " + Quoted(field) + " as a number in column '" +
-                     table.names[c] + "'";
+              what = "cannot parse " + Quoted(field) + " as a number in column '" + table.names[c] +
+                     "'";
               break;
           }
           ThrowAt(source, line_number, position, what);
         }
       }
-      field_begin = field_end + 1;
+      if (comma) field_begin = field_end + 1;
     }
     table.lines[static_cast<std::size_t>(row)] = line_number;
     ++row;
@@ -420,9 +421,9 @@ void WriteFileAtomically(const std::filesystem::path& path, std::string_view con
     if (fd < 0 && errno != EEXIST) break;
   }
   if (fd < 0) {
-    ThrowFileError(path, "cannot write the file (creating a temporary file in '" +
-                             directory.string() + "')",
-                   errno);
+    ThrowFileError(
+        path, "cannot write the file (creating a temporary file in '" + directory.string() + "')",
+        errno);
   }
   FileDescriptor file(fd);
   const auto fail = [&](std::string_view action) {

@@ -21,7 +21,8 @@ constexpr double kFd4StepTolerance = 1e-6;
 constexpr double kUniformWeightsTolerance = 1e-9;
 
 // The weights w of the derivative at z of the polynomial through (nodes[j], f_j), j < count:
-// p'(z) = Σ w_j f_j. From the Lagrange form: l_j'(z) = Σ_{k≠j} 1/(s_j − s_k) Π_{i≠j,k} (z − s_i)/(s_j − s_i).
+// p'(z) = Σ w_j f_j, where w_j = l_j'(z) is the slope of the j-th Lagrange basis polynomial,
+//   l_j'(z) = Σ_{k≠j} 1/(s_j − s_k) · Π_{i≠j,k} (z − s_i)/(s_j − s_i).
 // For the few nodes of an end stencil (3 or 5) the O(count³) cost is nothing.
 Eigen::VectorXd InterpolantDerivativeWeights(const double* nodes, int count, double z) {
   Eigen::VectorXd weights = Eigen::VectorXd::Zero(count);
@@ -129,8 +130,8 @@ Eigen::MatrixXd FiniteDifference4(const Eigen::VectorXd& t, const Eigen::MatrixX
   const long n = t.size();
   Eigen::MatrixXd dydt(n, y.cols());
   for (long i = 2; i + 2 < n; ++i) {
-    dydt.row(i) = (y.row(i - 2) - 8.0 * y.row(i - 1) + 8.0 * y.row(i + 1) - y.row(i + 2)) /
-                  (12.0 * h);
+    dydt.row(i) =
+        (y.row(i - 2) - 8.0 * y.row(i - 1) + 8.0 * y.row(i + 1) - y.row(i + 2)) / (12.0 * h);
   }
   const double nodes[5] = {0.0, 1.0, 2.0, 3.0, 4.0};  // in units of h
   for (int position = 0; position < 2; ++position) {
@@ -158,9 +159,7 @@ Eigen::MatrixXd SavitzkyGolay(const Eigen::VectorXd& t, const Eigen::MatrixXd& y
   const int half = window / 2;
   const int num_coefficients = order + 1;
   Eigen::MatrixXd result(n, y.cols());
-  const auto window_start = [&](long i) {
-    return std::clamp<long>(i - half, 0, n - window);
-  };
+  const auto window_start = [&](long i) { return std::clamp<long>(i - half, 0, n - window); };
 
   const StepCheck steps = CheckUniformSteps(t, kUniformWeightsTolerance);
   if (steps.first_irregular == 0) {
@@ -183,8 +182,7 @@ Eigen::MatrixXd SavitzkyGolay(const Eigen::VectorXd& t, const Eigen::MatrixXd& y
     if (derivative == 1) weights /= scale;
     for (long i = 0; i < n; ++i) {
       const long start = window_start(i);
-      result.row(i).noalias() =
-          weights.col(i - start).transpose() * y.middleRows(start, window);
+      result.row(i).noalias() = weights.col(i - start).transpose() * y.middleRows(start, window);
     }
     return result;
   }
@@ -293,10 +291,9 @@ Eigen::MatrixXd Differentiate(const Eigen::VectorXd& t, const Eigen::MatrixXd& y
         const long k = steps.first_irregular;
         std::ostringstream message;
         message << "Differentiate: fd4 needs uniform sampling, but the step from t(" << k - 1
-                << ") = " << FormatDouble(t(k - 1)) << " to t(" << k
-                << ") = " << FormatDouble(t(k)) << " is " << FormatDouble(t(k) - t(k - 1))
-                << " and the mean step is " << FormatDouble(steps.mean_step)
-                << "; use fd2 or savgol on non-uniform times";
+                << ") = " << FormatDouble(t(k - 1)) << " to t(" << k << ") = " << FormatDouble(t(k))
+                << " is " << FormatDouble(t(k) - t(k - 1)) << " and the mean step is "
+                << FormatDouble(steps.mean_step) << "; use fd2 or savgol on non-uniform times";
         throw std::invalid_argument(message.str());
       }
       return FiniteDifference4(t, y, steps.mean_step);
@@ -335,8 +332,8 @@ std::vector<Eigen::MatrixXd> StateDerivatives(const Trajectory& trajectory,
     if (n < options.MinimumSamples()) {
       std::ostringstream message;
       message << where(episode, 0) << "episode " << FormatDouble(episode.id) << " has " << n
-              << (n == 1 ? " sample; " : " samples; ") << ToString(options)
-              << " needs at least " << options.MinimumSamples();
+              << (n == 1 ? " sample; " : " samples; ") << ToString(options) << " needs at least "
+              << options.MinimumSamples();
       throw std::runtime_error(message.str());
     }
     if (options.method == Method::kFiniteDifference4) {

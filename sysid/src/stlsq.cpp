@@ -190,12 +190,14 @@ std::string DescribeCollinearity(const Conditioning& conditioning,
           << term_names.at(c.terms[k]) << "'";
     }
     out << " are collinear on this data (";
-    for (std::size_t k = 0; k < c.terms.size(); ++k) {
+    // The null combination, with the weights of the unit-norm columns; long groups abbreviated.
+    for (std::size_t k = 0; k < c.terms.size() && k < 4; ++k) {
       const double w = c.weights[k];
-      out << (k == 0 ? (w < 0 ? "-" : "") : (w < 0 ? " - " : " + ")) << std::abs(w) << "*"
-          << term_names.at(c.terms[k]) << "/|" << term_names.at(c.terms[k]) << "|";
+      out << (k == 0 ? (w < 0 ? "-" : "") : (w < 0 ? " - " : " + ")) << std::abs(w) << " ["
+          << term_names.at(c.terms[k]) << "]";
     }
-    out << " = 0 to " << std::sqrt(c.relative_eigenvalue) << ")";
+    if (c.terms.size() > 4) out << " + ...";
+    out << " ~ 0, to " << std::sqrt(c.relative_eigenvalue) << " of the largest combination)";
     first = false;
   }
   return out.str();

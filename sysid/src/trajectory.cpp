@@ -31,6 +31,7 @@ int EpisodeColumn(const Table& table, const TrajectoryColumns& columns) {
 
 std::vector<RowRange> SplitEpisodes(const Table& table, int episode_column) {
   const long num_rows = table.num_rows();
+  if (num_rows == 0) return {};
   if (episode_column < 0) return {{0, num_rows, 0.0}};
   std::vector<RowRange> ranges;
   std::unordered_map<double, long> first_row;  // episode id -> first row
@@ -142,9 +143,9 @@ Trajectory MakeTrajectory(const Table& table, const TrajectoryColumns& columns) 
       // Time: present and strictly increasing inside the episode.
       const double t = table.values(row, time_column);
       if (std::isnan(t)) {
-        table.ThrowAtCell(row, time_column,
-                          "empty cell in the time column '" + columns.time +
-                              "'; expected a time on every row");
+        table.ThrowAtCell(
+            row, time_column,
+            "empty cell in the time column '" + columns.time + "'; expected a time on every row");
       }
       if (k > 0 && !(t > episode.t(k - 1))) {
         std::ostringstream what;
@@ -225,10 +226,11 @@ double UniformTimeStep(const Trajectory& trajectory, double relative_tolerance) 
         } else {
           message << ": " << where(episode, k) << ": ";
         }
-        message << "time step " << FormatDouble(step) << " (from t = "
-                << FormatDouble(episode.t(k - 1)) << " to " << FormatDouble(episode.t(k))
-                << ") differs from the first step " << FormatDouble(reference) << " ("
-                << where(*reference_episode, 1) << ") by more than " << relative_tolerance
+        message << "time step " << FormatDouble(step)
+                << " (from t = " << FormatDouble(episode.t(k - 1)) << " to "
+                << FormatDouble(episode.t(k)) << ") differs from the first step "
+                << FormatDouble(reference) << " (" << where(*reference_episode, 1)
+                << ") by more than " << relative_tolerance
                 << " relative; expected uniform sampling";
         throw std::runtime_error(message.str());
       }

@@ -151,8 +151,9 @@ BOOST_AUTO_TEST_CASE(harmonic_oscillator_matches_closed_form_for_bdf_and_adams) 
       const double error_q = (result.states.col(0) - q).cwiseAbs().maxCoeff();
       const double error_p = (result.states.col(1) - p).cwiseAbs().maxCoeff() / omega;
       BOOST_TEST_MESSAGE(Name(method) << " oscillator errors " << error_q << " " << error_p);
-      // The oscillator does not damp errors: the phase error grows linearly, by about rtol per
-      // step over ~1000 steps, so ~1e-7 is expected; 1e-6 is the bound (p scaled by 1/ω).
+      // The oscillator does not damp errors: the phase error grows linearly with the number of
+      // steps (~1000 here), each adding up to ~rtol. Measured ≤ 2e-8 (BDF, whose error constants
+      // are larger) and ~1e-9 (Adams); 1e-6 bounds the worst case (p is scaled by 1/ω).
       BOOST_TEST(error_q < 1e-6);
       BOOST_TEST(error_p < 1e-6);
     }
@@ -178,9 +179,10 @@ BOOST_AUTO_TEST_CASE(agrees_with_rk4_on_a_driven_damped_pendulum) {
       BOOST_TEST_REQUIRE(result.ok());
       const double difference = (result.states - reference.states).cwiseAbs().maxCoeff();
       BOOST_TEST_MESSAGE(Name(method) << " CVODE vs RK4 " << difference);
-      // CVODE restarts at order 1 after each of the 200 control jumps; with rtol 1e-10 the global
-      // error stays near 1e-8 (the pendulum is damped). 1e-6 is well above both methods' errors
-      // and far below the effect of a single misplaced control jump (~1e-2).
+      // CVODE restarts at order 1 after each of the 200 control jumps; with rtol 1e-10 its global
+      // error stays below ~1e-7 (measured 5e-8 BDF, 2e-8 Adams; the pendulum is damped). 1e-6 is
+      // well above both methods' errors and far below what stepping across a control jump would
+      // cost (an error of order Δu·h, with jumps Δu of up to 8 rad/s²).
       BOOST_TEST(difference < 1e-6);
     }
   }
@@ -264,7 +266,9 @@ BOOST_AUTO_TEST_CASE(uses_the_analytic_jacobian_and_matches_difference_quotients
   const double difference = (analytic.states - quotients.states).cwiseAbs().maxCoeff();
   BOOST_TEST_MESSAGE("Jacobian vs difference quotients " << difference);
   // The Jacobian only steers Newton's iteration; the local error test (rtol 1e-10 on |x| ≤ ~10)
-  // is the same, so the two runs differ by their global errors, ~1e-8 on this limit cycle.
+  // is the same, so the two runs differ by their global errors (measured 3e-8 on this limit
+  // cycle). 1e-6 leaves room; a wrong Jacobian would not change the answer either, only the cost,
+  // which is why the call count is checked separately.
   BOOST_TEST(difference < 1e-6);
 }
 

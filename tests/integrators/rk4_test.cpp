@@ -204,4 +204,12 @@ BOOST_AUTO_TEST_CASE(validate_names_the_field_that_is_out_of_range) {
   BOOST_CHECK_NO_THROW(Rk4Options{}.Validate());
 }
 
+// An interval that would need more than 1e15 steps is a mistake in the options, not a long run.
+BOOST_AUTO_TEST_CASE(rejects_an_interval_needing_an_absurd_number_of_steps) {
+  const Vector times = (Vector(2) << 0.0, 1e10).finished();
+  BOOST_CHECK_EXCEPTION(WithStep(1e-6).Integrate(Decay(1.0), Vector::Ones(1), times, Matrix(2, 0)),
+                        std::invalid_argument,
+                        MessageContains("sample interval 0 (1e+10 s) needs"));
+}
+
 BOOST_AUTO_TEST_SUITE_END()

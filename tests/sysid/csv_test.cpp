@@ -408,9 +408,9 @@ BOOST_AUTO_TEST_CASE(atomic_write_that_fails_midway_leaves_the_existing_file_unc
   ::setrlimit(RLIMIT_FSIZE, &saved);
   std::signal(SIGXFSZ, previous_handler);
 
-  BOOST_TEST(message.find(path.string() + ": cannot write the file: File too large") !=
-             std::string::npos,
-             "message: " << message);
+  BOOST_TEST(
+      message.find(path.string() + ": cannot write the file: File too large") != std::string::npos,
+      "message: " << message);
   BOOST_TEST(test_util::ReadText(path) == "old contents\n");
   BOOST_TEST((DirectoryEntries(dir.path()) == std::vector<std::string>{"model.json"}));
 }

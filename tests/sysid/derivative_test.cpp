@@ -129,8 +129,8 @@ BOOST_AUTO_TEST_CASE(parses_and_prints_the_cli_spec) {
   for (const std::string spec : {"fd2", "fd4", "savgol:11:4"}) {
     BOOST_TEST(sysid::ToString(sysid::ParseDerivativeSpec(spec)) == spec);
   }
-  for (const std::string spec : {"", "fd3", "savgol", "savgol:9", "savgol:a:3", "savgol:9:3x",
-                                 "savgol:9:3:1", "spline"}) {
+  for (const std::string spec :
+       {"", "fd3", "savgol", "savgol:9", "savgol:a:3", "savgol:9:3x", "savgol:9:3:1", "spline"}) {
     BOOST_TEST_CONTEXT("spec '" << spec << "'") {
       BOOST_CHECK_EXCEPTION(sysid::ParseDerivativeSpec(spec), std::invalid_argument,
                             MessageContains("--derivative '" + spec +
@@ -168,7 +168,8 @@ BOOST_AUTO_TEST_CASE(fd2_converges_at_second_order_and_fd4_at_fourth) {
   BOOST_TEST(fd4_ratio > 15.0);
   BOOST_TEST(fd4_ratio < 17.0);
   // And fd4 beats fd2 at the same step by orders of magnitude.
-  BOOST_TEST(MaxSinDerivativeError(Fd4(), 101, 0.02) < 1e-3 * MaxSinDerivativeError(Fd2(), 101, 0.02));
+  BOOST_TEST(MaxSinDerivativeError(Fd4(), 101, 0.02) <
+             1e-3 * MaxSinDerivativeError(Fd2(), 101, 0.02));
 }
 
 BOOST_AUTO_TEST_CASE(fd2_converges_at_second_order_on_non_uniform_times) {
@@ -202,8 +203,7 @@ BOOST_AUTO_TEST_CASE(stencils_are_exact_for_polynomials_of_their_order_up_to_the
   BOOST_TEST(MaxPolynomialError(Polynomial{{0.0, 0.0, 0.0, 1.0}}, uniform, Fd2()) > 1e-3);
   // fd4: fourth order, exact for quartics, including the 5-point one-sided ends.
   BOOST_TEST(MaxPolynomialError(quartic, uniform, Fd4()) < 1e-11);
-  BOOST_TEST(MaxPolynomialError(Polynomial{{0.0, 0.0, 0.0, 0.0, 0.0, 1.0}}, uniform, Fd4()) >
-             1e-6);
+  BOOST_TEST(MaxPolynomialError(Polynomial{{0.0, 0.0, 0.0, 0.0, 0.0, 1.0}}, uniform, Fd4()) > 1e-6);
 }
 
 BOOST_AUTO_TEST_CASE(savitzky_golay_is_exact_for_polynomials_up_to_its_order) {
@@ -328,8 +328,7 @@ BOOST_AUTO_TEST_CASE(episodes_never_share_a_stencil) {
   // fd2 is exact for x (quadratic) only, so compare x alone for it; fd4 and savgol:5:3 for both.
   for (const DerivativeOptions& options : {Fd2(), Fd4(), SavGol(5, 3)}) {
     BOOST_TEST_CONTEXT("method " << sysid::ToString(options)) {
-      const std::vector<Eigen::MatrixXd> derivatives =
-          sysid::StateDerivatives(trajectory, options);
+      const std::vector<Eigen::MatrixXd> derivatives = sysid::StateDerivatives(trajectory, options);
       BOOST_REQUIRE(derivatives.size() == 2u);
       for (int e = 0; e < 2; ++e) {
         const sysid::Episode& episode = trajectory.episodes[e];

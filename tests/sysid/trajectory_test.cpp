@@ -87,8 +87,7 @@ BOOST_AUTO_TEST_CASE(named_episode_and_time_columns_are_used) {
   sysid::TrajectoryColumns columns = Columns({"x"});
   columns.time = "time";
   columns.episode = "run";
-  const sysid::Trajectory trajectory =
-      Make("run,time,x\n7,0,1\n7,1,2\n3,0,5\n3,2,6\n", columns);
+  const sysid::Trajectory trajectory = Make("run,time,x\n7,0,1\n7,1,2\n3,0,5\n3,2,6\n", columns);
   BOOST_REQUIRE(trajectory.episodes.size() == 2u);
   BOOST_TEST(trajectory.episodes[0].id == 7.0);
   BOOST_TEST(trajectory.episodes[1].id == 3.0);
@@ -183,13 +182,10 @@ BOOST_AUTO_TEST_CASE(validate_rejects_no_states_and_a_name_in_two_roles) {
 }
 
 BOOST_AUTO_TEST_CASE(uniform_time_step_returns_the_step_or_names_the_irregular_line) {
-  const std::string uniform =
-      "episode,t,x\n0,0,1\n0,0.05,2\n0,0.1,3\n1,0,1\n1,0.05,2\n";
+  const std::string uniform = "episode,t,x\n0,0,1\n0,0.05,2\n0,0.1,3\n1,0,1\n1,0.05,2\n";
   BOOST_TEST(sysid::UniformTimeStep(Make(uniform, Columns({"x"}))) == 0.05);
-  const std::string irregular =
-      "episode,t,x\n0,0,1\n0,0.05,2\n0,0.1,3\n1,0,1\n1,0.06,2\n";
-  BOOST_CHECK_EXCEPTION(sysid::UniformTimeStep(Make(irregular, Columns({"x"}))),
-                        std::runtime_error,
+  const std::string irregular = "episode,t,x\n0,0,1\n0,0.05,2\n0,0.1,3\n1,0,1\n1,0.06,2\n";
+  BOOST_CHECK_EXCEPTION(sysid::UniformTimeStep(Make(irregular, Columns({"x"}))), std::runtime_error,
                         MessageContains("data.csv:6: time step 0.06 (from t = 0 to 0.06) differs "
                                         "from the first step 0.05 (line 3)"));
   // A relative tolerance that admits it.

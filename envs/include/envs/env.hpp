@@ -89,6 +89,9 @@ struct EnvSpec {
   std::vector<std::string> observation_names;
   Eigen::VectorXd observation_low;
   Eigen::VectorXd observation_high;
+  /// True when Gymnasium casts the observation to float32 (the classic envs), false for float64
+  /// (InvertedPendulum).
+  bool float32_observation = true;
   /// The hidden effects that make physical sense for this env, and what each acts on.
   std::vector<Effect> effects;
   std::string effects_act_on;

@@ -5,6 +5,7 @@
 
 namespace integrators {
 
+/// Options of the fixed-step RK4 integrator.
 struct Rk4Options {
   /// Largest step [s]. Each sample interval is split into ceil(interval / max_step) equal steps,
   /// so steps never straddle a control change. > 0.

@@ -68,6 +68,9 @@ struct Table {
 /// unreadable file, an empty file, a header without data rows, an empty or duplicated column name,
 /// a field that is not a number (including NaN and Inf), a row with too few or too many fields.
 /// A UTF-8 byte-order mark is an error (it would silently rename the first column).
+/// The file is read whole and then parsed (std::from_chars, no allocation per field): peak memory
+/// is about the file's size plus 8 bytes per value; the table keeps 9 bytes per value (the value
+/// and its field position) and 8 per row.
 Table ReadCsv(const std::filesystem::path& path);
 /// The same on text in memory; `source` names it in messages.
 Table ParseCsv(std::string_view text, std::string_view source);

@@ -22,9 +22,9 @@ struct Episode {
 
 /// One or more episodes of the same signals.
 struct Trajectory {
-  std::string source;                       // where it came from, for messages
-  std::vector<std::string> state_names;     // n names
-  std::vector<std::string> control_names;   // m names
+  std::string source;                      // where it came from, for messages
+  std::vector<std::string> state_names;    // n names
+  std::vector<std::string> control_names;  // m names
   std::vector<Episode> episodes;
   int state_dim() const { return static_cast<int>(state_names.size()); }
   int control_dim() const { return static_cast<int>(control_names.size()); }
@@ -40,18 +40,21 @@ struct TrajectoryColumns {
   std::vector<std::string> control;  // may be empty
   /// The time column (CLI `--time`).
   std::string time = "t";
-  /// The episode column (CLI `--episode`). Unset: the column "episode" if the table has one,
-  /// otherwise the whole table is one episode. A change of its value starts a new episode.
+  /// The episode column (CLI `--episode`). Unset: the column "episode" if the table has one and
+  /// it is not named as a state, control or time, otherwise the whole table is one episode. A
+  /// change of its value starts a new episode.
   std::optional<std::string> episode;
   /// Throws std::invalid_argument for an empty state list or a name used twice.
   void Validate() const;
 };
 
-/// Splits a table into episodes. Throws std::runtime_error "path:line:column: ..." for a missing
-/// column, an empty cell in a state or time column, an empty control cell anywhere but on an
-/// episode's last row (the `sindy record` layout; it is then set to the previous row's control),
-/// time that does not strictly increase inside an episode, and an episode id that comes back after
-/// another episode (episodes must be contiguous).
+/// Splits a table into episodes, keeping each row's source line in Episode::lines. Throws
+/// std::invalid_argument for invalid `columns`, and std::runtime_error "path:line:column: ..." for
+/// a missing column, an empty cell in a state, time or episode column, an empty control cell
+/// anywhere but on an episode's last row (the `sindy record` layout; it is then set to the previous
+/// row's control), time that does not strictly increase inside an episode ("time 0.1 in column 't'
+/// is not after the previous row's 0.1 (line 3)"), and an episode id that comes back after another
+/// episode (episodes must be contiguous).
 Trajectory MakeTrajectory(const Table& table, const TrajectoryColumns& columns);
 
 /// The common sampling interval of every episode [s]. Throws std::runtime_error naming the line

@@ -1,0 +1,171 @@
+// The hot paths of identification, on synthetic data of a 4-state, 1-control system with a
+// degree-3 polynomial library (56 terms): Θ assembly, the normal equations, the full STLSQ fit, and
+// a 1000-step CVODE simulation of a fitted model. Single thread.
+//
+//   build/bench/bench_sysid --benchmark_counters_tabular=true
+//
+// Counters: samples/s, and for the fit the arithmetic rate of forming ΘᵀΘ (N·F(F+1) flops for the
+// lower triangle) as a fraction of this machine's dense matrix-multiply rate (BM_Gemm, 512³).
+#include <benchmark/benchmark.h>
+
+#include <Eigen/Core>
+#include <chrono>
+#include <map>
+#include <random>
+
+#include "sysid/fit.hpp"
+
+namespace {
+
+const std::vector<std::string> kVariables{"a", "b", "c", "d", "u"};
+
+// Inputs uniform in [-1, 1]⁵, targets Θ Ξ with a sparse Ξ (4 non-zeros per state) plus noise.
+struct Synthetic {
+  sysid::Library library = sysid::PolynomialLibrary(kVariables, 3);
+  Eigen::MatrixXd inputs;
+  Eigen::MatrixXd targets;
+};
+
+const Synthetic& Data(long n) {
+  static std::map<long, Synthetic> cache;
+  auto it = cache.find(n);
+  if (it != cache.end()) return it->second;
+  Synthetic s;
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<double> dist(-1.0, 1.0);
+  std::normal_distribution<double> noise(0.0, 1e-3);
+  s.inputs.resize(n, 5);
+  for (Eigen::Index i = 0; i < s.inputs.size(); ++i) s.inputs.data()[i] = dist(rng);
+  const Eigen::MatrixXd theta = sysid::EvaluateLibrary(s.library, kVariables, s.inputs);
+  Eigen::MatrixXd xi = Eigen::MatrixXd::Zero(56, 4);
+  for (int k = 0; k < 4; ++k) {
+    for (int r = 0; r < 4; ++r) xi((7 * k + 11 * r + 1) % 56, k) = 0.5 + 0.25 * r;
+  }
+  s.targets = theta * xi;
+  for (Eigen::Index i = 0; i < s.targets.size(); ++i) s.targets.data()[i] += noise(rng);
+  return cache.emplace(n, std::move(s)).first->second;
+}
+
+double GemmFlopsPerSecond() {
+  static double rate = [] {
+    const int n = 512;
+    Eigen::MatrixXd a = Eigen::MatrixXd::Constant(n, n, 0.5), b = a, c(n, n);
+    c.noalias() = a * b;  // warm up
+    const auto start = std::chrono::steady_clock::now();
+    const int reps = 8;
+    for (int r = 0; r < reps; ++r) {
+      c.noalias() = a * b;
+      benchmark::DoNotOptimize(c.data());
+    }
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return 2.0 * n * n * n * reps / seconds;
+  }();
+  return rate;
+}
+
+void BM_Gemm(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(GemmFlopsPerSecond());
+  state.counters["GFLOP/s"] = GemmFlopsPerSecond() / 1e9;
+}
+
+void BM_ThetaAssembly(benchmark::State& state) {
+  const Synthetic& s = Data(state.range(0));
+  Eigen::MatrixXd theta;
+  const sysid::CompiledExpressions compiled(s.library.terms(), kVariables);
+  for (auto _ : state) {
+    compiled.EvaluateColumns(s.inputs, theta);
+    benchmark::DoNotOptimize(theta.data());
+  }
+  state.counters["samples/s"] =
+      benchmark::Counter(static_cast<double>(state.range(0)), benchmark::Counter::kIsIterationInvariantRate);
+}
+
+void BM_NormalEquations(benchmark::State& state) {
+  const Synthetic& s = Data(state.range(0));
+  for (auto _ : state) {
+    const auto normal = sysid::AssembleNormalEquations(s.library, kVariables, s.inputs, s.targets);
+    benchmark::DoNotOptimize(normal.gram.data());
+  }
+  state.counters["samples/s"] =
+      benchmark::Counter(static_cast<double>(state.range(0)), benchmark::Counter::kIsIterationInvariantRate);
+}
+
+// The whole fit as `sindy fit` runs it: Θ streamed into ΘᵀΘ, then STLSQ on the 56 × 56 system.
+void BM_StlsqFit(benchmark::State& state) {
+  const Synthetic& s = Data(state.range(0));
+  sysid::StlsqOptions options;
+  options.threshold = 0.05;
+  double seconds = 0.0;
+  for (auto _ : state) {
+    const auto start = std::chrono::steady_clock::now();
+    const auto normal = sysid::AssembleNormalEquations(s.library, kVariables, s.inputs, s.targets);
+    const auto fit = sysid::FitStlsq(normal, options);
+    benchmark::DoNotOptimize(fit.coefficients.data());
+    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
+  const double f = 56.0;
+  const double flops = static_cast<double>(state.range(0)) * f * (f + 1.0);
+  state.counters["samples/s"] =
+      benchmark::Counter(static_cast<double>(state.range(0)), benchmark::Counter::kIsIterationInvariantRate);
+  const double rate = flops * static_cast<double>(state.iterations()) / seconds;
+  state.counters["GFLOP/s"] = rate / 1e9;
+  state.counters["of_gemm"] = rate / GemmFlopsPerSecond();
+}
+
+// STLSQ alone, from precomputed normal equations: the cost that does not grow with N.
+void BM_StlsqSolveOnly(benchmark::State& state) {
+  const Synthetic& s = Data(10000);
+  const auto normal = sysid::AssembleNormalEquations(s.library, kVariables, s.inputs, s.targets);
+  sysid::StlsqOptions options;
+  options.threshold = 0.05;
+  for (auto _ : state) {
+    const auto fit = sysid::FitStlsq(normal, options);
+    benchmark::DoNotOptimize(fit.coefficients.data());
+  }
+}
+
+// A 1000-sample CVODE simulation of a 4-state model with a control held over each sample:
+// two coupled damped oscillators with a cubic spring, x' = v, v' = -x - 0.2 v - 0.5 x³ + u, ...
+void BM_Simulate1000(benchmark::State& state) {
+  const sysid::Library lib = sysid::Library::FromStrings(
+      {"a", "b", "c", "d", "u", "a^3", "c^3", "a*c"});
+  Eigen::MatrixXd xi = Eigen::MatrixXd::Zero(8, 4);
+  xi(1, 0) = 1.0;                                              // a' = b
+  xi(0, 1) = -1.0; xi(1, 1) = -0.2; xi(5, 1) = -0.5; xi(4, 1) = 1.0;  // b' = -a - 0.2b - 0.5a³ + u
+  xi(3, 2) = 1.0;                                              // c' = d
+  xi(2, 3) = -2.0; xi(3, 3) = -0.1; xi(6, 3) = -0.3; xi(7, 3) = 0.2;  // d' = -2c - 0.1d - 0.3c³ + 0.2ac
+  const sysid::SparseModel model(sysid::TimeKind::kContinuous, 0.01, {"a", "b", "c", "d"}, {"u"},
+                                 lib, xi);
+  const int n = 1001;
+  const Eigen::VectorXd times = Eigen::VectorXd::LinSpaced(n, 0.0, 10.0);
+  Eigen::MatrixXd controls(n, 1);
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> dist(-1.0, 1.0);
+  for (int k = 0; k < n; ++k) controls(k, 0) = dist(rng);
+  Eigen::VectorXd x0(4);
+  x0 << 0.5, 0.0, -0.3, 0.1;
+  integrators::CvodeOptions options;
+  options.relative_tolerance = state.range(0) == 0 ? 1e-6 : 1e-8;
+  options.absolute_tolerance = options.relative_tolerance * 1e-2;
+  long rhs = 0, steps = 0;
+  for (auto _ : state) {
+    const auto result = model.Simulate(x0, times, controls, options);
+    benchmark::DoNotOptimize(result.states.data());
+    rhs = result.rhs_evaluations;
+    steps = result.steps;
+  }
+  state.counters["rhs_evals"] = static_cast<double>(rhs);
+  state.counters["cvode_steps"] = static_cast<double>(steps);
+  state.SetLabel(state.range(0) == 0 ? "rtol 1e-6" : "rtol 1e-8");
+}
+
+}  // namespace
+
+BENCHMARK(BM_Gemm)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ThetaAssembly)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_NormalEquations)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_StlsqFit)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_StlsqSolveOnly)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Simulate1000)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK_MAIN();

@@ -1,0 +1,233 @@
+// End-to-end tests of `sindy fit`, `sindy predict` and `sindy simulate` (../shared/specs/CLI.md):
+// exit codes, messages that name the place, atomic outputs, and model files that reproduce the fit.
+#include <boost/test/unit_test.hpp>
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "sysid/csv.hpp"
+#include "sysid/model.hpp"
+#include "test_util.hpp"
+
+using test_util::RunSindy;
+using test_util::TempDir;
+using test_util::WriteText;
+
+namespace {
+
+// A damped oscillator under a force, x' = v, v' = -4x - 0.5v + 2u, integrated by many RK4
+// sub-steps (h = dt/100: local error ~h⁵, far below every tolerance below). With `hold`, u is held
+// over each sample (zero-order hold, as `sindy simulate` applies it) and the columns dx, dv hold
+// the exact right-hand side at each sample; otherwise u(t) = sin(1.3 t) varies continuously.
+std::string OscillatorCsv(int rows, double dt, bool hold = false) {
+  std::ostringstream csv;
+  csv << "t,x,v,u" << (hold ? ",dx,dv" : "") << "\n";
+  double x = 1.0, v = 0.0;
+  auto f = [](double x, double v, double u, double& dx, double& dv) {
+    dx = v;
+    dv = -4.0 * x - 0.5 * v + 2.0 * u;
+  };
+  for (int k = 0; k < rows; ++k) {
+    const double t = k * dt;
+    const double u = std::sin(1.3 * t);
+    csv << sysid::FormatDouble(t) << ',' << sysid::FormatDouble(x) << ',' << sysid::FormatDouble(v)
+        << ',' << sysid::FormatDouble(u);
+    if (hold) {
+      double dx, dv;
+      f(x, v, u, dx, dv);
+      csv << ',' << sysid::FormatDouble(dx) << ',' << sysid::FormatDouble(dv);
+    }
+    csv << '\n';
+    const int sub = 100;
+    const double h = dt / sub;
+    for (int s = 0; s < sub; ++s) {
+      const double tt = t + s * h;
+      double k1x, k1v, k2x, k2v, k3x, k3v, k4x, k4v;
+      const auto input = [&](double time) { return hold ? u : std::sin(1.3 * time); };
+      f(x, v, input(tt), k1x, k1v);
+      f(x + h / 2 * k1x, v + h / 2 * k1v, input(tt + h / 2), k2x, k2v);
+      f(x + h / 2 * k2x, v + h / 2 * k2v, input(tt + h / 2), k3x, k3v);
+      f(x + h * k3x, v + h * k3v, input(tt + h), k4x, k4v);
+      x += h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x);
+      v += h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v);
+    }
+  }
+  return csv.str();
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(fit_cli)
+
+BOOST_AUTO_TEST_CASE(fit_prints_equations_and_writes_a_model_that_predicts_identically) {
+  TempDir dir;
+  WriteText(dir / "data.csv", OscillatorCsv(2000, 0.01));
+  const auto fit = RunSindy("fit '" + (dir / "data.csv").string() +
+                                "' --state x,v --control u --library poly:2 --derivative fd4 "
+                                "--threshold 0.05 -o '" + (dir / "m.json").string() + "'",
+                            dir.path());
+  BOOST_TEST_REQUIRE(fit.exit_code == 0, fit.err);
+  BOOST_TEST(fit.out.find("x' = v") != std::string::npos, fit.out);
+  BOOST_TEST(fit.out.find("v' = -4 x - 0.5 v + 2 u") != std::string::npos, fit.out);
+  const sysid::SparseModel model = sysid::SparseModel::Load(dir / "m.json");
+  // fd4 at h = 0.01 on a signal with |x⁽⁵⁾| ~ 40: derivative error ~ 1e-8, so coefficients to 1e-5.
+  BOOST_TEST(std::abs(model.coefficients()(model.library().IndexOf("x"), 1) + 4.0) < 1e-5);
+
+  // predict on two points equals the model's own evaluation to the last bit.
+  WriteText(dir / "points.csv", "x,v,u\n0.5,-0.25,1\n-1.5,2,0.125\n");
+  const auto predict = RunSindy("predict '" + (dir / "m.json").string() + "' '" +
+                                    (dir / "points.csv").string() + "' -o '" +
+                                    (dir / "pred.csv").string() + "'",
+                                dir.path());
+  BOOST_TEST_REQUIRE(predict.exit_code == 0, predict.err);
+  const sysid::Table pred = sysid::ReadCsv(dir / "pred.csv");
+  BOOST_TEST(pred.names == (std::vector<std::string>{"x", "v"}), boost::test_tools::per_element());
+  const double points[2][3] = {{0.5, -0.25, 1}, {-1.5, 2, 0.125}};
+  for (int r = 0; r < 2; ++r) {
+    double out[2];
+    model.Evaluate(points[r], points[r] + 2, out);
+    BOOST_TEST(pred.values(r, 0) == out[0]);
+    BOOST_TEST(pred.values(r, 1) == out[1]);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(fit_json_has_the_model_and_the_metrics) {
+  TempDir dir;
+  WriteText(dir / "data.csv", OscillatorCsv(500, 0.01));
+  const auto fit = RunSindy("fit '" + (dir / "data.csv").string() +
+                                "' --state x,v --control u --derivative fd4 --threshold 0.05 --json",
+                            dir.path());
+  BOOST_TEST_REQUIRE(fit.exit_code == 0, fit.err);
+  const auto doc = nlohmann::json::parse(fit.out);
+  BOOST_TEST(doc["format"] == "sindy-model");
+  BOOST_TEST(doc["coefficients"].size() == 2u);
+  BOOST_TEST(doc["fit"]["r_squared"]["v"].get<double>() > 0.999999);
+  BOOST_TEST(doc["equations"].size() == 2u);
+}
+
+BOOST_AUTO_TEST_CASE(simulate_from_data_follows_the_measurements) {
+  TempDir dir;
+  // Held controls and exact derivative columns: the fit is exact to rounding, so the free run
+  // differs from the data only by the integrators' errors. CVODE's global error over 1000
+  // restarts is ~100x its local tolerance (measured 4e-6 at rtol 1e-8), so rtol 1e-10 is used
+  // and 1e-6 bounds the free-run difference.
+  WriteText(dir / "data.csv", OscillatorCsv(1000, 0.01, /*hold=*/true));
+  const auto fit = RunSindy("fit '" + (dir / "data.csv").string() +
+                                "' --state x,v --control u --derivative-columns dx,dv "
+                                "--threshold 0.05 -o '" +
+                                (dir / "m.json").string() + "'",
+                            dir.path());
+  BOOST_TEST_REQUIRE(fit.exit_code == 0, fit.err);
+  const auto sim = RunSindy("simulate '" + (dir / "m.json").string() + "' --from '" +
+                                (dir / "data.csv").string() + "' --rtol 1e-10 --atol 1e-12 -o '" +
+                                (dir / "sim.csv").string() + "'",
+                            dir.path());
+  BOOST_TEST_REQUIRE(sim.exit_code == 0, sim.err);
+  const sysid::Table simulated = sysid::ReadCsv(dir / "sim.csv");
+  const sysid::Table measured = sysid::ParseCsv(OscillatorCsv(1000, 0.01, true), "data");
+  BOOST_TEST(simulated.num_rows() == 1000);
+  double worst = 0.0;
+  for (long r = 0; r < 1000; ++r) {
+    worst = std::max(worst, std::abs(simulated.values(r, 1) - measured.values(r, 1)));
+  }
+  BOOST_TEST(worst < 1e-6);
+}
+
+BOOST_AUTO_TEST_CASE(simulate_reports_a_blow_up_with_the_time_and_keeps_the_samples) {
+  TempDir dir;
+  // x' = x²  from x0 = 1 blows up at t = 1.
+  WriteText(dir / "m.json", R"({"format": "sindy-model", "version": 1, "time": "continuous",
+    "dt": 0.01, "state": ["x"], "control": [], "terms": ["x^2"], "coefficients": [[1.0]]})");
+  const auto sim = RunSindy("simulate '" + (dir / "m.json").string() +
+                                "' --x0 1 --t-end 2 --dt 0.01 -o '" + (dir / "sim.csv").string() + "'",
+                            dir.path());
+  BOOST_TEST(sim.exit_code == 1);
+  BOOST_TEST(sim.err.find("stopped at t = ") != std::string::npos, sim.err);
+  const sysid::Table partial = sysid::ReadCsv(dir / "sim.csv");
+  // Samples up to (not past) the singularity were computed: t < 1 for all, and most of them.
+  BOOST_TEST(partial.num_rows() > 90);
+  BOOST_TEST(partial.values(partial.num_rows() - 1, 0) < 1.0);
+}
+
+BOOST_AUTO_TEST_CASE(discrete_fit_and_simulate_round_trip) {
+  TempDir dir;
+  std::ostringstream csv;
+  csv << "step,t,x,v,f\n";
+  double x = 0.1, v = 0.0, x_last = 0.0;
+  for (int k = 0; k < 60; ++k) {
+    x_last = x;
+    const double f = std::cos(0.7 * k);
+    csv << k << ',' << sysid::FormatDouble(0.05 * k) << ',' << sysid::FormatDouble(x) << ','
+        << sysid::FormatDouble(v) << ',' << sysid::FormatDouble(f) << '\n';
+    v = v + 0.05 * f;
+    x = x + 0.05 * v;
+  }
+  WriteText(dir / "d.csv", csv.str());
+  const auto fit = RunSindy("fit '" + (dir / "d.csv").string() +
+                                "' --state x,v --control f --discrete --library poly:1 "
+                                "--threshold 0.001 -o '" + (dir / "m.json").string() + "'",
+                            dir.path());
+  BOOST_TEST_REQUIRE(fit.exit_code == 0, fit.err);
+  BOOST_TEST(fit.out.find("v[k+1] = v + 0.05 f") != std::string::npos, fit.out);
+  BOOST_TEST(fit.out.find("x[k+1] = x + 0.05 v + 0.0025 f") != std::string::npos, fit.out);
+  const auto sim = RunSindy("simulate '" + (dir / "m.json").string() + "' --from '" +
+                                (dir / "d.csv").string() + "' --json",
+                            dir.path());
+  BOOST_TEST_REQUIRE(sim.exit_code == 0, sim.err);
+  const auto doc = nlohmann::json::parse(sim.out);
+  BOOST_TEST(doc["rows"].size() == 60u);
+  // The fitted map is exact to rounding; 59 iterations keep it within 1e-12 of the data.
+  BOOST_TEST(std::abs(doc["rows"][59][1].get<double>() - x_last) < 1e-12);
+}
+
+BOOST_AUTO_TEST_CASE(bad_input_exits_2_and_names_the_place) {
+  TempDir dir;
+  struct Case {
+    const char* name;
+    std::string csv;
+    std::string args;
+    std::string expected;
+  };
+  const std::vector<Case> cases = {
+      {"missing column", "t,x\n0,1\n1,2\n2,3\n", "--state x,v", "no column 'v'"},
+      {"non-number", "t,x\n0,1\n1,abc\n2,3\n", "--state x", ":3:3: "},
+      {"nan", "t,x\n0,1\n1,nan\n2,3\n", "--state x", ":3:3: "},
+      {"inf", "t,x\n0,1\n1,2\n2,-inf\n", "--state x", ":4:3: "},
+      {"ragged row", "t,x\n0,1\n1,2,3\n2,3\n", "--state x", ":3:"},
+      {"time backwards", "t,x\n0,1\n1,2\n0.5,3\n", "--state x", ":4:1: "},
+      {"short episode", "t,x\n0,1\n1,2\n", "--state x --derivative savgol:9:3", "needs at least 9"},
+      {"constant column", "t,x,c\n0,1,2\n1,2,2\n2,4,2\n3,8,2\n4,16,2\n", "--state x --control c --library poly:1",
+       "collinear"},
+      {"bad library", "t,x\n0,1\n1,2\n2,3\n", "--state x --library poly:two", "--library 'poly:two'"},
+      {"negative threshold", "t,x\n0,1\n1,2\n2,3\n", "--state x --threshold -1", "threshold"},
+      {"even window", "t,x\n0,1\n1,2\n2,3\n", "--state x --derivative savgol:8:3", "window"},
+      {"bad term", "t,x\n0,1\n1,2\n2,3\n", "--state x --term 'sin(x'", "--term"},
+  };
+  for (const Case& c : cases) {
+    BOOST_TEST_CONTEXT(c.name) {
+      WriteText(dir / "bad.csv", c.csv);
+      const auto r = RunSindy("fit '" + (dir / "bad.csv").string() + "' " + c.args + " -o '" +
+                                  (dir / "out.json").string() + "'",
+                              dir.path());
+      BOOST_TEST(r.exit_code == 2);
+      BOOST_TEST(r.err.find(c.expected) != std::string::npos, r.err);
+      BOOST_TEST(!std::filesystem::exists(dir / "out.json"));
+    }
+  }
+  // An unwritable output leaves no file and exits 2 (the parent of the path is a regular file).
+  WriteText(dir / "data.csv", OscillatorCsv(500, 0.01));
+  const auto r = RunSindy("fit '" + (dir / "data.csv").string() +
+                              "' --state x,v --control u --library poly:1 -o '" +
+                              (dir / "data.csv").string() + "/m.json'",
+                          dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(r.err.find("m.json") != std::string::npos, r.err);
+  // Unknown option: CLI11 names it.
+  const auto u = RunSindy("fit '" + (dir / "data.csv").string() + "' --state x --bogus", dir.path());
+  BOOST_TEST(u.exit_code == 2);
+  BOOST_TEST(u.err.find("--bogus") != std::string::npos, u.err);
+  // --help exits 0.
+  BOOST_TEST(RunSindy("fit --help", dir.path()).exit_code == 0);
+}
+
+BOOST_AUTO_TEST_SUITE_END()
