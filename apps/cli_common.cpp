@@ -3,6 +3,10 @@
 #include <charconv>
 #include <cmath>
 #include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "sysid/derivative.hpp"
+#include "sysid/fit.hpp"
 
 namespace app {
 
@@ -68,6 +72,31 @@ void WriteOutput(const std::string& path, std::string_view contents) {
     return;
   }
   sysid::WriteFileAtomically(path, contents);
+}
+
+std::pair<std::string, std::string> ParseDerive(const std::string& text) {
+  const std::size_t eq = text.find('=');
+  const bool ok = eq != std::string::npos && eq > 0 && text.size() > eq + 4 &&
+                  text.compare(eq + 1, 2, "d(") == 0 && text.back() == ')';
+  if (!ok) throw UsageError("--derive '" + text + "': expected NEW=d(COLUMN), e.g. v=d(x)");
+  return {text.substr(0, eq), text.substr(eq + 3, text.size() - eq - 4)};
+}
+
+void ApplyModelDerivations(sysid::Table& table, const std::string& metadata_json,
+                           const sysid::TrajectoryColumns& layout) {
+  const nlohmann::json meta = nlohmann::json::parse(metadata_json, nullptr, false);
+  if (meta.is_discarded() || !meta.contains("provenance")) return;
+  const nlohmann::json& prov = meta["provenance"];
+  if (!prov.is_object() || !prov.contains("derived_columns")) return;
+  for (const nlohmann::json& d : prov["derived_columns"]) {
+    if (!d.is_object() || !d.contains("name") || !d.contains("source") || !d.contains("derivative")) {
+      continue;
+    }
+    const std::string name = d["name"].get<std::string>();
+    if (table.ColumnIndex(name) >= 0) continue;
+    sysid::AddDerivedColumn(table, name, d["source"].get<std::string>(), layout,
+                            sysid::ParseDerivativeSpec(d["derivative"].get<std::string>()));
+  }
 }
 
 void SetCommandLine(int argc, char** argv) {

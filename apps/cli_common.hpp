@@ -43,6 +43,13 @@ std::vector<std::string> SplitNames(const std::vector<std::string>& values, std:
 std::vector<double> ParseNumbers(std::string_view text, std::string_view option);
 /// Writes to `path` atomically, or to stdout when path is empty or "-".
 void WriteOutput(const std::string& path, std::string_view contents);
+/// "--derive v=d(q)" → {"v", "q"}; anything else is a UsageError naming the option.
+std::pair<std::string, std::string> ParseDerive(const std::string& text);
+/// Adds the columns a model was fitted with but that `table` lacks: each entry of the model
+/// metadata's provenance.derived_columns ({"name", "source", "derivative"}) is recomputed from its
+/// source column, per episode, with the same derivative method as in the fit.
+void ApplyModelDerivations(sysid::Table& table, const std::string& metadata_json,
+                           const sysid::TrajectoryColumns& layout);
 /// The command line as one string, for provenance in output files.
 std::string CommandLine();
 void SetCommandLine(int argc, char** argv);

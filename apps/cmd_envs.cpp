@@ -57,8 +57,7 @@ std::string ControlMapping(const envs::Task& task) {
   const double scale = task.Control(space.high)[0] / space.high[0];
   text << spec.control_name << " = ";
   if (scale != 1.0) text << Number(scale) << "*";
-  text << "clip(float32(action), " << Number(space.low[0]) << ", " << Number(space.high[0])
-       << ")";
+  text << "clip(float32(action), " << Number(space.low[0]) << ", " << Number(space.high[0]) << ")";
   return text.str();
 }
 
@@ -88,8 +87,8 @@ nlohmann::json Describe(const envs::Task& task) {
     action["high"] = std::vector<double>(spec.action_space.high.data(),
                                          spec.action_space.high.data() + spec.action_dim());
   }
-  action["columns"] = spec.action_dim() == 1 ? std::vector<std::string>{"action"}
-                                              : std::vector<std::string>{};
+  action["columns"] =
+      spec.action_dim() == 1 ? std::vector<std::string>{"action"} : std::vector<std::string>{};
   for (int i = 0; spec.action_dim() > 1 && i < spec.action_dim(); ++i) {
     action["columns"].push_back("action_" + std::to_string(i));
   }

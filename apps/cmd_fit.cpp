@@ -34,17 +34,6 @@ struct FitArgs {
   bool json = false;
 };
 
-// "--derive v=d(q)" → (v, q).
-std::pair<std::string, std::string> ParseDerive(const std::string& text) {
-  const std::size_t eq = text.find('=');
-  const bool ok = eq != std::string::npos && eq > 0 && text.size() > eq + 4 &&
-                  text.compare(eq + 1, 2, "d(") == 0 && text.back() == ')';
-  if (!ok) {
-    throw UsageError("--derive '" + text + "': expected NEW=d(COLUMN), e.g. v=d(x)");
-  }
-  return {text.substr(0, eq), text.substr(eq + 3, text.size() - eq - 4)};
-}
-
 void RunFit(const FitArgs& args) {
   sysid::FitOptions options;
   options.time = args.discrete ? sysid::TimeKind::kDiscrete : sysid::TimeKind::kContinuous;
@@ -68,9 +57,12 @@ void RunFit(const FitArgs& args) {
   layout.time = args.time;
   if (!args.episode.empty()) layout.episode = args.episode;
   layout.Validate();
+  nlohmann::json derived = nlohmann::json::array();
   for (const std::string& spec : args.derive) {
     const auto [name, source] = ParseDerive(spec);
     sysid::AddDerivedColumn(table, name, source, layout, options.derivative);
+    derived.push_back({{"name", name}, {"source", source},
+                       {"derivative", sysid::ToString(options.derivative)}});
   }
   const sysid::Trajectory trajectory = sysid::MakeTrajectory(table, layout);
 
@@ -124,6 +116,8 @@ void RunFit(const FitArgs& args) {
       {"normalize_columns", args.normalize},
       {"unbias", !args.no_unbias},
       {"derivative", args.discrete ? "none" : sysid::ToString(options.derivative)},
+      {"derived_columns", derived},
+      {"time_column", args.time},
   };
   nlohmann::json metrics = {{"condition_number", fit.stlsq.conditioning.condition_number},
                             {"rank", fit.stlsq.conditioning.rank},

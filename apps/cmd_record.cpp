@@ -1,12 +1,14 @@
 // `sindy record`: rollouts of an environment, written in the layout `sindy fit` reads.
 //
 // Columns: episode, step, t, the internal state (named as in `sindy envs`), action (action_0, ...
-// for several), reward, terminated, truncated, obs_0, obs_1, ..., and last the control the dynamics
-// saw (`force` or `torque`: Task::ActionToControl, e.g. CartPole's ±10 N for actions 1/0), which is
-// the input to fit against. Row k of an episode holds the state at step k (t = k*dt), the action
-// applied in it, and the reward and flags of that transition; the episode's last row holds the
-// final state with action, reward, flags and control left empty. Flags are 0/1. `truncated` is 1
-// on the transition that reaches the episode's step count (a TimeLimit of --steps steps).
+// for several), reward, terminated, truncated, obs_0, obs_1, ..., and last the nominal control for
+// the action (`force` or `torque`: Task::ActionToControl, e.g. CartPole's ±10 N for actions 1/0,
+// Pendulum's clip(float32(a), -2, 2)), the input to fit against. It is what the agent knows: a
+// hidden effect (--effect) changes the dynamics, never this column. Row k of an episode holds the
+// state at step k (t = k*dt), the action applied in it, and the reward and flags of that
+// transition; the episode's last row holds the final state with action, reward, flags and control
+// left empty. Flags are 0/1; `truncated` is 1 on the transition that reaches the episode's step
+// count (a TimeLimit of --steps steps).
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
@@ -143,9 +145,10 @@ class Policy {
                            static_cast<std::uint32_t>(options.seed >> 32), 0x706f6cu};
     rng_.seed(sequence);
     if (space.type == envs::ActionType::kDiscrete && name_ == "zero") {
-      throw UsageError("--policy zero needs a continuous action; this env's actions are "
-                       "Discrete(" + std::to_string(space.num_choices) +
-                       ") (use random, alternating or sine)");
+      throw UsageError(
+          "--policy zero needs a continuous action; this env's actions are "
+          "Discrete(" +
+          std::to_string(space.num_choices) + ") (use random, alternating or sine)");
     }
     amplitude_.resize(space.dim());
     for (int i = 0; i < space.dim(); ++i) {
@@ -380,8 +383,7 @@ void RunRecord(const RecordOptions& options) {
               << " of " << spec.id << " (" << num_rows << " rows) to " << options.output << '\n';
     for (std::size_t e = 0; e < summaries.size(); ++e) {
       std::cout << "  episode " << e << ": " << summaries[e].steps << " steps, return "
-                << summaries[e].total_reward
-                << (summaries[e].terminated ? ", terminated" : "")
+                << summaries[e].total_reward << (summaries[e].terminated ? ", terminated" : "")
                 << (summaries[e].truncated ? ", truncated" : "") << '\n';
     }
   }
@@ -394,7 +396,7 @@ void AddRecordCommand(CLI::App& app) {
   const CLI::Validator kNonNegative(
       [](std::string& text) {
         return !text.empty() && text[0] == '-' ? std::string("must be a non-negative integer")
-                                                : std::string();
+                                               : std::string();
       },
       "NONNEGATIVE");
   auto options = std::make_shared<RecordOptions>();
@@ -402,20 +404,22 @@ void AddRecordCommand(CLI::App& app) {
       "record",
       "Roll out an environment and write the trajectories as CSV (the layout `sindy fit` reads). "
       "Columns: episode, step, t, the state, action, reward, terminated, truncated, obs_0.., and "
-      "the control the dynamics saw (force or torque; see `sindy envs`). Each episode's last row "
-      "holds the final state with empty action, reward, flags and control.");
+      "the nominal control for the action (force or torque; see `sindy envs`). Each episode's "
+      "last row holds the final state with empty action, reward, flags and control.");
   command->add_option("--env", options->env, "Environment: a Gymnasium id or alias (sindy envs)")
       ->required();
-  command->add_option("--steps", options->steps,
-                      "Steps per episode (default: the env's step limit, or the number of "
-                      "actions in --actions); an episode stops early when it terminates")
+  command
+      ->add_option("--steps", options->steps,
+                   "Steps per episode (default: the env's step limit, or the number of "
+                   "actions in --actions); an episode stops early when it terminates")
       ->check(kAtLeastOne);
   command->add_option("--episodes", options->episodes, "Number of episodes")
       ->check(kAtLeastOne)
       ->capture_default_str();
-  command->add_option("--seed", options->seed,
-                      "Seed of the resets (the first episode resets with it, later ones continue "
-                      "the generator) and of the policy")
+  command
+      ->add_option("--seed", options->seed,
+                   "Seed of the resets (the first episode resets with it, later ones continue "
+                   "the generator) and of the policy")
       ->check(kNonNegative)
       ->capture_default_str();
   CLI::Option* policy =
@@ -427,8 +431,9 @@ void AddRecordCommand(CLI::App& app) {
                        "amplitude*sin(2*pi*step/period)")
           ->check(CLI::IsMember({"random", "alternating", "zero", "sine"}))
           ->capture_default_str();
-  command->add_option("--explore", options->explore,
-                      "alternating: probability of a random action at a step")
+  command
+      ->add_option("--explore", options->explore,
+                   "alternating: probability of a random action at a step")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   command->add_option("--period", options->period, "sine: period in steps")
@@ -444,8 +449,9 @@ void AddRecordCommand(CLI::App& app) {
   command->add_option("--init-state", options->init_state,
                       "Start every episode from this exact internal state: comma-separated values "
                       "in the order of `sindy envs`");
-  command->add_option("--effect", options->effects,
-                      "Switch on a hidden effect, NAME=VALUE (repeatable); see `sindy envs`")
+  command
+      ->add_option("--effect", options->effects,
+                   "Switch on a hidden effect, NAME=VALUE (repeatable); see `sindy envs`")
       ->allow_extra_args(false);
   command->add_option("-o,--output", options->output, "The CSV file to write")->required();
   command->add_flag("--json", options->json, "Print a JSON summary instead of the report");

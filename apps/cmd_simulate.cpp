@@ -4,6 +4,7 @@
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 
 #include "cli_common.hpp"
@@ -19,11 +20,13 @@ struct SimulateArgs {
   std::string from;
   std::string controls;
   long steps = -1;
+  long skip = 0;
   double t_end = NAN;
   double dt = 0.0;
   std::string time = "t";
   std::string episode;
   std::string method = "bdf";
+  std::string hold = "zoh";
   double rtol = 1e-8;
   double atol = 1e-10;
   std::string output;
@@ -38,13 +41,17 @@ struct Run {
 };
 
 sysid::Trajectory ReadColumns(const std::string& path, const std::vector<std::string>& state,
-                              const std::vector<std::string>& control, const SimulateArgs& args) {
+                              const std::vector<std::string>& control, const SimulateArgs& args,
+                              const sysid::SparseModel& model) {
   sysid::TrajectoryColumns layout;
   layout.state = state;
   layout.control = control;
   layout.time = args.time;
   if (!args.episode.empty()) layout.episode = args.episode;
-  return sysid::MakeTrajectory(sysid::ReadCsv(path), layout);
+  sysid::Table table = sysid::ReadCsv(path);
+  // Columns the model was fitted with that were derived (--derive) are recomputed the same way.
+  ApplyModelDerivations(table, model.metadata_json(), layout);
+  return sysid::MakeTrajectory(table, layout);
 }
 
 void RunSimulate(const SimulateArgs& args) {
@@ -64,12 +71,14 @@ void RunSimulate(const SimulateArgs& args) {
   if (!(args.dt >= 0.0)) throw UsageError("--dt " + sysid::FormatDouble(args.dt) + ": must be > 0");
 
   std::vector<Run> runs;
+  std::optional<sysid::Trajectory> measured;
   if (!args.from.empty()) {
     // The first state of each episode, with its measured controls and times.
     const sysid::Trajectory data = ReadColumns(
         args.from, model.state_names(), args.controls.empty() ? model.control_names()
                                                               : std::vector<std::string>{},
-        args);
+        args, model);
+    measured = data;
     for (const sysid::Episode& e : data.episodes) {
       runs.push_back({e.id, e.x.row(0).transpose(), e.t, e.u});
     }
@@ -87,7 +96,7 @@ void RunSimulate(const SimulateArgs& args) {
   if (!args.controls.empty()) {
     if (m == 0) throw UsageError("--controls: the model has no control inputs");
     const sysid::Trajectory controls =
-        ReadColumns(args.controls, model.control_names(), {}, args);
+        ReadColumns(args.controls, model.control_names(), {}, args, model);
     const sysid::Episode& e = controls.episodes.front();
     for (Run& run : runs) {
       run.times = e.t;
@@ -139,6 +148,13 @@ void RunSimulate(const SimulateArgs& args) {
   } else {
     throw UsageError("--method '" + args.method + "': expected bdf or adams");
   }
+  if (args.hold == "zoh") {
+    cvode.control_hold = integrators::ControlHold::kZeroOrder;
+  } else if (args.hold == "linear") {
+    cvode.control_hold = integrators::ControlHold::kLinear;
+  } else {
+    throw UsageError("--hold '" + args.hold + "': expected zoh or linear");
+  }
   cvode.relative_tolerance = args.rtol;
   cvode.absolute_tolerance = args.atol;
   try {
@@ -186,8 +202,40 @@ void RunSimulate(const SimulateArgs& args) {
       for (int s = 0; s < n; ++s) table(row, c++) = r.states(k, s);
     }
   }
+  // Against the measurements of --from: the free-run RMSE and NRMSE fit per state, after the
+  // first --skip samples of each episode (a start-up window, as benchmark practice requires).
+  nlohmann::json errors = nlohmann::json::object();
+  std::ostringstream summary;
+  if (measured && args.skip >= 0) {
+    summary << "free run against " << args.from << " (samples after the first " << args.skip
+            << " of each episode):\n";
+    for (int s = 0; s < n; ++s) {
+      double sum_sq = 0.0, sum = 0.0, sum_y2 = 0.0;
+      long count = 0;
+      for (std::size_t i = 0; i < runs.size(); ++i) {
+        const auto& e = measured->episodes[i];
+        const auto& r = results[i];
+        for (Eigen::Index k = args.skip; k < r.states.rows(); ++k) {
+          const double y = e.x(k, s);
+          const double d = r.states(k, s) - y;
+          sum_sq += d * d;
+          sum += y;
+          sum_y2 += y * y;
+          ++count;
+        }
+      }
+      if (count == 0) continue;
+      const double rmse = std::sqrt(sum_sq / count);
+      const double mean = sum / count;
+      const double spread = std::sqrt(std::max(sum_y2 / count - mean * mean, 0.0));
+      const double fit = spread > 0.0 ? 100.0 * (1.0 - rmse / spread) : NAN;
+      errors[model.state_names()[s]] = {{"rmse", rmse}, {"fit_percent", fit}, {"samples", count}};
+      summary << "  " << model.state_names()[s] << ": RMSE " << rmse << ", fit " << fit << " %\n";
+    }
+  }
   if (args.json) {
     nlohmann::json doc = {{"columns", columns}, {"status", failure.empty() ? "success" : "failure"}};
+    if (!errors.empty()) doc["free_run_error"] = errors;
     if (!failure.empty()) doc["message"] = failure;
     nlohmann::json rows = nlohmann::json::array();
     for (long r = 0; r < total; ++r) {
@@ -200,6 +248,7 @@ void RunSimulate(const SimulateArgs& args) {
     if (!args.output.empty()) WriteOutput(args.output, sysid::FormatCsv(columns, table));
   } else {
     WriteOutput(args.output, sysid::FormatCsv(columns, table));
+    (args.output.empty() || args.output == "-" ? std::cerr : std::cout) << summary.str();
   }
   if (!failure.empty()) throw MethodFailure(failure);
 }
@@ -221,9 +270,16 @@ void AddSimulateCommand(CLI::App& app) {
   cmd->add_option("--steps", args->steps, "Number of steps to simulate");
   cmd->add_option("--t-end", args->t_end, "Simulate up to this time [s]");
   cmd->add_option("--dt", args->dt, "Output interval [s] without a controls file (default: the model's dt)");
+  cmd->add_option("--skip", args->skip,
+                  "With --from: leave the first SKIP samples of each episode out of the error summary")
+      ->capture_default_str();
   cmd->add_option("--time", args->time, "Time column of the input CSVs")->capture_default_str();
   cmd->add_option("--episode", args->episode, "Episode column of --from");
   cmd->add_option("--method", args->method, "CVODE method: bdf or adams")->capture_default_str();
+  cmd->add_option("--hold", args->hold,
+                  "Control between samples (continuous models): zoh (held, as a sampled system "
+                  "applies it) or linear (interpolated, for measured band-limited inputs)")
+      ->capture_default_str();
   cmd->add_option("--rtol", args->rtol, "CVODE relative tolerance")->capture_default_str();
   cmd->add_option("--atol", args->atol, "CVODE absolute tolerance")->capture_default_str();
   cmd->add_option("-o,--output", args->output, "Write the CSV here (default: stdout)");

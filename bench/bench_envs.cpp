@@ -59,8 +59,9 @@ void BM_CartPoleDynamics(benchmark::State& state) {
   const envs::Effects effects;
   long k = 0;
   for (auto _ : state) {
-    envs::CartPole::Dynamics(effects, s, (k++ & 1) ? 10.0 : -10.0, s);
+    envs::CartPole::Dynamics(effects, s, (k & 1) ? 10.0 : -10.0, s);
     benchmark::DoNotOptimize(s.data());
+    if ((++k & 255) == 0) s.setZero();  // stay in the region an episode visits
   }
   state.SetItemsProcessed(state.iterations());
 }
@@ -70,9 +71,11 @@ void BM_PendulumDynamics(benchmark::State& state) {
   Eigen::VectorXd s(2);
   s << 0.5, 0.0;
   const envs::Effects effects;
+  long k = 0;
   for (auto _ : state) {
-    envs::Pendulum::Dynamics(effects, s, 1.0, s);
+    envs::Pendulum::Dynamics(effects, s, (k & 64) ? 1.0 : -1.0, s);
     benchmark::DoNotOptimize(s.data());
+    if ((++k & 255) == 0) s << 0.5, 0.0;  // keep theta bounded: sin slows for large arguments
   }
   state.SetItemsProcessed(state.iterations());
 }
@@ -82,11 +85,13 @@ BENCHMARK(BM_PendulumDynamics);
 void BM_PendulumDynamicsWithEffects(benchmark::State& state) {
   Eigen::VectorXd s(2);
   s << 0.5, 0.0;
-  const envs::Effects effects{.viscous = 0.1, .coulomb = 0.1, .drag = 0.1, .deadzone = 0.1,
-                              .saturation = 0.1, .bias = 0.1};
+  const envs::Effects effects{
+      .viscous = 0.1, .coulomb = 0.1, .drag = 0.1, .deadzone = 0.1, .saturation = 0.1, .bias = 0.1};
+  long k = 0;
   for (auto _ : state) {
-    envs::Pendulum::Dynamics(effects, s, 1.0, s);
+    envs::Pendulum::Dynamics(effects, s, (k & 64) ? 1.0 : -1.0, s);
     benchmark::DoNotOptimize(s.data());
+    if ((++k & 255) == 0) s << 0.5, 0.0;  // keep theta bounded: sin slows for large arguments
   }
   state.SetItemsProcessed(state.iterations());
 }

@@ -152,8 +152,7 @@ void ParseEffectAssignment(std::string_view text, Effects& effects) {
   const auto [ptr, error] = std::from_chars(number.data(), end, value);
   if (number.empty() || error != std::errc() || ptr != end || !std::isfinite(value)) {
     std::ostringstream message;
-    message << "effect '" << text << "': cannot parse '" << number
-            << "' as a finite number";
+    message << "effect '" << text << "': cannot parse '" << number << "' as a finite number";
     throw std::invalid_argument(message.str());
   }
   effects.Set(effect, value);

@@ -19,7 +19,8 @@ double RoundToFloat32(double value) {
   // Halfway between FLT_MAX and 2^128: from here on the cast rounds to infinity. Converting such
   // a value with static_cast would be undefined behaviour, so it is handled here.
   constexpr double kOverflow = 0x1.ffffffp127;
-  if (std::abs(value) >= kOverflow) return std::copysign(std::numeric_limits<double>::infinity(), value);
+  if (std::abs(value) >= kOverflow)
+    return std::copysign(std::numeric_limits<double>::infinity(), value);
   return static_cast<double>(static_cast<float>(value));
 }
 
@@ -81,8 +82,7 @@ void Task::CheckAction(const Eigen::Ref<const Eigen::VectorXd>& action) const {
   }
 }
 
-void Task::CheckState(const Eigen::Ref<const Eigen::VectorXd>& state,
-                      std::string_view what) const {
+void Task::CheckState(const Eigen::Ref<const Eigen::VectorXd>& state, std::string_view what) const {
   const EnvSpec& s = spec();
   if (state.size() != s.state_dim()) {
     std::ostringstream message;

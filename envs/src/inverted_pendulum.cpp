@@ -214,8 +214,7 @@ struct InvertedPendulum::Impl {
 InvertedPendulum::InvertedPendulum(const Effects& effects)
     : InvertedPendulum(FindModelFile(kInvertedPendulumModel), effects) {}
 
-InvertedPendulum::InvertedPendulum(const std::filesystem::path& model_file,
-                                   const Effects& effects)
+InvertedPendulum::InvertedPendulum(const std::filesystem::path& model_file, const Effects& effects)
     : Env(internal::InvertedPendulumTaskInstance(), effects), impl_(std::make_unique<Impl>()) {
   impl_->model_file = model_file;
   impl_->model = internal::LoadModel(model_file);

@@ -29,7 +29,7 @@ EnvSpec MakeSpec() {
                        .low = Vec({P::kMinAction}),
                        .high = Vec({P::kMaxAction})},
       .control_name = "force",
-      .control_unit = "1 (velocity' gets 0.0015*force)",
+      .control_unit = "1",  // dimensionless: velocity' gains 0.0015 * force
       .control_limit = P::kMaxAction,
       .observation_names = {"position", "velocity"},
       .observation_low = Vec({RoundToFloat32(P::kMinPosition), RoundToFloat32(-P::kMaxSpeed)}),
@@ -96,8 +96,8 @@ std::vector<TrueTerm> MountainCarTask::TrueModel(const Effects& effects) const {
   // velocity' = velocity + power (force + effect force) - hill cos(3 position), and
   // position' = position + velocity'.
   const double power = P::kPower;
-  std::vector<std::pair<std::string, double>> increment = {
-      {"force", power}, {"cos(3*position)", -P::kHill}};
+  std::vector<std::pair<std::string, double>> increment = {{"force", power},
+                                                           {"cos(3*position)", -P::kHill}};
   if (effects.coulomb != 0.0) increment.push_back({"sign(velocity)", -power * effects.coulomb});
   if (effects.drag != 0.0) {
     increment.push_back({"velocity*abs(velocity)", -power * effects.drag});
@@ -107,9 +107,11 @@ std::vector<TrueTerm> MountainCarTask::TrueModel(const Effects& effects) const {
 
   std::vector<TrueTerm> terms = {{"position", "position", 1.0},
                                  {"position", "velocity", velocity_coefficient}};
-  for (const auto& [term, coefficient] : increment) terms.push_back({"position", term, coefficient});
+  for (const auto& [term, coefficient] : increment)
+    terms.push_back({"position", term, coefficient});
   terms.push_back({"velocity", "velocity", velocity_coefficient});
-  for (const auto& [term, coefficient] : increment) terms.push_back({"velocity", term, coefficient});
+  for (const auto& [term, coefficient] : increment)
+    terms.push_back({"velocity", term, coefficient});
   return terms;
 }
 

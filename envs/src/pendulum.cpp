@@ -119,8 +119,10 @@ std::vector<TrueTerm> PendulumTask::TrueModel(const Effects& effects) const {
   if (effects.bias != 0.0) velocity.push_back({"1", dt * kt * effects.bias});
 
   std::vector<TrueTerm> terms = {{"theta", "theta", 1.0}};
-  for (const auto& [term, coefficient] : velocity) terms.push_back({"theta", term, dt * coefficient});
-  for (const auto& [term, coefficient] : velocity) terms.push_back({"theta_dot", term, coefficient});
+  for (const auto& [term, coefficient] : velocity)
+    terms.push_back({"theta", term, dt * coefficient});
+  for (const auto& [term, coefficient] : velocity)
+    terms.push_back({"theta_dot", term, coefficient});
   return terms;
 }
 

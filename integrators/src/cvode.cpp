@@ -73,6 +73,11 @@ struct CallbackData {
   sunindextype state_dim = 0;
   // The control held over the current interval: a contiguous copy of one row of `controls`.
   Eigen::VectorXd u;
+  // With linear interpolation the control is recomputed at every evaluation from these.
+  bool linear = false;
+  const Eigen::VectorXd* times = nullptr;
+  const Eigen::MatrixXd* controls = nullptr;
+  Eigen::Index cursor = 0;
   long rhs_evaluations = 0;
   // Callbacks that saw a non-finite x, f or ∂f/∂x during the current CVode() call, and the time of
   // the last one [s].
@@ -100,6 +105,9 @@ int RhsCallback(sunrealtype t, N_Vector y, N_Vector ydot, void* user_data) noexc
   Eigen::Map<Eigen::VectorXd> dxdt(NV_DATA_S(ydot), data.state_dim);
   if (x.allFinite()) {
     try {
+      if (data.linear) {
+        InterpolateControl(ControlHold::kLinear, *data.times, *data.controls, t, data.cursor, data.u);
+      }
       data.system->Rhs(t, x, data.u, dxdt);
     } catch (...) {
       data.exception = std::current_exception();
@@ -119,6 +127,9 @@ int JacobianCallback(sunrealtype t, N_Vector y, N_Vector /*fy*/, SUNMatrix jacob
   const Eigen::Map<const Eigen::VectorXd> x(NV_DATA_S(y), data.state_dim);
   Eigen::Map<Eigen::MatrixXd> dfdx(SM_DATA_D(jacobian), data.state_dim, data.state_dim);
   try {
+    if (data.linear) {
+      InterpolateControl(ControlHold::kLinear, *data.times, *data.controls, t, data.cursor, data.u);
+    }
     data.system->Jacobian(t, x, data.u, dfdx);
   } catch (...) {
     data.exception = std::current_exception();
@@ -252,6 +263,9 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
   data.state_dim = n;
   data.u.resize(system.control_dim());
   internal::CopyControlRow(controls, 0, data.u);
+  data.linear = options_.control_hold == ControlHold::kLinear && system.control_dim() > 0;
+  data.times = &times;
+  data.controls = &controls;
   const bool use_jacobian = options_.use_jacobian && system.has_jacobian();
   CvodeSession session(options_, use_jacobian, data, times[0], x0);
   const Eigen::Map<const Eigen::VectorXd> y(NV_DATA_S(session.y()), n);
@@ -274,7 +288,11 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
   while (k + 1 < num_times) {
     // Intervals k .. end-1 hold the same control row: one run, stopped exactly at times[end].
     Eigen::Index end = k + 1;
-    while (end + 1 < num_times && internal::ControlRowsEqual(controls, k, end)) ++end;
+    if (data.linear) {
+      end = num_times - 1;  // a continuous control: one run over the whole grid
+    } else {
+      while (end + 1 < num_times && internal::ControlRowsEqual(controls, k, end)) ++end;
+    }
     if (k > 0) {
       // The control jumps at times[k]: restart the multistep history from the state there, so no
       // step or interpolant mixes the two controls.

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include "integrators/ode.hpp"
 
 #include <cmath>
@@ -162,4 +163,31 @@ void CheckSimulationInputs(const char* caller, const OdeSystem& system, const Ei
 }
 
 }  // namespace internal
+const char* ToString(ControlHold hold) {
+  return hold == ControlHold::kZeroOrder ? "zoh" : "linear";
+}
+
+void InterpolateControl(ControlHold hold, const Eigen::VectorXd& times,
+                        const Eigen::MatrixXd& controls, double t, Eigen::Index& cursor,
+                        Eigen::Ref<Eigen::VectorXd> u) {
+  if (u.size() == 0) return;
+  const Eigen::Index rows = std::min<Eigen::Index>(controls.rows(), times.size());
+  if (rows <= 1) {
+    u = controls.row(0).transpose();
+    return;
+  }
+  // Move the cursor to the interval holding t (CVODE and RK4 ask for nearby times in order).
+  if (cursor < 0 || cursor >= rows) cursor = 0;
+  while (cursor + 1 < rows && t >= times[cursor + 1]) ++cursor;
+  while (cursor > 0 && t < times[cursor]) --cursor;
+  if (hold == ControlHold::kZeroOrder || cursor + 1 >= rows || t <= times[cursor]) {
+    u = controls.row(cursor).transpose();
+    return;
+  }
+  const double w = (t - times[cursor]) / (times[cursor + 1] - times[cursor]);
+  for (Eigen::Index i = 0; i < u.size(); ++i) {
+    u[i] = controls(cursor, i) + w * (controls(cursor + 1, i) - controls(cursor, i));
+  }
+}
+
 }  // namespace integrators

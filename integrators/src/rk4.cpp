@@ -77,6 +77,12 @@ SimulationResult Rk4Integrator::Integrate(const OdeSystem& system, const Eigen::
     return result;
   };
 
+  const bool linear = options_.control_hold == ControlHold::kLinear && system.control_dim() > 0;
+  Eigen::Index cursor = 0;
+  // The control at time t: the held row, or the linear interpolant at each stage time.
+  const auto control_at = [&](double t) {
+    if (linear) InterpolateControl(ControlHold::kLinear, times, controls, t, cursor, u);
+  };
   for (Eigen::Index k = 0; k + 1 < num_times; ++k) {
     internal::CopyControlRow(controls, k, u);
     const double t_start = times[k];
@@ -86,10 +92,12 @@ SimulationResult Rk4Integrator::Integrate(const OdeSystem& system, const Eigen::
     for (long j = 0; j < num_steps; ++j) {
       // t from the interval start, not accumulated, so roundoff does not drift across steps.
       const double t = t_start + static_cast<double>(j) * h;
+      control_at(t);
       system.Rhs(t, x, u, k1);
       ++result.rhs_evaluations;
       if (!k1.allFinite()) return fail(k + 1, t, 1);
       stage_x = x + (0.5 * h) * k1;
+      control_at(t + 0.5 * h);
       system.Rhs(t + 0.5 * h, stage_x, u, k2);
       ++result.rhs_evaluations;
       if (!k2.allFinite()) return fail(k + 1, t, 2);
@@ -98,6 +106,7 @@ SimulationResult Rk4Integrator::Integrate(const OdeSystem& system, const Eigen::
       ++result.rhs_evaluations;
       if (!k3.allFinite()) return fail(k + 1, t, 3);
       stage_x = x + h * k3;
+      control_at(t + h);
       system.Rhs(t + h, stage_x, u, k4);
       ++result.rhs_evaluations;
       if (!k4.allFinite()) return fail(k + 1, t, 4);

@@ -17,7 +17,8 @@ using test_util::TempDir;
 
 bool Contains(const std::string& text, const std::string& needle) {
   const bool found = text.find(needle) != std::string::npos;
-  if (!found) BOOST_TEST_MESSAGE("text was: " << text << "\n(expected to contain: " << needle << ")");
+  if (!found)
+    BOOST_TEST_MESSAGE("text was: " << text << "\n(expected to contain: " << needle << ")");
   return found;
 }
 
@@ -34,15 +35,15 @@ BOOST_AUTO_TEST_SUITE(record)
 
 BOOST_AUTO_TEST_CASE(writes_the_columns_of_the_contract) {
   TempDir dir;
-  const auto result = RunSindy("record --env pendulum --steps 5 --seed 3 -o '" +
-                                   (dir / "data.csv").string() + "'",
-                               dir.path());
+  const auto result =
+      RunSindy("record --env pendulum --steps 5 --seed 3 -o '" + (dir / "data.csv").string() + "'",
+               dir.path());
   BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
   BOOST_TEST(Contains(result.out, "Pendulum-v1"));
   const sysid::Table table = sysid::ReadCsv(dir / "data.csv");
   const std::vector<std::string> expected = {
-      "episode", "step",     "t",         "theta", "theta_dot", "action", "reward",
-      "terminated", "truncated", "obs_0", "obs_1", "obs_2", "torque"};
+      "episode",    "step",      "t",     "theta", "theta_dot", "action", "reward",
+      "terminated", "truncated", "obs_0", "obs_1", "obs_2",     "torque"};
   BOOST_TEST(table.names == expected, boost::test_tools::per_element());
   BOOST_TEST_REQUIRE(table.num_rows() == 6);  // 5 transitions + the final state
   for (int k = 0; k <= 5; ++k) {
@@ -90,7 +91,7 @@ BOOST_AUTO_TEST_CASE(floats_round_trip_exactly) {
   BOOST_TEST(Column(table, "action")[0] == 0.1);                  // the action as given
   BOOST_TEST(Column(table, "torque")[0] == 0.10000000149011612);  // float32(0.1)
   BOOST_TEST(Column(table, "action")[1] == 5.0);
-  BOOST_TEST(Column(table, "torque")[1] == 2.0);  // clipped
+  BOOST_TEST(Column(table, "torque")[1] == 2.0);                // clipped
   BOOST_TEST(Column(table, "obs_0")[0] == 0.9553365111351013);  // float32(cos 0.3)
   // Row k+1's state follows from row k's state and action: consecutive rows pair up.
   BOOST_TEST(Column(table, "step")[2] == 2.0);
@@ -99,14 +100,14 @@ BOOST_AUTO_TEST_CASE(floats_round_trip_exactly) {
 BOOST_AUTO_TEST_CASE(same_seed_gives_the_same_file) {
   TempDir dir;
   for (const char* name : {"a.csv", "b.csv"}) {
-    const auto result = RunSindy("record --env cartpole --episodes 2 --steps 20 --seed 7 -o '" +
-                                     (dir / name).string() + "'",
-                                 dir.path());
+    const auto result = RunSindy(
+        "record --env cartpole --episodes 2 --steps 20 --seed 7 -o '" + (dir / name).string() + "'",
+        dir.path());
     BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
   }
-  const auto other = RunSindy(
-      "record --env cartpole --episodes 2 --steps 20 --seed 8 -o '" + (dir / "c.csv").string() + "'",
-      dir.path());
+  const auto other = RunSindy("record --env cartpole --episodes 2 --steps 20 --seed 8 -o '" +
+                                  (dir / "c.csv").string() + "'",
+                              dir.path());
   BOOST_TEST_REQUIRE(other.exit_code == 0, other.err);
   BOOST_TEST(test_util::ReadText(dir / "a.csv") == test_util::ReadText(dir / "b.csv"));
   BOOST_TEST(test_util::ReadText(dir / "a.csv") != test_util::ReadText(dir / "c.csv"));
@@ -116,9 +117,11 @@ BOOST_AUTO_TEST_CASE(same_seed_gives_the_same_file) {
 // The alternating policy without exploration pushes right, left, right, ...
 BOOST_AUTO_TEST_CASE(cartpole_alternating_writes_action_and_force) {
   TempDir dir;
-  const auto result = RunSindy("record --env cartpole --policy alternating --explore 0 --steps 30 "
-                               "--init-state 0,0,0,0 -o '" + (dir / "data.csv").string() + "'",
-                               dir.path());
+  const auto result = RunSindy(
+      "record --env cartpole --policy alternating --explore 0 --steps 30 "
+      "--init-state 0,0,0,0 -o '" +
+          (dir / "data.csv").string() + "'",
+      dir.path());
   BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
   const sysid::Table table = sysid::ReadCsv(dir / "data.csv");
   BOOST_TEST_REQUIRE(table.num_rows() == 31);  // survives 30 steps: the pushes cancel
@@ -137,7 +140,8 @@ BOOST_AUTO_TEST_CASE(episode_stops_at_termination) {
   TempDir dir;
   const auto result = RunSindy(
       "record --env cartpole --policy alternating --explore 0 --init-state 2.39,0.6,-0.05,0.1 "
-      "--json -o '" + (dir / "data.csv").string() + "'",
+      "--json -o '" +
+          (dir / "data.csv").string() + "'",
       dir.path());
   BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
   const sysid::Table table = sysid::ReadCsv(dir / "data.csv");
@@ -154,9 +158,10 @@ BOOST_AUTO_TEST_CASE(episode_stops_at_termination) {
 
 BOOST_AUTO_TEST_CASE(several_episodes_continue_the_seeded_generator) {
   TempDir dir;
-  const auto result = RunSindy("record --env mountaincar --policy sine --episodes 3 --steps 4 -o '" +
-                                   (dir / "data.csv").string() + "'",
-                               dir.path());
+  const auto result =
+      RunSindy("record --env mountaincar --policy sine --episodes 3 --steps 4 -o '" +
+                   (dir / "data.csv").string() + "'",
+               dir.path());
   BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
   const sysid::Table table = sysid::ReadCsv(dir / "data.csv");
   BOOST_TEST_REQUIRE(table.num_rows() == 15);  // 3 x (4 + 1)
@@ -165,7 +170,7 @@ BOOST_AUTO_TEST_CASE(several_episodes_continue_the_seeded_generator) {
   BOOST_TEST(episode[0] == 0.0);
   BOOST_TEST(episode[5] == 1.0);
   BOOST_TEST(episode[14] == 2.0);
-  BOOST_TEST(position[0] != position[5]);  // a fresh reset draw
+  BOOST_TEST(position[0] != position[5]);           // a fresh reset draw
   BOOST_TEST(Column(table, "velocity")[5] == 0.0);  // MountainCar starts at rest
   BOOST_TEST(Column(table, "t")[4] == 4.0);         // time counted in steps
 }
@@ -174,9 +179,9 @@ BOOST_AUTO_TEST_CASE(effect_changes_the_data) {
   TempDir dir;
   const std::string common = "record --env pendulum --init-state 0.3,2 --policy zero --steps 3 ";
   const auto plain = RunSindy(common + "-o '" + (dir / "plain.csv").string() + "'", dir.path());
-  const auto damped = RunSindy(common + "--effect viscous=0.5 --effect bias=0 -o '" +
-                                   (dir / "damped.csv").string() + "'",
-                               dir.path());
+  const auto damped = RunSindy(
+      common + "--effect viscous=0.5 --effect bias=0 -o '" + (dir / "damped.csv").string() + "'",
+      dir.path());
   BOOST_TEST_REQUIRE(plain.exit_code == 0, plain.err);
   BOOST_TEST_REQUIRE(damped.exit_code == 0, damped.err);
   const double plain_speed = Column(sysid::ReadCsv(dir / "plain.csv"), "theta_dot")[1];

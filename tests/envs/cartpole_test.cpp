@@ -139,8 +139,7 @@ BOOST_AUTO_TEST_CASE(rejects_actions_other_than_zero_and_one) {
   env.ResetToState(V({0, 0, 0, 0}));
   BOOST_CHECK_EXCEPTION(env.Step(V({0.5})), std::invalid_argument,
                         MessageContains("is not one of 0..1"));
-  BOOST_CHECK_EXCEPTION(env.Step(V({2.0})), std::invalid_argument,
-                        MessageContains("Discrete(2)"));
+  BOOST_CHECK_EXCEPTION(env.Step(V({2.0})), std::invalid_argument, MessageContains("Discrete(2)"));
   BOOST_CHECK_EXCEPTION(env.Step(V({0.0, 1.0})), std::invalid_argument,
                         MessageContains("expected 1"));
 }
@@ -198,9 +197,7 @@ BOOST_AUTO_TEST_CASE(saturation_limits_the_push) {
   CheckForceChange({.saturation = 4.0}, 1.0, -4.0);  // +10 N limited to +6 N
   CheckForceChange({.saturation = 4.0}, 0.0, 4.0);   // -10 N limited to -6 N
 }
-BOOST_AUTO_TEST_CASE(bias_adds_a_constant_force) {
-  CheckForceChange({.bias = -1.5}, 0.0, -1.5);
-}
+BOOST_AUTO_TEST_CASE(bias_adds_a_constant_force) { CheckForceChange({.bias = -1.5}, 0.0, -1.5); }
 
 BOOST_AUTO_TEST_CASE(effects_are_off_by_default_and_zero_effects_are_the_standard_env) {
   CartPole standard;

@@ -49,8 +49,8 @@ BOOST_AUTO_TEST_CASE(rejects_malformed_assignments) {
   envs::Effects effects;
   BOOST_CHECK_EXCEPTION(envs::ParseEffectAssignment("viscous", effects), std::invalid_argument,
                         MessageContains("expected NAME=VALUE"));
-  BOOST_CHECK_EXCEPTION(envs::ParseEffectAssignment("viscous=abc", effects),
-                        std::invalid_argument, MessageContains("cannot parse 'abc'"));
+  BOOST_CHECK_EXCEPTION(envs::ParseEffectAssignment("viscous=abc", effects), std::invalid_argument,
+                        MessageContains("cannot parse 'abc'"));
   BOOST_CHECK_EXCEPTION(envs::ParseEffectAssignment("viscous=", effects), std::invalid_argument,
                         MessageContains("as a finite number"));
   BOOST_CHECK_EXCEPTION(envs::ParseEffectAssignment("drag=inf", effects), std::invalid_argument,

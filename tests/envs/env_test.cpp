@@ -73,9 +73,9 @@ BOOST_AUTO_TEST_CASE(unknown_env_lists_the_valid_names) {
 
 BOOST_AUTO_TEST_CASE(state_names_follow_gymnasium) {
   using Names = std::vector<std::string>;
-  BOOST_TEST(envs::GetTask("cartpole").spec().state_names ==
-                 (Names{"x", "x_dot", "theta", "theta_dot"}),
-             boost::test_tools::per_element());
+  BOOST_TEST(
+      envs::GetTask("cartpole").spec().state_names == (Names{"x", "x_dot", "theta", "theta_dot"}),
+      boost::test_tools::per_element());
   BOOST_TEST(envs::GetTask("pendulum").spec().state_names == (Names{"theta", "theta_dot"}),
              boost::test_tools::per_element());
   BOOST_TEST(envs::GetTask("mountaincar").spec().state_names == (Names{"position", "velocity"}),
@@ -126,11 +126,16 @@ BOOST_AUTO_TEST_CASE(reset_histograms_match_the_reset_distributions) {
   };
   const double pi = 3.141592653589793;
   const std::vector<Component> components = {
-      {"cartpole", 0, -0.05, 0.05},         {"cartpole", 1, -0.05, 0.05},
-      {"cartpole", 2, -0.05, 0.05},         {"cartpole", 3, -0.05, 0.05},
-      {"pendulum", 0, -pi, pi},             {"pendulum", 1, -1.0, 1.0},
-      {"mountaincar", 0, -0.6, -0.4},       {"invertedpendulum", 0, -0.01, 0.01},
-      {"invertedpendulum", 1, -0.01, 0.01}, {"invertedpendulum", 2, -0.01, 0.01},
+      {"cartpole", 0, -0.05, 0.05},
+      {"cartpole", 1, -0.05, 0.05},
+      {"cartpole", 2, -0.05, 0.05},
+      {"cartpole", 3, -0.05, 0.05},
+      {"pendulum", 0, -pi, pi},
+      {"pendulum", 1, -1.0, 1.0},
+      {"mountaincar", 0, -0.6, -0.4},
+      {"invertedpendulum", 0, -0.01, 0.01},
+      {"invertedpendulum", 1, -0.01, 0.01},
+      {"invertedpendulum", 2, -0.01, 0.01},
       {"invertedpendulum", 3, -0.01, 0.01},
   };
   constexpr int kDraws = 20000;
@@ -154,7 +159,8 @@ BOOST_AUTO_TEST_CASE(reset_histograms_match_the_reset_distributions) {
       }
       const double expected = static_cast<double>(kDraws) / kBins;
       double chi_square = 0.0;
-      for (const int count : counts) chi_square += (count - expected) * (count - expected) / expected;
+      for (const int count : counts)
+        chi_square += (count - expected) * (count - expected) / expected;
       BOOST_TEST(chi_square < kCritical);
     }
   }
@@ -189,8 +195,8 @@ BOOST_AUTO_TEST_CASE(reset_to_state_checks_the_state) {
                         MessageContains("has 3 values; expected 2 (theta, theta_dot)"));
   BOOST_CHECK_EXCEPTION(env->ResetToState(V({0.0, std::nan("")})), std::invalid_argument,
                         MessageContains("theta_dot = nan; must be finite"));
-  BOOST_CHECK_EXCEPTION(env->Step(V({std::numeric_limits<double>::infinity()})),
-                        std::logic_error, MessageContains("before the first Reset"));
+  BOOST_CHECK_EXCEPTION(env->Step(V({std::numeric_limits<double>::infinity()})), std::logic_error,
+                        MessageContains("before the first Reset"));
   env->Reset(0);
   BOOST_CHECK_EXCEPTION(env->Step(V({std::numeric_limits<double>::infinity()})),
                         std::invalid_argument, MessageContains("action[0] = inf; must be finite"));

@@ -191,9 +191,9 @@ void CheckForceChange(const envs::Effects& effects, const Eigen::VectorXd& start
   Eigen::VectorXd a(4), b(4);
   standard.TrueStep(start, V({action}), a);
   changed.TrueStep(start, V({action}), b);
-  const Eigen::Vector2d predicted =
-      envs::InvertedPendulumParams::kDt *
-      standard.MassMatrix(start.head<2>()).inverse() * Eigen::Vector2d(force_change, 0.0);
+  const Eigen::Vector2d predicted = envs::InvertedPendulumParams::kDt *
+                                    standard.MassMatrix(start.head<2>()).inverse() *
+                                    Eigen::Vector2d(force_change, 0.0);
   const Eigen::Vector2d measured(b[2] - a[2], b[3] - a[3]);
   BOOST_TEST(std::abs(measured[0] - predicted[0]) < 0.03 * std::abs(predicted[0]));
   BOOST_TEST(std::abs(measured[1] - predicted[1]) < 0.06 * std::abs(predicted[1]));

@@ -168,8 +168,6 @@ BOOST_AUTO_TEST_CASE(deadzone_removes_the_dead_band) {
 BOOST_AUTO_TEST_CASE(saturation_lowers_the_force_limit) {
   CheckForceChange({.saturation = 0.7}, 0.5, -0.2);  // limit 0.3
 }
-BOOST_AUTO_TEST_CASE(bias_adds_a_constant_force) {
-  CheckForceChange({.bias = -0.3}, 0.5, -0.3);
-}
+BOOST_AUTO_TEST_CASE(bias_adds_a_constant_force) { CheckForceChange({.bias = -0.3}, 0.5, -0.3); }
 
 BOOST_AUTO_TEST_SUITE_END()

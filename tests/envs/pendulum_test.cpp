@@ -194,16 +194,14 @@ BOOST_AUTO_TEST_CASE(drag_adds_minus_c_times_theta_dot_squared) {
   CheckTorqueChange({.drag = 0.2}, 1.5, -0.2 * 4.0);
 }
 BOOST_AUTO_TEST_CASE(deadzone_removes_the_dead_band) {
-  CheckTorqueChange({.deadzone = 0.5}, 1.5, -0.5);  // 1.5 -> 1.0
+  CheckTorqueChange({.deadzone = 0.5}, 1.5, -0.5);    // 1.5 -> 1.0
   CheckTorqueChange({.deadzone = 0.5}, -0.25, 0.25);  // inside the band -> 0
 }
 BOOST_AUTO_TEST_CASE(saturation_lowers_the_torque_limit) {
   CheckTorqueChange({.saturation = 0.8}, 1.5, -0.3);  // limit 1.2
   CheckTorqueChange({.saturation = 0.8}, 1.0, 0.0);   // below the limit: unchanged
 }
-BOOST_AUTO_TEST_CASE(bias_adds_a_constant_torque) {
-  CheckTorqueChange({.bias = 0.25}, 1.5, 0.25);
-}
+BOOST_AUTO_TEST_CASE(bias_adds_a_constant_torque) { CheckTorqueChange({.bias = 0.25}, 1.5, 0.25); }
 
 BOOST_AUTO_TEST_CASE(zero_effects_are_the_standard_env) {
   Pendulum standard;

@@ -284,11 +284,8 @@ BOOST_AUTO_TEST_CASE(blow_up_returns_a_failure_with_the_cvode_flag) {
       CvodeOptions options;
       options.method = method;
       options.max_steps_per_interval = 500;
-      const auto start = std::chrono::steady_clock::now();
       const SimulationResult result = CvodeIntegrator(options).Integrate(
           system, Vector::Ones(1), times, Matrix(times.size(), 0));
-      const double seconds =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       BOOST_TEST_MESSAGE(Name(method) << " blow-up: " << result.status << " at t = "
                                       << result.time_reached << ": " << result.message);
       BOOST_TEST(!result.ok());
@@ -304,8 +301,9 @@ BOOST_AUTO_TEST_CASE(blow_up_returns_a_failure_with_the_cvode_flag) {
       // δ' = 2xδ makes a relative error made at s grow by (1 − s)/(1 − t), 10× by t = 0.9, on
       // top of accumulation over a few hundred steps. Measured ~4e-6; 1e-4 is the bound.
       BOOST_TEST(((result.states.col(0) - exact).array() / exact.array()).abs().maxCoeff() < 1e-4);
-      // A few thousand cheap steps at most; a generous bound that only a hang would exceed.
-      BOOST_TEST(seconds < 1.0);
+      // No hang: the work is bounded by the step limit (500 per interval, 11 intervals tried at
+      // most), counted, not timed.
+      BOOST_TEST(result.steps <= 500 * 11);
     }
   }
 }
@@ -446,6 +444,72 @@ BOOST_AUTO_TEST_CASE(validate_names_the_field_that_is_out_of_range) {
   BOOST_CHECK_EXCEPTION(options.Validate(), std::invalid_argument,
                         MessageContains("CvodeOptions::max_step_size = -0.5; must be >= 0"));
   BOOST_CHECK_NO_THROW(CvodeOptions{}.Validate());
+}
+
+BOOST_AUTO_TEST_SUITE_END()
+
+BOOST_AUTO_TEST_SUITE(cvode_linear_hold)
+
+// x' = u with u interpolated linearly between samples: x(t_k) is the trapezoid rule of the
+// samples, exactly (the integrand is piecewise linear), for CVODE and for RK4.
+BOOST_AUTO_TEST_CASE(linear_hold_integrates_the_piecewise_linear_control) {
+  const FunctionOde integrator_system(1, 1, [](double, ConstRef, ConstRef u, VectorRef dxdt) {
+    dxdt[0] = u[0];
+  });
+  const int n = 50;
+  Vector times(n);
+  Matrix controls(n, 1);
+  for (int k = 0; k < n; ++k) {
+    times[k] = 0.1 * k + 0.01 * (k % 3);  // irregular sampling
+    controls(k, 0) = std::cos(0.7 * k) + 0.3 * k;
+  }
+  CvodeOptions options;
+  options.control_hold = integrators::ControlHold::kLinear;
+  options.relative_tolerance = 1e-12;
+  options.absolute_tolerance = 1e-12;
+  const SimulationResult cvode = CvodeIntegrator(options).Integrate(integrator_system, Vector::Zero(1), times, controls);
+  integrators::Rk4Options rk4_options;
+  rk4_options.control_hold = integrators::ControlHold::kLinear;
+  rk4_options.max_step = 0.01;
+  const SimulationResult rk4 =
+      integrators::Rk4Integrator(rk4_options).Integrate(integrator_system, Vector::Zero(1), times, controls);
+  BOOST_REQUIRE(cvode.ok());
+  BOOST_REQUIRE(rk4.ok());
+  double trapezoid = 0.0;
+  for (int k = 1; k < n; ++k) {
+    trapezoid += 0.5 * (controls(k - 1, 0) + controls(k, 0)) * (times[k] - times[k - 1]);
+    // RK4 is exact on a linear integrand (to rounding, ~1e-14 over these sums); CVODE's error
+    // stays within its 1e-12 tolerances times the ~50 samples, and the kinks at the samples.
+    BOOST_TEST(std::abs(rk4.states(k, 0) - trapezoid) < 1e-12);
+    BOOST_TEST(std::abs(cvode.states(k, 0) - trapezoid) < 1e-8);
+  }
+}
+
+// A continuous (linearly interpolated) control needs no restarts: far fewer CVODE steps than
+// holding a control that changes at every sample.
+BOOST_AUTO_TEST_CASE(linear_hold_avoids_restarts_at_every_sample) {
+  const FunctionOde oscillator(2, 1, [](double, ConstRef x, ConstRef u, VectorRef dxdt) {
+    dxdt[0] = x[1];
+    dxdt[1] = -4.0 * x[0] - 0.2 * x[1] + u[0];
+  });
+  const int n = 1001;
+  const Vector times = Vector::LinSpaced(n, 0.0, 10.0);
+  Matrix controls(n, 1);
+  for (int k = 0; k < n; ++k) controls(k, 0) = std::sin(1.7 * times[k]);
+  CvodeOptions zoh;
+  CvodeOptions linear;
+  linear.control_hold = integrators::ControlHold::kLinear;
+  const SimulationResult held = CvodeIntegrator(zoh).Integrate(oscillator, Vector::Zero(2), times, controls);
+  const SimulationResult smooth = CvodeIntegrator(linear).Integrate(oscillator, Vector::Zero(2), times, controls);
+  BOOST_REQUIRE(held.ok());
+  BOOST_REQUIRE(smooth.ok());
+  BOOST_TEST_MESSAGE("CVODE steps: zero-order hold " << held.steps << ", linear " << smooth.steps);
+  // Each restart costs several order-1 steps; without restarts the solver needs < 1 per sample.
+  BOOST_TEST(smooth.steps * 3 < held.steps);
+  // The held input lags the interpolated one by half a sample (dt/2 = 5 ms, a phase of
+  // 1.7·0.005 = 0.0085 rad); near resonance (ω = 1.7 against 2) the response amplitude is ~0.9
+  // and its phase is amplified, so the two responses differ by a few percent of it, not more.
+  BOOST_TEST((held.states - smooth.states).cwiseAbs().maxCoeff() < 5e-2);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

@@ -22,16 +22,16 @@ namespace envs {
 
 /// CartPole-v1's constants, evaluated as Gymnasium evaluates them.
 struct CartPoleParams {
-  static constexpr double kGravity = 9.8;       // [m/s^2]
-  static constexpr double kMassCart = 1.0;      // [kg]
-  static constexpr double kMassPole = 0.1;      // [kg]
+  static constexpr double kGravity = 9.8;   // [m/s^2]
+  static constexpr double kMassCart = 1.0;  // [kg]
+  static constexpr double kMassPole = 0.1;  // [kg]
   static constexpr double kTotalMass = kMassPole + kMassCart;
-  static constexpr double kLength = 0.5;        // half the pole length [m]
+  static constexpr double kLength = 0.5;  // half the pole length [m]
   static constexpr double kPoleMassLength = kMassPole * kLength;
-  static constexpr double kForceMag = 10.0;     // [N]
-  static constexpr double kTau = 0.02;          // [s]
+  static constexpr double kForceMag = 10.0;                                    // [N]
+  static constexpr double kTau = 0.02;                                         // [s]
   static constexpr double kThetaThreshold = 12 * 2 * 3.141592653589793 / 360;  // [rad]
-  static constexpr double kXThreshold = 2.4;    // [m]
+  static constexpr double kXThreshold = 2.4;                                   // [m]
   static constexpr double kResetBound = 0.05;
 };
 
@@ -49,8 +49,7 @@ class CartPoleTask final : public Task {
   /// float32(state).
   void Observe(const Eigen::Ref<const Eigen::VectorXd>& state,
                Eigen::Ref<Eigen::VectorXd> observation) const override;
-  void SampleInitialState(std::mt19937_64& rng,
-                          Eigen::Ref<Eigen::VectorXd> state) const override;
+  void SampleInitialState(std::mt19937_64& rng, Eigen::Ref<Eigen::VectorXd> state) const override;
   /// No clip: does nothing.
   void ApplyStateLimits(Eigen::Ref<Eigen::VectorXd> state) const override;
 };

@@ -29,8 +29,8 @@ namespace envs {
 enum class Effect { kViscous, kCoulomb, kDrag, kDeadzone, kSaturation, kBias };
 
 /// Every effect, in the order above.
-inline constexpr std::array<Effect, 6> kAllEffects = {Effect::kViscous,  Effect::kCoulomb,
-                                                      Effect::kDrag,     Effect::kDeadzone,
+inline constexpr std::array<Effect, 6> kAllEffects = {Effect::kViscous,    Effect::kCoulomb,
+                                                      Effect::kDrag,       Effect::kDeadzone,
                                                       Effect::kSaturation, Effect::kBias};
 
 /// The name used on the command line and in messages: "viscous", "coulomb", "drag", "deadzone",

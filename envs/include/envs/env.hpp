@@ -135,9 +135,9 @@ class Task {
   virtual void SampleInitialState(std::mt19937_64& rng,
                                   Eigen::Ref<Eigen::VectorXd> state) const = 0;
   /// Applies the env's clips and walls to a state predicted by a model (the dynamics' own clips:
-  /// Pendulum's speed clip, MountainCar's speed and position clips and left wall, InvertedPendulum's
-  /// joint ranges with the outward velocity zeroed, which approximates MuJoCo's soft limits;
-  /// CartPole has none).
+  /// Pendulum's speed clip, MountainCar's speed and position clips and left wall,
+  /// InvertedPendulum's joint ranges with the outward velocity zeroed, which approximates MuJoCo's
+  /// soft limits; CartPole has none).
   virtual void ApplyStateLimits(Eigen::Ref<Eigen::VectorXd> state) const = 0;
   /// The exact discrete-time model x[k+1] = sum c * term in the terms of the paper's libraries,
   /// valid away from the clips and walls, including the terms of the linear-in-magnitude hidden

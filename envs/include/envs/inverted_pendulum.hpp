@@ -4,11 +4,11 @@
 //
 // State s = (x [m], theta [rad], x_dot [m/s], theta_dot [rad/s]) = (qpos, qvel). The model file
 // envs/models/inverted_pendulum.xml holds the facts of ENVS.md: RK4 at 0.02 s, two MuJoCo steps per
-// env step (dt = 0.04 s), joint damping 1, slider range [-1, 1] m, hinge range ±90 deg, slider force
-// 100 * clip(ctrl, -3, 3) N. A step sets ctrl = float32(a) and calls mj_step twice.
-// Reward +1 on every step; terminates when the observation is not finite or |theta| > 0.2 (and
-// when MuJoCo reports a bad state: StepStatus::kDiverged); truncated at 1000 steps. Observation =
-// the state (float64). Reset: qpos, qvel ~ U(-0.01, 0.01) each, then mj_forward.
+// env step (dt = 0.04 s), joint damping 1, slider range [-1, 1] m, hinge range ±90 deg, slider
+// force 100 * clip(ctrl, -3, 3) N. A step sets ctrl = float32(a) and calls mj_step twice. Reward +1
+// on every step; terminates when the observation is not finite or |theta| > 0.2 (and when MuJoCo
+// reports a bad state: StepStatus::kDiverged); truncated at 1000 steps. Observation = the state
+// (float64). Reset: qpos, qvel ~ U(-0.01, 0.01) each, then mj_forward.
 //
 // Hidden effects act on the cart track in newtons: viscous (added to the slider's joint damping,
 // so MuJoCo applies it at every RK4 stage), coulomb, drag and bias (qfrc_applied on the slider,
@@ -31,12 +31,12 @@ namespace envs {
 /// InvertedPendulum-v4's constants (the model file holds the physics).
 struct InvertedPendulumParams {
   static constexpr int kFrameSkip = 2;
-  static constexpr double kDt = 0.04;           // [s] = kFrameSkip * timestep 0.02
-  static constexpr double kGear = 100.0;        // [N] per unit of ctrl
+  static constexpr double kDt = 0.04;     // [s] = kFrameSkip * timestep 0.02
+  static constexpr double kGear = 100.0;  // [N] per unit of ctrl
   static constexpr double kCtrlLimit = 3.0;
-  static constexpr double kAngleLimit = 0.2;    // [rad] termination threshold
+  static constexpr double kAngleLimit = 0.2;  // [rad] termination threshold
   static constexpr double kResetNoise = 0.01;
-  static constexpr double kSliderRange = 1.0;   // [m]
+  static constexpr double kSliderRange = 1.0;                // [m]
   static constexpr double kHingeRange = 1.5707963267948966;  // [rad] = 90 deg
 };
 
@@ -63,13 +63,16 @@ class InvertedPendulumTask final : public Task {
   /// The state itself (float64).
   void Observe(const Eigen::Ref<const Eigen::VectorXd>& state,
                Eigen::Ref<Eigen::VectorXd> observation) const override;
-  void SampleInitialState(std::mt19937_64& rng,
-                          Eigen::Ref<Eigen::VectorXd> state) const override;
+  void SampleInitialState(std::mt19937_64& rng, Eigen::Ref<Eigen::VectorXd> state) const override;
   /// Clamps x to [-1, 1] and theta to ±pi/2, zeroing the velocity that points further out.
   void ApplyStateLimits(Eigen::Ref<Eigen::VectorXd> state) const override;
 };
 
-/// The InvertedPendulum-v4 env. Owns its MuJoCo model and data.
+/// The InvertedPendulum-v4 env. Owns its MuJoCo model and data (and a second mjData for TrueStep,
+/// MassMatrix and BiasForce, which set it from the given state with mj_resetData + mj_forward).
+/// TrueStep from an episode's state equals that episode's Step to the last bit while no joint
+/// limit is active; at a limit the constraint solver's warm start (carried between steps in the
+/// episode, zero after a reset) can change the last digits (solver tolerance 1e-8).
 class InvertedPendulum final : public Env {
  public:
   /// Loads the shipped model (FindModelFile). Throws std::runtime_error when the file is missing

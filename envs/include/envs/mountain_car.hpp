@@ -55,8 +55,7 @@ class MountainCarTask final : public Task {
   /// float32(state).
   void Observe(const Eigen::Ref<const Eigen::VectorXd>& state,
                Eigen::Ref<Eigen::VectorXd> observation) const override;
-  void SampleInitialState(std::mt19937_64& rng,
-                          Eigen::Ref<Eigen::VectorXd> state) const override;
+  void SampleInitialState(std::mt19937_64& rng, Eigen::Ref<Eigen::VectorXd> state) const override;
   /// Clips velocity to ±0.07 and position to [-1.2, 0.6]; zeroes a negative velocity at the
   /// left wall. (No float32 rounding: a model's state stays in double.)
   void ApplyStateLimits(Eigen::Ref<Eigen::VectorXd> state) const override;

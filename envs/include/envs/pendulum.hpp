@@ -51,8 +51,7 @@ class PendulumTask final : public Task {
   bool Terminated(const Eigen::Ref<const Eigen::VectorXd>& state) const override;
   void Observe(const Eigen::Ref<const Eigen::VectorXd>& state,
                Eigen::Ref<Eigen::VectorXd> observation) const override;
-  void SampleInitialState(std::mt19937_64& rng,
-                          Eigen::Ref<Eigen::VectorXd> state) const override;
+  void SampleInitialState(std::mt19937_64& rng, Eigen::Ref<Eigen::VectorXd> state) const override;
   /// Clips theta_dot to [-8, 8].
   void ApplyStateLimits(Eigen::Ref<Eigen::VectorXd> state) const override;
   /// theta_dot' = theta_dot + 0.75 sin(theta) + 0.15 torque, theta' = theta + 0.05 theta_dot +

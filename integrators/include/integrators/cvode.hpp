@@ -21,6 +21,8 @@ struct CvodeOptions {
   double max_step_size = 0.0;
   /// Use the system's analytic Jacobian when it has one; otherwise CVODE's difference quotients.
   bool use_jacobian = true;
+  /// The control between samples: held (default) or linearly interpolated (no restarts).
+  ControlHold control_hold = ControlHold::kZeroOrder;
   /// Throws std::invalid_argument naming the first field that is out of range.
   void Validate() const;
 };

@@ -71,6 +71,25 @@ class DiscreteMap {
                     Eigen::Ref<Eigen::VectorXd> x_next) const = 0;
 };
 
+/// How a simulation reconstructs the control between samples.
+enum class ControlHold {
+  /// u(t) = u_k on [t_k, t_{k+1}): what a sampled (digitally controlled) system applies, e.g. an
+  /// RL environment. The right-hand side jumps at every sample, so multistep solvers restart there.
+  kZeroOrder,
+  /// u(t) = u_k + (t − t_k)/(t_{k+1} − t_k)·(u_{k+1} − u_k): the better reconstruction of a
+  /// band-limited input that was only measured at the samples (recorded laboratory data). The
+  /// right-hand side stays continuous, so CVODE runs without restarts. After the last sample the
+  /// last control row is held.
+  kLinear,
+};
+const char* ToString(ControlHold hold);  // "zoh", "linear"
+
+/// u at time t under `hold`, written into u (size m). `cursor` is a hint and result: the index k
+/// with times[k] ≤ t < times[k+1] of the previous call (start with 0); lookups near it are O(1).
+void InterpolateControl(ControlHold hold, const Eigen::VectorXd& times,
+                        const Eigen::MatrixXd& controls, double t, Eigen::Index& cursor,
+                        Eigen::Ref<Eigen::VectorXd> u);
+
 /// How a simulation ended. Failures are outcomes, not exceptions: the result holds every sample
 /// computed before the failure.
 enum class SimulationStatus {

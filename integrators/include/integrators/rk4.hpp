@@ -10,6 +10,8 @@ struct Rk4Options {
   /// Largest step [s]. Each sample interval is split into ceil(interval / max_step) equal steps,
   /// so steps never straddle a control change. > 0.
   double max_step = 1e-3;
+  /// The control between samples: held (default) or linearly interpolated at each stage time.
+  ControlHold control_hold = ControlHold::kZeroOrder;
   /// Throws std::invalid_argument naming the first field that is out of range.
   void Validate() const;
 };
