@@ -1,5 +1,6 @@
 #include "cli_common.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <iostream>
@@ -11,11 +12,26 @@
 namespace app {
 
 namespace {
+std::vector<std::pair<int, CommandAdder>>& Registry() {
+  static std::vector<std::pair<int, CommandAdder>> registry;
+  return registry;
+}
 std::string& StoredCommandLine() {
   static std::string line;
   return line;
 }
 }  // namespace
+
+CommandRegistration::CommandRegistration(int order, CommandAdder adder) {
+  Registry().emplace_back(order, adder);
+}
+
+void AddRegisteredCommands(CLI::App& app) {
+  auto commands = Registry();
+  std::stable_sort(commands.begin(), commands.end(),
+                   [](const auto& a, const auto& b) { return a.first < b.first; });
+  for (const auto& [order, adder] : commands) adder(app);
+}
 
 std::vector<std::string> SplitNames(const std::vector<std::string>& values, std::string_view option) {
   std::vector<std::string> names;

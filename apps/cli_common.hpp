@@ -18,13 +18,16 @@ struct MethodFailure : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-/// Each subcommand registers itself on the top-level app; its callback does the work and throws
-/// UsageError / MethodFailure / std::invalid_argument / std::runtime_error on failure.
-void AddFitCommand(CLI::App& app);
-void AddPredictCommand(CLI::App& app);
-void AddSimulateCommand(CLI::App& app);
-void AddRecordCommand(CLI::App& app);
-void AddEnvsCommand(CLI::App& app);
+/// Each subcommand lives in its own apps/cmd_<name>.cpp and registers itself with a
+/// namespace-scope `const CommandRegistration registration{order, &AddXCommand};`. main() adds
+/// them to the app in `order` (the order of `sindy --help`). A subcommand's callback does the work
+/// and throws UsageError / MethodFailure / std::invalid_argument / std::runtime_error on failure.
+using CommandAdder = void (*)(CLI::App&);
+struct CommandRegistration {
+  CommandRegistration(int order, CommandAdder adder);
+};
+/// Adds every registered subcommand to `app`, in order.
+void AddRegisteredCommands(CLI::App& app);
 
 }  // namespace app
 

@@ -175,6 +175,11 @@ void RunEnvs(const EnvsOptions& options) {
 
 }  // namespace
 
+void AddEnvsCommand(CLI::App& app);
+namespace {
+const CommandRegistration kRegistration{50, &AddEnvsCommand};
+}  // namespace
+
 void AddEnvsCommand(CLI::App& app) {
   auto options = std::make_shared<EnvsOptions>();
   CLI::App* command = app.add_subcommand(

@@ -162,6 +162,11 @@ void RunFit(const FitArgs& args) {
 
 }  // namespace
 
+void AddFitCommand(CLI::App& app);
+namespace {
+const CommandRegistration kRegistration{10, &AddFitCommand};
+}  // namespace
+
 void AddFitCommand(CLI::App& app) {
   auto args = std::make_shared<FitArgs>();
   CLI::App* cmd = app.add_subcommand(

@@ -67,6 +67,11 @@ void RunPredict(const PredictArgs& args) {
 
 }  // namespace
 
+void AddPredictCommand(CLI::App& app);
+namespace {
+const CommandRegistration kRegistration{20, &AddPredictCommand};
+}  // namespace
+
 void AddPredictCommand(CLI::App& app) {
   auto args = std::make_shared<PredictArgs>();
   CLI::App* cmd = app.add_subcommand(

@@ -391,6 +391,11 @@ void RunRecord(const RecordOptions& options) {
 
 }  // namespace
 
+void AddRecordCommand(CLI::App& app);
+namespace {
+const CommandRegistration kRegistration{40, &AddRecordCommand};
+}  // namespace
+
 void AddRecordCommand(CLI::App& app) {
   const CLI::Range kAtLeastOne(1, std::numeric_limits<int>::max());
   const CLI::Validator kNonNegative(

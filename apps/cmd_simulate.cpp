@@ -255,6 +255,11 @@ void RunSimulate(const SimulateArgs& args) {
 
 }  // namespace
 
+void AddSimulateCommand(CLI::App& app);
+namespace {
+const CommandRegistration kRegistration{30, &AddSimulateCommand};
+}  // namespace
+
 void AddSimulateCommand(CLI::App& app) {
   auto args = std::make_shared<SimulateArgs>();
   CLI::App* cmd = app.add_subcommand(

@@ -10,11 +10,7 @@ int main(int argc, char** argv) {
   app::SetCommandLine(argc, argv);
   app.require_subcommand(1);
   app.set_help_all_flag("--help-all", "Every subcommand's help");
-  app::AddFitCommand(app);
-  app::AddPredictCommand(app);
-  app::AddSimulateCommand(app);
-  app::AddRecordCommand(app);
-  app::AddEnvsCommand(app);
+  app::AddRegisteredCommands(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -3,5 +3,5 @@ file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cp
 foreach(source ${bench_sources})
   get_filename_component(name ${source} NAME_WE)
   add_executable(${name} ${source})
-  target_link_libraries(${name} PRIVATE integrators sysid envs benchmark::benchmark)
+  target_link_libraries(${name} PRIVATE ${SINDY_LIBRARIES} benchmark::benchmark)
 endforeach()
