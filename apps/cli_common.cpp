@@ -115,6 +115,16 @@ void ApplyModelDerivations(sysid::Table& table, const std::string& metadata_json
   }
 }
 
+std::string TimeColumnFor(const std::string& given, const std::string& metadata_json) {
+  if (!given.empty()) return given;
+  const nlohmann::json meta = nlohmann::json::parse(metadata_json, nullptr, false);
+  if (!meta.is_discarded() && meta.contains("provenance") && meta["provenance"].is_object() &&
+      meta["provenance"].contains("time_column") && meta["provenance"]["time_column"].is_string()) {
+    return meta["provenance"]["time_column"].get<std::string>();
+  }
+  return "t";
+}
+
 void SetCommandLine(int argc, char** argv) {
   std::string line;
   for (int i = 0; i < argc; ++i) {

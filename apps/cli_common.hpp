@@ -53,6 +53,9 @@ std::pair<std::string, std::string> ParseDerive(const std::string& text);
 /// source column, per episode, with the same derivative method as in the fit.
 void ApplyModelDerivations(sysid::Table& table, const std::string& metadata_json,
                            const sysid::TrajectoryColumns& layout);
+/// `given` if non-empty; else the time column the model was fitted with (its metadata's
+/// provenance.time_column); else "t".
+std::string TimeColumnFor(const std::string& given, const std::string& metadata_json);
 /// The command line as one string, for provenance in output files.
 std::string CommandLine();
 void SetCommandLine(int argc, char** argv);

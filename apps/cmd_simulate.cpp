@@ -23,7 +23,7 @@ struct SimulateArgs {
   long skip = 0;
   double t_end = NAN;
   double dt = 0.0;
-  std::string time = "t";
+  std::string time;
   std::string episode;
   std::string method = "bdf";
   std::string hold = "zoh";
@@ -46,7 +46,7 @@ sysid::Trajectory ReadColumns(const std::string& path, const std::vector<std::st
   sysid::TrajectoryColumns layout;
   layout.state = state;
   layout.control = control;
-  layout.time = args.time;
+  layout.time = TimeColumnFor(args.time, model.metadata_json());
   if (!args.episode.empty()) layout.episode = args.episode;
   sysid::Table table = sysid::ReadCsv(path);
   // Columns the model was fitted with that were derived (--derive) are recomputed the same way.
@@ -278,7 +278,8 @@ void AddSimulateCommand(CLI::App& app) {
   cmd->add_option("--skip", args->skip,
                   "With --from: leave the first SKIP samples of each episode out of the error summary")
       ->capture_default_str();
-  cmd->add_option("--time", args->time, "Time column of the input CSVs")->capture_default_str();
+  cmd->add_option("--time", args->time,
+                  "Time column of the input CSVs (default: the one the model was fitted with, or t)");
   cmd->add_option("--episode", args->episode, "Episode column of --from");
   cmd->add_option("--method", args->method, "CVODE method: bdf or adams")->capture_default_str();
   cmd->add_option("--hold", args->hold,

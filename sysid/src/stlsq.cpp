@@ -235,12 +235,17 @@ StlsqResult FitStlsq(const NormalEquations& normal, const StlsqOptions& options)
   const Eigen::VectorXd ridge = options.normalize_columns
                                     ? Eigen::VectorXd::Constant(f, options.alpha)
                                     : Eigen::VectorXd(options.alpha * scale.cwiseAbs2().cwiseInverse());
-  const Eigen::VectorXd threshold_scale =
+  // Raw: |ξ_k| = |ξ'_k|/‖Θ_k‖. Normalised: the term's share of the target, |ξ_k|‖Θ_k‖/‖y‖.
+  Eigen::VectorXd threshold_scale =
       options.normalize_columns ? Eigen::VectorXd::Ones(f) : Eigen::VectorXd(scale.cwiseInverse());
   const Eigen::VectorXd no_ridge = Eigen::VectorXd::Zero(f);
 
   bool all_converged = true;
   for (Eigen::Index j = 0; j < n; ++j) {
+    if (options.normalize_columns) {
+      const double target_norm = std::sqrt(std::max(normal.target_power[j], 0.0));
+      threshold_scale.setConstant(target_norm > 0.0 ? 1.0 / target_norm : 1.0);
+    }
     std::vector<char> support(static_cast<std::size_t>(f), 1);
     for (int z : result.conditioning.zero_columns) support[static_cast<std::size_t>(z)] = 0;
     Eigen::VectorXd xi = SolveScaled(g, b.col(j), support, ridge);

@@ -66,7 +66,7 @@ BOOST_AUTO_TEST_CASE(threshold_removes_small_true_terms_and_ridge_shrinks) {
 
 BOOST_AUTO_TEST_CASE(normalised_columns_make_the_threshold_scale_free) {
   // A term with a large column and a small true coefficient: raw thresholding cuts it,
-  // normalised thresholding (on ξ·‖Θ_j‖) keeps it.
+  // normalised thresholding (on its share ξ·‖Θ_j‖/‖y‖ of the target) keeps it.
   Eigen::MatrixXd theta = QuadraticLibrary(300, 11);
   theta.col(3) *= 1000.0;
   Eigen::VectorXd xi = Eigen::VectorXd::Zero(6);
@@ -76,8 +76,22 @@ BOOST_AUTO_TEST_CASE(normalised_columns_make_the_threshold_scale_free) {
   options.threshold = 0.1;
   BOOST_TEST(sysid::FitStlsq(theta, theta * xi, options).coefficients(3, 0) == 0.0);
   options.normalize_columns = true;
+  options.threshold = 0.01;  // now a share of the target: x carries 6.5% of it, x² 99.5%
   const auto fit = sysid::FitStlsq(theta, theta * xi, options);
   BOOST_TEST(std::abs(fit.coefficients(3, 0) - 0.01) < 1e-12);
+  BOOST_TEST(std::abs(fit.coefficients(1, 0) - 1.0) < 1e-12);
+  // ... and the same share-of-target threshold cuts a term worth 5% of y when set to 10%, whatever
+  // the scale of y.
+  Eigen::VectorXd small = Eigen::VectorXd::Zero(6);
+  small[1] = 1.0;
+  small[2] = 0.05 * theta.col(1).norm() / theta.col(2).norm();
+  options.threshold = 0.1;
+  for (const double scale : {1e-6, 1.0, 1e6}) {
+    const Eigen::VectorXd y = scale * (theta * small);
+    const auto cut = sysid::FitStlsq(theta, y, options);
+    BOOST_TEST(cut.coefficients(2, 0) == 0.0);
+    BOOST_TEST(std::abs(cut.coefficients(1, 0) / scale - 1.0) < 0.1);
+  }
 }
 
 BOOST_AUTO_TEST_CASE(streamed_normal_equations_equal_the_whole_matrix_ones) {

@@ -32,15 +32,17 @@ NormalEquations FormNormalEquations(const Eigen::Ref<const Eigen::MatrixXd>& the
 /// PySINDy: ridge regression, zero every coefficient below the threshold, refit on the survivors,
 /// repeat until the support is unchanged.
 struct StlsqOptions {
-  /// Coefficients with |ξ| below this are set to 0 (units of ξ; of the normalised ξ when
-  /// normalize_columns). The paper uses 0.0009. ≥ 0.
+  /// Coefficients with |ξ| below this are set to 0 (units of ξ; the paper uses 0.0009). With
+  /// normalize_columns it is dimensionless instead: a term is cut when its share of the target,
+  /// |ξ_j|·‖Θ_j‖/‖y‖, is below it (0.01: terms contributing under 1% of the target's norm). ≥ 0.
   double threshold = 0.1;
   /// Ridge weight α in  min ‖Θξ − y‖² + α‖ξ‖² (PySINDy's default 0.05); ≥ 0.
   double alpha = 0.05;
   /// Maximum threshold-and-refit passes; the support usually settles in < 10. ≥ 1.
   int max_iterations = 20;
-  /// Threshold and regularise the coefficients of unit-norm columns Θ_j/‖Θ_j‖ (then rescale), so
-  /// that the threshold means the same for terms of different magnitudes.
+  /// Regularise the coefficients of unit-norm columns Θ_j/‖Θ_j‖ (then rescale) and threshold each
+  /// term's share of the target (see threshold), so that terms and targets of any scale compete
+  /// equally.
   bool normalize_columns = false;
   /// After the support settles, refit it by plain least squares (α = 0) so that the ridge does
   /// not bias the surviving coefficients (PySINDy's `unbias`).

@@ -1,0 +1,147 @@
+#pragma once
+// Soft Actor-Critic (Haarnoja, Zhou, Abbeel & Levine 2018, "Soft Actor-Critic Algorithms and
+// Applications", arXiv:1812.05905): twin critics with target networks averaged by Polyak, automatic
+// entropy tuning, and a tanh-squashed Gaussian policy with the change-of-variables correction.
+// Discrete SAC (Christodoulou 2019, arXiv:1910.07207) for Discrete action spaces shares the
+// interface.
+//
+// Notation: o an observation, a ∈ [−1, 1]^A the squashed action (the agents' own scale; ToEnvAction
+// maps it affinely onto the env's Box), u = μ(o) + σ(o)ε the pre-squash Gaussian sample, a = tanh u.
+//   log π(a|o) = Σ_i [ log N(u_i; μ_i, σ_i) − log(1 − tanh² u_i) ]
+//   critic target  y = r + γ (1 − done) [ min_j Q̄_j(o', a') − α log π(a'|o') ],  a' ~ π(·|o')
+//   critic loss    ½ Σ_j mean (Q_j(o, a) − y)²
+//   actor loss     mean [ α log π(ã|o) − min_j Q_j(o, ã) ],  ã ~ π(·|o) (reparameterised)
+//   α loss         mean [ −log α · (log π(ã|o) + H̄) ],  H̄ the target entropy (default −A)
+
+#include <Eigen/Core>
+#include <iosfwd>
+#include <optional>
+#include <random>
+#include <vector>
+
+#include "rl/mlp.hpp"
+#include "rl/replay_buffer.hpp"
+
+namespace rl {
+
+/// The hyper-parameters, with the defaults of the common references (Haarnoja et al. 2018 Table 1;
+/// Stable-Baselines3 and Spinning Up use the same).
+struct SacOptions {
+  /// Discount γ in [0, 1].
+  double gamma = 0.99;
+  /// Polyak coefficient τ in (0, 1]: target ← (1 − τ) target + τ online after every update.
+  double tau = 0.005;
+  /// Minibatch size (>= 1).
+  int batch_size = 256;
+  /// Adam step size of the actor, the critics and log α.
+  double learning_rate = 3e-4;
+  /// Hidden layer widths of the actor and of each critic (ReLU).
+  std::vector<int> hidden = {256, 256};
+  /// Target entropy H̄; unset means −A for Box actions and 0.98·log(n) for Discrete(n)
+  /// (Christodoulou 2019 uses 0.98 × the maximum entropy).
+  std::optional<double> target_entropy;
+  /// Initial α; with `auto_entropy` it is tuned from there, else it stays fixed.
+  double initial_alpha = 1.0;
+  bool auto_entropy = true;
+  /// Throws std::invalid_argument naming the first field out of range.
+  void Validate() const;
+};
+
+/// What one update did (for logs): the losses before the step, α after it, the policy entropy
+/// estimate −mean log π.
+struct UpdateStats {
+  double critic_loss = 0.0;
+  double actor_loss = 0.0;
+  double alpha = 0.0;
+  double entropy = 0.0;
+};
+
+/// What the driver needs of an off-policy agent.
+class Agent {
+ public:
+  virtual ~Agent() = default;
+  /// The length of the action stored in the replay buffer.
+  virtual int stored_action_dim() const = 0;
+  /// Chooses an action for `observation`: `stored` is what the replay buffer keeps (the squashed
+  /// action, or the index for Discrete), `env_action` what Env::Step takes. Deterministic: the
+  /// mean action (tanh μ) or the most probable index.
+  virtual void Act(const Eigen::Ref<const Eigen::VectorXd>& observation, bool deterministic,
+                   Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) = 0;
+  /// A uniformly random action (the warm-up before learning starts), drawn from the agent's
+  /// generator.
+  virtual void RandomAction(Eigen::Ref<Eigen::VectorXd> stored,
+                            Eigen::Ref<Eigen::VectorXd> env_action) = 0;
+  /// One gradient step of every network on `batch`.
+  virtual UpdateStats Update(const Batch& batch) = 0;
+  virtual void Write(std::ostream& out) const = 0;
+  virtual void Read(std::istream& in) = 0;
+};
+
+/// Continuous SAC for Box actions.
+class Sac final : public Agent {
+ public:
+  /// action_low/high: the env's Box bounds (finite, low < high). The networks are initialised from
+  /// `seed`, which also seeds the generator of the policy noise. Throws std::invalid_argument on bad
+  /// dimensions, bounds or options.
+  Sac(int obs_dim, const Eigen::VectorXd& action_low, const Eigen::VectorXd& action_high,
+      const SacOptions& options, std::uint64_t seed);
+
+  int obs_dim() const { return actor_.input_dim(); }
+  int action_dim() const { return static_cast<int>(action_low_.size()); }
+  int stored_action_dim() const override { return action_dim(); }
+  const SacOptions& options() const { return options_; }
+  double alpha() const;
+  double target_entropy() const { return target_entropy_; }
+
+  void Act(const Eigen::Ref<const Eigen::VectorXd>& observation, bool deterministic,
+           Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) override;
+  void RandomAction(Eigen::Ref<Eigen::VectorXd> stored,
+                    Eigen::Ref<Eigen::VectorXd> env_action) override;
+  UpdateStats Update(const Batch& batch) override;
+  /// a ∈ [−1, 1]^A → low + (a + 1)(high − low)/2.
+  void ToEnvAction(const Eigen::Ref<const Eigen::VectorXd>& squashed,
+                   Eigen::Ref<Eigen::VectorXd> env_action) const;
+
+  /// The critic target y of the header comment for every column of `batch`, with the policy noise
+  /// ε of a' given (A × B, standard normal). Exposed so that a test can recompute it by hand.
+  VectorF CriticTarget(const Batch& batch, const MatrixF& noise);
+  /// The squashed sample and its log-probability for observations O (obs_dim × B) and noise ε:
+  /// writes a (A × B) and log π (B).
+  void SampleAction(const MatrixF& observations, const MatrixF& noise, MatrixF& actions,
+                    VectorF& log_prob);
+
+  /// The networks (tests, checkpoints). Actor output: μ (first A rows) and log σ (next A rows,
+  /// clamped to [−20, 2] when used).
+  Mlp& actor() { return actor_; }
+  Mlp& critic(int j) { return critics_[j]; }
+  Mlp& target_critic(int j) { return target_critics_[j]; }
+
+  void Write(std::ostream& out) const override;
+  void Read(std::istream& in) override;
+
+ private:
+  void FillNoise(MatrixF& noise, int rows, int cols);
+
+  SacOptions options_;
+  Eigen::VectorXd action_low_, action_high_;
+  double target_entropy_ = 0.0;
+  std::mt19937_64 rng_;
+  Mlp actor_;
+  Mlp critics_[2];
+  Mlp target_critics_[2];
+  Adam actor_adam_;
+  Adam critic_adams_[2];
+  float log_alpha_ = 0.0f;
+  Adam alpha_adam_;
+  // Scratch (kept to avoid allocation per update).
+  MatrixF noise_, next_actions_, critic_input_, actions_pi_, critic_grad_, input_grad_[2],
+      actor_grad_, q_pi_[2], pre_tanh_;
+  VectorF next_log_prob_, log_prob_pi_, target_;
+};
+
+/// The log-density of the tanh-squashed Gaussian at a = tanh(u), one action component:
+/// log N(u; μ, σ) − log(1 − tanh² u), computed stably as
+/// log N − 2 (log 2 − u − softplus(−2u)).
+double SquashedGaussianLogDensity(double u, double mean, double log_std);
+
+}  // namespace rl

@@ -1,0 +1,91 @@
+#include "rl/replay_buffer.hpp"
+
+#include <cassert>
+#include <stdexcept>
+#include <string>
+
+namespace rl {
+
+ReplayBuffer::ReplayBuffer(long capacity, int obs_dim, int action_dim) : capacity_(capacity) {
+  if (capacity < 1 || obs_dim < 1 || action_dim < 1) {
+    throw std::invalid_argument("ReplayBuffer: capacity " + std::to_string(capacity) +
+                                ", obs_dim " + std::to_string(obs_dim) + ", action_dim " +
+                                std::to_string(action_dim) + "; each must be >= 1");
+  }
+  // Storage grows with the data (a 10⁶ capacity need not be allocated for a 10⁴-step run).
+  observations_.resize(obs_dim, 0);
+  actions_.resize(action_dim, 0);
+  next_observations_.resize(obs_dim, 0);
+}
+
+void ReplayBuffer::Add(const Eigen::Ref<const Eigen::VectorXd>& observation,
+                       const Eigen::Ref<const Eigen::VectorXd>& action, double reward,
+                       const Eigen::Ref<const Eigen::VectorXd>& next_observation, bool terminated,
+                       bool truncated) {
+  assert(observation.size() == obs_dim() && next_observation.size() == obs_dim());
+  assert(action.size() == action_dim());
+  (void)truncated;  // truncation is not termination: the target bootstraps (see the header)
+  if (next_ >= observations_.cols()) {
+    // Grow geometrically up to the capacity.
+    const long grown = std::min(capacity_, std::max<long>(1024, 2 * observations_.cols()));
+    observations_.conservativeResize(Eigen::NoChange, grown);
+    actions_.conservativeResize(Eigen::NoChange, grown);
+    next_observations_.conservativeResize(Eigen::NoChange, grown);
+    rewards_.conservativeResize(grown);
+    dones_.conservativeResize(grown);
+  }
+  observations_.col(next_) = observation.cast<float>();
+  actions_.col(next_) = action.cast<float>();
+  next_observations_.col(next_) = next_observation.cast<float>();
+  rewards_[next_] = static_cast<float>(reward);
+  dones_[next_] = terminated ? 1.0f : 0.0f;
+  next_ = (next_ + 1) % capacity_;
+  size_ = std::min(size_ + 1, capacity_);
+}
+
+void ReplayBuffer::Sample(int batch_size, std::mt19937_64& rng, Batch& batch) const {
+  if (size_ == 0) throw std::logic_error("ReplayBuffer::Sample: the buffer is empty");
+  batch.observations.resize(obs_dim(), batch_size);
+  batch.actions.resize(action_dim(), batch_size);
+  batch.next_observations.resize(obs_dim(), batch_size);
+  batch.rewards.resize(batch_size);
+  batch.dones.resize(batch_size);
+  std::uniform_int_distribution<long> pick(0, size_ - 1);
+  for (int b = 0; b < batch_size; ++b) {
+    const long i = pick(rng);
+    batch.observations.col(b) = observations_.col(i);
+    batch.actions.col(b) = actions_.col(i);
+    batch.next_observations.col(b) = next_observations_.col(i);
+    batch.rewards[b] = rewards_[i];
+    batch.dones[b] = dones_[i];
+  }
+}
+
+void ReplayBuffer::Write(std::ostream& out) const {
+  WritePod(out, capacity_);
+  WritePod(out, size_);
+  WritePod(out, next_);
+  const long stored = std::min<long>(observations_.cols(), std::max(size_, next_));
+  WriteMatrix(out, observations_.leftCols(stored));
+  WriteMatrix(out, actions_.leftCols(stored));
+  WriteMatrix(out, next_observations_.leftCols(stored));
+  WriteVector(out, rewards_.head(stored));
+  WriteVector(out, dones_.head(stored));
+}
+
+void ReplayBuffer::Read(std::istream& in) {
+  ReadPod(in, capacity_);
+  ReadPod(in, size_);
+  ReadPod(in, next_);
+  ReadMatrix(in, observations_);
+  ReadMatrix(in, actions_);
+  ReadMatrix(in, next_observations_);
+  ReadVector(in, rewards_);
+  ReadVector(in, dones_);
+  if (capacity_ < 1 || size_ < 0 || size_ > capacity_ || next_ < 0 || next_ >= capacity_ ||
+      observations_.cols() < size_ || rewards_.size() != observations_.cols()) {
+    throw std::runtime_error("checkpoint: inconsistent replay buffer");
+  }
+}
+
+}  // namespace rl

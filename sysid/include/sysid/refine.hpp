@@ -1,0 +1,102 @@
+#pragma once
+// Refinement of a sparse model's coefficients by multi-step prediction error (Ceres Solver).
+//
+// STLSQ fits the derivative (or next-state) regression, whose inputs carry the measurement noise
+// and whose targets carry the differentiation error, so its coefficients are biased on noisy data.
+// Refinement keeps the support that STLSQ chose and minimises instead the output error of the
+// model's own predictions over segments of the measured trajectories:
+//
+//   min over ξ (non-zero coefficients) and s_1..s_K (segment initial states) of
+//     ½ Σ_k ρ( Σ_{i=0..S} Σ_j w_j² (x̂_k(t_{k,i}; ξ, s_k)_j − x_{k,i,j})² )
+//
+// where segment k covers S + 1 consecutive samples of one episode (the last sample is shared with
+// the next segment), x̂_k is the prediction from s_k at the segment's first sample — the model's
+// map iterated (discrete) or fixed-step RK4 with `substeps` steps per sample interval and
+// zero-order-hold controls (continuous) — w_j = 1/std(x_j) over the data balances states of
+// different scales, and ρ is the robust loss (identity by default).
+//
+// Shooting scheme: the segments are independent output-error problems, each with its own
+// estimated initial state s_k (initialised from the measured sample). Estimating s_k rather than
+// starting at the noisy measurement removes the errors-in-variables bias of the start, and the
+// absence of continuity residuals keeps every residual block on one segment's state, so Ceres's
+// Schur elimination reduces each Gauss-Newton step to a P × P system (P = non-zero coefficients):
+// O(N·P²) per iteration. With estimate_initial_states = false each segment starts at its measured
+// sample instead (fewer unknowns, slightly biased on noisy data). Short segments keep the problem
+// well conditioned for unstable or chaotic models; long segments weigh the long-horizon behaviour.
+//
+// Derivatives are exact: the cost functor is templated on the scalar and differentiated by
+// forward-mode automatic differentiation (ceres::Jet) through the term expressions and every
+// integration step. Ceres appears in src/refine.cpp only.
+
+#include <Eigen/Core>
+#include <iosfwd>
+#include <string>
+
+#include "sysid/model.hpp"
+#include "sysid/trajectory.hpp"
+
+namespace sysid {
+
+/// The robust loss ρ(s) applied to each segment's weighted squared error s.
+enum class RefineLoss {
+  kNone,    // ρ(s) = s
+  kHuber,   // ρ(s) = s for s ≤ c², 2c√s − c² beyond
+  kCauchy,  // ρ(s) = c² log(1 + s/c²)
+};
+const char* ToString(RefineLoss loss);  // "none", "huber", "cauchy"
+
+struct RefineOptions {
+  /// Sample intervals per segment S (a segment spans S + 1 samples); an episode's last segment may
+  /// be shorter (but has ≥ 1 interval). ≥ 1. Default 20.
+  int segment_length = 20;
+  /// Levenberg-Marquardt iterations at most. ≥ 1.
+  int max_iterations = 100;
+  /// Robust loss and its scale c (in units of the weighted error, i.e. of state standard
+  /// deviations; > 0 when the loss is not kNone).
+  RefineLoss loss = RefineLoss::kNone;
+  double loss_scale = 1.0;
+  /// RK4 steps per sample interval of a continuous model (ignored for discrete ones). ≥ 1. The
+  /// local error per step is O(h⁵); 4 steps of dt/4 are enough when dt is well below the fastest
+  /// time constant.
+  int substeps = 4;
+  /// Estimate each segment's initial state (true) or start at the measured sample (false).
+  bool estimate_initial_states = true;
+  /// Stop when the relative cost decrease of a step falls below this (Ceres function_tolerance).
+  /// (0, 1).
+  double function_tolerance = 1e-12;
+  /// Throws std::invalid_argument naming the first field that is out of range.
+  void Validate() const;
+};
+
+struct RefineResult {
+  SparseModel model;          // the same terms and support, refined coefficients
+  double initial_cost = 0.0;  // ½ Σ ρ(...) at the STLSQ coefficients (initial states from data)
+  double final_cost = 0.0;    // at the refined coefficients
+  int iterations = 0;         // Levenberg-Marquardt iterations taken
+  bool converged = false;     // Ceres reported convergence (not an iteration limit or failure)
+  std::string termination;    // Ceres's report, e.g. "CONVERGENCE: Function tolerance reached"
+  int num_parameters = 0;     // P: the non-zero coefficients refined
+  int num_segments = 0;
+  long num_residuals = 0;
+};
+
+/// Refines the non-zero coefficients of `model` against `trajectory` (same state and control
+/// names, in order). Throws std::invalid_argument for invalid options, mismatched names, or a
+/// model without non-zero coefficients; a prediction that is not finite during the solve is an
+/// unsuccessful step (Ceres shrinks it), and a non-finite initial cost gives converged = false with
+/// the initial model returned.
+RefineResult RefineModel(const SparseModel& model, const Trajectory& trajectory,
+                         const RefineOptions& options = {});
+
+/// The refinement cost at `model`'s coefficients, with every segment starting at its measured
+/// sample, and its gradient with respect to the non-zero coefficients (in the order of Ξ's
+/// column-major storage: state 0's terms, then state 1's, ...). For tests and diagnostics. When a
+/// prediction is not finite the cost is +infinity and the gradient empty.
+struct RefineCost {
+  double cost = 0.0;
+  Eigen::VectorXd gradient;  // P entries
+};
+RefineCost EvaluateRefineCost(const SparseModel& model, const Trajectory& trajectory,
+                              const RefineOptions& options = {});
+
+}  // namespace sysid

@@ -1,0 +1,547 @@
+// Multi-step prediction-error refinement of sparse models (see sysid/refine.hpp). The only
+// translation unit that includes Ceres.
+#include "sysid/refine.hpp"
+
+#include <ceres/ceres.h>
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <memory>
+#include <sstream>
+#include <stdexcept>
+#include <vector>
+
+namespace sysid {
+
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// Term expressions as postfix programs, evaluated on double or on ceres::Jet.
+
+enum class Op : unsigned char { kNumber, kVariable, kNegate, kAdd, kSubtract, kMultiply, kDivide,
+                                kIntPower, kNumberPower, kPower, kFunction };
+
+struct Instruction {
+  Op op;
+  ExprFunction function = ExprFunction::kSin;
+  int index = 0;       // variable index, or the exponent of kIntPower
+  double value = 0.0;  // number, or the exponent of kNumberPower
+};
+
+struct Program {
+  std::vector<Instruction> code;
+  int max_stack = 1;
+};
+
+void Emit(const Expression& e, const std::map<std::string, int>& variables,
+          std::vector<Instruction>& code) {
+  switch (e.kind()) {
+    case ExprKind::kNumber:
+      code.push_back({Op::kNumber, ExprFunction::kSin, 0, e.number()});
+      return;
+    case ExprKind::kVariable: {
+      const auto it = variables.find(e.name());
+      // SparseModel's constructor guarantees every name is a state or a control.
+      assert(it != variables.end());
+      code.push_back({Op::kVariable, ExprFunction::kSin, it->second, 0.0});
+      return;
+    }
+    case ExprKind::kNegate:
+      Emit(e.operand(0), variables, code);
+      code.push_back({Op::kNegate});
+      return;
+    case ExprKind::kFunction:
+      Emit(e.operand(0), variables, code);
+      code.push_back({Op::kFunction, e.function()});
+      return;
+    case ExprKind::kPower: {
+      Emit(e.operand(0), variables, code);
+      const Expression exponent = e.operand(1);
+      if (exponent.is_number()) {
+        const double p = exponent.number();
+        if (p == std::round(p) && std::abs(p) <= 64) {
+          code.push_back({Op::kIntPower, ExprFunction::kSin, static_cast<int>(p), 0.0});
+        } else {
+          code.push_back({Op::kNumberPower, ExprFunction::kSin, 0, p});
+        }
+        return;
+      }
+      Emit(exponent, variables, code);
+      code.push_back({Op::kPower});
+      return;
+    }
+    case ExprKind::kAdd:
+    case ExprKind::kSubtract:
+    case ExprKind::kMultiply:
+    case ExprKind::kDivide: {
+      Emit(e.operand(0), variables, code);
+      Emit(e.operand(1), variables, code);
+      const Op op = e.kind() == ExprKind::kAdd        ? Op::kAdd
+                    : e.kind() == ExprKind::kSubtract ? Op::kSubtract
+                    : e.kind() == ExprKind::kMultiply ? Op::kMultiply
+                                                      : Op::kDivide;
+      code.push_back({op});
+      return;
+    }
+  }
+}
+
+Program CompileProgram(const Expression& e, const std::map<std::string, int>& variables) {
+  Program program;
+  Emit(e, variables, program.code);
+  int depth = 0;
+  for (const Instruction& in : program.code) {
+    if (in.op == Op::kNumber || in.op == Op::kVariable) {
+      ++depth;
+    } else if (in.op == Op::kAdd || in.op == Op::kSubtract || in.op == Op::kMultiply ||
+               in.op == Op::kDivide || in.op == Op::kPower) {
+      --depth;
+    }
+    program.max_stack = std::max(program.max_stack, depth);
+  }
+  return program;
+}
+
+double ScalarPart(double v) { return v; }
+template <int N>
+double ScalarPart(const ceres::Jet<double, N>& v) {
+  return v.a;
+}
+
+template <typename T>
+T IntPower(const T& base, int exponent) {
+  const bool invert = exponent < 0;
+  unsigned k = static_cast<unsigned>(invert ? -exponent : exponent);
+  T result(1.0);
+  T square = base;
+  while (k > 0) {
+    if (k & 1u) result = result * square;
+    k >>= 1u;
+    if (k > 0) square = square * square;
+  }
+  return invert ? T(1.0) / result : result;
+}
+
+template <typename T>
+T ApplyFunction(ExprFunction f, const T& a) {
+  using std::abs, std::cos, std::exp, std::log, std::sin, std::sqrt, std::tan, std::tanh;
+  switch (f) {
+    case ExprFunction::kSin: return sin(a);
+    case ExprFunction::kCos: return cos(a);
+    case ExprFunction::kTan: return tan(a);
+    case ExprFunction::kExp: return exp(a);
+    case ExprFunction::kLog: return log(a);
+    case ExprFunction::kSqrt: return sqrt(a);
+    case ExprFunction::kAbs: return abs(a);
+    case ExprFunction::kSign: {
+      // sign' = 0 almost everywhere: a constant of the argument's value.
+      const double v = ScalarPart(a);
+      return T(v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0));
+    }
+    case ExprFunction::kTanh: return tanh(a);
+  }
+  return a;
+}
+
+template <typename T>
+T Run(const Program& program, const T* variables, T* stack) {
+  using std::pow;
+  int top = -1;
+  for (const Instruction& in : program.code) {
+    switch (in.op) {
+      case Op::kNumber: stack[++top] = T(in.value); break;
+      case Op::kVariable: stack[++top] = variables[in.index]; break;
+      case Op::kNegate: stack[top] = -stack[top]; break;
+      case Op::kAdd: stack[top - 1] = stack[top - 1] + stack[top]; --top; break;
+      case Op::kSubtract: stack[top - 1] = stack[top - 1] - stack[top]; --top; break;
+      case Op::kMultiply: stack[top - 1] = stack[top - 1] * stack[top]; --top; break;
+      case Op::kDivide: stack[top - 1] = stack[top - 1] / stack[top]; --top; break;
+      case Op::kIntPower: stack[top] = IntPower(stack[top], in.index); break;
+      case Op::kNumberPower: stack[top] = pow(stack[top], in.value); break;
+      case Op::kPower: stack[top - 1] = pow(stack[top - 1], stack[top]); --top; break;
+      case Op::kFunction: stack[top] = ApplyFunction(in.function, stack[top]); break;
+    }
+  }
+  return stack[0];
+}
+
+// ---------------------------------------------------------------------------------------------
+// The model f(x, u; ξ) with ξ the vector of non-zero coefficients.
+
+struct CompiledModel {
+  TimeKind time = TimeKind::kContinuous;
+  int n = 0;  // states
+  int m = 0;  // controls
+  std::vector<Program> terms;  // the active terms (any non-zero coefficient)
+  // rhs[j]: (active term, parameter index) of each non-zero coefficient of state j.
+  std::vector<std::vector<std::pair<int, int>>> rhs;
+  std::vector<std::pair<int, int>> parameter_entries;  // (term row in Ξ, state) of parameter p
+  int max_stack = 1;
+  int num_parameters() const { return static_cast<int>(parameter_entries.size()); }
+
+  // Scratch sizes: variables (n + m), terms, stack.
+  template <typename T>
+  void Rhs(const T* x, const double* u, const T* xi, T* out, T* scratch) const {
+    T* vars = scratch;
+    T* theta = vars + n + m;
+    T* stack = theta + terms.size();
+    for (int k = 0; k < n; ++k) vars[k] = x[k];
+    for (int k = 0; k < m; ++k) vars[n + k] = T(u[k]);
+    for (std::size_t a = 0; a < terms.size(); ++a) theta[a] = Run(terms[a], vars, stack);
+    for (int j = 0; j < n; ++j) {
+      T sum(0.0);
+      for (const auto& [a, p] : rhs[j]) sum = sum + xi[p] * theta[a];
+      out[j] = sum;
+    }
+  }
+  int scratch_size() const { return n + m + static_cast<int>(terms.size()) + max_stack; }
+};
+
+CompiledModel CompileModel(const SparseModel& model) {
+  CompiledModel c;
+  c.time = model.time();
+  c.n = model.state_dim();
+  c.m = model.control_dim();
+  std::map<std::string, int> variables;
+  for (int k = 0; k < c.n; ++k) variables[model.state_names()[k]] = k;
+  for (int k = 0; k < c.m; ++k) variables[model.control_names()[k]] = c.n + k;
+  const Eigen::MatrixXd& xi = model.coefficients();
+  std::vector<int> active_index(xi.rows(), -1);
+  for (int i = 0; i < xi.rows(); ++i) {
+    if ((xi.row(i).array() != 0.0).any()) {
+      active_index[i] = static_cast<int>(c.terms.size());
+      c.terms.push_back(CompileProgram(model.library().terms()[i], variables));
+      c.max_stack = std::max(c.max_stack, c.terms.back().max_stack);
+    }
+  }
+  c.rhs.resize(c.n);
+  for (int j = 0; j < c.n; ++j) {  // column-major order of Ξ: state 0's terms first
+    for (int i = 0; i < xi.rows(); ++i) {
+      if (xi(i, j) != 0.0) {
+        c.rhs[j].push_back({active_index[i], c.num_parameters()});
+        c.parameter_entries.push_back({i, j});
+      }
+    }
+  }
+  return c;
+}
+
+// ---------------------------------------------------------------------------------------------
+// One segment's residuals: w ⊙ (x̂(t_i) − x_i), i = 0..S, stacked sample by sample.
+
+struct Segment {
+  const Episode* episode = nullptr;
+  long begin = 0;      // first sample
+  long intervals = 0;  // S: the segment spans samples begin..begin + S
+};
+
+class SegmentCost final : public ceres::CostFunction {
+ public:
+  SegmentCost(const CompiledModel* model, Segment segment, const Eigen::VectorXd* weights,
+              int substeps, bool free_start)
+      : model_(model), segment_(segment), weights_(weights), substeps_(substeps),
+        free_start_(free_start) {
+    set_num_residuals(static_cast<int>((segment.intervals + 1) * model->n));
+    mutable_parameter_block_sizes()->push_back(model->num_parameters());
+    if (free_start) mutable_parameter_block_sizes()->push_back(model->n);
+  }
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    if (jacobians == nullptr) return Predict<double>(parameters[0], Start(parameters), residuals);
+    const int size = model_->num_parameters() + (free_start_ ? model_->n : 0);
+    if (size <= 8) return Differentiate<8>(parameters, residuals, jacobians);
+    if (size <= 16) return Differentiate<16>(parameters, residuals, jacobians);
+    return Differentiate<32>(parameters, residuals, jacobians);
+  }
+
+ private:
+  const double* Start(double const* const* parameters) const {
+    return free_start_ ? parameters[1] : nullptr;
+  }
+
+  // The prediction from `start` (or the measured first sample when null) and its residuals.
+  template <typename T>
+  bool Predict(const T* xi, const T* start, T* residuals) const {
+    const CompiledModel& model = *model_;
+    const int n = model.n;
+    const Episode& e = *segment_.episode;
+    std::vector<T> buffer(static_cast<std::size_t>(6 * n + model.scratch_size()));
+    T* x = buffer.data();
+    T* k1 = x + n;
+    T* k2 = k1 + n;
+    T* k3 = k2 + n;
+    T* k4 = k3 + n;
+    T* stage = k4 + n;
+    T* scratch = stage + n;
+    for (int j = 0; j < n; ++j) x[j] = start ? start[j] : T(e.x(segment_.begin, j));
+    std::vector<double> u(static_cast<std::size_t>(model.m));
+    for (long i = 0; i <= segment_.intervals; ++i) {
+      const long row = segment_.begin + i;
+      if (i > 0) {
+        // Advance from sample row − 1 to row with the control of row − 1 held.
+        for (int k = 0; k < model.m; ++k) u[k] = e.u(row - 1, k);
+        if (model.time == TimeKind::kDiscrete) {
+          model.Rhs(x, u.data(), xi, stage, scratch);
+          for (int j = 0; j < n; ++j) x[j] = stage[j];
+        } else {
+          const double interval = e.t[row] - e.t[row - 1];
+          const double h = interval / substeps_;
+          for (int s = 0; s < substeps_; ++s) {
+            model.Rhs(x, u.data(), xi, k1, scratch);
+            for (int j = 0; j < n; ++j) stage[j] = x[j] + (0.5 * h) * k1[j];
+            model.Rhs(stage, u.data(), xi, k2, scratch);
+            for (int j = 0; j < n; ++j) stage[j] = x[j] + (0.5 * h) * k2[j];
+            model.Rhs(stage, u.data(), xi, k3, scratch);
+            for (int j = 0; j < n; ++j) stage[j] = x[j] + h * k3[j];
+            model.Rhs(stage, u.data(), xi, k4, scratch);
+            for (int j = 0; j < n; ++j) {
+              x[j] = x[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+            }
+          }
+        }
+      }
+      for (int j = 0; j < n; ++j) {
+        residuals[i * n + j] = (*weights_)[j] * (x[j] - e.x(row, j));
+        // A diverging prediction makes this an unsuccessful step, not a NaN cost.
+        if (!std::isfinite(ScalarPart(residuals[i * n + j]))) return false;
+      }
+    }
+    return true;
+  }
+
+  // Forward-mode AD in passes of N directions over [ξ, start].
+  template <int N>
+  bool Differentiate(double const* const* parameters, double* residuals,
+                     double** jacobians) const {
+    using Jet = ceres::Jet<double, N>;
+    const int p = model_->num_parameters();
+    const int n = model_->n;
+    const int size = p + (free_start_ ? n : 0);
+    const int rows = num_residuals();
+    std::vector<Jet> xi(static_cast<std::size_t>(p));
+    std::vector<Jet> start(static_cast<std::size_t>(n));
+    std::vector<Jet> out(static_cast<std::size_t>(rows));
+    for (int first = 0; first < size; first += N) {
+      for (int k = 0; k < p; ++k) {
+        xi[k] = Jet(parameters[0][k]);
+        if (k >= first && k < first + N) xi[k].v[k - first] = 1.0;
+      }
+      if (free_start_) {
+        for (int k = 0; k < n; ++k) {
+          start[k] = Jet(parameters[1][k]);
+          if (p + k >= first && p + k < first + N) start[k].v[p + k - first] = 1.0;
+        }
+      }
+      if (!Predict<Jet>(xi.data(), free_start_ ? start.data() : nullptr, out.data())) return false;
+      for (int r = 0; r < rows; ++r) {
+        if (first == 0) residuals[r] = out[r].a;
+        for (int d = first; d < std::min(size, first + N); ++d) {
+          if (d < p) {
+            if (jacobians[0] != nullptr) jacobians[0][r * p + d] = out[r].v[d - first];
+          } else if (jacobians[1] != nullptr) {
+            jacobians[1][r * n + (d - p)] = out[r].v[d - first];
+          }
+        }
+      }
+    }
+    return true;
+  }
+
+  const CompiledModel* model_;
+  Segment segment_;
+  const Eigen::VectorXd* weights_;
+  int substeps_;
+  bool free_start_;
+};
+
+// The problem and the data its cost functions point into.
+struct Setup {
+  CompiledModel model;
+  Eigen::VectorXd weights;
+  std::vector<double> coefficients;
+  std::vector<std::vector<double>> starts;
+  std::vector<Segment> segments;
+  long num_residuals = 0;
+  std::unique_ptr<ceres::Problem> problem;
+};
+
+void CheckNames(const SparseModel& model, const Trajectory& trajectory) {
+  if (model.state_names() != trajectory.state_names ||
+      model.control_names() != trajectory.control_names) {
+    auto join = [](const std::vector<std::string>& names) {
+      std::string s;
+      for (const std::string& name : names) s += (s.empty() ? "" : ",") + name;
+      return "[" + s + "]";
+    };
+    throw std::invalid_argument("RefineModel: the model has states " + join(model.state_names()) +
+                                " and controls " + join(model.control_names()) + " but " +
+                                trajectory.source + " has " + join(trajectory.state_names) +
+                                " and " + join(trajectory.control_names) +
+                                "; they must match in order");
+  }
+}
+
+std::unique_ptr<Setup> BuildProblem(const SparseModel& model, const Trajectory& trajectory,
+                                    const RefineOptions& options, bool free_starts) {
+  options.Validate();
+  CheckNames(model, trajectory);
+  auto setup = std::make_unique<Setup>();
+  setup->model = CompileModel(model);
+  const int p = setup->model.num_parameters();
+  if (p == 0) {
+    throw std::invalid_argument("RefineModel: the model has no non-zero coefficient to refine");
+  }
+  const int n = model.state_dim();
+  for (const auto& [i, j] : setup->model.parameter_entries) {
+    setup->coefficients.push_back(model.coefficients()(i, j));
+  }
+
+  // Weights 1/std(x_j) over every sample, so each state's error counts in its own scale.
+  const Eigen::MatrixXd states = trajectory.StackedStates();
+  setup->weights = Eigen::VectorXd::Ones(n);
+  if (states.rows() > 1) {
+    for (int j = 0; j < n; ++j) {
+      const double mean = states.col(j).mean();
+      const double sd = std::sqrt((states.col(j).array() - mean).square().sum() /
+                                  static_cast<double>(states.rows() - 1));
+      if (sd > 0.0 && std::isfinite(sd)) setup->weights[j] = 1.0 / sd;
+    }
+  }
+
+  for (const Episode& e : trajectory.episodes) {
+    for (long begin = 0; begin + 1 < e.num_samples(); begin += options.segment_length) {
+      const long intervals = std::min<long>(options.segment_length, e.num_samples() - 1 - begin);
+      setup->segments.push_back({&e, begin, intervals});
+    }
+  }
+  if (setup->segments.empty()) {
+    throw std::invalid_argument("RefineModel: " + trajectory.source +
+                                " has no episode with two samples");
+  }
+
+  ceres::Problem::Options problem_options;  // the problem owns cost and loss functions
+  setup->problem = std::make_unique<ceres::Problem>(problem_options);
+  ceres::Problem& problem = *setup->problem;
+  problem.AddParameterBlock(setup->coefficients.data(), p);
+  setup->starts.reserve(setup->segments.size());
+  for (const Segment& segment : setup->segments) {
+    auto* cost = new SegmentCost(&setup->model, segment, &setup->weights, options.substeps,
+                                 free_starts);
+    ceres::LossFunction* loss = nullptr;
+    if (options.loss == RefineLoss::kHuber) loss = new ceres::HuberLoss(options.loss_scale);
+    if (options.loss == RefineLoss::kCauchy) loss = new ceres::CauchyLoss(options.loss_scale);
+    setup->num_residuals += cost->num_residuals();
+    if (free_starts) {
+      std::vector<double>& start = setup->starts.emplace_back(n);
+      for (int j = 0; j < n; ++j) start[j] = segment.episode->x(segment.begin, j);
+      problem.AddResidualBlock(cost, loss, setup->coefficients.data(), start.data());
+    } else {
+      problem.AddResidualBlock(cost, loss, setup->coefficients.data());
+    }
+  }
+  return setup;
+}
+
+}  // namespace
+
+const char* ToString(RefineLoss loss) {
+  switch (loss) {
+    case RefineLoss::kNone: return "none";
+    case RefineLoss::kHuber: return "huber";
+    case RefineLoss::kCauchy: return "cauchy";
+  }
+  return "?";
+}
+
+void RefineOptions::Validate() const {
+  auto fail = [](const char* field, double value, const char* expected) {
+    std::ostringstream message;
+    message << "RefineOptions::" << field << " = " << value << "; must be " << expected;
+    throw std::invalid_argument(message.str());
+  };
+  if (segment_length < 1) fail("segment_length", segment_length, ">= 1");
+  if (max_iterations < 1) fail("max_iterations", max_iterations, ">= 1");
+  if (substeps < 1) fail("substeps", substeps, ">= 1");
+  if (loss != RefineLoss::kNone && !(loss_scale > 0.0 && std::isfinite(loss_scale))) {
+    fail("loss_scale", loss_scale, "> 0 and finite");
+  }
+  if (!(function_tolerance > 0.0 && function_tolerance < 1.0)) {
+    fail("function_tolerance", function_tolerance, "in (0, 1)");
+  }
+}
+
+RefineResult RefineModel(const SparseModel& model, const Trajectory& trajectory,
+                         const RefineOptions& options) {
+  const std::unique_ptr<Setup> setup =
+      BuildProblem(model, trajectory, options, options.estimate_initial_states);
+
+  ceres::Solver::Options solver;
+  solver.max_num_iterations = options.max_iterations;
+  solver.function_tolerance = options.function_tolerance;
+  solver.num_threads = 1;
+  solver.logging_type = ceres::SILENT;
+  solver.minimizer_progress_to_stdout = false;
+  if (options.estimate_initial_states) {
+    // Eliminate the segment states (group 0) first: each Gauss-Newton step is a P × P system.
+    solver.linear_solver_type = ceres::DENSE_SCHUR;
+    auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+    for (std::vector<double>& start : setup->starts) ordering->AddElementToGroup(start.data(), 0);
+    ordering->AddElementToGroup(setup->coefficients.data(), 1);
+    solver.linear_solver_ordering = ordering;
+  } else {
+    solver.linear_solver_type = ceres::DENSE_QR;
+  }
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver, setup->problem.get(), &summary);
+
+  RefineResult result{model, 0.0, 0.0, 0, false, std::string(), 0, 0, 0};
+  result.num_parameters = setup->model.num_parameters();
+  result.num_segments = static_cast<int>(setup->segments.size());
+  result.num_residuals = setup->num_residuals;
+  result.termination = summary.message;
+  result.iterations = static_cast<int>(summary.iterations.empty() ? 0
+                                                                  : summary.iterations.size() - 1);
+  if (summary.termination_type == ceres::FAILURE || !std::isfinite(summary.initial_cost) ||
+      summary.initial_cost < 0.0) {
+    // The initial prediction is not finite (or Ceres could not start): keep the model.
+    result.initial_cost = std::numeric_limits<double>::infinity();
+    result.final_cost = result.initial_cost;
+    result.converged = false;
+    result.termination = "FAILURE: " + summary.message;
+    return result;
+  }
+  result.initial_cost = summary.initial_cost;
+  result.final_cost = summary.final_cost;
+  result.converged = summary.termination_type == ceres::CONVERGENCE;
+  Eigen::MatrixXd coefficients = model.coefficients();
+  for (int k = 0; k < result.num_parameters; ++k) {
+    const auto [i, j] = setup->model.parameter_entries[k];
+    coefficients(i, j) = setup->coefficients[k];
+  }
+  result.model = SparseModel(model.time(), model.dt(), model.state_names(), model.control_names(),
+                             model.library(), coefficients);
+  return result;
+}
+
+RefineCost EvaluateRefineCost(const SparseModel& model, const Trajectory& trajectory,
+                              const RefineOptions& options) {
+  const std::unique_ptr<Setup> setup = BuildProblem(model, trajectory, options, false);
+  RefineCost result;
+  std::vector<double> gradient;
+  ceres::Problem::EvaluateOptions evaluate;
+  evaluate.num_threads = 1;
+  if (!setup->problem->Evaluate(evaluate, &result.cost, nullptr, &gradient, nullptr)) {
+    result.cost = std::numeric_limits<double>::infinity();
+    result.gradient.resize(0);
+    return result;
+  }
+  result.gradient = Eigen::Map<const Eigen::VectorXd>(gradient.data(),
+                                                      static_cast<Eigen::Index>(gradient.size()));
+  return result;
+}
+
+}  // namespace sysid

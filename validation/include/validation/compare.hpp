@@ -1,0 +1,97 @@
+#pragma once
+// The comparison of a model with measurements (`sindy compare`): per state the NRMSE fit and RMSE
+// of one-step, k-step and free-run prediction, divergence times, the derivative-fit R² of a
+// continuous model, and a report directory with CSV files and gnuplot plots.
+
+#include <Eigen/Core>
+#include <filesystem>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "sysid/derivative.hpp"
+#include "sysid/model.hpp"
+#include "sysid/trajectory.hpp"
+#include "validation/prediction.hpp"
+
+namespace validation {
+
+/// Options of Compare().
+struct CompareOptions {
+  /// k-step horizons [samples], each >= 1 (CLI `--horizon`, default 1, 10, 50). One-step
+  /// prediction is always computed as well.
+  std::vector<int> horizons = {1, 10, 50};
+  /// Control hold, start-up skip, divergence band, window integrator.
+  PredictionOptions prediction;
+  /// The derivative method for the derivative R² when the model file records none (CLI
+  /// `--derivative`); the recorded one wins otherwise.
+  sysid::DerivativeOptions derivative;
+  /// The "fitting the differentiator" warning fires for a state whose derivative R² is at least
+  /// this (dimensionless) while its free-run fit is below `warn_simulation_fit_percent` [%].
+  double warn_derivative_r_squared = 0.9;
+  double warn_simulation_fit_percent = 50.0;
+  /// Throws std::invalid_argument naming the first field that is out of range.
+  void Validate() const;
+};
+
+/// The metrics of one state.
+struct StateComparison {
+  std::string name;
+  ErrorMetrics one_step;
+  std::vector<ErrorMetrics> k_step;  // one per CompareOptions::horizons, in that order
+  ErrorMetrics simulation;           // free run from each episode's first state
+  /// Continuous models: R² of f(x,u) against the differentiated data; NaN for discrete models.
+  double derivative_r_squared = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// Everything Compare() found.
+struct Comparison {
+  sysid::TimeKind time = sysid::TimeKind::kContinuous;
+  std::vector<int> horizons;
+  std::vector<StateComparison> states;
+  /// One per episode, in episode order.
+  std::vector<FreeRun> free_runs;
+  /// One-step predictions, one N_e × n matrix per episode (for the report files).
+  std::vector<Eigen::MatrixXd> one_step;
+  /// k-step windows that ended early (non-finite state or CVODE failure).
+  long failed_windows = 0;
+  /// The derivative method of the R² ("fd4") and whether the model file recorded it.
+  std::string derivative_method;
+  bool derivative_method_recorded = false;
+  PredictionOptions prediction;
+  std::vector<std::string> warnings;
+  bool any_diverged() const;
+};
+
+/// Compares `model` with `data` (whose states and controls must be the model's, in order).
+/// Throws std::invalid_argument for invalid options or mismatched signals, and what
+/// sysid::StateDerivatives throws for data too short for the derivative method. Divergence is a
+/// result (FreeRun::divergence_time, and a warning), not an exception.
+Comparison Compare(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                   const CompareOptions& options = {});
+
+/// The JSON object text of CLI.md: {"states": {NAME: {"one_step": {"fit_percent", "rmse",
+/// "samples"}, "k_step": {"10": {...}, ...}, "simulation": {...}, "derivative_r_squared": R or
+/// null}}, "free_runs": [{"episode", "diverged", "divergence_time", "status"}], "warnings": [...],
+/// ...}. Non-finite numbers are written as null.
+std::string ComparisonJson(const Comparison& comparison);
+
+/// What WriteReport produced.
+struct ReportOutcome {
+  std::vector<std::string> files;  // names inside the directory
+  bool plots_made = false;         // false when gnuplot is missing or failed
+  std::string note;                // why plots were skipped, if they were
+};
+
+/// Writes the report directory `dir`: metrics.csv (state, prediction, fit_percent, rmse,
+/// samples), series.csv (per sample: episode, time, and per state the measured, free-run,
+/// one-step values and the free-run residual measured − simulated), series.dat (the same for
+/// gnuplot, episodes separated by blank lines), one gnuplot script plot_<state>.gp per state and,
+/// when the `gnuplot` binary is on PATH, its PNG (measured vs simulated above, residual below).
+/// Everything is written into a sibling directory DIR.tmp-XXXXXX that is then renamed to `dir`
+/// (an existing `dir` is replaced only after the new one is complete). Throws std::runtime_error
+/// naming the path when a file cannot be written or `dir` exists and is not a directory.
+ReportOutcome WriteReport(const Comparison& comparison, const sysid::Trajectory& data,
+                          const std::filesystem::path& dir);
+
+}  // namespace validation

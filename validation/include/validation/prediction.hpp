@@ -1,0 +1,131 @@
+#pragma once
+// Prediction metrics of a sparse model against measured trajectories: the NRMSE fit and RMSE of a
+// predicted column, k-step-ahead prediction, free-run simulation with divergence detection, and
+// the derivative-fit R² of a continuous model. The building blocks of `sindy compare`, the
+// validation gate and the diagnosis tool.
+
+#include <Eigen/Core>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "integrators/ode.hpp"
+#include "sysid/derivative.hpp"
+#include "sysid/model.hpp"
+#include "sysid/trajectory.hpp"
+
+namespace validation {
+
+/// The normalised-RMSE fit in percent, as MATLAB's System Identification Toolbox `compare`
+/// defines it:  fit = 100 · (1 − ‖y − ŷ‖ / ‖y − mean(y)‖).  100 is a perfect prediction, 0 is no
+/// better than the mean of the measurements, and it is unbounded below. Returns NaN when y is
+/// constant (the normalisation is 0) or empty. Throws std::invalid_argument when the sizes differ.
+double FitPercent(const Eigen::Ref<const Eigen::VectorXd>& measured,
+                  const Eigen::Ref<const Eigen::VectorXd>& predicted);
+/// The root-mean-square error  sqrt(Σ (y − ŷ)² / N)  (units of y). NaN for N = 0. Throws
+/// std::invalid_argument when the sizes differ.
+double Rmse(const Eigen::Ref<const Eigen::VectorXd>& measured,
+            const Eigen::Ref<const Eigen::VectorXd>& predicted);
+
+/// Fit and RMSE of one state over the samples that were scored.
+struct ErrorMetrics {
+  double fit_percent = 0.0;  // [%], see FitPercent; NaN if not computable
+  double rmse = 0.0;         // units of the state; NaN if no sample was scored
+  long samples = 0;          // the samples that entered the sums
+};
+
+/// How the continuous models are stepped in k-step-ahead prediction.
+enum class WindowIntegrator {
+  /// Fixed-step RK4 written in place (no allocation per window), `rk4_substeps` steps per sample
+  /// interval. The fast choice for many windows.
+  kRk4,
+  /// One CVODE call per window (SparseModel::Simulate): the reference, about two orders of
+  /// magnitude slower.
+  kCvode,
+};
+const char* ToString(WindowIntegrator integrator);  // "rk4", "cvode"
+
+/// Options shared by every prediction function here.
+struct PredictionOptions {
+  /// The control between samples for continuous models (measured band-limited inputs: kLinear).
+  integrators::ControlHold control_hold = integrators::ControlHold::kZeroOrder;
+  /// Samples excluded from every metric at the start of each episode (the start-up transient of
+  /// a free run from an unknown initial condition; the Silverbox benchmark uses 50); >= 0.
+  long skip = 0;
+  /// A free run has diverged at the first sample where a state leaves
+  /// [min − f·range, max + f·range] of that state over the measured data (range = max − min), or
+  /// where the integrator fails. f (dimensionless) >= 0; the default 1 allows the run a band of
+  /// one data range on either side before calling it diverged.
+  double divergence_factor = 1.0;
+  /// Stepper of k-step windows for continuous models.
+  WindowIntegrator window_integrator = WindowIntegrator::kRk4;
+  /// RK4 steps per sample interval in k-step windows; >= 1.
+  int rk4_substeps = 4;
+  /// Tolerances of the CVODE free runs and CVODE windows (control_hold is overwritten by the
+  /// field above).
+  double relative_tolerance = 1e-8;
+  double absolute_tolerance = 1e-10;
+  /// Throws std::invalid_argument naming the first field that is out of range.
+  void Validate() const;
+};
+
+/// k-step-ahead predictions. predicted[h][e] is an N_e × n matrix for horizons[h] and episode e:
+/// row k is the state at sample k predicted from the measured state x_j, j = max(0, k − K), by
+/// simulating k − j steps with the measured controls (so near an episode's start the prediction
+/// starts from x_0 and every sample has one). Rows whose window failed (non-finite state, CVODE
+/// failure) are NaN.
+struct KStepPredictions {
+  std::vector<int> horizons;
+  std::vector<std::vector<Eigen::MatrixXd>> predicted;
+  long failed_windows = 0;  // windows that ended before their horizon
+};
+
+/// Predictions for every horizon with one window per start sample (each window is stepped up to
+/// the largest horizon and read at every horizon): cost O(N · max K) right-hand-side evaluations
+/// (×4·rk4_substeps for RK4). Discrete models iterate x[k+1] = f(x[k], u[k]) in place.
+/// Throws std::invalid_argument for invalid options, an empty or non-positive horizon, or a
+/// trajectory whose state or control names differ from the model's.
+KStepPredictions PredictKStep(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                              const std::vector<int>& horizons,
+                              const PredictionOptions& options = {});
+
+/// One free run per episode, from its first measured state with its measured controls.
+struct FreeRun {
+  double episode_id = 0.0;
+  /// N × n; rows after a divergence by integrator failure are NaN.
+  Eigen::MatrixXd states;
+  integrators::SimulationStatus status = integrators::SimulationStatus::kSuccess;
+  std::string message;  // the integrator's message on failure
+  /// When the run diverged (left the band of PredictionOptions::divergence_factor or the
+  /// integrator failed): the time of the first such sample [s] (for a failure, the time the
+  /// integrator reached) and its index.
+  std::optional<double> divergence_time;
+  std::optional<long> divergence_sample;
+  bool diverged() const { return divergence_time.has_value(); }
+};
+
+/// Free runs of every episode (CVODE for continuous models, with options.control_hold and the
+/// tolerances; iteration for discrete ones). Throws as PredictKStep does.
+std::vector<FreeRun> SimulateEpisodes(const sysid::SparseModel& model,
+                                      const sysid::Trajectory& data,
+                                      const PredictionOptions& options = {});
+
+/// Metrics per state of predictions (one N_e × n matrix per episode, in episode order) against
+/// the measured states, over the samples k >= skip of each episode whose prediction is finite.
+/// Returns n entries. Throws std::invalid_argument on mismatched shapes.
+std::vector<ErrorMetrics> ScorePredictions(const sysid::Trajectory& data,
+                                           const std::vector<Eigen::MatrixXd>& predicted,
+                                           long skip);
+
+/// The derivative method recorded in the model file's provenance ("derivative": "fd4", ...), if
+/// any (none for discrete fits, whose provenance says "none").
+std::optional<sysid::DerivativeOptions> RecordedDerivative(const sysid::SparseModel& model);
+
+/// R² of the derivative fit of a continuous model, per state:  1 − Σ(ẋ − f(x,u))² / Σ(ẋ − mean ẋ)²
+/// with ẋ from sysid::StateDerivatives(data, derivative), over the samples k >= skip of every
+/// episode. NaN for a state whose ẋ is constant. Throws std::invalid_argument for a discrete model
+/// and as PredictKStep and sysid::StateDerivatives do.
+Eigen::VectorXd DerivativeRSquared(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                                   const sysid::DerivativeOptions& derivative, long skip = 0);
+
+}  // namespace validation

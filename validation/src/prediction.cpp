@@ -1,0 +1,404 @@
+#include "validation/prediction.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <stdexcept>
+
+#include "integrators/cvode.hpp"
+
+namespace validation {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+std::string JoinNames(const std::vector<std::string>& names) {
+  std::string out;
+  for (const std::string& name : names) out += (out.empty() ? "" : ",") + name;
+  return out;
+}
+
+// The data must carry the model's signals in the model's order.
+void CheckSignals(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                  const char* caller) {
+  if (data.state_names != model.state_names() || data.control_names != model.control_names()) {
+    std::ostringstream message;
+    message << caller << ": the data " << data.source << " has states [" << JoinNames(data.state_names)
+            << "] and controls [" << JoinNames(data.control_names) << "]; the model needs states ["
+            << JoinNames(model.state_names()) << "] and controls ["
+            << JoinNames(model.control_names()) << "]";
+    throw std::invalid_argument(message.str());
+  }
+}
+
+integrators::CvodeOptions MakeCvodeOptions(const PredictionOptions& options) {
+  integrators::CvodeOptions cvode;
+  cvode.relative_tolerance = options.relative_tolerance;
+  cvode.absolute_tolerance = options.absolute_tolerance;
+  cvode.control_hold = options.control_hold;
+  return cvode;
+}
+
+bool AllFinite(const std::vector<double>& values) {
+  for (double v : values) {
+    if (!std::isfinite(v)) return false;
+  }
+  return true;
+}
+
+// Steps one window in place: x (n) is advanced over sample intervals with the episode's controls.
+// Every buffer is allocated once per episode.
+class WindowStepper {
+ public:
+  WindowStepper(const sysid::SparseModel& model, const sysid::Episode& episode,
+                const PredictionOptions& options)
+      : model_(model),
+        episode_(episode),
+        options_(options),
+        n_(model.state_dim()),
+        m_(model.control_dim()),
+        u_(std::max(m_, 1)),
+        next_(n_),
+        k1_(n_),
+        k2_(n_),
+        k3_(n_),
+        k4_(n_),
+        stage_(n_) {}
+
+  // Advances x from sample i to sample i + 1. Returns false when the state became non-finite.
+  bool Step(long i, std::vector<double>& x) {
+    if (model_.time() == sysid::TimeKind::kDiscrete) {
+      Control(i, 0.0);
+      model_.Evaluate(x.data(), u_.data(), next_.data());
+      x.swap(next_);
+      return AllFinite(x);
+    }
+    const double t0 = episode_.t[i];
+    const double interval = episode_.t[i + 1] - t0;
+    const double h = interval / options_.rk4_substeps;
+    for (int sub = 0; sub < options_.rk4_substeps; ++sub) {
+      // Stage fractions of the sample interval, for the linear control hold.
+      const double s0 = static_cast<double>(sub) / options_.rk4_substeps;
+      const double s_mid = (sub + 0.5) / options_.rk4_substeps;
+      const double s1 = static_cast<double>(sub + 1) / options_.rk4_substeps;
+      Control(i, s0);
+      model_.Evaluate(x.data(), u_.data(), k1_.data());
+      for (int k = 0; k < n_; ++k) stage_[k] = x[k] + 0.5 * h * k1_[k];
+      Control(i, s_mid);
+      model_.Evaluate(stage_.data(), u_.data(), k2_.data());
+      for (int k = 0; k < n_; ++k) stage_[k] = x[k] + 0.5 * h * k2_[k];
+      model_.Evaluate(stage_.data(), u_.data(), k3_.data());
+      for (int k = 0; k < n_; ++k) stage_[k] = x[k] + h * k3_[k];
+      Control(i, s1);
+      model_.Evaluate(stage_.data(), u_.data(), k4_.data());
+      for (int k = 0; k < n_; ++k) {
+        x[k] += h / 6.0 * (k1_[k] + 2.0 * k2_[k] + 2.0 * k3_[k] + k4_[k]);
+      }
+      if (!AllFinite(x)) return false;
+    }
+    (void)t0;
+    return true;
+  }
+
+ private:
+  // u at fraction s ∈ [0, 1] of the interval [t_i, t_{i+1}] under the hold.
+  void Control(long i, double s) {
+    for (int c = 0; c < m_; ++c) {
+      const double u0 = episode_.u(i, c);
+      if (options_.control_hold == integrators::ControlHold::kLinear && s > 0.0 &&
+          i + 1 < episode_.num_samples()) {
+        u_[c] = u0 + s * (episode_.u(i + 1, c) - u0);
+      } else {
+        u_[c] = u0;
+      }
+    }
+  }
+
+  const sysid::SparseModel& model_;
+  const sysid::Episode& episode_;
+  const PredictionOptions& options_;
+  int n_;
+  int m_;
+  std::vector<double> u_, next_, k1_, k2_, k3_, k4_, stage_;
+};
+
+// Two-pass sums of one state's scored samples.
+ErrorMetrics ScoreColumn(const std::vector<double>& y, const std::vector<double>& y_hat) {
+  ErrorMetrics metrics;
+  metrics.samples = static_cast<long>(y.size());
+  const Eigen::Map<const Eigen::VectorXd> measured(y.data(), static_cast<Eigen::Index>(y.size()));
+  const Eigen::Map<const Eigen::VectorXd> predicted(y_hat.data(),
+                                                    static_cast<Eigen::Index>(y_hat.size()));
+  metrics.fit_percent = FitPercent(measured, predicted);
+  metrics.rmse = Rmse(measured, predicted);
+  return metrics;
+}
+
+}  // namespace
+
+double FitPercent(const Eigen::Ref<const Eigen::VectorXd>& measured,
+                  const Eigen::Ref<const Eigen::VectorXd>& predicted) {
+  if (measured.size() != predicted.size()) {
+    throw std::invalid_argument("FitPercent: " + std::to_string(measured.size()) +
+                                " measured values but " + std::to_string(predicted.size()) +
+                                " predicted; expected the same number");
+  }
+  if (measured.size() == 0) return kNaN;
+  const double mean = measured.mean();
+  const double spread = (measured.array() - mean).matrix().norm();
+  if (!(spread > 0.0)) return kNaN;
+  return 100.0 * (1.0 - (measured - predicted).norm() / spread);
+}
+
+double Rmse(const Eigen::Ref<const Eigen::VectorXd>& measured,
+            const Eigen::Ref<const Eigen::VectorXd>& predicted) {
+  if (measured.size() != predicted.size()) {
+    throw std::invalid_argument("Rmse: " + std::to_string(measured.size()) +
+                                " measured values but " + std::to_string(predicted.size()) +
+                                " predicted; expected the same number");
+  }
+  if (measured.size() == 0) return kNaN;
+  return (measured - predicted).norm() / std::sqrt(static_cast<double>(measured.size()));
+}
+
+const char* ToString(WindowIntegrator integrator) {
+  switch (integrator) {
+    case WindowIntegrator::kRk4:
+      return "rk4";
+    case WindowIntegrator::kCvode:
+      return "cvode";
+  }
+  return "?";
+}
+
+void PredictionOptions::Validate() const {
+  auto fail = [](const std::string& field, double value, const char* expected) {
+    std::ostringstream message;
+    message << "PredictionOptions::" << field << " = " << value << "; must be " << expected;
+    throw std::invalid_argument(message.str());
+  };
+  if (skip < 0) fail("skip", static_cast<double>(skip), ">= 0");
+  if (!(divergence_factor >= 0.0) || !std::isfinite(divergence_factor)) {
+    fail("divergence_factor", divergence_factor, "finite and >= 0");
+  }
+  if (rk4_substeps < 1) fail("rk4_substeps", rk4_substeps, ">= 1");
+  if (!(relative_tolerance > 0.0)) fail("relative_tolerance", relative_tolerance, "> 0");
+  if (!(absolute_tolerance > 0.0)) fail("absolute_tolerance", absolute_tolerance, "> 0");
+}
+
+KStepPredictions PredictKStep(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                              const std::vector<int>& horizons,
+                              const PredictionOptions& options) {
+  options.Validate();
+  CheckSignals(model, data, "PredictKStep");
+  if (horizons.empty()) throw std::invalid_argument("PredictKStep: no horizon given");
+  for (int horizon : horizons) {
+    if (horizon < 1) {
+      throw std::invalid_argument("PredictKStep: horizon " + std::to_string(horizon) +
+                                  "; must be >= 1 step");
+    }
+  }
+  const int n = model.state_dim();
+  const int max_horizon = *std::max_element(horizons.begin(), horizons.end());
+  const bool use_cvode = model.time() == sysid::TimeKind::kContinuous &&
+                         options.window_integrator == WindowIntegrator::kCvode;
+  const integrators::CvodeOptions cvode = MakeCvodeOptions(options);
+
+  KStepPredictions result;
+  result.horizons = horizons;
+  result.predicted.resize(horizons.size());
+  for (const sysid::Episode& episode : data.episodes) {
+    const long num = episode.num_samples();
+    for (auto& per_horizon : result.predicted) {
+      per_horizon.push_back(Eigen::MatrixXd::Constant(num, n, kNaN));
+      if (num > 0) per_horizon.back().row(0) = episode.x.row(0);
+    }
+    // Writes the state reached after `steps` steps from sample j wherever a horizon reads it.
+    auto record = [&](long j, long steps, const double* x) {
+      for (std::size_t h = 0; h < horizons.size(); ++h) {
+        if (steps == horizons[h] || (j == 0 && steps < horizons[h])) {
+          for (int k = 0; k < n; ++k) result.predicted[h].back()(j + steps, k) = x[k];
+        }
+      }
+    };
+    WindowStepper stepper(model, episode, options);
+    std::vector<double> x(n);
+    for (long j = 0; j + 1 < num; ++j) {
+      const long length = std::min<long>(max_horizon, num - 1 - j);
+      if (use_cvode) {
+        const integrators::SimulationResult run =
+            model.Simulate(episode.x.row(j).transpose(), episode.t.segment(j, length + 1),
+                           episode.u.middleRows(j, length + 1), cvode);
+        for (Eigen::Index s = 1; s < run.states.rows(); ++s) {
+          record(j, s, run.states.row(s).data());
+        }
+        if (run.states.rows() < length + 1 || !run.ok()) ++result.failed_windows;
+        continue;
+      }
+      for (int k = 0; k < n; ++k) x[k] = episode.x(j, k);
+      for (long s = 1; s <= length; ++s) {
+        if (!stepper.Step(j + s - 1, x)) {
+          ++result.failed_windows;
+          break;
+        }
+        record(j, s, x.data());
+      }
+    }
+  }
+  return result;
+}
+
+std::vector<FreeRun> SimulateEpisodes(const sysid::SparseModel& model,
+                                      const sysid::Trajectory& data,
+                                      const PredictionOptions& options) {
+  options.Validate();
+  CheckSignals(model, data, "SimulateEpisodes");
+  const int n = model.state_dim();
+  // The band a run may not leave: the data's range widened by f·range on either side.
+  const Eigen::MatrixXd stacked = data.StackedStates();
+  Eigen::VectorXd low = Eigen::VectorXd::Constant(n, -std::numeric_limits<double>::infinity());
+  Eigen::VectorXd high = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
+  if (stacked.rows() > 0) {
+    const Eigen::VectorXd lo = stacked.colwise().minCoeff().transpose();
+    const Eigen::VectorXd hi = stacked.colwise().maxCoeff().transpose();
+    low = lo - options.divergence_factor * (hi - lo);
+    high = hi + options.divergence_factor * (hi - lo);
+  }
+  const integrators::CvodeOptions cvode = MakeCvodeOptions(options);
+  std::vector<FreeRun> runs;
+  for (const sysid::Episode& episode : data.episodes) {
+    FreeRun run;
+    run.episode_id = episode.id;
+    const long num = episode.num_samples();
+    run.states = Eigen::MatrixXd::Constant(num, n, kNaN);
+    if (num == 0) {
+      runs.push_back(std::move(run));
+      continue;
+    }
+    const integrators::SimulationResult sim =
+        model.Simulate(episode.x.row(0).transpose(), episode.t, episode.u, cvode);
+    const long reached = std::min<long>(sim.states.rows(), num);
+    run.states.topRows(reached) = sim.states.topRows(reached);
+    run.status = sim.status;
+    run.message = sim.message;
+    // The first sample outside the band, else the integrator's failure.
+    for (long k = 0; k < reached && !run.diverged(); ++k) {
+      for (int s = 0; s < n; ++s) {
+        const double v = run.states(k, s);
+        if (!(v >= low[s] && v <= high[s])) {
+          run.divergence_time = episode.t[k];
+          run.divergence_sample = k;
+          break;
+        }
+      }
+    }
+    if (!run.diverged() && (!sim.ok() || reached < num)) {
+      run.divergence_time = model.time() == sysid::TimeKind::kContinuous
+                                ? sim.time_reached
+                                : episode.t[std::min<long>(reached, num - 1)];
+      run.divergence_sample = reached;
+    }
+    runs.push_back(std::move(run));
+  }
+  return runs;
+}
+
+std::vector<ErrorMetrics> ScorePredictions(const sysid::Trajectory& data,
+                                           const std::vector<Eigen::MatrixXd>& predicted,
+                                           long skip) {
+  if (predicted.size() != data.episodes.size()) {
+    throw std::invalid_argument("ScorePredictions: " + std::to_string(predicted.size()) +
+                                " predicted episodes for " + std::to_string(data.episodes.size()) +
+                                " measured; expected one per episode");
+  }
+  if (skip < 0) throw std::invalid_argument("ScorePredictions: skip " + std::to_string(skip) + "; must be >= 0");
+  const int n = data.state_dim();
+  for (std::size_t e = 0; e < predicted.size(); ++e) {
+    if (predicted[e].rows() != data.episodes[e].num_samples() || predicted[e].cols() != n) {
+      std::ostringstream message;
+      message << "ScorePredictions: episode " << e << " has " << data.episodes[e].num_samples()
+              << " x " << n << " measurements but a " << predicted[e].rows() << " x "
+              << predicted[e].cols() << " prediction";
+      throw std::invalid_argument(message.str());
+    }
+  }
+  std::vector<ErrorMetrics> metrics;
+  std::vector<double> y, y_hat;
+  for (int s = 0; s < n; ++s) {
+    y.clear();
+    y_hat.clear();
+    for (std::size_t e = 0; e < predicted.size(); ++e) {
+      const sysid::Episode& episode = data.episodes[e];
+      for (long k = skip; k < episode.num_samples(); ++k) {
+        const double p = predicted[e](k, s);
+        if (!std::isfinite(p)) continue;
+        y.push_back(episode.x(k, s));
+        y_hat.push_back(p);
+      }
+    }
+    metrics.push_back(ScoreColumn(y, y_hat));
+  }
+  return metrics;
+}
+
+std::optional<sysid::DerivativeOptions> RecordedDerivative(const sysid::SparseModel& model) {
+  const nlohmann::json meta = nlohmann::json::parse(model.metadata_json(), nullptr, false);
+  if (meta.is_discarded() || !meta.is_object() || !meta.contains("provenance")) return std::nullopt;
+  const nlohmann::json& provenance = meta["provenance"];
+  if (!provenance.is_object() || !provenance.contains("derivative") ||
+      !provenance["derivative"].is_string()) {
+    return std::nullopt;
+  }
+  const std::string spec = provenance["derivative"].get<std::string>();
+  if (spec == "none" || spec.empty()) return std::nullopt;
+  try {
+    return sysid::ParseDerivativeSpec(spec);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error("the model's provenance.derivative '" + spec +
+                             "' is not a derivative method: " + e.what());
+  }
+}
+
+Eigen::VectorXd DerivativeRSquared(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                                   const sysid::DerivativeOptions& derivative, long skip) {
+  if (model.time() != sysid::TimeKind::kContinuous) {
+    throw std::invalid_argument("DerivativeRSquared: the model is discrete; it has no derivative fit");
+  }
+  CheckSignals(model, data, "DerivativeRSquared");
+  if (skip < 0) throw std::invalid_argument("DerivativeRSquared: skip " + std::to_string(skip) + "; must be >= 0");
+  const std::vector<Eigen::MatrixXd> measured = sysid::StateDerivatives(data, derivative);
+  std::vector<Eigen::MatrixXd> fitted;
+  for (const sysid::Episode& episode : data.episodes) {
+    fitted.push_back(model.EvaluateRows(episode.x, episode.u));
+  }
+  const int n = model.state_dim();
+  Eigen::VectorXd r_squared(n);
+  for (int s = 0; s < n; ++s) {
+    // Two passes: the mean of the measured derivative, then the sums of squares about it.
+    double sum = 0.0;
+    long count = 0;
+    for (const Eigen::MatrixXd& d : measured) {
+      for (long k = skip; k < d.rows(); ++k, ++count) sum += d(k, s);
+    }
+    if (count == 0) {
+      r_squared[s] = kNaN;
+      continue;
+    }
+    const double mean = sum / count;
+    double residual = 0.0, total = 0.0;
+    for (std::size_t e = 0; e < measured.size(); ++e) {
+      for (long k = skip; k < measured[e].rows(); ++k) {
+        const double d = measured[e](k, s);
+        residual += (d - fitted[e](k, s)) * (d - fitted[e](k, s));
+        total += (d - mean) * (d - mean);
+      }
+    }
+    r_squared[s] = total > 0.0 ? 1.0 - residual / total : kNaN;
+  }
+  return r_squared;
+}
+
+}  // namespace validation
