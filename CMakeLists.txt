@@ -12,6 +12,7 @@ endif()
 option(SINDY_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SINDY_BUILD_BENCH "Build the benchmark programs in bench/" ON)
 option(SINDY_BUILD_TESTS "Build the Boost.Test suites in tests/" ON)
+option(SINDY_FUZZ "Build only the libFuzzer targets in tests/fuzz (needs clang++)" OFF)
 
 add_compile_options(-Wall -Wextra -Wpedantic -Wno-unused-parameter)
 # GCC 12 reports hundreds of false "may be used uninitialized" in Eigen's AVX kernels.
@@ -26,6 +27,12 @@ if(SINDY_NATIVE)
 endif()
 if(SINDY_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+if(SINDY_FUZZ)
+  # Coverage for libFuzzer and the sanitizers on every translation unit of the fuzzed libraries.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -44,6 +51,10 @@ set(SINDY_SOURCE_ASSETS "${CMAKE_SOURCE_DIR}/envs/models")
 
 add_subdirectory(integrators)
 add_subdirectory(sysid)
+if(SINDY_FUZZ)
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
 add_subdirectory(envs)
 add_subdirectory(validation)
 add_subdirectory(rl)

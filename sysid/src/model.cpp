@@ -333,6 +333,11 @@ SparseModel SparseModel::FromJson(std::string_view text, std::string_view source
     throw std::runtime_error(std::string(source) + ":" + std::to_string(line) + ":" +
                              std::to_string(column) + ": not a JSON model file (" +
                              (colon == std::string::npos ? what : what.substr(colon)) + ")");
+  } catch (const json::exception& e) {
+    // Valid syntax the reader cannot hold, e.g. a number beyond the range of a double (found by
+    // fuzzing: "-266.6E665").
+    throw std::runtime_error(std::string(source) + ": not a readable JSON model file (" + e.what() +
+                             ")");
   }
   if (!doc.is_object()) FileError(source, "the model file must hold a JSON object");
   if (!doc.contains("format") || !doc["format"].is_string() || doc["format"] != kFormat) {

@@ -123,6 +123,9 @@ BOOST_AUTO_TEST_CASE(malformed_model_files_are_rejected_with_the_reason) {
                         std::runtime_error, MessageContains("expected one per term (7)"));
   BOOST_CHECK_EXCEPTION(load(replace("\"time\": \"discrete\"", "\"time\": \"sometimes\"")),
                         std::runtime_error, MessageContains("expected \"continuous\" or \"discrete\""));
+  // Found by fuzzing (tests/fuzz): a number too large for a double is an error, not a crash.
+  BOOST_CHECK_EXCEPTION(load(replace("\"dt\": 0.05", "\"dt\": -266.66666666666E665")),
+                        std::runtime_error, MessageContains("m.json: not a readable JSON model file"));
   BOOST_CHECK_EXCEPTION(sysid::SparseModel::Load("/nonexistent/m.json"), std::runtime_error,
                         MessageContains("/nonexistent/m.json: cannot open"));
 }

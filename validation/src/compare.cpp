@@ -77,6 +77,14 @@ void WriteText(const std::filesystem::path& path, const std::string& text) {
   sysid::WriteFileAtomically(path, text);
 }
 
+// Four significant digits, for plot titles.
+std::string Rounded(double value) {
+  std::ostringstream out;
+  out.precision(4);
+  out << value;
+  return out.str();
+}
+
 std::string HorizonKey(int horizon) { return std::to_string(horizon); }
 
 }  // namespace
@@ -329,7 +337,7 @@ ReportOutcome WriteReport(const Comparison& comparison, const sysid::Trajectory&
       const int measured_column = 3 + 4 * s;  // gnuplot columns are 1-based
       std::ostringstream gp;
       gp << "# Measured vs free-run simulation of " << name << ", and the residual.\n"
-         << "set terminal pngcairo size 1200,800\n"
+         << "set terminal pngcairo noenhanced size 1200,800\n"
          << "set output " << GnuplotString(stem + ".png") << "\n"
          << "set datafile missing \"NaN\"\n"
          << "set multiplot layout 2,1\n"
@@ -337,7 +345,7 @@ ReportOutcome WriteReport(const Comparison& comparison, const sysid::Trajectory&
          << "set xlabel \"t [s]\"\n"
          << "set ylabel " << GnuplotString(name) << "\n"
          << "set title " << GnuplotString(name + ": measured and free-run simulated (fit " +
-                                          sysid::FormatDouble(comparison.states[s].simulation.fit_percent) +
+                                          Rounded(comparison.states[s].simulation.fit_percent) +
                                           " %)") << "\n"
          << "plot \"series.dat\" using 2:" << measured_column
          << " with lines lw 1 title \"measured\", \\\n"

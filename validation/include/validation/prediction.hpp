@@ -39,8 +39,9 @@ enum class WindowIntegrator {
   /// Fixed-step RK4 written in place (no allocation per window), `rk4_substeps` steps per sample
   /// interval. The fast choice for many windows.
   kRk4,
-  /// One CVODE call per window (SparseModel::Simulate): the reference, about two orders of
-  /// magnitude slower.
+  /// One CVODE call per window (SparseModel::Simulate): the reference. On the Silverbox test
+  /// file (21688 windows of 50 samples) it took ~66 s of CPU against ~1 s for kRk4 (8 sub-steps),
+  /// and the one-step RMSEs of the two agreed to 1.2e-5 (relative).
   kCvode,
 };
 const char* ToString(WindowIntegrator integrator);  // "rk4", "cvode"
@@ -60,7 +61,7 @@ struct PredictionOptions {
   /// Stepper of k-step windows for continuous models.
   WindowIntegrator window_integrator = WindowIntegrator::kRk4;
   /// RK4 steps per sample interval in k-step windows; >= 1.
-  int rk4_substeps = 4;
+  int rk4_substeps = 8;
   /// Tolerances of the CVODE free runs and CVODE windows (control_hold is overwritten by the
   /// field above).
   double relative_tolerance = 1e-8;

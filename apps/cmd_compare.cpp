@@ -1,0 +1,278 @@
+// sindy compare MODEL.json DATA.csv [--horizon K]... [--report DIR] [--json] [--time NAME]
+//   [--episode NAME] [--hold zoh|linear] [--skip N] [--baseline OLD_MODEL.json]: a model against
+//   measurements (one-step, k-step and free-run fit per state; divergence; derivative R²).
+#include <cmath>
+#include <cstdio>
+#include <iomanip>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <sstream>
+
+#include "cli_common.hpp"
+#include "sysid/model.hpp"
+#include "validation/compare.hpp"
+
+namespace app {
+
+namespace {
+
+struct CompareArgs {
+  std::string model;
+  std::string data;
+  std::vector<int> horizons;
+  std::string report;
+  bool json = false;
+  std::string time;
+  std::string episode;
+  std::string hold = "zoh";
+  long skip = 0;
+  std::string baseline;
+  double divergence_factor = 1.0;
+  std::string derivative = "fd";
+  std::string window_integrator = "rk4";
+};
+
+// The model's signals from DATA, with its derived columns recomputed; the time column defaults to
+// the one the model was fitted with.
+sysid::Trajectory ReadData(const std::string& path, const sysid::SparseModel& model,
+                           const CompareArgs& args) {
+  sysid::TrajectoryColumns layout;
+  layout.state = model.state_names();
+  layout.control = model.control_names();
+  layout.time = "t";
+  const nlohmann::json meta = nlohmann::json::parse(model.metadata_json(), nullptr, false);
+  if (meta.is_object() && meta.contains("provenance") && meta["provenance"].is_object() &&
+      meta["provenance"].contains("time_column") && meta["provenance"]["time_column"].is_string()) {
+    layout.time = meta["provenance"]["time_column"].get<std::string>();
+  }
+  if (!args.time.empty()) layout.time = args.time;
+  if (!args.episode.empty()) layout.episode = args.episode;
+  layout.Validate();
+  sysid::Table table = sysid::ReadCsv(path);
+  ApplyModelDerivations(table, model.metadata_json(), layout);
+  return sysid::MakeTrajectory(table, layout);
+}
+
+std::string Cell(double value, int width, int precision) {
+  std::ostringstream out;
+  out << std::setw(width);
+  if (std::isfinite(value)) {
+    out << std::setprecision(precision) << value;
+  } else {
+    out << "-";
+  }
+  return out.str();
+}
+
+// One table per state; with a baseline, its numbers beside the model's.
+std::string HumanReport(const CompareArgs& args, const sysid::SparseModel& model,
+                        const sysid::Trajectory& data, const validation::Comparison& result,
+                        const validation::Comparison* baseline) {
+  std::ostringstream out;
+  out << (model.time() == sysid::TimeKind::kContinuous ? "Continuous" : "Discrete") << " model "
+      << args.model << " against " << args.data << ": " << data.num_samples() << " samples in "
+      << data.episodes.size() << " episode(s); the first " << result.prediction.skip
+      << " samples of each episode are not scored; control hold "
+      << integrators::ToString(result.prediction.control_hold);
+  if (model.time() == sysid::TimeKind::kContinuous) {
+    out << "; k-step windows by " << validation::ToString(result.prediction.window_integrator);
+  }
+  out << "\n";
+  if (baseline) out << "baseline: " << args.baseline << "\n";
+  for (std::size_t s = 0; s < result.states.size(); ++s) {
+    const validation::StateComparison& state = result.states[s];
+    const validation::StateComparison* old = nullptr;
+    if (baseline) {
+      for (const auto& b : baseline->states) {
+        if (b.name == state.name) old = &b;
+      }
+    }
+    out << "\n" << state.name << "\n  " << std::left << std::setw(12) << "prediction" << std::right
+        << std::setw(12) << "fit [%]" << std::setw(14) << "RMSE";
+    if (old) out << std::setw(14) << "base fit [%]" << std::setw(14) << "base RMSE";
+    out << std::setw(10) << "samples" << "\n";
+    auto line = [&](const std::string& label, const validation::ErrorMetrics& m,
+                    const validation::ErrorMetrics* b) {
+      out << "  " << std::left << std::setw(12) << label << std::right
+          << Cell(m.fit_percent, 12, 5) << Cell(m.rmse, 14, 5);
+      if (old) {
+        out << (b ? Cell(b->fit_percent, 14, 5) + Cell(b->rmse, 14, 5)
+                  : std::string(14, ' ') + std::string(14, ' '));
+      }
+      out << std::setw(10) << m.samples << "\n";
+    };
+    line("one-step", state.one_step, old ? &old->one_step : nullptr);
+    for (std::size_t h = 0; h < result.horizons.size(); ++h) {
+      const validation::ErrorMetrics* b = nullptr;
+      if (old) {
+        for (std::size_t g = 0; g < baseline->horizons.size(); ++g) {
+          if (baseline->horizons[g] == result.horizons[h]) b = &old->k_step[g];
+        }
+      }
+      line(std::to_string(result.horizons[h]) + "-step", state.k_step[h], b);
+    }
+    line("free run", state.simulation, old ? &old->simulation : nullptr);
+    if (std::isfinite(state.derivative_r_squared)) {
+      out << "  derivative R^2 " << std::setprecision(6) << state.derivative_r_squared << " ("
+          << result.derivative_method
+          << (result.derivative_method_recorded ? ", from the model file" : ", --derivative") << ")";
+      if (old && std::isfinite(old->derivative_r_squared)) {
+        out << "; baseline " << old->derivative_r_squared;
+      }
+      out << "\n";
+    }
+  }
+  out << "\nfree runs (diverged = left [min - f*range, max + f*range] of the data, f = "
+      << sysid::FormatDouble(result.prediction.divergence_factor)
+      << ", or the integrator failed):\n";
+  for (const validation::FreeRun& run : result.free_runs) {
+    out << "  episode " << sysid::FormatDouble(run.episode_id) << ": "
+        << (run.diverged() ? "diverged at t = " + sysid::FormatDouble(*run.divergence_time)
+                           : std::string("no divergence"))
+        << "\n";
+  }
+  for (const std::string& w : result.warnings) out << "warning: " << w << "\n";
+  if (baseline) {
+    for (const std::string& w : baseline->warnings) out << "warning (baseline): " << w << "\n";
+  }
+  return out.str();
+}
+
+void RunCompare(const CompareArgs& args) {
+  validation::CompareOptions options;
+  if (!args.horizons.empty()) options.horizons = args.horizons;
+  for (int horizon : options.horizons) {
+    if (horizon < 1) {
+      throw UsageError("--horizon " + std::to_string(horizon) + ": must be >= 1 (samples)");
+    }
+  }
+  if (args.hold == "zoh") {
+    options.prediction.control_hold = integrators::ControlHold::kZeroOrder;
+  } else if (args.hold == "linear") {
+    options.prediction.control_hold = integrators::ControlHold::kLinear;
+  } else {
+    throw UsageError("--hold '" + args.hold + "': expected zoh or linear");
+  }
+  if (args.skip < 0) throw UsageError("--skip " + std::to_string(args.skip) + ": must be >= 0");
+  options.prediction.skip = args.skip;
+  if (!(args.divergence_factor >= 0.0) || !std::isfinite(args.divergence_factor)) {
+    throw UsageError("--divergence-factor " + sysid::FormatDouble(args.divergence_factor) +
+                     ": must be finite and >= 0");
+  }
+  options.prediction.divergence_factor = args.divergence_factor;
+  if (args.window_integrator == "rk4") {
+    options.prediction.window_integrator = validation::WindowIntegrator::kRk4;
+  } else if (args.window_integrator == "cvode") {
+    options.prediction.window_integrator = validation::WindowIntegrator::kCvode;
+  } else {
+    throw UsageError("--window-integrator '" + args.window_integrator + "': expected rk4 or cvode");
+  }
+  try {
+    options.derivative = sysid::ParseDerivativeSpec(args.derivative);
+    options.Validate();
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--derivative: ") + e.what());
+  }
+
+  const sysid::SparseModel model = sysid::SparseModel::Load(args.model);
+  const sysid::Trajectory data = ReadData(args.data, model, args);
+  for (const sysid::Episode& episode : data.episodes) {
+    if (episode.num_samples() <= args.skip) {
+      const long line = episode.lines.empty() ? 0 : episode.lines.front();
+      throw UsageError(args.data + ":" + std::to_string(line) + ": episode " +
+                       sysid::FormatDouble(episode.id) + " has " +
+                       std::to_string(episode.num_samples()) + " samples; --skip " +
+                       std::to_string(args.skip) + " leaves none to score");
+    }
+  }
+  const validation::Comparison result = validation::Compare(model, data, options);
+
+  std::optional<validation::Comparison> baseline;
+  if (!args.baseline.empty()) {
+    const sysid::SparseModel old = sysid::SparseModel::Load(args.baseline);
+    baseline = validation::Compare(old, ReadData(args.data, old, args), options);
+  }
+
+  std::string report_note;
+  if (!args.report.empty()) {
+    const validation::ReportOutcome outcome = validation::WriteReport(result, data, args.report);
+    report_note = "report written to " + args.report + " (" + std::to_string(outcome.files.size()) +
+                  " files" + (outcome.plots_made ? ", plots included" : "") + ")";
+    if (!outcome.note.empty()) report_note += "; " + outcome.note;
+  }
+
+  if (args.json) {
+    nlohmann::json doc = nlohmann::json::parse(validation::ComparisonJson(result));
+    doc["model"] = args.model;
+    doc["data"] = args.data;
+    if (baseline) {
+      nlohmann::json old = nlohmann::json::parse(validation::ComparisonJson(*baseline));
+      old["model"] = args.baseline;
+      doc["baseline"] = old;
+    }
+    if (!args.report.empty()) doc["report"] = args.report;
+    std::cout << doc.dump(2) << '\n';
+    if (!report_note.empty()) std::cerr << report_note << '\n';
+  } else {
+    std::cout << HumanReport(args, model, data, result, baseline ? &*baseline : nullptr);
+    if (!report_note.empty()) std::cout << report_note << '\n';
+  }
+  std::cout.flush();
+  // A diverging model is a failure of the method (CLI.md, exit 1), reported after the metrics.
+  for (const validation::FreeRun& run : result.free_runs) {
+    if (run.diverged()) {
+      throw MethodFailure("the free run of episode " + sysid::FormatDouble(run.episode_id) +
+                          " diverged at t = " + sysid::FormatDouble(*run.divergence_time));
+    }
+  }
+}
+
+}  // namespace
+
+void AddCompareCommand(CLI::App& app);
+namespace {
+const CommandRegistration kRegistration{60, &AddCompareCommand};
+}  // namespace
+
+void AddCompareCommand(CLI::App& app) {
+  auto args = std::make_shared<CompareArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "compare", "A model against measurements: one-step, k-step and free-run fit per state");
+  cmd->add_option("MODEL", args->model, "Model file (JSON)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("DATA", args->data, "CSV with the model's state and control columns")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--horizon", args->horizons,
+                  "k-step prediction horizon in samples, repeatable (default 1, 10, 50)");
+  cmd->add_option("--report", args->report,
+                  "Write CSV files, gnuplot scripts and PNG plots into this directory");
+  cmd->add_flag("--json", args->json, "Print one JSON object instead of the tables");
+  cmd->add_option("--time", args->time,
+                  "Time column (default: the model's provenance.time_column, else t)");
+  cmd->add_option("--episode", args->episode, "Episode column");
+  cmd->add_option("--hold", args->hold,
+                  "Control between samples (continuous models): zoh, or linear for measured "
+                  "band-limited inputs")
+      ->capture_default_str();
+  cmd->add_option("--skip", args->skip,
+                  "Samples left out of every metric at the start of each episode")
+      ->capture_default_str();
+  cmd->add_option("--baseline", args->baseline,
+                  "A second model file whose metrics are shown beside the model's")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--divergence-factor", args->divergence_factor,
+                  "A free run diverged once a state leaves [min - f*range, max + f*range] of the data")
+      ->capture_default_str();
+  cmd->add_option("--derivative", args->derivative,
+                  "Derivative method of the derivative R^2 when the model file records none")
+      ->capture_default_str();
+  cmd->add_option("--window-integrator", args->window_integrator,
+                  "Stepper of the k-step windows of continuous models: rk4 (8 steps per sample) "
+                  "or cvode")
+      ->capture_default_str();
+  cmd->callback([args] { RunCompare(*args); });
+}
+
+}  // namespace app

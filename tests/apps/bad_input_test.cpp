@@ -1,0 +1,155 @@
+// The bad-input corpus: every malformed input a user can feed `sindy` gets exit code 2, a message
+// that names the file, line and column (or the option) and what was expected, and leaves the
+// output file untouched (an existing one keeps its contents, a missing one is not created).
+#include <boost/test/unit_test.hpp>
+#include <filesystem>
+#include <sstream>
+
+#include "test_util.hpp"
+
+using test_util::ReadText;
+using test_util::RunSindy;
+using test_util::TempDir;
+using test_util::WriteText;
+
+namespace {
+
+struct BadCase {
+  std::string name;
+  std::string file_text;  // written to in.csv (or in.json for model cases)
+  std::string command;    // with IN for the input path and OUT for the output path
+  std::vector<std::string> expected;  // substrings of stderr
+};
+
+std::string Replace(std::string text, const std::string& from, const std::string& to) {
+  for (std::size_t pos = text.find(from); pos != std::string::npos; pos = text.find(from, pos + to.size())) {
+    text.replace(pos, from.size(), to);
+  }
+  return text;
+}
+
+const char* kGoodModel = R"({"format": "sindy-model", "version": 1, "time": "discrete", "dt": 0.05,
+ "state": ["x", "v"], "control": ["u"], "terms": ["x", "v", "u"],
+ "coefficients": [[1, 0.05, 0], [0, 1, 0.05]]})";
+
+void RunCase(const BadCase& c, bool output_exists) {
+  TempDir dir;
+  const bool is_model = c.command.find("IN.json") != std::string::npos;
+  const auto in = dir / (is_model ? "in.json" : "in.csv");
+  WriteText(in, c.file_text);
+  WriteText(dir / "model.json", kGoodModel);
+  const auto out = dir / "out.file";
+  if (output_exists) WriteText(out, "OLD CONTENTS\n");
+  std::string command = Replace(c.command, is_model ? "IN.json" : "IN", "'" + in.string() + "'");
+  command = Replace(command, "MODEL", "'" + (dir / "model.json").string() + "'");
+  command = Replace(command, "OUT", "'" + out.string() + "'");
+  const auto result = RunSindy(command, dir.path());
+  BOOST_TEST(result.exit_code == 2, c.name << ": exit " << result.exit_code << "\n" << result.err);
+  for (const std::string& needle : c.expected) {
+    BOOST_TEST(result.err.find(needle) != std::string::npos,
+               c.name << ": stderr lacks '" << needle << "':\n" << result.err);
+  }
+  if (output_exists) {
+    BOOST_TEST(ReadText(out) == "OLD CONTENTS\n", c.name << ": the existing output changed");
+  } else {
+    BOOST_TEST(!std::filesystem::exists(out), c.name << ": an output file was created");
+  }
+  // No temporary files left beside the output.
+  int entries = 0;
+  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir.path())) ++entries;
+  BOOST_TEST(entries == (output_exists ? 5 : 4), c.name << ": stray files in the output directory");
+}
+
+std::string BigCsvWithBadRowNearTheEnd() {
+  std::ostringstream csv;
+  csv << "t,x\n";
+  for (int k = 0; k < 200000; ++k) {
+    if (k == 199990) {
+      csv << k << ",oops\n";
+    } else {
+      csv << k << ',' << (k % 7) * 0.5 << '\n';
+    }
+  }
+  return csv.str();
+}
+
+const std::vector<BadCase>& Cases() {
+  static const std::vector<BadCase> cases = {
+      {"empty file", "", "fit IN --state x -o OUT", {"in.csv:1:1:", "empty"}},
+      {"header only", "t,x\n", "fit IN --state x -o OUT", {"in.csv:", "no data rows"}},
+      {"missing column", "t,x\n0,1\n1,2\n2,3\n", "fit IN --state x,v -o OUT", {"in.csv:1:", "'v'"}},
+      {"duplicated column", "t,x,x\n0,1,1\n1,2,2\n", "fit IN --state x -o OUT",
+       {"in.csv:1:5:", "'x' appears twice"}},
+      {"not a number", "t,x\n0,1\n1,abc\n2,3\n", "fit IN --state x -o OUT", {"in.csv:3:3:", "'abc'"}},
+      {"NaN", "t,x\n0,1\n1,NaN\n2,3\n", "fit IN --state x -o OUT", {"in.csv:3:3:", "NaN"}},
+      {"Inf", "t,x\n0,1\n1,inf\n2,3\n", "fit IN --state x -o OUT", {"in.csv:3:3:", "inf"}},
+      {"ragged row", "t,x\n0,1\n1,2,3\n2,3\n", "fit IN --state x -o OUT", {"in.csv:3:", "3 fields"}},
+      {"UTF-8 byte-order mark", "\xEF\xBB\xBFt,x\n0,1\n", "fit IN --state x -o OUT",
+       {"in.csv:1:1:", "byte-order mark"}},
+      {"time goes backwards", "t,x\n0,1\n1,2\n0.5,3\n3,4\n", "fit IN --state x -o OUT",
+       {"in.csv:4:1:", "0.5"}},
+      {"time repeats", "t,x\n0,1\n1,2\n1,3\n3,4\n", "fit IN --state x -o OUT", {"in.csv:4:1:"}},
+      {"episode shorter than the stencil", "t,x\n0,1\n1,2\n2,3\n3,4\n",
+       "fit IN --state x --derivative savgol:7:2 -o OUT", {"in.csv:2", "needs at least 7"}},
+      {"window larger than the data", "t,x\n0,1\n1,2\n2,3\n3,4\n",
+       "fit IN --state x --derivative savgol:99:3 -o OUT", {"needs at least 99"}},
+      {"even Savitzky-Golay window", "t,x\n0,1\n1,2\n2,3\n",
+       "fit IN --state x --derivative savgol:8:3 -o OUT", {"--derivative", "window = 8", "odd"}},
+      {"constant column makes the library singular", "t,x,c\n0,1,5\n1,2,5\n2,4,5\n3,8,5\n4,16,5\n",
+       "fit IN --state x --control c --library poly:1 -o OUT", {"rank-deficient", "'1' and 'c'"}},
+      {"huge file with one bad row near its end", BigCsvWithBadRowNearTheEnd(),
+       "fit IN --state x -o OUT", {"in.csv:199992:8:", "'oops'"}},
+      {"negative threshold", "t,x\n0,1\n1,2\n2,3\n", "fit IN --state x --threshold -0.5 -o OUT",
+       {"threshold", "-0.5", ">= 0"}},
+      {"unknown library", "t,x\n0,1\n1,2\n2,3\n", "fit IN --state x --library fourier:3 -o OUT",
+       {"--library 'fourier:3'", "expected poly"}},
+      {"term that does not parse", "t,x\n0,1\n1,2\n2,3\n", "fit IN --state x --term 'x*(1' -o OUT",
+       {"--term", "cannot parse term 'x*(1'"}},
+      {"unknown option", "t,x\n0,1\n1,2\n2,3\n", "fit IN --state x --bogus 3 -o OUT", {"--bogus"}},
+      {"model file that is not JSON", "{\"format\": \"sindy-model\",\n oops}",
+       "simulate IN.json --x0 1,2 --steps 3 -o OUT", {"in.json:2:", "not a JSON model file"}},
+      {"model file of another format", Replace(kGoodModel, "sindy-model", "other"),
+       "simulate IN.json --x0 1,2 --steps 3 -o OUT", {"in.json:", "\"format\"", "sindy-model"}},
+      {"model file of another version", Replace(kGoodModel, "\"version\": 1", "\"version\": 9"),
+       "simulate IN.json --x0 1,2 --steps 3 -o OUT", {"in.json:", "\"version\" is 9"}},
+      {"coefficients that do not match the terms",
+       Replace(kGoodModel, "[0, 1, 0.05]", "[0, 1]"), "simulate IN.json --x0 1,2 --steps 3 -o OUT",
+       {"in.json:", "\"coefficients\"[1] has 2 entries", "one per term (3)"}},
+      {"term that does not parse in a model file", Replace(kGoodModel, "\"u\"]", "\"u)\"]"),
+       "simulate IN.json --x0 1,2 --steps 3 -o OUT", {"in.json:", "\"terms\"[2]", "cannot parse"}},
+      {"wrong number of initial values", "", "simulate MODEL --x0 1,2,3 --steps 3 -o OUT",
+       {"--x0", "3 values", "2 states"}},
+      {"predict on points without a control column", "x,v\n1,2\n", "predict MODEL IN -o OUT",
+       {"in.csv:1:", "'u'"}},
+      {"unknown environment", "", "record --env Acrobot-v9 -o OUT", {"Acrobot-v9"}},
+      {"unknown effect", "", "record --env pendulum --effect friction=0.1 -o OUT", {"friction"}},
+      {"unwritable output directory", "t,x\n0,1\n1,2\n2,4\n3,8\n",
+       "fit IN --state x -o IN/sub/model.json", {"model.json"}},
+  };
+  return cases;
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(bad_input)
+
+BOOST_AUTO_TEST_CASE(every_bad_input_exits_2_names_the_place_and_writes_nothing) {
+  for (const BadCase& c : Cases()) {
+    BOOST_TEST_CONTEXT(c.name) {
+      RunCase(c, /*output_exists=*/false);
+      RunCase(c, /*output_exists=*/true);
+    }
+  }
+}
+
+BOOST_AUTO_TEST_CASE(crlf_line_ends_and_comments_are_accepted) {
+  TempDir dir;
+  WriteText(dir / "in.csv", "# a comment\r\nt,x\r\n0,1\r\n\r\n1,2\r\n2,4\r\n3,8\r\n");
+  const auto result = RunSindy("fit '" + (dir / "in.csv").string() + "' --state x --library poly:1 -o '" +
+                                   (dir / "m.json").string() + "'",
+                               dir.path());
+  BOOST_TEST(result.exit_code == 0, result.err);
+  BOOST_TEST(std::filesystem::exists(dir / "m.json"));
+}
+
+BOOST_AUTO_TEST_SUITE_END()
