@@ -1,12 +1,20 @@
 // sindy fit DATA.csv --state NAMES [--control NAMES] [--discrete] [--library SPEC]... [--term EXPR]...
-//   [--threshold T] [--alpha A] [--derivative fd|fd4|savgol:W:O] [--derive NEW=d(COLUMN)]... -o MODEL.json
+//   [--threshold T] [--alpha A] [--derivative fd|fd4|savgol:W:O] [--derive NEW=d(COLUMN)]...
+//   [--ensemble N [--ensemble-seed S]] [--refine [--refine-segment S] [--refine-loss SPEC]]
+//   -o MODEL.json
+#include <charconv>
+#include <cstdint>
+#include <iomanip>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 
 #include "cli_common.hpp"
+#include "sysid/ensemble.hpp"
 #include "sysid/fit.hpp"
+#include "sysid/refine.hpp"
 
 namespace app {
 
@@ -32,7 +40,55 @@ struct FitArgs {
   bool allow_rank_deficient = false;
   std::string output;
   bool json = false;
+  bool refine = false;
+  int refine_segment = 20;
+  std::string refine_loss = "none";
+  int refine_iterations = 100;
+  std::string refine_hold = "zoh";
+  int ensemble = 0;
+  std::uint64_t ensemble_seed = 0;
 };
+
+// --refine-loss none | huber:SCALE | cauchy:SCALE
+void ParseRefineLoss(const std::string& text, sysid::RefineOptions& options) {
+  const std::size_t colon = text.find(':');
+  const std::string name = text.substr(0, colon);
+  auto bad = [&text](const std::string& why) {
+    return UsageError("--refine-loss '" + text + "': " + why +
+                      "; expected none, huber:SCALE or cauchy:SCALE (SCALE > 0)");
+  };
+  if (name == "none") {
+    if (colon != std::string::npos) throw bad("'none' takes no scale");
+    options.loss = sysid::RefineLoss::kNone;
+    return;
+  }
+  if (name == "huber") {
+    options.loss = sysid::RefineLoss::kHuber;
+  } else if (name == "cauchy") {
+    options.loss = sysid::RefineLoss::kCauchy;
+  } else {
+    throw bad("unknown loss '" + name + "'");
+  }
+  if (colon == std::string::npos) throw bad("missing SCALE");
+  const std::string scale = text.substr(colon + 1);
+  double value = 0.0;
+  const auto [end, error] = std::from_chars(scale.data(), scale.data() + scale.size(), value);
+  if (error != std::errc() || end != scale.data() + scale.size() || !(value > 0.0) ||
+      !std::isfinite(value)) {
+    throw bad("cannot use '" + scale + "' as the scale");
+  }
+  options.loss_scale = value;
+}
+
+nlohmann::json CoefficientRows(const sysid::SparseModel& model) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (int k = 0; k < model.state_dim(); ++k) {
+    nlohmann::json row = nlohmann::json::array();
+    for (int j = 0; j < model.library().size(); ++j) row.push_back(model.coefficients()(j, k));
+    rows.push_back(row);
+  }
+  return rows;
+}
 
 void RunFit(const FitArgs& args) {
   sysid::FitOptions options;
@@ -101,8 +157,59 @@ void RunFit(const FitArgs& args) {
     }
   }
 
+  // --ensemble and --refine options, checked before any work.
+  sysid::EnsembleOptions ensemble_options;
+  ensemble_options.num_models = args.ensemble;
+  ensemble_options.seed = args.ensemble_seed;
+  if (args.ensemble != 0) {
+    try {
+      ensemble_options.Validate();
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--ensemble ") + std::to_string(args.ensemble) + ": " +
+                       e.what());
+    }
+  }
+  sysid::RefineOptions refine_options;
+  refine_options.segment_length = args.refine_segment;
+  refine_options.max_iterations = args.refine_iterations;
+  ParseRefineLoss(args.refine_loss, refine_options);
+  if (args.refine_hold == "zoh") {
+    refine_options.control_hold = integrators::ControlHold::kZeroOrder;
+  } else if (args.refine_hold == "linear") {
+    refine_options.control_hold = integrators::ControlHold::kLinear;
+  } else {
+    throw UsageError("--refine-hold '" + args.refine_hold + "': expected zoh or linear");
+  }
+  try {
+    refine_options.Validate();
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--refine-segment/--refine-iterations: ") + e.what());
+  }
+
+  const std::vector<Eigen::MatrixXd>* supplied_derivatives =
+      supplied.empty() ? nullptr : &supplied;
+  std::optional<sysid::EnsembleResult> ensemble;
+  if (args.ensemble != 0) {
+    ensemble = sysid::FitEnsemble(trajectory, library, options, ensemble_options,
+                                  supplied_derivatives);
+  }
   const sysid::FitResult fit =
-      sysid::FitModel(trajectory, library, options, supplied.empty() ? nullptr : &supplied);
+      ensemble ? ensemble->full
+               : sysid::FitModel(trajectory, library, options, supplied_derivatives);
+  // The model written out: STLSQ's, or the ensemble's, then refined.
+  sysid::SparseModel model = ensemble ? ensemble->model : fit.model;
+  std::optional<sysid::RefineResult> refined;
+  if (args.refine) {
+    if (model.num_nonzero() == 0) {
+      throw MethodFailure("--refine: the fitted model has no non-zero coefficient to refine");
+    }
+    refined = sysid::RefineModel(model, trajectory, refine_options);
+    if (!std::isfinite(refined->initial_cost)) {
+      throw MethodFailure("--refine: " + refined->termination +
+                          "; the fitted model diverges on the data (try a shorter "
+                          "--refine-segment)");
+    }
+  }
 
   nlohmann::json provenance = {
       {"command", CommandLine()},
@@ -127,14 +234,55 @@ void RunFit(const FitArgs& args) {
     metrics["r_squared"][fit.model.state_names()[k]] = fit.r_squared[k];
   }
   if (!std::isfinite(fit.stlsq.conditioning.condition_number)) metrics["condition_number"] = nullptr;
-  const nlohmann::json extra = {{"provenance", provenance}, {"fit", metrics},
-                                {"warnings", fit.warnings}};
-  if (!args.output.empty()) fit.model.Save(args.output, extra.dump());
+  nlohmann::json extra = {{"provenance", provenance}, {"fit", metrics},
+                          {"warnings", fit.warnings}};
+  if (ensemble) {
+    nlohmann::json terms = nlohmann::json::array();
+    for (int k = 0; k < model.state_dim(); ++k) {
+      for (int j = 0; j < library.size(); ++j) {
+        terms.push_back({{"state", model.state_names()[k]},
+                         {"term", library.names()[j]},
+                         {"inclusion", ensemble->inclusion(j, k)},
+                         {"mean", ensemble->mean(j, k)},
+                         {"std", ensemble->std(j, k)},
+                         {"median", ensemble->median(j, k)}});
+      }
+    }
+    extra["ensemble"] = {{"models", ensemble_options.num_models},
+                         {"seed", ensemble_options.seed},
+                         {"sample_fraction", ensemble_options.sample_fraction},
+                         {"term_fraction", ensemble_options.term_fraction},
+                         {"inclusion_threshold", ensemble_options.inclusion_threshold},
+                         {"aggregate", "median"},
+                         {"terms", terms}};
+  }
+  if (refined) {
+    extra["refine"] = {{"initial_cost", refined->initial_cost},
+                       {"final_cost", refined->final_cost},
+                       {"iterations", refined->iterations},
+                       {"converged", refined->converged},
+                       {"termination", refined->termination},
+                       {"parameters", refined->num_parameters},
+                       {"segments", refined->num_segments},
+                       {"segment_length", refine_options.segment_length},
+                       {"loss", sysid::ToString(refine_options.loss)},
+                       {"loss_scale", refine_options.loss_scale},
+                       {"substeps", refine_options.substeps},
+                       {"control_hold", integrators::ToString(refine_options.control_hold)},
+                       {"initial_coefficients", CoefficientRows(model)}};
+    if (!refined->converged) {
+      extra["warnings"].push_back("refinement stopped without converging: " +
+                                  refined->termination);
+    }
+    model = refined->model;
+  }
+  if (ensemble || refined) extra["stlsq_coefficients"] = CoefficientRows(fit.model);
+  if (!args.output.empty()) model.Save(args.output, extra.dump());
 
   if (args.json) {
-    nlohmann::json out = nlohmann::json::parse(fit.model.ToJson(extra.dump()));
+    nlohmann::json out = nlohmann::json::parse(model.ToJson(extra.dump()));
     std::vector<std::string> lines;
-    std::istringstream equations(fit.model.Equations());
+    std::istringstream equations(model.Equations());
     for (std::string line; std::getline(equations, line);) lines.push_back(line);
     out["equations"] = lines;
     std::cout << out.dump(2) << '\n';
@@ -156,6 +304,36 @@ void RunFit(const FitArgs& args) {
          << fit.stlsq.conditioning.condition_number << "; STLSQ "
          << sysid::ToString(fit.stlsq.status) << " in " << fit.stlsq.iterations << " passes\n";
   for (const std::string& w : fit.warnings) report << "warning: " << w << '\n';
+  if (ensemble) {
+    report << "\nEnsemble of " << ensemble_options.num_models
+           << " bootstrap fits (seed " << ensemble_options.seed
+           << "): inclusion probability, coefficient mean +- std\n";
+    for (int k = 0; k < model.state_dim(); ++k) {
+      for (int j = 0; j < library.size(); ++j) {
+        if (ensemble->inclusion(j, k) == 0.0) continue;
+        std::ostringstream line;
+        line << "  " << model.state_names()[k] << "': " << std::left << std::setw(12)
+             << library.names()[j] << std::right << " P = " << std::fixed
+             << std::setprecision(2) << ensemble->inclusion(j, k) << "  "
+             << std::defaultfloat << std::setprecision(6) << ensemble->mean(j, k) << " +- "
+             << std::setprecision(3) << ensemble->std(j, k);
+        report << line.str() << '\n';
+      }
+    }
+    report << "ensemble model (median coefficient where P >= "
+           << ensemble_options.inclusion_threshold << "):\n"
+           << ensemble->model.Equations();
+  }
+  if (refined) {
+    report << "\nRefinement by multi-step prediction error (" << refined->num_segments
+           << " segments of " << refine_options.segment_length << " intervals, "
+           << refined->num_parameters << " coefficients, loss "
+           << sysid::ToString(refine_options.loss) << "): cost " << refined->initial_cost
+           << " -> " << refined->final_cost << " in " << refined->iterations << " iterations ("
+           << refined->termination << ")\nrefined equations:\n"
+           << model.Equations();
+    if (!refined->converged) report << "warning: refinement stopped without converging\n";
+  }
   if (!args.output.empty()) report << "model written to " << args.output << '\n';
   std::cout << report.str();
 }
@@ -206,6 +384,34 @@ void AddFitCommand(CLI::App& app) {
                 "Fit even when the library is rank-deficient on the data");
   cmd->add_option("-o,--output", args->output, "Write the model (JSON) here");
   cmd->add_flag("--json", args->json, "Print one JSON object instead of the report");
+  CLI::Option* refine = cmd->add_flag(
+      "--refine", args->refine,
+      "Refine the non-zero coefficients by multi-step prediction error (Ceres)");
+  cmd->add_option("--refine-segment", args->refine_segment,
+                  "Sample intervals per refinement segment")
+      ->capture_default_str()
+      ->needs(refine);
+  cmd->add_option("--refine-loss", args->refine_loss,
+                  "Robust loss of the refinement: none, huber:SCALE, cauchy:SCALE (SCALE in "
+                  "state standard deviations)")
+      ->capture_default_str()
+      ->needs(refine);
+  cmd->add_option("--refine-iterations", args->refine_iterations,
+                  "Levenberg-Marquardt iterations at most")
+      ->capture_default_str()
+      ->needs(refine);
+  cmd->add_option("--refine-hold", args->refine_hold,
+                  "Controls between samples in the refinement: zoh (held, as `sindy simulate` "
+                  "applies them by default) or linear")
+      ->capture_default_str()
+      ->needs(refine);
+  CLI::Option* ensemble =
+      cmd->add_option("--ensemble", args->ensemble,
+                      "Bagging: fit N bootstrap samples; report inclusion probabilities and "
+                      "coefficient spreads; the model is the ensemble's median (N >= 2)");
+  cmd->add_option("--ensemble-seed", args->ensemble_seed, "Seed of the bootstrap draws")
+      ->capture_default_str()
+      ->needs(ensemble);
   cmd->callback([args] { RunFit(*args); });
 }
 

@@ -241,9 +241,9 @@ struct Segment {
 class SegmentCost final : public ceres::CostFunction {
  public:
   SegmentCost(const CompiledModel* model, Segment segment, const Eigen::VectorXd* weights,
-              int substeps, bool free_start)
+              int substeps, bool linear_hold, bool free_start)
       : model_(model), segment_(segment), weights_(weights), substeps_(substeps),
-        free_start_(free_start) {
+        linear_hold_(linear_hold), free_start_(free_start) {
     set_num_residuals(static_cast<int>((segment.intervals + 1) * model->n));
     mutable_parameter_block_sizes()->push_back(model->num_parameters());
     if (free_start) mutable_parameter_block_sizes()->push_back(model->n);
@@ -278,26 +278,41 @@ class SegmentCost final : public ceres::CostFunction {
     T* stage = k4 + n;
     T* scratch = stage + n;
     for (int j = 0; j < n; ++j) x[j] = start ? start[j] : T(e.x(segment_.begin, j));
-    std::vector<double> u(static_cast<std::size_t>(model.m));
+    // The control at the start, middle and end of an RK4 step.
+    const std::size_t m = static_cast<std::size_t>(model.m);
+    std::vector<double> controls(3 * m);
+    double* u_start = controls.data();
+    double* u_middle = u_start + m;
+    double* u_end = u_middle + m;
+    const bool linear = linear_hold_ && model.time == TimeKind::kContinuous;
     for (long i = 0; i <= segment_.intervals; ++i) {
       const long row = segment_.begin + i;
       if (i > 0) {
-        // Advance from sample row − 1 to row with the control of row − 1 held.
-        for (int k = 0; k < model.m; ++k) u[k] = e.u(row - 1, k);
+        // Advance from sample row − 1 to row: the control of row − 1 held, or interpolated
+        // linearly towards that of row.
+        for (std::size_t k = 0; k < m; ++k) u_start[k] = u_middle[k] = u_end[k] = e.u(row - 1, k);
         if (model.time == TimeKind::kDiscrete) {
-          model.Rhs(x, u.data(), xi, stage, scratch);
+          model.Rhs(x, u_start, xi, stage, scratch);
           for (int j = 0; j < n; ++j) x[j] = stage[j];
         } else {
           const double interval = e.t[row] - e.t[row - 1];
           const double h = interval / substeps_;
           for (int s = 0; s < substeps_; ++s) {
-            model.Rhs(x, u.data(), xi, k1, scratch);
+            if (linear) {
+              for (std::size_t k = 0; k < m; ++k) {
+                const double a = e.u(row - 1, k), b = e.u(row, k);
+                u_start[k] = a + (static_cast<double>(s) / substeps_) * (b - a);
+                u_middle[k] = a + ((s + 0.5) / substeps_) * (b - a);
+                u_end[k] = a + (static_cast<double>(s + 1) / substeps_) * (b - a);
+              }
+            }
+            model.Rhs(x, u_start, xi, k1, scratch);
             for (int j = 0; j < n; ++j) stage[j] = x[j] + (0.5 * h) * k1[j];
-            model.Rhs(stage, u.data(), xi, k2, scratch);
+            model.Rhs(stage, u_middle, xi, k2, scratch);
             for (int j = 0; j < n; ++j) stage[j] = x[j] + (0.5 * h) * k2[j];
-            model.Rhs(stage, u.data(), xi, k3, scratch);
+            model.Rhs(stage, u_middle, xi, k3, scratch);
             for (int j = 0; j < n; ++j) stage[j] = x[j] + h * k3[j];
-            model.Rhs(stage, u.data(), xi, k4, scratch);
+            model.Rhs(stage, u_end, xi, k4, scratch);
             for (int j = 0; j < n; ++j) {
               x[j] = x[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
             }
@@ -355,6 +370,7 @@ class SegmentCost final : public ceres::CostFunction {
   Segment segment_;
   const Eigen::VectorXd* weights_;
   int substeps_;
+  bool linear_hold_;
   bool free_start_;
 };
 
@@ -429,8 +445,9 @@ std::unique_ptr<Setup> BuildProblem(const SparseModel& model, const Trajectory& 
   problem.AddParameterBlock(setup->coefficients.data(), p);
   setup->starts.reserve(setup->segments.size());
   for (const Segment& segment : setup->segments) {
-    auto* cost = new SegmentCost(&setup->model, segment, &setup->weights, options.substeps,
-                                 free_starts);
+    auto* cost = new SegmentCost(
+        &setup->model, segment, &setup->weights, options.substeps,
+        options.control_hold == integrators::ControlHold::kLinear, free_starts);
     ceres::LossFunction* loss = nullptr;
     if (options.loss == RefineLoss::kHuber) loss = new ceres::HuberLoss(options.loss_scale);
     if (options.loss == RefineLoss::kCauchy) loss = new ceres::CauchyLoss(options.loss_scale);
@@ -495,13 +512,26 @@ RefineResult RefineModel(const SparseModel& model, const Trajectory& trajectory,
   } else {
     solver.linear_solver_type = ceres::DENSE_QR;
   }
-  ceres::Solver::Summary summary;
-  ceres::Solve(solver, setup->problem.get(), &summary);
-
   RefineResult result{model, 0.0, 0.0, 0, false, std::string(), 0, 0, 0};
   result.num_parameters = setup->model.num_parameters();
   result.num_segments = static_cast<int>(setup->segments.size());
   result.num_residuals = setup->num_residuals;
+
+  // A prediction that is not finite at the start is reported here (Ceres would log an error).
+  double start_cost = 0.0;
+  ceres::Problem::EvaluateOptions evaluate;
+  evaluate.num_threads = 1;
+  if (!setup->problem->Evaluate(evaluate, &start_cost, nullptr, nullptr, nullptr) ||
+      !std::isfinite(start_cost)) {
+    result.initial_cost = std::numeric_limits<double>::infinity();
+    result.final_cost = result.initial_cost;
+    result.termination = "FAILURE: the initial model's prediction is not finite on " +
+                         trajectory.source;
+    return result;
+  }
+
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver, setup->problem.get(), &summary);
   result.termination = summary.message;
   result.iterations = static_cast<int>(summary.iterations.empty() ? 0
                                                                   : summary.iterations.size() - 1);

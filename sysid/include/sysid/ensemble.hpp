@@ -21,7 +21,7 @@ struct EnsembleOptions {
   /// Members of the ensemble. ≥ 2. Default 20.
   int num_models = 20;
   /// Bootstrap sample size as a fraction of the N regression rows (drawn with replacement);
-  /// (0, 1]... up to 10 allowed. Default 1 (the classical bootstrap).
+  /// (0, 1]. Default 1 (the classical bootstrap).
   double sample_fraction = 1.0;
   /// Fraction of the library's terms offered to each member (without replacement); (0, 1].
   /// 1 disables library bagging.
@@ -55,7 +55,10 @@ struct EnsembleResult {
 };
 
 /// Fits the ensemble. Throws as FitModel does (rank-deficient library on the whole data unless
-/// allowed, non-finite terms, short episodes) and std::invalid_argument for invalid options.
+/// allowed, non-finite terms, short episodes) and std::invalid_argument for invalid options. The
+/// members' STLSQ status is not checked: a bootstrap sample keeps ≈ 63% of the distinct rows, so
+/// it loses rank only on data that is nearly degenerate already, and the ridge α keeps it solvable.
+/// Cost: one library evaluation (N × F), then O(N·F² + F³) per member.
 EnsembleResult FitEnsemble(const Trajectory& trajectory, const Library& library,
                            const FitOptions& fit_options, const EnsembleOptions& options,
                            const std::vector<Eigen::MatrixXd>* derivatives = nullptr);

@@ -11,9 +11,9 @@
 //
 // where segment k covers S + 1 consecutive samples of one episode (the last sample is shared with
 // the next segment), x̂_k is the prediction from s_k at the segment's first sample — the model's
-// map iterated (discrete) or fixed-step RK4 with `substeps` steps per sample interval and
-// zero-order-hold controls (continuous) — w_j = 1/std(x_j) over the data balances states of
-// different scales, and ρ is the robust loss (identity by default).
+// map iterated (discrete) or fixed-step RK4 with `substeps` steps per sample interval and held or
+// linearly interpolated controls (continuous) — w_j = 1/std(x_j) over the data balances states
+// of different scales, and ρ is the robust loss (identity by default).
 //
 // Shooting scheme: the segments are independent output-error problems, each with its own
 // estimated initial state s_k (initialised from the measured sample). Estimating s_k rather than
@@ -59,6 +59,10 @@ struct RefineOptions {
   /// local error per step is O(h⁵); 4 steps of dt/4 are enough when dt is well below the fastest
   /// time constant.
   int substeps = 4;
+  /// The control between samples of a continuous model (integrators::ControlHold): held
+  /// (u_k on [t_k, t_{k+1}), as `sindy simulate` applies it by default) or linearly interpolated
+  /// to u_{k+1} at each RK4 stage time. Use the hold the model will be simulated with.
+  integrators::ControlHold control_hold = integrators::ControlHold::kZeroOrder;
   /// Estimate each segment's initial state (true) or start at the measured sample (false).
   bool estimate_initial_states = true;
   /// Stop when the relative cost decrease of a step falls below this (Ceres function_tolerance).
