@@ -139,6 +139,53 @@ class Sac final : public Agent {
   VectorF next_log_prob_, log_prob_pi_, target_;
 };
 
+/// Discrete SAC (Christodoulou 2019) for Discrete(n) actions: the actor outputs n logits z,
+/// π = softmax(z); each critic outputs Q(o, ·) for all n actions.
+///   critic target  y = r + γ (1 − done) Σ_a' π(a'|o') [min_j Q̄_j(o', a') − α log π(a'|o')]
+///   critic loss    ½ Σ_j mean (Q_j(o, a) − y)²
+///   actor loss     mean_o Σ_a π(a|o) [α log π(a|o) − min_j Q_j(o, a)]
+///                  (gradient with respect to z_k: π_k (c_k − Σ_a π_a c_a), c_a the bracket)
+///   α loss         mean_o Σ_a π(a|o) [−log α (log π(a|o) + H̄)],  H̄ = 0.98 log n by default
+/// The stored action is the index (a 1-vector), as Env::Step takes it.
+class DiscreteSac final : public Agent {
+ public:
+  /// Throws std::invalid_argument for num_actions < 2, obs_dim < 1 or bad options.
+  DiscreteSac(int obs_dim, int num_actions, const SacOptions& options, std::uint64_t seed);
+
+  int stored_action_dim() const override { return 1; }
+  int num_actions() const { return actor_.output_dim(); }
+  double alpha() const;
+  double target_entropy() const { return target_entropy_; }
+  void Act(const Eigen::Ref<const Eigen::VectorXd>& observation, bool deterministic,
+           Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) override;
+  void RandomAction(Eigen::Ref<Eigen::VectorXd> stored,
+                    Eigen::Ref<Eigen::VectorXd> env_action) override;
+  UpdateStats Update(const Batch& batch) override;
+  /// The critic target y for every column of `batch` (exposed for tests).
+  VectorF CriticTarget(const Batch& batch);
+  /// π (n × B) and log π for observations O, from the actor (stable log-softmax).
+  void Policy(const MatrixF& observations, MatrixF& probabilities, MatrixF& log_probabilities);
+
+  Mlp& actor() { return actor_; }
+  Mlp& critic(int j) { return critics_[j]; }
+  Mlp& target_critic(int j) { return target_critics_[j]; }
+  void Write(std::ostream& out) const override;
+  void Read(std::istream& in) override;
+
+ private:
+  SacOptions options_;
+  double target_entropy_ = 0.0;
+  std::mt19937_64 rng_;
+  Mlp actor_;
+  Mlp critics_[2];
+  Mlp target_critics_[2];
+  Adam actor_adam_;
+  Adam critic_adams_[2];
+  float log_alpha_ = 0.0f;
+  Adam alpha_adam_;
+  MatrixF probabilities_, log_probabilities_, q_grad_, actor_grad_;
+};
+
 /// The log-density of the tanh-squashed Gaussian at a = tanh(u), one action component:
 /// log N(u; μ, σ) − log(1 − tanh² u), computed stably as
 /// log N − 2 (log 2 − u − softplus(−2u)).

@@ -1,0 +1,514 @@
+// sindy train --env ENV --agent dyna-sindy|sac [--seed S] [--out DIR] [options]
+// sindy train --resume DIR
+//
+// RL training with a learning curve against real-environment steps (../shared/specs/CLI.md).
+// DIR receives config.json, learning_curve.csv, summary.json, learning_curve.gp (+ .png when
+// gnuplot is installed), for dyna-sindy model.json and model_validation.txt, and checkpoint.bin.
+// SIGINT/SIGTERM stop the run at the next episode boundary and write a checkpoint; --resume
+// continues it to the same result as an uninterrupted run with the same seed.
+#include <unistd.h>
+
+#include <atomic>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "cli_common.hpp"
+#include "envs/env.hpp"
+#include "rl/dyna.hpp"
+#include "rl/mlp.hpp"
+#include "sysid/csv.hpp"
+
+namespace app {
+
+namespace {
+
+struct TrainArgs {
+  std::string env;
+  std::string agent = "dyna-sindy";
+  std::uint64_t seed = 0;
+  std::string out;
+  std::string resume;
+  long steps = 20000;
+  long eval_interval = 1000;
+  int eval_episodes = 10;
+  long learning_starts = 1000;
+  int updates_per_step = 1;
+  long buffer_size = 1000000;
+  std::vector<int> hidden = {256, 256};
+  int batch_size = 256;
+  double learning_rate = 3e-4;
+  double gamma = 0.99;
+  double tau = 0.005;
+  std::optional<double> target_entropy;
+  std::optional<double> return_threshold;
+  // Dyna-SINDy; unset values take the paper's per-env defaults (rl::PaperDynaOptions).
+  int exploration_rollouts = 1;
+  std::optional<int> exploration_steps;
+  int model_episodes = 0;
+  bool refit = false;
+  double region_margin = 2.0;
+  std::optional<std::string> library;
+  double threshold = 0.0009;
+  double gate_min_fit = 90.0;
+  bool force_unvalidated = false;
+  double checkpoint_seconds = 60.0;
+  long stop_after_episodes = 0;  // testing: behave as if interrupted after this many episodes
+  bool json = false;
+};
+
+nlohmann::json ToJson(const TrainArgs& a) {
+  nlohmann::json j = {{"env", a.env},
+                      {"agent", a.agent},
+                      {"seed", a.seed},
+                      {"steps", a.steps},
+                      {"eval_interval", a.eval_interval},
+                      {"eval_episodes", a.eval_episodes},
+                      {"learning_starts", a.learning_starts},
+                      {"updates_per_step", a.updates_per_step},
+                      {"buffer_size", a.buffer_size},
+                      {"hidden", a.hidden},
+                      {"batch_size", a.batch_size},
+                      {"learning_rate", a.learning_rate},
+                      {"gamma", a.gamma},
+                      {"tau", a.tau},
+                      {"target_entropy", nullptr},
+                      {"return_threshold", nullptr},
+                      {"exploration_rollouts", a.exploration_rollouts},
+                      {"exploration_steps", nullptr},
+                      {"model_episodes", a.model_episodes},
+                      {"refit", a.refit},
+                      {"region_margin", a.region_margin},
+                      {"library", nullptr},
+                      {"threshold", a.threshold},
+                      {"gate_min_fit", a.gate_min_fit},
+                      {"force_unvalidated", a.force_unvalidated}};
+  if (a.target_entropy) j["target_entropy"] = *a.target_entropy;
+  if (a.return_threshold) j["return_threshold"] = *a.return_threshold;
+  if (a.exploration_steps) j["exploration_steps"] = *a.exploration_steps;
+  if (a.library) j["library"] = *a.library;
+  return j;
+}
+
+TrainArgs FromJson(const nlohmann::json& j) {
+  TrainArgs a;
+  a.env = j.at("env").get<std::string>();
+  a.agent = j.at("agent").get<std::string>();
+  a.seed = j.at("seed").get<std::uint64_t>();
+  a.steps = j.at("steps").get<long>();
+  a.eval_interval = j.at("eval_interval").get<long>();
+  a.eval_episodes = j.at("eval_episodes").get<int>();
+  a.learning_starts = j.at("learning_starts").get<long>();
+  a.updates_per_step = j.at("updates_per_step").get<int>();
+  a.buffer_size = j.at("buffer_size").get<long>();
+  a.hidden = j.at("hidden").get<std::vector<int>>();
+  a.batch_size = j.at("batch_size").get<int>();
+  a.learning_rate = j.at("learning_rate").get<double>();
+  a.gamma = j.at("gamma").get<double>();
+  a.tau = j.at("tau").get<double>();
+  if (!j.at("target_entropy").is_null()) a.target_entropy = j["target_entropy"].get<double>();
+  if (!j.at("return_threshold").is_null()) a.return_threshold = j["return_threshold"].get<double>();
+  a.exploration_rollouts = j.at("exploration_rollouts").get<int>();
+  if (!j.at("exploration_steps").is_null()) a.exploration_steps = j["exploration_steps"].get<int>();
+  a.model_episodes = j.at("model_episodes").get<int>();
+  a.refit = j.at("refit").get<bool>();
+  a.region_margin = j.at("region_margin").get<double>();
+  if (!j.at("library").is_null()) a.library = j["library"].get<std::string>();
+  a.threshold = j.at("threshold").get<double>();
+  a.gate_min_fit = j.at("gate_min_fit").get<double>();
+  a.force_unvalidated = j.at("force_unvalidated").get<bool>();
+  return a;
+}
+
+rl::TrainOptions MakeOptions(const TrainArgs& a, const envs::EnvSpec& spec) {
+  rl::TrainOptions options;
+  if (a.agent == "sac") {
+    options.agent = rl::AgentKind::kSac;
+  } else if (a.agent == "dyna-sindy") {
+    options.agent = rl::AgentKind::kDynaSindy;
+  } else {
+    throw UsageError("--agent '" + a.agent + "': expected dyna-sindy or sac");
+  }
+  options.sac.hidden = a.hidden;
+  options.sac.batch_size = a.batch_size;
+  options.sac.learning_rate = a.learning_rate;
+  options.sac.gamma = a.gamma;
+  options.sac.tau = a.tau;
+  options.sac.target_entropy = a.target_entropy;
+  options.dyna = rl::PaperDynaOptions(spec);
+  options.dyna.exploration_rollouts = a.exploration_rollouts;
+  if (a.exploration_steps) options.dyna.exploration_steps = *a.exploration_steps;
+  options.dyna.model_episodes_per_real = a.model_episodes;
+  options.dyna.refit = a.refit;
+  options.dyna.region_margin = a.region_margin;
+  if (a.library) options.dyna.library = *a.library;
+  options.dyna.fit.stlsq.threshold = a.threshold;
+  options.dyna.force_unvalidated = a.force_unvalidated;
+  options.total_steps = a.steps;
+  options.learning_starts = a.learning_starts;
+  options.updates_per_step = a.updates_per_step;
+  options.replay_capacity = a.buffer_size;
+  options.eval_interval = a.eval_interval;
+  options.eval_episodes = a.eval_episodes;
+  options.return_threshold = a.return_threshold;
+  try {
+    options.Validate();
+    if (!std::isfinite(a.gate_min_fit)) {
+      throw std::invalid_argument("--gate-min-fit must be finite");
+    }
+    if (!(a.checkpoint_seconds > 0.0)) {
+      throw std::invalid_argument("--checkpoint-seconds must be > 0");
+    }
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("sindy train: ") + e.what() +
+                     " (--steps, --eval-*, --hidden, --batch-size, --lr, --gamma, --tau, "
+                     "--exploration-*, --model-episodes, --region-margin, --threshold)");
+  }
+  return options;
+}
+
+std::atomic<bool> g_stop{false};
+extern "C" void OnSignal(int) { g_stop.store(true); }
+
+// Installs SIGINT/SIGTERM handlers for the lifetime of the object.
+class SignalGuard {
+ public:
+  SignalGuard() {
+    struct sigaction action {};
+    action.sa_handler = &OnSignal;
+    sigemptyset(&action.sa_mask);
+    sigaction(SIGINT, &action, &old_int_);
+    sigaction(SIGTERM, &action, &old_term_);
+  }
+  ~SignalGuard() {
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+  }
+
+ private:
+  struct sigaction old_int_ {};
+  struct sigaction old_term_ {};
+};
+
+std::string FormatSeconds(double seconds) {
+  const long s = static_cast<long>(seconds + 0.5);
+  std::ostringstream out;
+  out << s / 3600 << ':' << (s / 60 % 60 < 10 ? "0" : "") << s / 60 % 60 << ':'
+      << (s % 60 < 10 ? "0" : "") << s % 60;
+  return out.str();
+}
+
+void WriteResults(const std::filesystem::path& dir, const TrainArgs& args,
+                  const envs::EnvSpec& spec, const rl::Trainer& trainer, rl::TrainStatus status) {
+  // learning_curve.csv
+  const auto& curve = trainer.curve();
+  Eigen::MatrixXd values(static_cast<long>(curve.size()), 5);
+  for (std::size_t i = 0; i < curve.size(); ++i) {
+    values.row(static_cast<long>(i)) << static_cast<double>(curve[i].real_steps),
+        static_cast<double>(curve[i].model_steps), curve[i].return_mean, curve[i].return_std,
+        curve[i].wall_seconds;
+  }
+  sysid::WriteCsv(dir / "learning_curve.csv",
+                  {"real_steps", "model_steps", "return_mean", "return_std", "wall_seconds"},
+                  values);
+  // summary.json
+  nlohmann::json summary = {{"env", spec.id},
+                            {"agent", args.agent},
+                            {"seed", args.seed},
+                            {"threshold", nullptr},
+                            {"real_steps_to_threshold", nullptr},
+                            {"final_return_mean", nullptr},
+                            {"final_return_std", nullptr},
+                            {"real_steps", trainer.real_steps()},
+                            {"model_steps", trainer.model_steps()},
+                            {"wall_seconds", trainer.wall_seconds()},
+                            {"status", rl::ToString(status)},
+                            {"evaluation_episodes", args.eval_episodes},
+                            {"model_episodes", trainer.model_episodes()},
+                            {"cut_model_episodes", trainer.cut_episodes()},
+                            {"model_forced", trainer.model_forced()}};
+  if (trainer.threshold()) summary["threshold"] = *trainer.threshold();
+  if (const auto steps = trainer.RealStepsToThreshold()) summary["real_steps_to_threshold"] = *steps;
+  if (!curve.empty()) {
+    summary["final_return_mean"] = curve.back().return_mean;
+    summary["final_return_std"] = curve.back().return_std;
+  }
+  sysid::WriteFileAtomically(dir / "summary.json", summary.dump(2) + "\n");
+  // The SINDy model and its validation report.
+  if (args.agent == "dyna-sindy") {
+    if (!trainer.gate_report().empty()) {
+      sysid::WriteFileAtomically(dir / "model_validation.txt", trainer.gate_report());
+    }
+    if (trainer.model() != nullptr) {
+      const nlohmann::json extra = {
+          {"provenance", {{"command", CommandLine()}, {"env", spec.id}, {"seed", args.seed}}},
+          {"validated", !trainer.model_forced()}};
+      trainer.model()->Save(dir / "model.json", extra.dump());
+    }
+  }
+  // The plot: a gnuplot script, and its PNG when gnuplot is installed.
+  // Dyna-SINDy spends few real steps (none after the SINDy data with the paper's N = ∞), so its
+  // curve is also drawn against model steps.
+  const bool dyna = args.agent == "dyna-sindy";
+  std::ostringstream plot;
+  std::ostringstream threshold_line;
+  if (trainer.threshold()) threshold_line << ", " << *trainer.threshold() << " title 'threshold' dt 2";
+  plot << "# gnuplot learning_curve.gp  (run in this directory)\n"
+       << "set terminal pngcairo size " << (dyna ? 1400 : 900) << ",600\n"
+       << "set output 'learning_curve.png'\n"
+       << "set datafile separator ','\nset key bottom right\nset grid\n"
+       << "set ylabel 'evaluation return (mean +- std, " << args.eval_episodes << " episodes)'\n";
+  if (dyna) plot << "set multiplot layout 1,2 title '" << spec.id << ", " << args.agent << ", seed "
+                 << args.seed << "'\n";
+  else plot << "set title '" << spec.id << ", " << args.agent << ", seed " << args.seed << "'\n";
+  plot << "set xlabel 'real-environment steps'\n"
+       << "plot 'learning_curve.csv' every ::1 using 1:3:4 with yerrorlines title '" << args.agent
+       << "'" << threshold_line.str() << "\n";
+  if (dyna) {
+    plot << "set xlabel 'model steps'\n"
+         << "plot 'learning_curve.csv' every ::1 using 2:3:4 with yerrorlines title '"
+         << args.agent << "'" << threshold_line.str() << "\nunset multiplot\n";
+  }
+  sysid::WriteFileAtomically(dir / "learning_curve.gp", plot.str());
+  if (!curve.empty() && std::system("command -v gnuplot >/dev/null 2>&1") == 0) {
+    const std::string command =
+        "cd '" + dir.string() + "' && gnuplot learning_curve.gp 2>/dev/null";
+    (void)std::system(command.c_str());
+  }
+}
+
+void WriteCheckpoint(const std::filesystem::path& dir, const rl::Trainer& trainer) {
+  std::ostringstream buffer(std::ios::binary);
+  trainer.Write(buffer);
+  sysid::WriteFileAtomically(dir / "checkpoint.bin", buffer.str());
+}
+
+void RunTrain(TrainArgs args) {
+  rl::KeepFreedMemoryForTraining();  // see rl/mlp.hpp: 3-4x faster network updates
+  std::filesystem::path dir;
+  const bool resuming = !args.resume.empty();
+  if (resuming) {
+    dir = args.resume;
+    const auto config_path = dir / "config.json";
+    if (!std::filesystem::exists(config_path)) {
+      throw UsageError("--resume " + dir.string() + ": no config.json there (not a training "
+                       "directory written by sindy train)");
+    }
+    std::ifstream in(config_path);
+    nlohmann::json config;
+    try {
+      config = nlohmann::json::parse(in);
+      const long stop_after = args.stop_after_episodes;
+      const bool json = args.json;
+      args = FromJson(config);
+      args.stop_after_episodes = stop_after;
+      args.json = json;
+    } catch (const nlohmann::json::exception& e) {
+      throw UsageError(config_path.string() + ": " + e.what());
+    }
+  } else {
+    if (args.env.empty()) throw UsageError("--env is required (or --resume DIR)");
+    dir = args.out.empty() ? std::filesystem::path("train-" + args.env + "-" + args.agent +
+                                                   "-seed" + std::to_string(args.seed))
+                           : std::filesystem::path(args.out);
+  }
+  std::unique_ptr<envs::Env> env;
+  try {
+    env = envs::MakeEnv(args.env);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--env: ") + e.what());
+  }
+  const envs::EnvSpec spec = env->spec();
+  const rl::TrainOptions options = MakeOptions(args, spec);
+  std::filesystem::create_directories(dir);
+  if (!resuming) {
+    if (std::filesystem::exists(dir / "checkpoint.bin")) {
+      throw UsageError("--out " + dir.string() +
+                       ": holds a training run already; continue it with --resume or choose "
+                       "another directory");
+    }
+    nlohmann::json config = ToJson(args);
+    config["command"] = CommandLine();
+    sysid::WriteFileAtomically(dir / "config.json", config.dump(2) + "\n");
+  }
+  rl::Trainer trainer(std::move(env), options, args.seed,
+                      rl::FreeRunGate(envs::GetTask(spec.id), args.gate_min_fit));
+  if (resuming) {
+    const auto checkpoint_path = dir / "checkpoint.bin";
+    std::ifstream in(checkpoint_path, std::ios::binary);
+    if (!in) throw UsageError("--resume: cannot open " + checkpoint_path.string());
+    try {
+      trainer.Read(in);
+    } catch (const std::runtime_error& e) {
+      throw UsageError(checkpoint_path.string() + ": " + e.what());
+    }
+  }
+
+  // Progress: a live line on a terminal, a log line every 10 s otherwise.
+  const bool terminal = isatty(STDERR_FILENO) != 0;
+  g_stop.store(false);
+  SignalGuard guard;
+  long episodes = 0;
+  double last_log = trainer.wall_seconds(), last_checkpoint = last_log;
+  long last_steps = trainer.real_steps() + trainer.model_steps();
+  double last_time = last_log;
+  double rate = 0.0;
+  std::atomic<bool> stop_requested{false};
+  const auto on_progress = [&](const rl::Progress& p) {
+    ++episodes;
+    const long steps = p.real_steps + p.model_steps;
+    if (p.wall_seconds > last_time + 1.0) {
+      rate = static_cast<double>(steps - last_steps) / (p.wall_seconds - last_time);
+      last_steps = steps;
+      last_time = p.wall_seconds;
+    }
+    const double left =
+        rate > 0.0 ? static_cast<double>(args.steps - p.training_steps) / rate : 0.0;
+    std::ostringstream line;
+    line.precision(4);
+    line << "real " << p.real_steps << "  model " << p.model_steps << "  return "
+         << p.last_episode_return << (p.last_episode_real ? " (real)" : " (model)") << "  "
+         << static_cast<long>(rate) << " steps/s  " << FormatSeconds(left) << " left";
+    if (terminal) {
+      std::cerr << "\r\033[K" << line.str() << std::flush;
+    } else if (p.wall_seconds > last_log + 10.0) {
+      std::cerr << line.str() << '\n';
+      last_log = p.wall_seconds;
+    }
+    if (p.wall_seconds > last_checkpoint + args.checkpoint_seconds) {
+      WriteCheckpoint(dir, trainer);
+      last_checkpoint = p.wall_seconds;
+    }
+    if (g_stop.load() || (args.stop_after_episodes > 0 && episodes >= args.stop_after_episodes)) {
+      stop_requested.store(true);
+    }
+  };
+  const rl::TrainStatus status = trainer.Run(&stop_requested, on_progress);
+  if (terminal) std::cerr << '\n';
+  WriteCheckpoint(dir, trainer);
+  WriteResults(dir, args, spec, trainer, status);
+
+  if (status == rl::TrainStatus::kModelRejected) {
+    throw MethodFailure("the validation gate refused the SINDy model, so nothing was trained on "
+                        "it; see " + (dir / "model_validation.txt").string() +
+                        " (--force-unvalidated trains on it anyway; more data: "
+                        "--exploration-rollouts, --exploration-steps)");
+  }
+  if (status == rl::TrainStatus::kStopped) {
+    throw MethodFailure("interrupted after " + std::to_string(trainer.real_steps()) +
+                        " real and " + std::to_string(trainer.model_steps()) +
+                        " model steps; checkpoint written to " +
+                        (dir / "checkpoint.bin").string() + "; continue with sindy train --resume " +
+                        dir.string());
+  }
+  if (args.json) {
+    std::ifstream in(dir / "summary.json");
+    std::cout << nlohmann::json::parse(in).dump() << '\n';
+    return;
+  }
+  std::ostringstream report;
+  report << spec.id << ", " << args.agent << ", seed " << args.seed << ": " << trainer.real_steps()
+         << " real steps, " << trainer.model_steps() << " model steps, "
+         << FormatSeconds(trainer.wall_seconds()) << " wall\n";
+  if (!trainer.curve().empty()) {
+    report << "final evaluation return " << trainer.curve().back().return_mean << " +- "
+           << trainer.curve().back().return_std << " (" << args.eval_episodes
+           << " episodes, deterministic policy)\n";
+  }
+  if (trainer.threshold()) {
+    const auto steps = trainer.RealStepsToThreshold();
+    report << "threshold " << *trainer.threshold() << ": "
+           << (steps ? "reached at " + std::to_string(*steps) + " real steps" : "not reached")
+           << '\n';
+  }
+  if (trainer.model_forced()) report << "warning: trained on an UNVALIDATED model (forced)\n";
+  if (trainer.model_episodes() > 0) {
+    report << trainer.cut_episodes() << " of " << trainer.model_episodes()
+           << " model episodes were cut at the edge of the data region\n";
+  }
+  report << "results in " << dir.string() << '\n';
+  std::cout << report.str();
+}
+
+}  // namespace
+
+void AddTrainCommand(CLI::App& app);
+namespace {
+const CommandRegistration kRegistration{80, &AddTrainCommand};
+}  // namespace
+
+void AddTrainCommand(CLI::App& app) {
+  auto args = std::make_shared<TrainArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "train", "Train a policy (SAC, or Dyna-style SAC on a learned SINDy model) and record its "
+               "learning curve against real-environment steps");
+  cmd->add_option("--env", args->env, "Environment id or alias (see sindy envs)");
+  cmd->add_option("--agent", args->agent, "dyna-sindy or sac")->capture_default_str();
+  cmd->add_option("--seed", args->seed, "Seed of every random choice")->capture_default_str();
+  cmd->add_option("--out", args->out, "Output directory (default train-ENV-AGENT-seedS)");
+  cmd->add_option("--resume", args->resume, "Continue the run in this directory from its "
+                                            "checkpoint (its config.json gives the options)");
+  cmd->add_option("--steps", args->steps, "Training steps (real + model)")->capture_default_str();
+  cmd->add_option("--eval-interval", args->eval_interval, "Evaluate every this many training steps")
+      ->capture_default_str();
+  cmd->add_option("--eval-episodes", args->eval_episodes,
+                  "Episodes of the deterministic policy per evaluation")
+      ->capture_default_str();
+  cmd->add_option("--learning-starts", args->learning_starts,
+                  "Random-action steps before the policy acts and updates start")
+      ->capture_default_str();
+  cmd->add_option("--updates-per-step", args->updates_per_step, "Gradient updates per step")
+      ->capture_default_str();
+  cmd->add_option("--buffer-size", args->buffer_size, "Replay capacity")->capture_default_str();
+  cmd->add_option("--hidden", args->hidden, "Hidden layer widths (comma-separated)")
+      ->delimiter(',')
+      ->capture_default_str();
+  cmd->add_option("--batch-size", args->batch_size, "Minibatch size")->capture_default_str();
+  cmd->add_option("--lr", args->learning_rate, "Adam step size")->capture_default_str();
+  cmd->add_option("--gamma", args->gamma, "Discount")->capture_default_str();
+  cmd->add_option("--tau", args->tau, "Polyak coefficient of the target critics")
+      ->capture_default_str();
+  cmd->add_option("--target-entropy", args->target_entropy, "Target entropy (default -|A|)");
+  cmd->add_option("--return-threshold", args->return_threshold,
+                  "Return that counts as solved (default the env's reward_threshold)");
+  cmd->add_option("--exploration-rollouts", args->exploration_rollouts,
+                  "N_e: random-action rollouts for the SINDy data")
+      ->capture_default_str();
+  cmd->add_option("--exploration-steps", args->exploration_steps,
+                  "R: steps per exploration rollout (default the paper's: Pendulum 20, "
+                  "MountainCar 50, others 30)");
+  cmd->add_option("--model-episodes", args->model_episodes,
+                  "N: model episodes between real rollouts (0: never, the paper's setting)")
+      ->capture_default_str();
+  cmd->add_flag("--refit", args->refit, "Refit SINDy after each real rollout");
+  cmd->add_option("--region-margin", args->region_margin,
+                  "Model rollouts stop outside the data box widened by this many widths per side")
+      ->capture_default_str();
+  cmd->add_option("--library", args->library,
+                  "SINDy library SPEC (default the paper's: paper:pendulum, paper:mountaincar, "
+                  "paper:cartpole)");
+  cmd->add_option("--threshold", args->threshold, "STLSQ threshold (the paper: 0.0009)")
+      ->capture_default_str();
+  cmd->add_option("--gate-min-fit", args->gate_min_fit,
+                  "Validation gate: the model's free run on its data must fit every state to at "
+                  "least this many percent")
+      ->capture_default_str();
+  cmd->add_flag("--force-unvalidated", args->force_unvalidated,
+                "Train on the model even if the validation gate refuses it");
+  cmd->add_option("--checkpoint-seconds", args->checkpoint_seconds,
+                  "Write a checkpoint this often (wall seconds)")
+      ->capture_default_str();
+  cmd->add_option("--stop-after-episodes", args->stop_after_episodes,
+                  "Stop as if interrupted after this many episodes (for testing --resume)")
+      ->group("");
+  cmd->add_flag("--json", args->json, "Print summary.json on stdout instead of the report");
+  cmd->callback([args] { RunTrain(*args); });
+}
+
+}  // namespace app

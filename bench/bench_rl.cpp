@@ -1,0 +1,94 @@
+// SAC network updates per second at the reference size (two hidden layers of 256, batch 256) on
+// Pendulum's dimensions (3 observations, 1 action), one thread, and the dense matrix-multiply
+// rate of this machine in float for comparison.
+//
+//   build/bench/bench_rl --benchmark_counters_tabular=true
+//
+// Counters: updates/s; GFLOP/s, the arithmetic rate implied by the GEMM work of one update
+// (counted from the layer sizes below); and BM_GemmFloat's GFLOP/s for 256 × 256 × 256 products,
+// the shape of the hidden layers.
+#include <benchmark/benchmark.h>
+
+#include <Eigen/Core>
+#include <random>
+
+#include "rl/sac.hpp"
+
+namespace {
+
+// 2·B·Σ s_l s_{l+1}: the multiply-adds of one forward pass (the bias and activations are O(B·s)).
+double ForwardFlops(const std::vector<int>& sizes, int batch) {
+  double flops = 0.0;
+  for (std::size_t l = 0; l + 1 < sizes.size(); ++l) flops += 2.0 * batch * sizes[l] * sizes[l + 1];
+  return flops;
+}
+
+// One Sac::Update: actor forward on o' and on o (2 F_a), the two target critics (2 F_c), the two
+// critics forward + parameter backward (dW and dX except the first layer's dX: ≈ 3 F_c each), the
+// two critics forward + input backward on (o, ã) (2 F_c each), the actor's parameter backward
+// (≈ 2 F_a).
+double UpdateFlops(int obs_dim, int action_dim, int hidden, int batch) {
+  const double actor = ForwardFlops({obs_dim, hidden, hidden, 2 * action_dim}, batch);
+  const double critic = ForwardFlops({obs_dim + action_dim, hidden, hidden, 1}, batch);
+  return 4.0 * actor + 2.0 * critic + 2.0 * 3.0 * critic + 2.0 * 2.0 * critic;
+}
+
+void BM_SacUpdate(benchmark::State& state) {
+  const int hidden = static_cast<int>(state.range(0));
+  const int batch_size = static_cast<int>(state.range(1));
+  rl::SacOptions options;
+  options.hidden = {hidden, hidden};
+  options.batch_size = batch_size;
+  rl::Sac agent(3, Eigen::VectorXd::Constant(1, -2), Eigen::VectorXd::Constant(1, 2), options, 1);
+  rl::ReplayBuffer buffer(100000, 3, 1);
+  std::mt19937_64 rng(2);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  for (int i = 0; i < 10000; ++i) {
+    Eigen::VectorXd obs(3), next(3), action(1);
+    for (int k = 0; k < 3; ++k) {
+      obs[k] = normal(rng);
+      next[k] = normal(rng);
+    }
+    action[0] = std::tanh(normal(rng));
+    buffer.Add(obs, action, -obs.squaredNorm(), next, false, false);
+  }
+  rl::Batch batch;
+  for (auto _ : state) {
+    buffer.Sample(batch_size, rng, batch);
+    benchmark::DoNotOptimize(agent.Update(batch));
+  }
+  const double flops = UpdateFlops(3, 1, hidden, batch_size);
+  state.counters["updates/s"] = benchmark::Counter(1.0, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_SacUpdate)->Args({256, 256})->Args({64, 256})->Unit(benchmark::kMillisecond);
+
+void BM_GemmFloat(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  std::mt19937_64 rng(3);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  Eigen::MatrixXf a(n, n), b(n, n), c(n, n);
+  for (long i = 0; i < a.size(); ++i) {
+    a.data()[i] = normal(rng);
+    b.data()[i] = normal(rng);
+  }
+  for (auto _ : state) {
+    c.noalias() = a * b;
+    benchmark::DoNotOptimize(c.data());
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * n * n * 1e-9,
+                                                 benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_GemmFloat)->Arg(256)->Arg(512);
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  rl::KeepFreedMemoryForTraining();  // as `sindy train` does; see rl/mlp.hpp
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -1,0 +1,268 @@
+#pragma once
+// Training drivers: model-free SAC on the real env, and the Dyna-style SINDy driver of Arora,
+// da Silva & Moss 2022 (Algorithm 1): N_e real rollouts with an exploration policy, a SINDy fit with
+// the env's library, a validation gate, then SAC on rollouts of the learned model using the env's
+// known reward, termination, observation, state limits and reset distribution (envs::Task), with
+// one real rollout every N model episodes that trains the policy and joins the SINDy data.
+//
+// Evaluation follows the paper: at checkpoints of training steps, the deterministic policy is run
+// for `eval_episodes` episodes on the real env and the mean and standard deviation of the returns
+// are recorded against the real steps so far. Real steps count every step taken on the real env for
+// training: the SINDy data collection (the curve is "shifted right" by it) and the real rollouts;
+// evaluation episodes are not counted. Model steps and wall time are recorded too.
+
+#include <Eigen/Core>
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <iosfwd>
+#include <memory>
+#include <optional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "envs/env.hpp"
+#include "rl/replay_buffer.hpp"
+#include "rl/sac.hpp"
+#include "sysid/fit.hpp"
+#include "sysid/model.hpp"
+#include "sysid/trajectory.hpp"
+
+namespace rl {
+
+/// The box a learned model may be trusted in: the bounding box of the states it was fitted on and
+/// of the env's reset distribution, widened on each side by `margin` × its width per state
+/// (margin 1 → three times as wide, the rule of validation's divergence_factor). Model
+/// rollouts are cut at the first state outside it or with a non-finite or |x| > 1e6 entry.
+struct ModelRegion {
+  Eigen::VectorXd low;
+  Eigen::VectorXd high;
+  bool Contains(const Eigen::Ref<const Eigen::VectorXd>& state) const;
+};
+/// `states` has one state per row. The reset box is estimated from 1000 draws of
+/// task.SampleInitialState with a generator seeded by `seed`. Throws std::invalid_argument for a
+/// negative margin or a column count that differs from the env's state dimension.
+ModelRegion DataRegion(const Eigen::MatrixXd& states, const envs::Task& task, double margin,
+                       std::uint64_t seed = 0);
+
+/// Why a model step ended the episode.
+enum class ModelStepStatus { kOk, kLeftRegion, kNonFinite };
+const char* ToString(ModelStepStatus status);  // "ok", "left_region", "non_finite"
+std::ostream& operator<<(std::ostream& os, ModelStepStatus status);
+
+/// A learned model dressed as an env: x' = f(x, u) from SparseModel::Evaluate (discrete models;
+/// continuous ones are stepped by RK4 over the env's dt with the control held), then the env's
+/// state limits (Task::ApplyStateLimits), reward, termination and observation. No allocation per
+/// step.
+class LearnedModelEnv {
+ public:
+  /// The model's states must be the env's state variables in order and its single control the
+  /// env's control. Throws std::invalid_argument naming what differs.
+  LearnedModelEnv(const envs::Task& task, const sysid::SparseModel& model, ModelRegion region);
+  /// Starts an episode from a draw of the env's reset distribution.
+  void Reset(std::mt19937_64& rng);
+  void ResetToState(const Eigen::Ref<const Eigen::VectorXd>& state);
+  /// One step under an env action. A step that leaves the region or blows up returns a status other
+  /// than kOk: the transition must not be used (the state is left unchanged).
+  ModelStepStatus Step(const Eigen::Ref<const Eigen::VectorXd>& env_action, double& reward,
+                       bool& terminated);
+  const Eigen::VectorXd& state() const { return state_; }
+  void Observe(Eigen::Ref<Eigen::VectorXd> observation) const;
+  const ModelRegion& region() const { return region_; }
+
+ private:
+  void Derivative(const double* x, double* dxdt);
+  const envs::Task* task_;
+  const sysid::SparseModel* model_;
+  ModelRegion region_;
+  Eigen::VectorXd state_, next_, control_, k1_, k2_, k3_, k4_, scratch_;
+};
+
+/// The gate's verdict on a fitted model, with the reason shown to the user.
+struct GateDecision {
+  bool accepted = false;
+  std::string reason;
+};
+/// A validation gate: given the model and the trajectory it was fitted on. The command line
+/// injects one built on the validation library; rl does not depend on it.
+using ModelGate =
+    std::function<GateDecision(const sysid::SparseModel& model, const sysid::Trajectory& data)>;
+/// A self-contained gate: the model's free run along each recorded episode (from its first state,
+/// with the recorded controls, the env's state limits applied) must reach a normalised-RMSE fit
+/// 100·(1 − ‖x − x̂‖/‖x − mean x‖) of at least `min_fit_percent` on every state (states that are
+/// constant in the data are scored by the absolute error ≤ 1e-6 instead).
+ModelGate FreeRunGate(const envs::Task& task, double min_fit_percent = 90.0);
+
+/// The mean and standard deviation (population, ddof 0) of the returns of the deterministic
+/// policy over `episodes` real episodes, episode k reset with seed `seed + k`.
+struct EvaluationResult {
+  double mean = 0.0;
+  double std = 0.0;
+  std::vector<double> returns;
+};
+EvaluationResult EvaluatePolicy(Agent& agent, envs::Env& env, int episodes, std::uint64_t seed);
+
+enum class AgentKind { kSac, kDynaSindy };
+const char* ToString(AgentKind kind);  // "sac", "dyna-sindy"
+std::ostream& operator<<(std::ostream& os, AgentKind kind);
+
+/// The Dyna-SINDy hyper-parameters (Algorithm 1 and Table 1 of the paper).
+struct DynaOptions {
+  /// N_e: exploration rollouts on the real env with uniformly random actions (>= 1).
+  int exploration_rollouts = 1;
+  /// R: steps per exploration rollout (>= 2; the rollout also ends at termination).
+  int exploration_steps = 20;
+  /// N: model episodes between real rollouts; 0 means never (the paper's ∞).
+  int model_episodes_per_real = 0;
+  /// Refit SINDy (and re-run the gate) after each real rollout joins the data.
+  bool refit = false;
+  /// The widening of the data region (ModelRegion), >= 0. 2 makes the trusted box five times as
+  /// wide as the data (and reset) box in each state: with 1, Pendulum swing-ups (|θ̇| up to ~7.7
+  /// rad/s, while 20 random steps cover about ±2) are cut so often that 6000 model steps learn
+  /// little (seeds 1, 2, 5); with 2, seed 1 learned as well as with no cut (−184 vs −189).
+  double region_margin = 2.0;
+  /// The candidate library (sysid::LibraryFromSpec) and the fit (discrete time by default).
+  std::string library = "paper:pendulum";
+  sysid::FitOptions fit;
+  /// Train on a model the gate rejected (the report says so).
+  bool force_unvalidated = false;
+  void Validate() const;
+};
+
+/// Everything a training run needs besides the env.
+struct TrainOptions {
+  AgentKind agent = AgentKind::kDynaSindy;
+  SacOptions sac;
+  DynaOptions dyna;
+  /// Training steps (real plus model) before the run ends (>= 1).
+  long total_steps = 20000;
+  /// Steps with uniformly random actions before the policy acts and updates begin (SB3's
+  /// learning_starts); for Dyna-SINDy they are model steps.
+  long learning_starts = 1000;
+  /// Gradient updates per training step (>= 1).
+  int updates_per_step = 1;
+  long replay_capacity = 1000000;
+  /// Evaluate every this many training steps (and once at the end), with `eval_episodes`
+  /// episodes of the deterministic policy.
+  long eval_interval = 1000;
+  int eval_episodes = 10;
+  /// The return that counts as solved (the env's reward_threshold unless given).
+  std::optional<double> return_threshold;
+  void Validate() const;
+};
+
+/// The defaults of the paper for an env: its library and rollout length R (Table 1), the
+/// discrete-time fit with the paper's threshold 0.0009 and a rank-deficient library allowed (20
+/// samples cannot separate 1, θ, θ² and cos θ; the gate judges the result).
+DynaOptions PaperDynaOptions(const envs::EnvSpec& spec);
+
+/// One point of the learning curve.
+struct CurvePoint {
+  long real_steps = 0;
+  long model_steps = 0;
+  double return_mean = 0.0;
+  double return_std = 0.0;
+  double wall_seconds = 0.0;
+};
+
+/// What the caller is shown after each episode.
+struct Progress {
+  long real_steps = 0;
+  long model_steps = 0;
+  long training_steps = 0;
+  double last_episode_return = 0.0;  // the last training episode's (real or model) return
+  bool last_episode_real = true;
+  double wall_seconds = 0.0;
+};
+
+enum class TrainStatus {
+  kRunning,
+  kFinished,
+  /// The gate refused the model and force_unvalidated is off: nothing was trained on it.
+  kModelRejected,
+  /// should_stop became true; the state at the last episode boundary can be checkpointed.
+  kStopped,
+};
+const char* ToString(TrainStatus status);  // "finished", "model_rejected", ...
+std::ostream& operator<<(std::ostream& os, TrainStatus status);
+
+/// A training run, advanced episode by episode so that it can stop at an episode boundary,
+/// write a checkpoint and later continue to exactly the same result.
+class Trainer {
+ public:
+  /// `env` is the real env for training; evaluation uses a second instance made from its spec.
+  /// `gate` may be empty (FreeRunGate with its defaults is used). The agent is Sac for Box actions
+  /// and DiscreteSac for Discrete ones. Throws std::invalid_argument for bad options.
+  Trainer(std::unique_ptr<envs::Env> env, const TrainOptions& options, std::uint64_t seed,
+          ModelGate gate = {});
+
+  /// Runs until the budget is spent, the gate refuses the model, or `should_stop` is set (checked
+  /// between episodes). `progress` is called after every episode (may be empty).
+  TrainStatus Run(const std::atomic<bool>* should_stop = nullptr,
+                  const std::function<void(const Progress&)>& progress = {});
+
+  const std::vector<CurvePoint>& curve() const { return curve_; }
+  long real_steps() const { return real_steps_; }
+  long model_steps() const { return model_steps_; }
+  double wall_seconds() const;
+  /// The first curve point's real steps whose mean return reaches the threshold, if any.
+  std::optional<long> RealStepsToThreshold() const;
+  std::optional<double> threshold() const { return threshold_; }
+  /// Dyna-SINDy: the current model (null before the fit) and the gate's report.
+  const sysid::SparseModel* model() const { return model_.get(); }
+  const std::string& gate_report() const { return gate_report_; }
+  bool model_forced() const { return model_forced_; }
+  /// Model episodes cut by leaving the data region or blowing up.
+  long cut_episodes() const { return cut_episodes_; }
+  long model_episodes() const { return model_episodes_; }
+  /// The SINDy data collected so far.
+  const sysid::Trajectory& sindy_data() const { return sindy_data_; }
+  Agent& agent() { return *agent_; }
+
+  /// The whole state (binary). Read requires a Trainer built with the same env, options and seed;
+  /// throws std::runtime_error for a truncated or foreign checkpoint.
+  void Write(std::ostream& out) const;
+  void Read(std::istream& in);
+
+ private:
+  void RealEpisode(bool exploration, Progress& progress);
+  void ModelEpisode(Progress& progress);
+  void AfterTrainingStep();
+  void Fit();
+  void Evaluate();
+  void Train();
+
+  std::unique_ptr<envs::Env> env_;
+  std::unique_ptr<envs::Env> eval_env_;
+  const envs::Task* task_;
+  TrainOptions options_;
+  std::uint64_t seed_;
+  ModelGate gate_;
+  std::optional<double> threshold_;
+  std::mt19937_64 rng_;
+  std::unique_ptr<Agent> agent_;
+  ReplayBuffer replay_;
+  Batch batch_;
+  // Dyna state.
+  sysid::Trajectory sindy_data_;
+  std::unique_ptr<sysid::SparseModel> model_;
+  std::unique_ptr<LearnedModelEnv> model_env_;
+  std::string gate_report_;
+  bool model_forced_ = false;
+  bool rejected_ = false;
+  int exploration_done_ = 0;
+  int model_episodes_since_real_ = 0;
+  // Counters.
+  long real_steps_ = 0;
+  long model_steps_ = 0;
+  long training_steps_ = 0;
+  long model_episodes_ = 0;
+  long cut_episodes_ = 0;
+  long evaluations_ = 0;
+  std::vector<CurvePoint> curve_;
+  double wall_before_ = 0.0;  // wall seconds of earlier sessions (resume)
+  double session_start_ = 0.0;
+};
+
+}  // namespace rl

@@ -1,0 +1,690 @@
+#include "rl/dyna.hpp"
+
+#include <cassert>
+#include <chrono>
+#include <cmath>
+#include <istream>
+#include <limits>
+#include <ostream>
+#include <sstream>
+#include <stdexcept>
+
+namespace rl {
+
+namespace {
+
+constexpr double kBlowUp = 1e6;  // |x| beyond this ends a model rollout as non-finite
+constexpr char kMagic[8] = {'S', 'I', 'N', 'D', 'Y', 'R', 'L', '1'};
+
+double Now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+void WriteString(std::ostream& out, const std::string& text) {
+  WritePod(out, static_cast<long>(text.size()));
+  out.write(text.data(), static_cast<std::streamsize>(text.size()));
+}
+std::string ReadString(std::istream& in) {
+  long size = 0;
+  ReadPod(in, size);
+  if (size < 0 || size > (1L << 30)) throw std::runtime_error("checkpoint: bad string length");
+  std::string text(static_cast<std::size_t>(size), '\0');
+  ReadBytes(in, text.data(), text.size());
+  return text;
+}
+void WriteMatrixD(std::ostream& out, const Eigen::MatrixXd& m) {
+  WritePod(out, static_cast<long>(m.rows()));
+  WritePod(out, static_cast<long>(m.cols()));
+  out.write(reinterpret_cast<const char*>(m.data()),
+            static_cast<std::streamsize>(sizeof(double) * m.size()));
+}
+void ReadMatrixD(std::istream& in, Eigen::MatrixXd& m) {
+  long rows = 0, cols = 0;
+  ReadPod(in, rows);
+  ReadPod(in, cols);
+  if (rows < 0 || cols < 0 || rows * cols > (1L << 32)) {
+    throw std::runtime_error("checkpoint: bad matrix size");
+  }
+  m.resize(rows, cols);
+  ReadBytes(in, reinterpret_cast<char*>(m.data()), sizeof(double) * m.size());
+}
+
+// 100·(1 − ‖y − ŷ‖/‖y − ȳ‖).
+double FitPercent(const Eigen::VectorXd& measured, const Eigen::VectorXd& predicted) {
+  const double denominator = (measured.array() - measured.mean()).matrix().norm();
+  return 100.0 * (1.0 - (measured - predicted).norm() / denominator);
+}
+
+}  // namespace
+
+bool ModelRegion::Contains(const Eigen::Ref<const Eigen::VectorXd>& state) const {
+  return (state.array() >= low.array()).all() && (state.array() <= high.array()).all();
+}
+
+ModelRegion DataRegion(const Eigen::MatrixXd& states, const envs::Task& task, double margin,
+                       std::uint64_t seed) {
+  const int n = task.spec().state_dim();
+  if (!(margin >= 0.0)) {
+    throw std::invalid_argument("DataRegion: margin = " + std::to_string(margin) +
+                                "; must be >= 0");
+  }
+  if (states.cols() != n) {
+    throw std::invalid_argument("DataRegion: states have " + std::to_string(states.cols()) +
+                                " columns; " + task.spec().id + " has " + std::to_string(n) +
+                                " state variables");
+  }
+  Eigen::VectorXd low = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
+  Eigen::VectorXd high = -low;
+  if (states.rows() > 0) {
+    low = states.colwise().minCoeff().transpose();
+    high = states.colwise().maxCoeff().transpose();
+  }
+  std::mt19937_64 rng(seed);
+  Eigen::VectorXd draw(n);
+  for (int k = 0; k < 1000; ++k) {
+    task.SampleInitialState(rng, draw);
+    low = low.cwiseMin(draw);
+    high = high.cwiseMax(draw);
+  }
+  ModelRegion region;
+  const Eigen::VectorXd width = (high - low).cwiseMax(1e-9);
+  region.low = low - margin * width;
+  region.high = high + margin * width;
+  return region;
+}
+
+const char* ToString(ModelStepStatus status) {
+  switch (status) {
+    case ModelStepStatus::kOk: return "ok";
+    case ModelStepStatus::kLeftRegion: return "left_region";
+    case ModelStepStatus::kNonFinite: return "non_finite";
+  }
+  return "?";
+}
+std::ostream& operator<<(std::ostream& os, ModelStepStatus status) { return os << ToString(status); }
+
+LearnedModelEnv::LearnedModelEnv(const envs::Task& task, const sysid::SparseModel& model,
+                                 ModelRegion region)
+    : task_(&task), model_(&model), region_(std::move(region)) {
+  const envs::EnvSpec& spec = task.spec();
+  if (model.state_names() != spec.state_names) {
+    std::ostringstream message;
+    message << "LearnedModelEnv: the model's states (";
+    for (const auto& name : model.state_names()) message << ' ' << name;
+    message << " ) are not " << spec.id << "'s state variables (";
+    for (const auto& name : spec.state_names) message << ' ' << name;
+    message << " )";
+    throw std::invalid_argument(message.str());
+  }
+  if (model.control_names() != std::vector<std::string>{spec.control_name}) {
+    throw std::invalid_argument("LearnedModelEnv: the model's controls must be exactly '" +
+                                spec.control_name + "'");
+  }
+  const int n = spec.state_dim();
+  if (region_.low.size() != n || region_.high.size() != n) {
+    throw std::invalid_argument("LearnedModelEnv: the region has the wrong dimension");
+  }
+  state_.setZero(n);
+  next_.setZero(n);
+  control_.setZero(1);
+  k1_.setZero(n);
+  k2_.setZero(n);
+  k3_.setZero(n);
+  k4_.setZero(n);
+  scratch_.setZero(n);
+}
+
+void LearnedModelEnv::Reset(std::mt19937_64& rng) { task_->SampleInitialState(rng, state_); }
+
+void LearnedModelEnv::ResetToState(const Eigen::Ref<const Eigen::VectorXd>& state) {
+  task_->CheckState(state, "LearnedModelEnv::ResetToState state");
+  state_ = state;
+}
+
+void LearnedModelEnv::Derivative(const double* x, double* dxdt) {
+  model_->Evaluate(x, control_.data(), dxdt);
+}
+
+ModelStepStatus LearnedModelEnv::Step(const Eigen::Ref<const Eigen::VectorXd>& env_action,
+                                      double& reward, bool& terminated) {
+  task_->ActionToControl(env_action, control_);
+  if (model_->time() == sysid::TimeKind::kDiscrete) {
+    model_->Evaluate(state_.data(), control_.data(), next_.data());
+  } else {
+    // Classic RK4 over one env step with the control held.
+    const double h = task_->spec().dt;
+    Derivative(state_.data(), k1_.data());
+    scratch_ = state_ + 0.5 * h * k1_;
+    Derivative(scratch_.data(), k2_.data());
+    scratch_ = state_ + 0.5 * h * k2_;
+    Derivative(scratch_.data(), k3_.data());
+    scratch_ = state_ + h * k3_;
+    Derivative(scratch_.data(), k4_.data());
+    next_ = state_ + (h / 6.0) * (k1_ + 2.0 * k2_ + 2.0 * k3_ + k4_);
+  }
+  if (!next_.allFinite() || next_.cwiseAbs().maxCoeff() > kBlowUp) {
+    return ModelStepStatus::kNonFinite;
+  }
+  task_->ApplyStateLimits(next_);
+  if (!region_.Contains(next_)) return ModelStepStatus::kLeftRegion;
+  reward = task_->Reward(state_, env_action, next_);
+  terminated = task_->Terminated(next_);
+  state_.swap(next_);
+  return ModelStepStatus::kOk;
+}
+
+void LearnedModelEnv::Observe(Eigen::Ref<Eigen::VectorXd> observation) const {
+  task_->Observe(state_, observation);
+}
+
+ModelGate FreeRunGate(const envs::Task& task, double min_fit_percent) {
+  return [&task, min_fit_percent](const sysid::SparseModel& model,
+                                  const sysid::Trajectory& data) -> GateDecision {
+    const int n = task.spec().state_dim();
+    std::ostringstream report;
+    bool accepted = true;
+    report.precision(4);
+    for (std::size_t e = 0; e < data.episodes.size(); ++e) {
+      const sysid::Episode& episode = data.episodes[e];
+      const long samples = episode.num_samples();
+      if (samples < 2) continue;
+      Eigen::MatrixXd predicted(samples, n);
+      predicted.row(0) = episode.x.row(0);
+      long diverged_at = -1;
+      for (long k = 0; k + 1 < samples; ++k) {
+        // The recorded control is the env's; step the model with it directly.
+        const sysid::SparseModel& m = model;
+        assert(episode.u.cols() == 1);  // Evaluate reads u through row(k).data()
+        Eigen::VectorXd next(n);
+        if (m.time() == sysid::TimeKind::kDiscrete) {
+          m.Evaluate(predicted.row(k).transpose().eval().data(), episode.u.row(k).data(),
+                     next.data());
+        } else {
+          // The free run of a continuous model: RK4 with the control held, as LearnedModelEnv.
+          const double h = episode.t[k + 1] - episode.t[k];
+          const Eigen::VectorXd x = predicted.row(k).transpose();
+          const Eigen::VectorXd u = episode.u.row(k).transpose();
+          Eigen::VectorXd k1(n), k2(n), k3(n), k4(n);
+          m.Evaluate(x.data(), u.data(), k1.data());
+          Eigen::VectorXd s = x + 0.5 * h * k1;
+          m.Evaluate(s.data(), u.data(), k2.data());
+          s = x + 0.5 * h * k2;
+          m.Evaluate(s.data(), u.data(), k3.data());
+          s = x + h * k3;
+          m.Evaluate(s.data(), u.data(), k4.data());
+          next = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+        }
+        if (!next.allFinite() || next.cwiseAbs().maxCoeff() > kBlowUp) {
+          diverged_at = k + 1;
+          break;
+        }
+        task.ApplyStateLimits(next);
+        predicted.row(k + 1) = next.transpose();
+      }
+      if (diverged_at >= 0) {
+        accepted = false;
+        report << "episode " << e << ": the free run blew up at sample " << diverged_at << "; ";
+        continue;
+      }
+      for (int i = 0; i < n; ++i) {
+        const Eigen::VectorXd measured = episode.x.col(i);
+        const Eigen::VectorXd free_run = predicted.col(i);
+        const double spread = measured.maxCoeff() - measured.minCoeff();
+        if (spread == 0.0) {
+          const double error = (measured - free_run).cwiseAbs().maxCoeff();
+          if (error > 1e-6) {
+            accepted = false;
+            report << "episode " << e << " state " << task.spec().state_names[i]
+                   << ": constant in the data but the free run departs by " << error << "; ";
+          }
+          continue;
+        }
+        const double fit = FitPercent(measured, free_run);
+        report << "episode " << e << " " << task.spec().state_names[i] << " free-run fit " << fit
+               << "%; ";
+        if (!(fit >= min_fit_percent)) accepted = false;
+      }
+    }
+    std::ostringstream reason;
+    reason << (accepted ? "accepted" : "rejected") << " by the free-run gate (every state's fit >= "
+           << min_fit_percent << "%): " << report.str();
+    return GateDecision{accepted, reason.str()};
+  };
+}
+
+EvaluationResult EvaluatePolicy(Agent& agent, envs::Env& env, int episodes, std::uint64_t seed) {
+  EvaluationResult result;
+  const int obs_dim = env.spec().observation_dim();
+  Eigen::VectorXd observation(obs_dim), stored(agent.stored_action_dim()),
+      action(env.spec().action_dim());
+  for (int k = 0; k < episodes; ++k) {
+    env.Reset(seed + static_cast<std::uint64_t>(k));
+    env.Observe(observation);
+    double total = 0.0;
+    while (true) {
+      agent.Act(observation, true, stored, action);
+      const envs::StepResult step = env.Step(action, observation);
+      total += step.reward;
+      if (step.terminated || step.truncated) break;
+    }
+    result.returns.push_back(total);
+  }
+  const Eigen::Map<const Eigen::VectorXd> returns(result.returns.data(),
+                                                  static_cast<long>(result.returns.size()));
+  result.mean = returns.mean();
+  result.std = std::sqrt((returns.array() - result.mean).square().mean());
+  return result;
+}
+
+const char* ToString(AgentKind kind) {
+  switch (kind) {
+    case AgentKind::kSac: return "sac";
+    case AgentKind::kDynaSindy: return "dyna-sindy";
+  }
+  return "?";
+}
+
+const char* ToString(TrainStatus status) {
+  switch (status) {
+    case TrainStatus::kRunning: return "running";
+    case TrainStatus::kFinished: return "finished";
+    case TrainStatus::kModelRejected: return "model_rejected";
+    case TrainStatus::kStopped: return "stopped";
+  }
+  return "?";
+}
+
+std::ostream& operator<<(std::ostream& os, TrainStatus status) { return os << ToString(status); }
+std::ostream& operator<<(std::ostream& os, AgentKind kind) { return os << ToString(kind); }
+
+void DynaOptions::Validate() const {
+  auto fail = [](const char* field, double value, const char* expected) {
+    std::ostringstream message;
+    message << "DynaOptions::" << field << " = " << value << "; must be " << expected;
+    throw std::invalid_argument(message.str());
+  };
+  if (exploration_rollouts < 1) fail("exploration_rollouts", exploration_rollouts, ">= 1");
+  if (exploration_steps < 2) fail("exploration_steps", exploration_steps, ">= 2");
+  if (model_episodes_per_real < 0) {
+    fail("model_episodes_per_real", model_episodes_per_real, ">= 0 (0: never)");
+  }
+  if (!(region_margin >= 0.0) || !std::isfinite(region_margin)) {
+    fail("region_margin", region_margin, ">= 0");
+  }
+  fit.Validate();
+}
+
+void TrainOptions::Validate() const {
+  auto fail = [](const char* field, double value, const char* expected) {
+    std::ostringstream message;
+    message << "TrainOptions::" << field << " = " << value << "; must be " << expected;
+    throw std::invalid_argument(message.str());
+  };
+  sac.Validate();
+  if (agent == AgentKind::kDynaSindy) dyna.Validate();
+  if (total_steps < 1) fail("total_steps", total_steps, ">= 1");
+  if (learning_starts < 0) fail("learning_starts", learning_starts, ">= 0");
+  if (updates_per_step < 1) fail("updates_per_step", updates_per_step, ">= 1");
+  if (replay_capacity < 1) fail("replay_capacity", replay_capacity, ">= 1");
+  if (eval_interval < 1) fail("eval_interval", eval_interval, ">= 1");
+  if (eval_episodes < 1) fail("eval_episodes", eval_episodes, ">= 1");
+  if (return_threshold && !std::isfinite(*return_threshold)) {
+    fail("return_threshold", *return_threshold, "finite");
+  }
+}
+
+DynaOptions PaperDynaOptions(const envs::EnvSpec& spec) {
+  DynaOptions options;
+  options.fit.time = sysid::TimeKind::kDiscrete;
+  options.fit.stlsq.threshold = 0.0009;
+  options.fit.allow_rank_deficient = true;
+  if (spec.id == "Pendulum-v1") {
+    options.library = "paper:pendulum";
+    options.exploration_steps = 20;
+  } else if (spec.id == "MountainCarContinuous-v0") {
+    options.library = "paper:mountaincar";
+    options.exploration_steps = 50;
+  } else {
+    options.library = "paper:cartpole";
+    options.exploration_steps = 30;
+  }
+  return options;
+}
+
+Trainer::Trainer(std::unique_ptr<envs::Env> env, const TrainOptions& options, std::uint64_t seed,
+                 ModelGate gate)
+    : env_(std::move(env)), options_(options), seed_(seed), gate_(std::move(gate)), rng_(seed) {
+  options_.Validate();
+  task_ = &env_->task();
+  const envs::EnvSpec& spec = task_->spec();
+  eval_env_ = envs::MakeEnv(spec.id, env_->effects());
+  threshold_ = options_.return_threshold ? options_.return_threshold : spec.reward_threshold;
+  if (spec.action_space.type == envs::ActionType::kDiscrete) {
+    agent_ = std::make_unique<DiscreteSac>(spec.observation_dim(), spec.action_space.num_choices,
+                                           options_.sac, rng_());
+  } else {
+    agent_ = std::make_unique<Sac>(spec.observation_dim(), spec.action_space.low,
+                                   spec.action_space.high, options_.sac, rng_());
+  }
+  replay_ = ReplayBuffer(options_.replay_capacity, spec.observation_dim(),
+                         agent_->stored_action_dim());
+  sindy_data_.source = "the real rollouts of dyna-sindy";
+  sindy_data_.state_names = spec.state_names;
+  sindy_data_.control_names = {spec.control_name};
+  if (!gate_) gate_ = FreeRunGate(*task_);
+  // Fails early on a library that does not parse.
+  if (options_.agent == AgentKind::kDynaSindy) {
+    (void)sysid::LibraryFromSpec(options_.dyna.library, spec.state_names, {spec.control_name});
+  }
+}
+
+double Trainer::wall_seconds() const {
+  return wall_before_ + (session_start_ > 0.0 ? Now() - session_start_ : 0.0);
+}
+
+std::optional<long> Trainer::RealStepsToThreshold() const {
+  if (!threshold_) return std::nullopt;
+  for (const CurvePoint& point : curve_) {
+    if (point.return_mean >= *threshold_) return point.real_steps;
+  }
+  return std::nullopt;
+}
+
+void Trainer::Evaluate() {
+  // The same start states at every checkpoint of a run: seeds derived from the run's seed.
+  const std::uint64_t base = 1'000'000'007ULL + 1000ULL * seed_;
+  const EvaluationResult result =
+      EvaluatePolicy(*agent_, *eval_env_, options_.eval_episodes, base);
+  curve_.push_back({real_steps_, model_steps_, result.mean, result.std, wall_seconds()});
+  ++evaluations_;
+}
+
+void Trainer::Train() {
+  if (training_steps_ < options_.learning_starts || replay_.size() < 1) return;
+  for (int k = 0; k < options_.updates_per_step; ++k) {
+    replay_.Sample(options_.sac.batch_size, rng_, batch_);
+    agent_->Update(batch_);
+  }
+}
+
+void Trainer::AfterTrainingStep() {
+  ++training_steps_;
+  Train();
+  if (training_steps_ % options_.eval_interval == 0) Evaluate();
+}
+
+void Trainer::RealEpisode(bool exploration, Progress& progress) {
+  const envs::EnvSpec& spec = task_->spec();
+  const int obs_dim = spec.observation_dim();
+  env_->Reset(rng_());
+  Eigen::VectorXd observation(obs_dim), next(obs_dim), stored(agent_->stored_action_dim()),
+      action(spec.action_dim());
+  env_->Observe(observation);
+  std::vector<Eigen::VectorXd> states{env_->state()};
+  std::vector<double> controls;
+  double total = 0.0;
+  for (int k = 0;; ++k) {
+    if (exploration || training_steps_ < options_.learning_starts) {
+      agent_->RandomAction(stored, action);
+    } else {
+      agent_->Act(observation, false, stored, action);
+    }
+    controls.push_back(task_->Control(action)[0]);
+    const envs::StepResult step = env_->Step(action, next);
+    ++real_steps_;
+    total += step.reward;
+    const bool cut = exploration && k + 1 >= options_.dyna.exploration_steps;
+    // Exploration steps are real data too: they join the replay buffer (not the step budget).
+    replay_.Add(observation, stored, step.reward, next, step.terminated, step.truncated || cut);
+    states.push_back(env_->state());
+    observation = next;
+    if (!exploration) AfterTrainingStep();
+    if (step.terminated || step.truncated || cut) break;
+    if (!exploration && training_steps_ >= options_.total_steps) break;
+  }
+  if (options_.agent == AgentKind::kDynaSindy) {
+    sysid::Episode episode;
+    const long samples = static_cast<long>(states.size());
+    episode.t.resize(samples);
+    episode.x.resize(samples, spec.state_dim());
+    episode.u.resize(samples, 1);
+    for (long k = 0; k < samples; ++k) {
+      episode.t[k] = static_cast<double>(k) * spec.dt;
+      episode.x.row(k) = states[k].transpose();
+      episode.u(k, 0) = controls[std::min<long>(k, samples - 2)];
+    }
+    episode.id = static_cast<double>(sindy_data_.episodes.size());
+    sindy_data_.episodes.push_back(std::move(episode));
+  }
+  if (exploration) ++exploration_done_;
+  progress.last_episode_return = total;
+  progress.last_episode_real = true;
+}
+
+void Trainer::ModelEpisode(Progress& progress) {
+  const envs::EnvSpec& spec = task_->spec();
+  const int obs_dim = spec.observation_dim();
+  Eigen::VectorXd observation(obs_dim), next(obs_dim), stored(agent_->stored_action_dim()),
+      action(spec.action_dim());
+  model_env_->Reset(rng_);
+  model_env_->Observe(observation);
+  double total = 0.0;
+  for (int k = 0; k < env_->max_episode_steps(); ++k) {
+    if (training_steps_ < options_.learning_starts) {
+      agent_->RandomAction(stored, action);
+    } else {
+      agent_->Act(observation, false, stored, action);
+    }
+    double reward = 0.0;
+    bool terminated = false;
+    if (model_env_->Step(action, reward, terminated) != ModelStepStatus::kOk) {
+      // The model left the data region or blew up: the transition is discarded, the episode ends
+      // (the previous transition was stored as not done, so its target bootstraps).
+      ++cut_episodes_;
+      break;
+    }
+    ++model_steps_;
+    total += reward;
+    model_env_->Observe(next);
+    const bool truncated = k + 1 >= env_->max_episode_steps();
+    replay_.Add(observation, stored, reward, next, terminated, truncated);
+    observation = next;
+    AfterTrainingStep();
+    if (terminated || training_steps_ >= options_.total_steps) break;
+  }
+  ++model_episodes_;
+  ++model_episodes_since_real_;
+  progress.last_episode_return = total;
+  progress.last_episode_real = false;
+}
+
+void Trainer::Fit() {
+  const envs::EnvSpec& spec = task_->spec();
+  const sysid::Library library =
+      sysid::LibraryFromSpec(options_.dyna.library, spec.state_names, {spec.control_name});
+  const sysid::FitResult fit = sysid::FitModel(sindy_data_, library, options_.dyna.fit);
+  const GateDecision decision = gate_(fit.model, sindy_data_);
+  std::ostringstream report;
+  report << "SINDy fit (" << sysid::ToString(fit.model.time()) << " time, library "
+         << options_.dyna.library << ", " << library.size() << " terms, threshold "
+         << options_.dyna.fit.stlsq.threshold << ") on " << fit.num_samples << " samples of "
+         << sindy_data_.episodes.size() << " real episode(s), " << real_steps_
+         << " real steps:\n"
+         << fit.model.Equations() << "\n";
+  report << "R^2:";
+  for (int i = 0; i < fit.r_squared.size(); ++i) {
+    report << ' ' << spec.state_names[i] << ' ' << fit.r_squared[i];
+  }
+  report << "\nnon-zero coefficients: " << fit.model.num_nonzero() << "\n";
+  for (const std::string& warning : fit.warnings) report << "warning: " << warning << "\n";
+  report << "gate: " << decision.reason << "\n";
+  bool use = decision.accepted;
+  if (!decision.accepted) {
+    if (options_.dyna.force_unvalidated) {
+      report << "the model was NOT validated; training on it anyway (forced)\n";
+      model_forced_ = true;
+      use = true;
+    } else if (model_) {
+      report << "the refit was refused; training continues on the previous model\n";
+    } else {
+      report << "the model was refused: nothing was trained on it (force it to train anyway)\n";
+      rejected_ = true;
+    }
+  }
+  gate_report_ += report.str();
+  if (!use) return;
+  model_ = std::make_unique<sysid::SparseModel>(fit.model);
+  const ModelRegion region = DataRegion(sindy_data_.StackedStates(), *task_,
+                                        options_.dyna.region_margin, seed_);
+  model_env_ = std::make_unique<LearnedModelEnv>(*task_, *model_, region);
+}
+
+TrainStatus Trainer::Run(const std::atomic<bool>* should_stop,
+                         const std::function<void(const Progress&)>& progress) {
+  session_start_ = Now();
+  Progress report;
+  auto notify = [&] {
+    report.real_steps = real_steps_;
+    report.model_steps = model_steps_;
+    report.training_steps = training_steps_;
+    report.wall_seconds = wall_seconds();
+    if (progress) progress(report);
+  };
+  while (true) {
+    if (rejected_) return TrainStatus::kModelRejected;
+    if (training_steps_ >= options_.total_steps) {
+      if (curve_.empty() || curve_.back().real_steps != real_steps_ ||
+          curve_.back().model_steps != model_steps_) {
+        Evaluate();
+      }
+      return TrainStatus::kFinished;
+    }
+    if (should_stop != nullptr && should_stop->load()) return TrainStatus::kStopped;
+    if (options_.agent == AgentKind::kDynaSindy &&
+        exploration_done_ < options_.dyna.exploration_rollouts) {
+      RealEpisode(true, report);
+      if (exploration_done_ == options_.dyna.exploration_rollouts) Fit();
+      notify();
+      continue;
+    }
+    if (evaluations_ == 0) Evaluate();  // the untrained policy (after the SINDy data for Dyna)
+    if (options_.agent == AgentKind::kSac) {
+      RealEpisode(false, report);
+    } else if (options_.dyna.model_episodes_per_real > 0 &&
+               model_episodes_since_real_ >= options_.dyna.model_episodes_per_real) {
+      RealEpisode(false, report);
+      model_episodes_since_real_ = 0;
+      if (options_.dyna.refit) Fit();
+    } else {
+      ModelEpisode(report);
+    }
+    notify();
+  }
+}
+
+void Trainer::Write(std::ostream& out) const {
+  out.write(kMagic, sizeof(kMagic));
+  WritePod(out, seed_);
+  WritePod(out, static_cast<int>(options_.agent));
+  WriteRng(out, rng_);
+  agent_->Write(out);
+  replay_.Write(out);
+  WritePod(out, real_steps_);
+  WritePod(out, model_steps_);
+  WritePod(out, training_steps_);
+  WritePod(out, model_episodes_);
+  WritePod(out, cut_episodes_);
+  WritePod(out, evaluations_);
+  WritePod(out, exploration_done_);
+  WritePod(out, model_episodes_since_real_);
+  WritePod(out, static_cast<char>(model_forced_));
+  WritePod(out, static_cast<char>(rejected_));
+  WritePod(out, wall_seconds());
+  WritePod(out, static_cast<long>(curve_.size()));
+  for (const CurvePoint& point : curve_) WritePod(out, point);
+  WriteString(out, gate_report_);
+  WritePod(out, static_cast<long>(sindy_data_.episodes.size()));
+  for (const sysid::Episode& episode : sindy_data_.episodes) {
+    WriteMatrixD(out, episode.t);
+    WriteMatrixD(out, episode.x);
+    WriteMatrixD(out, episode.u);
+    WritePod(out, episode.id);
+  }
+  WritePod(out, static_cast<char>(model_ != nullptr));
+  if (model_) {
+    WriteString(out, model_->ToJson());
+    WriteMatrixD(out, model_env_->region().low);
+    WriteMatrixD(out, model_env_->region().high);
+  }
+  out.write(kMagic, sizeof(kMagic));
+}
+
+void Trainer::Read(std::istream& in) {
+  char magic[sizeof(kMagic)];
+  ReadBytes(in, magic, sizeof(magic));
+  if (!std::equal(magic, magic + sizeof(magic), kMagic)) {
+    throw std::runtime_error("checkpoint: not a sindy training checkpoint");
+  }
+  std::uint64_t seed = 0;
+  int agent = 0;
+  ReadPod(in, seed);
+  ReadPod(in, agent);
+  if (seed != seed_ || agent != static_cast<int>(options_.agent)) {
+    throw std::runtime_error("checkpoint: written by a run with another seed or agent");
+  }
+  ReadRng(in, rng_);
+  agent_->Read(in);
+  replay_.Read(in);
+  ReadPod(in, real_steps_);
+  ReadPod(in, model_steps_);
+  ReadPod(in, training_steps_);
+  ReadPod(in, model_episodes_);
+  ReadPod(in, cut_episodes_);
+  ReadPod(in, evaluations_);
+  ReadPod(in, exploration_done_);
+  ReadPod(in, model_episodes_since_real_);
+  char flag = 0;
+  ReadPod(in, flag);
+  model_forced_ = flag != 0;
+  ReadPod(in, flag);
+  rejected_ = flag != 0;
+  ReadPod(in, wall_before_);
+  session_start_ = 0.0;
+  long count = 0;
+  ReadPod(in, count);
+  if (count < 0 || count > 100'000'000) throw std::runtime_error("checkpoint: bad curve length");
+  curve_.resize(static_cast<std::size_t>(count));
+  for (CurvePoint& point : curve_) ReadPod(in, point);
+  gate_report_ = ReadString(in);
+  ReadPod(in, count);
+  if (count < 0 || count > 100'000'000) throw std::runtime_error("checkpoint: bad episode count");
+  sindy_data_.episodes.assign(static_cast<std::size_t>(count), {});
+  for (sysid::Episode& episode : sindy_data_.episodes) {
+    Eigen::MatrixXd t;
+    ReadMatrixD(in, t);
+    episode.t = t.col(0);
+    ReadMatrixD(in, episode.x);
+    ReadMatrixD(in, episode.u);
+    ReadPod(in, episode.id);
+  }
+  ReadPod(in, flag);
+  model_.reset();
+  model_env_.reset();
+  if (flag != 0) {
+    model_ = std::make_unique<sysid::SparseModel>(
+        sysid::SparseModel::FromJson(ReadString(in), "checkpoint"));
+    ModelRegion region;
+    Eigen::MatrixXd low, high;
+    ReadMatrixD(in, low);
+    ReadMatrixD(in, high);
+    region.low = low.col(0);
+    region.high = high.col(0);
+    model_env_ = std::make_unique<LearnedModelEnv>(*task_, *model_, region);
+  }
+  ReadBytes(in, magic, sizeof(magic));
+  if (!std::equal(magic, magic + sizeof(magic), kMagic)) {
+    throw std::runtime_error("checkpoint: corrupt (the end marker is missing)");
+  }
+}
+
+}  // namespace rl

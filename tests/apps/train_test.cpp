@@ -1,0 +1,168 @@
+// `sindy train`, run as a user runs it: the output directory of the contract, resume after an
+// interruption to the same result, the validation gate's refusal, and bad input.
+#include <boost/test/unit_test.hpp>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "sysid/csv.hpp"
+#include "test_util.hpp"
+
+namespace {
+
+using test_util::ReadText;
+using test_util::RunSindy;
+using test_util::TempDir;
+
+bool Contains(const std::string& text, const std::string& needle) {
+  const bool found = text.find(needle) != std::string::npos;
+  if (!found) BOOST_TEST_MESSAGE("text was: " << text << "\n(expected: " << needle << ")");
+  return found;
+}
+
+// Tiny networks and budgets: the point is the plumbing, not the policy.
+const std::string kSmall =
+    " --steps 400 --hidden 16,16 --batch-size 32 --eval-interval 200 --eval-episodes 2"
+    " --learning-starts 100 --model-episodes 1";
+
+std::string Quote(const std::filesystem::path& path) { return "'" + path.string() + "'"; }
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(train)
+
+BOOST_AUTO_TEST_CASE(writes_the_results_of_the_contract) {
+  TempDir dir;
+  const auto out = dir / "run";
+  const auto result =
+      RunSindy("train --env pendulum --agent dyna-sindy --seed 3 --out " + Quote(out) + kSmall,
+               dir.path());
+  BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
+  const auto summary = nlohmann::json::parse(ReadText(out / "summary.json"));
+  for (const char* key : {"env", "agent", "seed", "threshold", "real_steps_to_threshold",
+                          "final_return_mean", "final_return_std", "real_steps", "model_steps",
+                          "wall_seconds"}) {
+    BOOST_TEST(summary.contains(key), key);
+  }
+  BOOST_TEST(summary["env"] == "Pendulum-v1");
+  BOOST_TEST(summary["agent"] == "dyna-sindy");
+  BOOST_TEST(summary["threshold"].is_null());  // Pendulum has no reward_threshold
+  BOOST_TEST(summary["real_steps_to_threshold"].is_null());
+  // 20 exploration steps plus one real episode (200 steps) after every model episode; the 400
+  // training steps split between model and real.
+  BOOST_TEST(summary["model_steps"].get<long>() + summary["real_steps"].get<long>() - 20 == 400);
+  const sysid::Table curve = sysid::ReadCsv((out / "learning_curve.csv").string());
+  const std::vector<std::string> columns{"real_steps", "model_steps", "return_mean", "return_std",
+                                         "wall_seconds"};
+  BOOST_TEST(curve.names == columns, boost::test_tools::per_element());
+  BOOST_TEST(curve.values.rows() == 3);  // at 0, 200 and 400 training steps
+  BOOST_TEST(curve.values(0, 0) == 20.0);  // the curve is shifted right by the SINDy data
+  for (const char* file : {"config.json", "model.json", "model_validation.txt", "checkpoint.bin",
+                           "learning_curve.gp"}) {
+    BOOST_TEST(std::filesystem::exists(out / file), file);
+  }
+  BOOST_TEST(Contains(ReadText(out / "model_validation.txt"), "accepted"));
+  BOOST_TEST(Contains(ReadText(out / "model.json"), "sin(theta)"));
+}
+
+// An interrupted run resumed from its checkpoint ends with the learning curve and step counts of
+// the uninterrupted run (wall times aside).
+BOOST_AUTO_TEST_CASE(resume_continues_to_the_uninterrupted_result) {
+  TempDir dir;
+  const auto whole = dir / "whole";
+  const auto parts = dir / "parts";
+  const std::string common = "train --env pendulum --agent dyna-sindy --seed 5" + kSmall;
+  BOOST_TEST_REQUIRE(RunSindy(common + " --out " + Quote(whole), dir.path()).exit_code == 0);
+  const auto stopped =
+      RunSindy(common + " --out " + Quote(parts) + " --stop-after-episodes 2", dir.path());
+  BOOST_TEST_REQUIRE(stopped.exit_code == 1, stopped.err);
+  BOOST_TEST(Contains(stopped.err, "--resume"));
+  // A second run into the same directory must not overwrite it.
+  const auto again = RunSindy(common + " --out " + Quote(parts), dir.path());
+  BOOST_TEST(again.exit_code == 2);
+  BOOST_TEST(Contains(again.err, "--resume"));
+  const auto resumed = RunSindy("train --resume " + Quote(parts), dir.path());
+  BOOST_TEST_REQUIRE(resumed.exit_code == 0, resumed.err);
+
+  const sysid::Table a = sysid::ReadCsv((whole / "learning_curve.csv").string());
+  const sysid::Table b = sysid::ReadCsv((parts / "learning_curve.csv").string());
+  BOOST_TEST_REQUIRE(a.values.rows() == b.values.rows());
+  BOOST_TEST((a.values.leftCols(4) - b.values.leftCols(4)).cwiseAbs().maxCoeff() == 0.0);
+  const auto sa = nlohmann::json::parse(ReadText(whole / "summary.json"));
+  const auto sb = nlohmann::json::parse(ReadText(parts / "summary.json"));
+  BOOST_TEST(sa["real_steps"] == sb["real_steps"]);
+  BOOST_TEST(sa["model_steps"] == sb["model_steps"]);
+  BOOST_TEST(sa["final_return_mean"] == sb["final_return_mean"]);
+}
+
+BOOST_AUTO_TEST_CASE(sac_agent_trains_on_the_real_env_only) {
+  TempDir dir;
+  const auto out = dir / "sac";
+  const auto result = RunSindy(
+      "train --env pendulum --agent sac --seed 1 --json --out " + Quote(out) + kSmall, dir.path());
+  BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
+  const auto summary = nlohmann::json::parse(result.out);
+  BOOST_TEST(summary["real_steps"] == 400);
+  BOOST_TEST(summary["model_steps"] == 0);
+  BOOST_TEST(!std::filesystem::exists(out / "model.json"));
+}
+
+// CartPole has Discrete actions: discrete SAC (Christodoulou 2019), and the env's threshold.
+BOOST_AUTO_TEST_CASE(cartpole_trains_with_discrete_sac) {
+  TempDir dir;
+  const auto out = dir / "cartpole";
+  const auto result = RunSindy(
+      "train --env cartpole --agent sac --seed 2 --json --out " + Quote(out) + kSmall, dir.path());
+  BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
+  const auto summary = nlohmann::json::parse(result.out);
+  BOOST_TEST(summary["env"] == "CartPole-v1");
+  BOOST_TEST(summary["threshold"] == 475.0);
+  BOOST_TEST(summary["real_steps"] == 400);
+}
+
+// A gate no model can pass (free-run fit >= 101%) refuses: exit 1, nothing trained, the report
+// says why; --force-unvalidated trains and marks the model as unvalidated.
+BOOST_AUTO_TEST_CASE(validation_gate_refusal_is_a_method_failure_unless_forced) {
+  TempDir dir;
+  const auto out = dir / "refused";
+  const std::string common = "train --env pendulum --agent dyna-sindy --seed 3 --gate-min-fit 101" + kSmall;
+  const auto refused = RunSindy(common + " --out " + Quote(out), dir.path());
+  BOOST_TEST(refused.exit_code == 1);
+  BOOST_TEST(Contains(refused.err, "validation gate refused"));
+  BOOST_TEST(Contains(ReadText(out / "model_validation.txt"), "rejected"));
+  const auto summary = nlohmann::json::parse(ReadText(out / "summary.json"));
+  BOOST_TEST(summary["model_steps"] == 0);
+  BOOST_TEST(summary["status"] == "model_rejected");
+
+  const auto forced_out = dir / "forced";
+  const auto forced =
+      RunSindy(common + " --force-unvalidated --out " + Quote(forced_out), dir.path());
+  BOOST_TEST_REQUIRE(forced.exit_code == 0, forced.err);
+  BOOST_TEST(Contains(forced.out, "UNVALIDATED"));
+  BOOST_TEST(Contains(ReadText(forced_out / "model_validation.txt"), "NOT validated"));
+  BOOST_TEST(nlohmann::json::parse(ReadText(forced_out / "summary.json"))["model_forced"] == true);
+}
+
+BOOST_AUTO_TEST_CASE(bad_input_exits_2_naming_the_option) {
+  TempDir dir;
+  const auto out = Quote(dir / "x");
+  auto r = RunSindy("train --env nowhere --out " + out, dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "--env"));
+  r = RunSindy("train --env pendulum --agent ppo --out " + out, dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "--agent 'ppo'"));
+  r = RunSindy("train --env pendulum --tau 0 --out " + out, dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "SacOptions::tau"));
+  r = RunSindy("train --env pendulum --hidden 0 --out " + out, dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "SacOptions::hidden"));
+  r = RunSindy("train --resume " + Quote(dir / "missing"), dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "config.json"));
+  r = RunSindy("train", dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "--env is required"));
+}
+
+BOOST_AUTO_TEST_SUITE_END()

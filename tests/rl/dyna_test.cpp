@@ -1,0 +1,310 @@
+// Tests of rl/dyna.hpp: the learned-model env against the true env, the data region and the
+// rollout cut-off, the validation gate, checkpoint/resume, and (integration) Dyna-SINDy on
+// Pendulum beating the random policy on the real env.
+#include "rl/dyna.hpp"
+
+#include <boost/test/unit_test.hpp>
+#include <cmath>
+#include <map>
+#include <sstream>
+
+#include "test_util.hpp"
+
+namespace {
+
+// The exact discrete model of an env, from its TrueModel terms, optionally with one coefficient
+// scaled (a wrong model).
+sysid::SparseModel TrueSparseModel(const envs::Task& task, const std::string& wrong_term = "",
+                                   double factor = 1.0) {
+  const envs::EnvSpec& spec = task.spec();
+  std::vector<std::string> terms;
+  std::map<std::string, int> index;
+  for (const envs::TrueTerm& t : task.TrueModel()) {
+    if (!index.count(t.term)) {
+      index[t.term] = static_cast<int>(terms.size());
+      terms.push_back(t.term);
+    }
+  }
+  Eigen::MatrixXd xi = Eigen::MatrixXd::Zero(static_cast<long>(terms.size()), spec.state_dim());
+  for (const envs::TrueTerm& t : task.TrueModel()) {
+    const int column = static_cast<int>(
+        std::find(spec.state_names.begin(), spec.state_names.end(), t.state) -
+        spec.state_names.begin());
+    xi(index[t.term], column) = t.coefficient * (t.term == wrong_term ? factor : 1.0);
+  }
+  return sysid::SparseModel(sysid::TimeKind::kDiscrete, spec.dt, spec.state_names,
+                            {spec.control_name}, sysid::Library::FromStrings(terms), xi);
+}
+
+rl::ModelRegion Unbounded(int n) {
+  rl::ModelRegion region;
+  region.low = Eigen::VectorXd::Constant(n, -1e300);
+  region.high = Eigen::VectorXd::Constant(n, 1e300);
+  return region;
+}
+
+// A fast configuration for tests: small networks, short evaluations.
+rl::TrainOptions SmallOptions(const envs::EnvSpec& spec) {
+  rl::TrainOptions options;
+  options.sac.hidden = {64, 64};
+  options.sac.batch_size = 128;
+  options.dyna = rl::PaperDynaOptions(spec);
+  options.total_steps = 3000;
+  options.learning_starts = 200;
+  options.eval_interval = 1000;
+  options.eval_episodes = 5;
+  return options;
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(dyna)
+
+// With the exact model, a model step is the env's step away from the speed clip (the same
+// arithmetic up to summation order: 1e-12), with the same reward and observation.
+BOOST_AUTO_TEST_CASE(model_env_with_the_true_model_reproduces_the_env) {
+  auto env = envs::MakeEnv("pendulum");
+  const sysid::SparseModel model = TrueSparseModel(env->task());
+  rl::LearnedModelEnv model_env(env->task(), model, Unbounded(2));
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> uniform(-2.0, 2.0);
+  env->Reset(std::uint64_t{5});
+  model_env.ResetToState(env->state());
+  Eigen::VectorXd obs_env(3), obs_model(3), action(1);
+  for (int k = 0; k < 50; ++k) {
+    action[0] = uniform(rng);
+    const envs::StepResult truth = env->Step(action, obs_env);
+    double reward = 0.0;
+    bool terminated = true;
+    BOOST_REQUIRE(model_env.Step(action, reward, terminated) == rl::ModelStepStatus::kOk);
+    if (std::abs(env->state()[1]) >= 8.0) break;  // the clip is outside the fitted model
+    BOOST_TEST((model_env.state() - env->state()).cwiseAbs().maxCoeff() < 1e-9);
+    BOOST_TEST(std::abs(reward - truth.reward) < 1e-9);
+    BOOST_TEST(terminated == truth.terminated);
+    model_env.Observe(obs_model);
+    BOOST_TEST((obs_model - obs_env).cwiseAbs().maxCoeff() < 1e-6);  // float32 observations
+  }
+}
+
+BOOST_AUTO_TEST_CASE(data_region_is_the_data_and_reset_box_widened_by_the_margin) {
+  const envs::Task& task = envs::GetTask("pendulum");
+  Eigen::MatrixXd states(3, 2);
+  states << 0.0, -2.0, 4.0, 0.5, 1.0, 3.0;  // theta in [0, 4], theta_dot in [-2, 3]
+  const rl::ModelRegion region = rl::DataRegion(states, task, 0.5);
+  // The reset box theta ~ U(−π, π), theta_dot ~ U(−1, 1) lies inside the data's theta_dot range
+  // but extends theta to about [−π, 4]: 1000 draws come within ~0.02 of −π.
+  BOOST_TEST(std::abs(region.low[0] - (-M_PI - 0.5 * (4.0 + M_PI))) < 0.05);
+  BOOST_TEST(region.high[0] - (4.0 + 0.5 * (4.0 + M_PI)) < 0.05);
+  BOOST_TEST(region.low[1] == -2.0 - 0.5 * 5.0);
+  BOOST_TEST(region.high[1] == 3.0 + 0.5 * 5.0);
+  BOOST_TEST(region.Contains(Eigen::Vector2d(0.0, 5.4)));
+  BOOST_TEST(!region.Contains(Eigen::Vector2d(0.0, 5.6)));
+  BOOST_CHECK_EXCEPTION(rl::DataRegion(states, task, -1.0), std::invalid_argument,
+                        test_util::MessageContains("margin"));
+}
+
+// A model whose gravity term is 20 times too large spins the pendulum up: the rollout is cut at
+// the first state outside the region and the state is left at the last trusted one.
+BOOST_AUTO_TEST_CASE(rollout_is_cut_when_the_state_leaves_the_data_region) {
+  const envs::Task& task = envs::GetTask("pendulum");
+  const sysid::SparseModel wrong = TrueSparseModel(task, "sin(theta)", 20.0);
+  rl::ModelRegion region;
+  region.low = Eigen::Vector2d(-4.0, -3.0);
+  region.high = Eigen::Vector2d(4.0, 3.0);
+  rl::LearnedModelEnv model_env(task, wrong, region);
+  model_env.ResetToState(Eigen::Vector2d(0.5, 0.0));
+  double reward = 0.0;
+  bool terminated = false;
+  rl::ModelStepStatus status = rl::ModelStepStatus::kOk;
+  int steps = 0;
+  for (; steps < 200 && status == rl::ModelStepStatus::kOk; ++steps) {
+    const Eigen::VectorXd before = model_env.state();
+    status = model_env.Step(Eigen::VectorXd::Zero(1), reward, terminated);
+    if (status != rl::ModelStepStatus::kOk) {
+      BOOST_TEST((model_env.state() - before).norm() == 0.0);
+    }
+    BOOST_TEST(region.Contains(model_env.state()));
+  }
+  BOOST_TEST(status == rl::ModelStepStatus::kLeftRegion);
+  BOOST_TEST(steps < 50);  // 15·20 rad/s² from 0.5 rad leaves |θ̇| < 3 within a few steps
+
+  // A model that multiplies theta_dot by 10 each step blows up: non-finite or beyond 1e6.
+  Eigen::MatrixXd xi = Eigen::MatrixXd::Zero(2, 2);
+  xi(0, 0) = 1.0;
+  xi(1, 1) = 10.0;
+  const sysid::SparseModel exploding(sysid::TimeKind::kDiscrete, 0.05, {"theta", "theta_dot"},
+                                     {"torque"}, sysid::Library::FromStrings({"theta", "theta_dot"}),
+                                     xi);
+  // Pendulum clips theta_dot at ±8, so the explosion must be in theta: use theta' = 10 theta.
+  xi.setZero();
+  xi(0, 0) = 10.0;
+  xi(1, 1) = 1.0;
+  const sysid::SparseModel exploding_theta(sysid::TimeKind::kDiscrete, 0.05,
+                                           {"theta", "theta_dot"}, {"torque"},
+                                           sysid::Library::FromStrings({"theta", "theta_dot"}), xi);
+  rl::LearnedModelEnv blow_up(task, exploding_theta, Unbounded(2));
+  blow_up.ResetToState(Eigen::Vector2d(1.0, 0.0));
+  status = rl::ModelStepStatus::kOk;
+  for (steps = 0; steps < 20 && status == rl::ModelStepStatus::kOk; ++steps) {
+    status = blow_up.Step(Eigen::VectorXd::Zero(1), reward, terminated);
+  }
+  BOOST_TEST(status == rl::ModelStepStatus::kNonFinite);
+  BOOST_TEST(steps == 7);  // 10⁷ > 1e6 at the 7th step
+  (void)exploding;
+}
+
+// The free-run gate accepts the exact model and refuses one with the wrong gravity, naming the fit.
+BOOST_AUTO_TEST_CASE(free_run_gate_refuses_a_wrong_model) {
+  auto env = envs::MakeEnv("pendulum");
+  const envs::Task& task = env->task();
+  sysid::Trajectory data;
+  data.state_names = task.spec().state_names;
+  data.control_names = {task.spec().control_name};
+  sysid::Episode episode;
+  const int n = 40;
+  episode.t.resize(n + 1);
+  episode.x.resize(n + 1, 2);
+  episode.u.resize(n + 1, 1);
+  env->Reset(std::uint64_t{2});
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<double> uniform(-2.0, 2.0);
+  for (int k = 0; k <= n; ++k) {
+    episode.t[k] = 0.05 * k;
+    episode.x.row(k) = env->state().transpose();
+    const Eigen::VectorXd action = Eigen::VectorXd::Constant(1, uniform(rng));
+    episode.u(k, 0) = task.Control(action)[0];
+    if (k < n) env->Step(action);
+  }
+  data.episodes.push_back(episode);
+  const rl::ModelGate gate = rl::FreeRunGate(task, 90.0);
+  const rl::GateDecision good = gate(TrueSparseModel(task), data);
+  BOOST_TEST(good.accepted, good.reason);
+  const rl::GateDecision bad = gate(TrueSparseModel(task, "sin(theta)", -1.0), data);
+  BOOST_TEST(!bad.accepted);
+  BOOST_TEST(bad.reason.find("rejected") != std::string::npos, bad.reason);
+  BOOST_TEST(bad.reason.find("free-run fit") != std::string::npos, bad.reason);
+}
+
+// A gate that refuses stops the run before any model step, with the reason in the report; forcing
+// trains anyway and says so.
+BOOST_AUTO_TEST_CASE(trainer_refuses_an_unvalidated_model_unless_forced) {
+  const rl::ModelGate refuse = [](const sysid::SparseModel&, const sysid::Trajectory&) {
+    return rl::GateDecision{false, "test gate: refused"};
+  };
+  auto env = envs::MakeEnv("pendulum");
+  rl::TrainOptions options = SmallOptions(env->spec());
+  options.total_steps = 300;
+  rl::Trainer refused(envs::MakeEnv("pendulum"), options, 1, refuse);
+  BOOST_TEST(refused.Run() == rl::TrainStatus::kModelRejected);
+  BOOST_TEST(refused.model_steps() == 0);
+  BOOST_TEST(refused.real_steps() == 20);  // only the exploration rollout
+  BOOST_TEST(refused.gate_report().find("test gate: refused") != std::string::npos);
+  BOOST_TEST(refused.gate_report().find("nothing was trained") != std::string::npos);
+
+  options.dyna.force_unvalidated = true;
+  rl::Trainer forced(envs::MakeEnv("pendulum"), options, 1, refuse);
+  BOOST_TEST(forced.Run() == rl::TrainStatus::kFinished);
+  BOOST_TEST(forced.model_forced());
+  BOOST_TEST(forced.model_steps() == 300);
+  BOOST_TEST(forced.gate_report().find("NOT validated") != std::string::npos);
+}
+
+// Stopping at an episode boundary, checkpointing and resuming in a fresh Trainer gives exactly the
+// curve of the uninterrupted run (wall times aside).
+BOOST_AUTO_TEST_CASE(resume_from_a_checkpoint_matches_the_uninterrupted_run) {
+  auto env = envs::MakeEnv("pendulum");
+  rl::TrainOptions options = SmallOptions(env->spec());
+  options.total_steps = 1200;
+  options.learning_starts = 100;
+  options.eval_interval = 400;
+  options.eval_episodes = 2;
+  options.sac.hidden = {16, 16};
+  options.sac.batch_size = 32;
+  options.dyna.model_episodes_per_real = 2;  // real rollouts too
+  rl::Trainer whole(envs::MakeEnv("pendulum"), options, 7);
+  BOOST_REQUIRE(whole.Run() == rl::TrainStatus::kFinished);
+
+  std::atomic<bool> stop{false};
+  int episodes = 0;
+  rl::Trainer first(envs::MakeEnv("pendulum"), options, 7);
+  const auto status = first.Run(&stop, [&](const rl::Progress&) {
+    if (++episodes == 3) stop = true;
+  });
+  BOOST_REQUIRE(status == rl::TrainStatus::kStopped);
+  std::stringstream checkpoint;
+  first.Write(checkpoint);
+  rl::Trainer second(envs::MakeEnv("pendulum"), options, 7);
+  second.Read(checkpoint);
+  BOOST_REQUIRE(second.Run() == rl::TrainStatus::kFinished);
+
+  BOOST_TEST(second.real_steps() == whole.real_steps());
+  BOOST_TEST(second.model_steps() == whole.model_steps());
+  BOOST_REQUIRE(second.curve().size() == whole.curve().size());
+  for (std::size_t i = 0; i < whole.curve().size(); ++i) {
+    BOOST_TEST(second.curve()[i].real_steps == whole.curve()[i].real_steps);
+    BOOST_TEST(second.curve()[i].return_mean == whole.curve()[i].return_mean);
+    BOOST_TEST(second.curve()[i].return_std == whole.curve()[i].return_std);
+  }
+  BOOST_TEST(whole.real_steps() > 20);  // the periodic real rollouts happened
+
+  std::stringstream foreign;
+  first.Write(foreign);
+  rl::Trainer other_seed(envs::MakeEnv("pendulum"), options, 8);
+  BOOST_CHECK_EXCEPTION(other_seed.Read(foreign), std::runtime_error,
+                        test_util::MessageContains("another seed"));
+}
+
+// Integration: 20 real steps of SINDy data, then 10⁴ steps of SAC (64 × 64) on the learned model
+// only. On the real env the deterministic policy must clearly beat uniformly random actions on the
+// same start states: random play scores about −1200 per episode (the spread over 10 episodes is
+// ~300), a swing-up policy above −400 (seeds 1 to 6 gave −100 to −200 when this was written); the
+// test asks for the trained mean to be 600 better than the random mean.
+BOOST_AUTO_TEST_CASE(dyna_sindy_on_pendulum_beats_the_random_policy) {
+  auto env = envs::MakeEnv("pendulum");
+  rl::TrainOptions options = SmallOptions(env->spec());
+  options.total_steps = 10000;
+  options.learning_starts = 500;
+  options.eval_interval = 10000;
+  options.eval_episodes = 10;
+  const std::uint64_t seed = 1;
+  rl::Trainer trainer(envs::MakeEnv("pendulum"), options, seed);
+  const rl::TrainStatus status = trainer.Run();
+  BOOST_TEST_MESSAGE(trainer.gate_report());
+  BOOST_REQUIRE(status == rl::TrainStatus::kFinished);
+  BOOST_TEST(trainer.real_steps() == 20);
+  BOOST_TEST(trainer.model_steps() == 10000);
+  BOOST_TEST(!trainer.model_forced());
+
+  // The random policy on the evaluation start states.
+  auto eval_env = envs::MakeEnv("pendulum");
+  std::mt19937_64 rng(99);
+  std::uniform_real_distribution<double> uniform(-2.0, 2.0);
+  double random_total = 0.0;
+  const std::uint64_t base = 1'000'000'007ULL + 1000ULL * seed;
+  for (int k = 0; k < 10; ++k) {
+    eval_env->Reset(base + k);
+    envs::StepResult step;
+    do {
+      step = eval_env->Step(Eigen::VectorXd::Constant(1, uniform(rng)));
+      random_total += step.reward;
+    } while (!step.truncated);
+  }
+  const double random_mean = random_total / 10;
+  const double trained = trainer.curve().back().return_mean;
+  BOOST_TEST_MESSAGE("random " << random_mean << ", trained " << trained << ", cut episodes "
+                               << trainer.cut_episodes() << " of " << trainer.model_episodes());
+  BOOST_TEST(trained > random_mean + 600.0, "trained " << trained << " random " << random_mean);
+}
+
+BOOST_AUTO_TEST_CASE(rejects_bad_options) {
+  rl::TrainOptions options;
+  options.dyna.exploration_steps = 1;
+  BOOST_CHECK_EXCEPTION(options.Validate(), std::invalid_argument,
+                        test_util::MessageContains("DynaOptions::exploration_steps"));
+  options = {};
+  options.eval_episodes = 0;
+  BOOST_CHECK_EXCEPTION(options.Validate(), std::invalid_argument,
+                        test_util::MessageContains("TrainOptions::eval_episodes"));
+}
+
+BOOST_AUTO_TEST_SUITE_END()
