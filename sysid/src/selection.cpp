@@ -20,8 +20,8 @@ namespace {
 // Least squares of y on the columns `support` of the unit-norm library. Returns false when the
 // columns are numerically dependent. `solution` gets the coefficients of the unit-norm columns.
 bool SolveSupport(const Eigen::MatrixXd& unit_theta, const Eigen::VectorXd& y,
-                  const std::vector<int>& support, double rank_tolerance,
-                  Eigen::VectorXd& solution, double& rss) {
+                  const std::vector<int>& support, double rank_tolerance, Eigen::VectorXd& solution,
+                  double& rss) {
   const int k = static_cast<int>(support.size());
   if (k == 0) {
     solution.resize(0);

@@ -33,7 +33,7 @@ BOOST_AUTO_TEST_CASE(recovers_the_sparse_support_from_exact_data) {
   Eigen::MatrixXd xi = Eigen::MatrixXd::Zero(6, 2);
   xi(3, 0) = 0.75;  // y0 = 0.75 sin(x) + 0.15 y
   xi(4, 0) = 0.15;
-  xi(0, 1) = 1.0;   // y1 = 1 − 0.5 x·y
+  xi(0, 1) = 1.0;  // y1 = 1 − 0.5 x·y
   xi(5, 1) = -0.5;
   sysid::SubsetSelectionOptions options;
   options.max_terms = 3;

@@ -35,11 +35,11 @@ struct SubsetSelectionOptions {
 };
 
 struct SubsetSelectionResult {
-  Eigen::MatrixXd coefficients;         // Ξ: F × n
-  Eigen::VectorXd criterion;            // the BIC of the chosen support, per target
+  Eigen::MatrixXd coefficients;             // Ξ: F × n
+  Eigen::VectorXd criterion;                // the BIC of the chosen support, per target
   Eigen::VectorXd residual_sum_of_squares;  // RSS of the final coefficients, per target
-  long supports_evaluated = 0;          // over all targets
-  long supports_skipped = 0;            // rank-deficient supports, over all targets
+  long supports_evaluated = 0;              // over all targets
+  long supports_skipped = 0;                // rank-deficient supports, over all targets
 };
 
 /// Θ is N × F, y is N × n. Throws std::invalid_argument for invalid options, mismatched rows,

@@ -64,8 +64,8 @@ struct CoefficientRow {
 /// start sample, divided by the state's range (max − min over the test rollouts).
 struct PredictionSummary {
   std::vector<std::string> state_names;
-  Eigen::VectorXd state_range;             // n, units of the states
-  Eigen::VectorXd one_step_error;          // n, fraction of range
+  Eigen::VectorXd state_range;     // n, units of the states
+  Eigen::VectorXd one_step_error;  // n, fraction of range
   /// multi_step_error(h − 1, i): state i, h steps ahead from a measured state, with the measured
   /// controls and the env's state limits applied to every predicted state. H × n.
   Eigen::MatrixXd multi_step_error;
@@ -73,21 +73,28 @@ struct PredictionSummary {
   /// does up to the longest horizon evaluated (multi_step_error.rows()).
   std::optional<int> valid_horizon;
   int test_rollouts = 0;
-  long test_transitions = 0;
+  long test_transitions = 0;  // scored transitions
+  /// Transitions not scored: each test rollout is cut at its first state on a clip or wall,
+  /// where the model is not valid (and MuJoCo's soft joint limits are only approximated).
+  long transitions_at_limits = 0;
 };
 
 /// The part of state space a fit saw.
 struct Coverage {
-  Eigen::VectorXd low, high;       // n: the range of each state in the fitting samples
+  Eigen::VectorXd low, high;  // n: the range of each state in the fitting samples
   double control_low = 0.0, control_high = 0.0;
-  long samples = 0;                // transitions used by the fit
-  long excluded = 0;               // transitions dropped because they reached a clip or wall
+  long samples = 0;   // transitions used by the fit
+  long excluded = 0;  // transitions dropped because they reached a clip or wall
+  /// Steps of the fitting rollout after the env terminated, stepped with the true dynamics
+  /// (Gymnasium lets a loop step on after `terminated`; the paper's R = 30 CartPole rollout
+  /// outlives the pole's fall under alternating pushes).
+  int after_termination = 0;
 };
 
 /// A model checked against the truth and against fresh rollouts.
 struct ModelCheck {
-  int num_parameters = 0;          // P: library size × number of states
-  int num_nonzero = 0;             // P'
+  int num_parameters = 0;                    // P: library size × number of states
+  int num_nonzero = 0;                       // P'
   std::vector<CoefficientRow> coefficients;  // true or recovered non-zero terms
   std::optional<double> max_coefficient_error;
   int terms_found = 0, terms_spurious = 0, terms_missed = 0;  // support against the truth
@@ -97,27 +104,30 @@ struct ModelCheck {
 
 /// One way of fitting the rollout.
 struct RecipeResult {
-  std::string name;         // "paper" (the literal recipe) or "best-subset"
-  std::string description;  // what it does, in words
+  std::string name;             // "paper" (the literal recipe) or "best-subset"
+  std::string description;      // what it does, in words
   bool rank_deficient = false;  // the library is rank-deficient on the data
   int rank = 0;                 // numerical rank of the library on the data
   std::vector<std::string> warnings;
+  std::string exploration;  // the policy of its fitting rollout
+  Coverage coverage;        // what its fitting rollout covered
   std::optional<sysid::SparseModel> model;
   ModelCheck check;
 };
 
 struct EnvValidation {
   std::string env_id;
-  std::string library_spec;       // "paper:pendulum", ...
-  std::string policy;             // the exploration policy of the fitting rollout
-  int rollout_steps = 0;          // R
-  int paper_parameters = 0;       // Table 1's P and P'
+  std::string library_spec;  // "paper:pendulum", ...
+  std::string policy;        // the exploration policy of the fitting rollout
+  int rollout_steps = 0;     // R
+  int paper_parameters = 0;  // Table 1's P and P'
   int paper_nonzero = 0;
-  int min_horizon = 0;            // the prediction gate used (approximate envs)
-  Coverage coverage;
-  /// The literal recipe (STLSQ, threshold 0.0009, ridge 0.05, the paper's library and R) and the
-  /// recipe the gate judges (best-subset selection for the exactly representable envs, the
-  /// literal recipe for the approximate ones).
+  int min_horizon = 0;  // the prediction gate used (approximate envs)
+  /// The literal recipe (STLSQ, threshold 0.0009, ridge 0.05, the paper's library, exploration
+  /// and R, on every smooth transition, stepping on after a termination as a Gymnasium loop can)
+  /// and the recipe the gate judges: best-subset selection (sysid/selection.hpp) on the same
+  /// rollout; for the cart-pole envs, whose open-loop pushes end the episode before R steps, on an
+  /// R-step rollout of the "balance" exploration (noisy PD pushes toward the pole's lean) instead.
   RecipeResult paper;
   RecipeResult gated;
   bool passed() const { return gated.check.gate.passed; }
@@ -137,5 +147,35 @@ EnvValidation ValidateEnv(std::string_view env, const ValidationOptions& options
 /// std::invalid_argument for a model whose names do not match the env, or a continuous model.
 ModelCheck CheckModel(const sysid::SparseModel& model, std::string_view env,
                       const ValidationOptions& options = {});
+
+}  // namespace validation
+
+namespace validation {
+
+/// One row of the noise-robustness table: a system, a fitting recipe and derivative method, and a
+/// measurement-noise level, with the coefficient errors and the support recovered.
+struct NoiseRow {
+  std::string system;      // "Pendulum-v1 (discrete, R = 20)", "Lorenz (continuous)", ...
+  std::string recipe;      // "paper" (STLSQ) or "best-subset"
+  std::string derivative;  // "none" for discrete fits; else sysid::ToString(DerivativeOptions)
+  double noise = 0.0;      // σ as a fraction of each state's standard deviation
+  /// max |Ξ − Ξ*| over every entry, and the relative Frobenius norm ‖Ξ − Ξ*‖_F / ‖Ξ*‖_F.
+  double max_error = 0.0;
+  double relative_error = 0.0;
+  int found = 0, spurious = 0, missed = 0;  // against the true support
+  bool failed = false;  // the fit threw (e.g. too few samples); the message is in `note`
+  std::string note;
+};
+
+/// The noise-robustness study for the README: Gaussian measurement noise of σ = level · std(x_i)
+/// (levels 0, 0.001, 0.01, 0.05) added to every measured state, then
+///  - Pendulum-v1, discrete, the paper's library: the R = 20 rollout of ValidateEnv and a
+///    200-step one; recipes paper and best-subset (threshold 0.0009). Clipped transitions are
+///    dropped using the noise-free state (where the clip acts).
+///  - Lorenz (σ = 10, ρ = 28, β = 8/3, x0 = (−8, 7, 27)), continuous, poly:2, 0 ≤ t ≤ 10 sampled
+///    every 0.002 (RK4, step 2.5e-4); derivative methods fd2, fd4, savgol:9:3, savgol:25:3;
+///    recipes paper (STLSQ threshold 0.1, ridge 0.05) and best-subset (threshold 0.1).
+/// Every noise draw comes from `seed`. Takes a few seconds.
+std::vector<NoiseRow> NoiseRobustness(std::uint64_t seed = 0);
 
 }  // namespace validation

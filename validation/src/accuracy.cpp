@@ -1,0 +1,763 @@
+#include "validation/accuracy.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+
+#include "envs/env.hpp"
+#include "integrators/ode.hpp"
+#include "integrators/rk4.hpp"
+#include "sysid/fit.hpp"
+#include "sysid/library.hpp"
+#include "sysid/selection.hpp"
+#include "sysid/trajectory.hpp"
+
+namespace validation {
+namespace {
+
+// The paper's protocol per env (Section 4, Table 1).
+struct Protocol {
+  const char* library;
+  const char* policy;  // the exploration of the fitting rollout
+  int steps;           // R
+  int paper_parameters;
+  int paper_nonzero;
+};
+
+Protocol ProtocolFor(const std::string& id) {
+  // CartPole: "force in opposite directions at alternating time steps, with occasional random
+  // actions"; InvertedPendulum "used the same policy". Pendulum and MountainCar: the paper's
+  // "random or pseudo-random policy"; R = 20 and R = 100 (Section 4; Table 1 lists 50 for
+  // MountainCar, the text 100: both are in the paper's range, we take the longer).
+  if (id == "CartPole-v1") return {"paper:cartpole", "alternating", 30, 100, 70};
+  if (id == "Pendulum-v1") return {"paper:pendulum", "random", 20, 64, 10};
+  if (id == "MountainCarContinuous-v0") return {"paper:mountaincar", "random", 100, 81, 7};
+  return {"paper:cartpole", "alternating", 30, 100, 50};  // InvertedPendulum-v4
+}
+
+// The exploration policies (the same definitions as `sindy record --policy`).
+class Explorer {
+ public:
+  Explorer(std::string kind, const envs::ActionSpace& space, std::uint64_t seed)
+      : kind_(std::move(kind)), space_(space) {
+    std::seed_seq sequence{static_cast<std::uint32_t>(seed), static_cast<std::uint32_t>(seed >> 32),
+                           0x76616cu};
+    rng_.seed(sequence);
+  }
+  // `theta` and `theta_dot` index the pole angle and rate in the state (balance only; -1 if none).
+  void set_pole(int theta, int theta_dot) {
+    theta_ = theta;
+    theta_dot_ = theta_dot;
+  }
+
+  void Act(int k, const Eigen::VectorXd& state, Eigen::Ref<Eigen::VectorXd> action) {
+    const bool discrete = space_.type == envs::ActionType::kDiscrete;
+    if (kind_ == "balance") {
+      // Noisy proportional-derivative pushes toward the pole's lean: a pseudo-random policy that
+      // keeps a cart-pole inside its termination region for longer than open-loop pushes, while
+      // the noise (half the action range) keeps every action level excited.
+      std::uniform_real_distribution<double> noise(-0.5, 0.5);
+      const double lean = state[theta_] + 0.2 * state[theta_dot_];
+      if (discrete) {
+        action[0] = lean + 0.05 * noise(rng_) > 0.0 ? space_.num_choices - 1 : 0;
+      } else {
+        for (int i = 0; i < space_.dim(); ++i) {
+          const double bound = space_.high[i];
+          const double value = bound * (lean / 0.1 + noise(rng_));
+          action[i] = envs::RoundToFloat32(std::clamp(value, space_.low[i], space_.high[i]));
+        }
+      }
+      return;
+    }
+    if (kind_ == "random" ||
+        (kind_ == "alternating" && std::uniform_real_distribution<double>(0, 1)(rng_) < 0.1)) {
+      Random(action);
+    } else if (kind_ == "alternating") {
+      if (discrete) {
+        action[0] = k % 2 == 0 ? space_.num_choices - 1 : 0;
+      } else {
+        for (int i = 0; i < space_.dim(); ++i) {
+          action[i] = k % 2 == 0 ? space_.high[i] : space_.low[i];
+        }
+      }
+    } else {  // sine, period 50 steps, full amplitude
+      const double phase = std::sin(2.0 * 3.141592653589793 * k / 50.0);
+      if (discrete) {
+        action[0] = phase >= 0.0 ? space_.num_choices - 1 : 0;
+      } else {
+        for (int i = 0; i < space_.dim(); ++i) {
+          action[i] =
+              envs::RoundToFloat32(std::min(std::abs(space_.low[i]), space_.high[i]) * phase);
+        }
+      }
+    }
+  }
+
+ private:
+  void Random(Eigen::Ref<Eigen::VectorXd> action) {
+    if (space_.type == envs::ActionType::kDiscrete) {
+      action[0] = std::uniform_int_distribution<int>(0, space_.num_choices - 1)(rng_);
+      return;
+    }
+    for (int i = 0; i < space_.dim(); ++i) {
+      const double unit = static_cast<double>(rng_() >> 11) * 0x1.0p-53;
+      action[i] = envs::RoundToFloat32(space_.low[i] + (space_.high[i] - space_.low[i]) * unit);
+    }
+  }
+  std::string kind_;
+  envs::ActionSpace space_;
+  int theta_ = -1;
+  int theta_dot_ = -1;
+  std::mt19937_64 rng_;
+};
+
+// One real rollout: states x (L+1 × n) and nominal controls u (L × 1).
+struct Rollout {
+  Eigen::MatrixXd x;
+  Eigen::MatrixXd u;
+  int length() const { return static_cast<int>(u.rows()); }
+};
+
+// With `continue_past_termination` the rollout goes on after a termination through the env's true
+// dynamics (Env::TrueStep), as a Gymnasium loop that ignores `terminated` does (Gymnasium warns and
+// keeps stepping); `after_termination` counts those steps.
+Rollout RunRollout(envs::Env& env, const std::string& policy, std::uint64_t seed, int steps,
+                   bool continue_past_termination = false, int* after_termination = nullptr) {
+  const envs::Task& task = env.task();
+  const int n = env.spec().state_dim();
+  env.set_max_episode_steps(std::max(steps, 1));
+  env.Reset(seed);
+  Explorer explorer(policy, env.spec().action_space, seed);
+  const std::vector<std::string>& names = env.spec().state_names;
+  const auto index = [&](const char* name) {
+    return static_cast<int>(std::find(names.begin(), names.end(), name) - names.begin());
+  };
+  if (policy == "balance") explorer.set_pole(index("theta"), index("theta_dot"));
+  std::vector<Eigen::VectorXd> states{env.state()};
+  std::vector<double> controls;
+  Eigen::VectorXd action(env.spec().action_dim());
+  Eigen::VectorXd control(1);
+  bool terminated = false;
+  Eigen::VectorXd next(n);
+  for (int k = 0; k < steps; ++k) {
+    explorer.Act(k, states.back(), action);
+    task.ActionToControl(action, control);
+    if (terminated) {
+      const envs::StepResult result = env.TrueStep(states.back(), action, next);
+      if (result.status == envs::StepStatus::kDiverged || !next.allFinite()) break;
+      states.push_back(next);
+      if (after_termination) ++*after_termination;
+    } else {
+      const envs::StepResult result = env.Step(action);
+      if (result.status == envs::StepStatus::kDiverged) break;
+      states.push_back(env.state());
+      terminated = result.terminated;
+      if (terminated && !continue_past_termination) {
+        controls.push_back(control[0]);
+        break;
+      }
+    }
+    controls.push_back(control[0]);
+  }
+  Rollout rollout;
+  rollout.x.resize(static_cast<Eigen::Index>(states.size()), n);
+  for (std::size_t k = 0; k < states.size(); ++k) rollout.x.row(k) = states[k].transpose();
+  rollout.u = Eigen::Map<const Eigen::VectorXd>(controls.data(), controls.size());
+  return rollout;
+}
+
+// True when a state sits on one of the env's clips or walls (the transition into it left the
+// smooth dynamics). Float32-stored states (MountainCar) sit within float32 rounding of a bound.
+bool AtLimit(const envs::EnvSpec& spec, const Eigen::Ref<const Eigen::VectorXd>& state) {
+  for (int i = 0; i < spec.state_dim(); ++i) {
+    for (double bound : {spec.state_low[i], spec.state_high[i]}) {
+      if (std::isfinite(bound) &&
+          std::abs(state[i] - bound) <= 1e-6 * std::max(1.0, std::abs(bound))) {
+        return true;
+      }
+      if (std::isfinite(bound) && ((bound == spec.state_low[i] && state[i] < bound) ||
+                                   (bound == spec.state_high[i] && state[i] > bound))) {
+        return true;
+      }
+    }
+  }
+  return false;
+}
+
+// The fitting rollout as a trajectory, split into episodes at the transitions that reached a
+// clip or wall (those transitions are dropped).
+sysid::Trajectory FittingTrajectory(const Rollout& rollout, const envs::EnvSpec& spec,
+                                    Coverage& coverage) {
+  sysid::Trajectory trajectory;
+  trajectory.source = spec.id + " fitting rollout";
+  trajectory.state_names = spec.state_names;
+  trajectory.control_names = {spec.control_name};
+  const int n = spec.state_dim();
+  coverage.low = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
+  coverage.high = -coverage.low;
+  coverage.control_low = std::numeric_limits<double>::infinity();
+  coverage.control_high = -coverage.control_low;
+  std::vector<int> segment;  // sample indices of the current episode
+  auto flush = [&] {
+    if (segment.size() >= 2) {
+      sysid::Episode episode;
+      const Eigen::Index rows = static_cast<Eigen::Index>(segment.size());
+      episode.t.resize(rows);
+      episode.x.resize(rows, n);
+      episode.u.resize(rows, 1);
+      for (Eigen::Index r = 0; r < rows; ++r) {
+        const int k = segment[r];
+        episode.t[r] = k * spec.dt;
+        episode.x.row(r) = rollout.x.row(k);
+        episode.u(r, 0) = rollout.u(std::min(k, rollout.length() - 1), 0);
+      }
+      episode.id = static_cast<double>(trajectory.episodes.size());
+      trajectory.episodes.push_back(std::move(episode));
+    }
+    segment.clear();
+  };
+  for (int k = 0; k < rollout.length(); ++k) {
+    if (AtLimit(spec, rollout.x.row(k + 1).transpose())) {
+      ++coverage.excluded;
+      flush();
+      continue;
+    }
+    if (segment.empty()) segment.push_back(k);
+    segment.push_back(k + 1);
+    ++coverage.samples;
+    for (int i = 0; i < n; ++i) {
+      coverage.low[i] = std::min(coverage.low[i], rollout.x(k, i));
+      coverage.high[i] = std::max(coverage.high[i], rollout.x(k, i));
+    }
+    coverage.control_low = std::min(coverage.control_low, rollout.u(k, 0));
+    coverage.control_high = std::max(coverage.control_high, rollout.u(k, 0));
+  }
+  flush();
+  return trajectory;
+}
+
+// The test rollouts: other seeds and policies than the fit's.
+std::vector<Rollout> TestRollouts(envs::Env& env, const ValidationOptions& options, long* cut) {
+  const int steps =
+      options.max_test_steps > 0 ? options.max_test_steps : env.spec().max_episode_steps;
+  std::vector<Rollout> rollouts;
+  std::uint64_t seed = options.seed + 1000;
+  std::vector<std::string> policies = {"random", "alternating", "sine"};
+  if (env.task().TrueModel().empty()) policies.push_back("balance");
+  for (const std::string& policy : policies) {
+    for (int i = 0; i < options.test_rollouts_per_policy; ++i) {
+      Rollout rollout = RunRollout(env, policy, seed++, steps);
+      // Scored up to the first state on a clip or wall: the model is valid away from them (the
+      // env's ApplyStateLimits only approximates InvertedPendulum's soft joint limits).
+      int end = 0;
+      while (end < rollout.length() && !AtLimit(env.spec(), rollout.x.row(end + 1).transpose()))
+        ++end;
+      *cut += rollout.length() - end;
+      rollout.x.conservativeResize(end + 1, Eigen::NoChange);
+      rollout.u.conservativeResize(end, Eigen::NoChange);
+      if (rollout.length() >= 1) rollouts.push_back(std::move(rollout));
+    }
+  }
+  return rollouts;
+}
+
+// One-step and multi-step errors of a discrete model on the test rollouts. Every start sample
+// (stride chosen so that at most 40 starts per rollout) is iterated to the end of its rollout.
+PredictionSummary Predict(const sysid::SparseModel& model, const envs::Task& task,
+                          const std::vector<Rollout>& rollouts, double horizon_error) {
+  const int n = model.state_dim();
+  PredictionSummary summary;
+  summary.state_names = model.state_names();
+  summary.test_rollouts = static_cast<int>(rollouts.size());
+  Eigen::VectorXd low = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
+  Eigen::VectorXd high = -low;
+  int longest = 0;
+  for (const Rollout& r : rollouts) {
+    low = low.cwiseMin(r.x.colwise().minCoeff().transpose());
+    high = high.cwiseMax(r.x.colwise().maxCoeff().transpose());
+    longest = std::max(longest, r.length());
+    summary.test_transitions += r.length();
+  }
+  summary.state_range = (high - low).cwiseMax(1e-12);
+  Eigen::MatrixXd sum_sq = Eigen::MatrixXd::Zero(std::max(longest, 1), n);
+  Eigen::VectorXd counts = Eigen::VectorXd::Zero(std::max(longest, 1));
+  Eigen::VectorXd one_step = Eigen::VectorXd::Zero(n);
+  long one_step_count = 0;
+  Eigen::VectorXd state(n), next(n);
+  // A diverged prediction counts as an error of 1000 ranges, and no error counts more, so that
+  // the RMS stays finite and a few runaway windows do not hide the horizon where the rest fail.
+  const double big = 1e3;
+  for (const Rollout& r : rollouts) {
+    for (int k = 0; k < r.length(); ++k) {
+      model.Evaluate(r.x.row(k).transpose().eval().data(), &r.u(k, 0), next.data());
+      task.ApplyStateLimits(next);
+      for (int i = 0; i < n; ++i) {
+        const double e =
+            next.allFinite()
+                ? std::min(big, std::abs(next[i] - r.x(k + 1, i)) / summary.state_range[i])
+                : big;
+        one_step[i] += e * e;
+      }
+      ++one_step_count;
+    }
+    const int stride = std::max(1, r.length() / 40);
+    for (int start = 0; start < r.length(); start += stride) {
+      state = r.x.row(start).transpose();
+      bool diverged = false;
+      for (int h = 1; start + h <= r.length(); ++h) {
+        if (!diverged) {
+          model.Evaluate(state.data(), &r.u(start + h - 1, 0), next.data());
+          task.ApplyStateLimits(next);
+          if (!next.allFinite() || next.cwiseAbs().maxCoeff() > 1e12) diverged = true;
+          state = next;
+        }
+        for (int i = 0; i < n; ++i) {
+          const double e =
+              diverged ? big
+                       : std::min(big, std::abs(state[i] - r.x(start + h, i)) / summary.state_range[i]);
+          sum_sq(h - 1, i) += e * e;
+        }
+        counts[h - 1] += 1.0;
+      }
+    }
+  }
+  summary.one_step_error = (one_step / std::max<long>(one_step_count, 1)).cwiseSqrt();
+  int horizons = 0;
+  while (horizons < longest && counts[horizons] > 0) ++horizons;
+  summary.multi_step_error.resize(horizons, n);
+  for (int h = 0; h < horizons; ++h) {
+    summary.multi_step_error.row(h) = (sum_sq.row(h) / counts[h]).cwiseSqrt();
+    if (!summary.valid_horizon && summary.multi_step_error.row(h).maxCoeff() > horizon_error) {
+      summary.valid_horizon = h + 1;
+    }
+  }
+  return summary;
+}
+
+// The survival horizon of an env: the median episode length of a uniformly random policy.
+int SurvivalHorizon(envs::Env& env, std::uint64_t seed) {
+  std::vector<int> lengths;
+  for (int i = 0; i < 20; ++i) {
+    lengths.push_back(
+        RunRollout(env, "random", seed + 5000 + i, env.spec().max_episode_steps).length());
+  }
+  std::sort(lengths.begin(), lengths.end());
+  return (lengths[9] + lengths[10]) / 2;
+}
+
+std::string Describe(double value) {
+  std::ostringstream out;
+  out.precision(6);
+  out << value;
+  return out.str();
+}
+
+ModelCheck CheckAgainst(const sysid::SparseModel& model, const envs::Task& task,
+                        const std::vector<Rollout>& tests, const ValidationOptions& options,
+                        int min_horizon) {
+  const envs::EnvSpec& spec = task.spec();
+  ModelCheck check;
+  const sysid::Library& library = model.library();
+  check.num_parameters = library.size() * model.state_dim();
+  check.num_nonzero = model.num_nonzero();
+  const std::vector<envs::TrueTerm> truth = task.TrueModel();
+  const std::vector<std::string> names = library.names();
+  // The true terms first (in the env's order), then the spurious ones (library order).
+  Eigen::MatrixXd matched = Eigen::MatrixXd::Zero(library.size(), model.state_dim());
+  for (const envs::TrueTerm& term : truth) {
+    const auto state_it = std::find(spec.state_names.begin(), spec.state_names.end(), term.state);
+    const int state = static_cast<int>(state_it - spec.state_names.begin());
+    const int index = library.IndexOf(term.term);
+    const double recovered = index >= 0 ? model.coefficients()(index, state) : 0.0;
+    check.coefficients.push_back({term.state, term.term, term.coefficient, recovered});
+    if (index >= 0) matched(index, state) = 1.0;
+    if (recovered != 0.0) {
+      ++check.terms_found;
+    } else {
+      ++check.terms_missed;
+    }
+  }
+  for (int j = 0; j < model.state_dim(); ++j) {
+    for (int f = 0; f < library.size(); ++f) {
+      const double c = model.coefficients()(f, j);
+      if (c == 0.0 || matched(f, j) != 0.0) continue;
+      check.coefficients.push_back({model.state_names()[j], names[f],
+                                    truth.empty() ? std::nullopt : std::optional<double>(0.0), c});
+      if (!truth.empty()) ++check.terms_spurious;
+    }
+  }
+  if (!truth.empty()) {
+    double worst = 0.0;
+    for (const CoefficientRow& row : check.coefficients) {
+      worst = std::max(worst, std::abs(row.recovered - *row.truth));
+    }
+    check.max_coefficient_error = worst;
+  }
+  check.prediction = Predict(model, task, tests, options.horizon_error);
+
+  // The gate.
+  GateResult& gate = check.gate;
+  if (!truth.empty()) {
+    if (*check.max_coefficient_error > options.coefficient_tolerance) {
+      gate.reasons.push_back("largest coefficient error " + Describe(*check.max_coefficient_error) +
+                             " exceeds " + Describe(options.coefficient_tolerance));
+    }
+    if (check.terms_spurious > 0 || check.terms_missed > 0) {
+      gate.reasons.push_back(
+          "support differs from the truth: " + std::to_string(check.terms_spurious) +
+          " spurious, " + std::to_string(check.terms_missed) + " missed terms");
+    }
+  } else {
+    const int reached = check.prediction.valid_horizon.value_or(
+        static_cast<int>(check.prediction.multi_step_error.rows()) + 1);
+    if (reached < min_horizon) {
+      gate.reasons.push_back("the multi-step error passes " +
+                             Describe(100 * options.horizon_error) + "% of the state range after " +
+                             std::to_string(reached) + " steps; a policy needs at least " +
+                             std::to_string(min_horizon) + " (the env's survival horizon)");
+    }
+  }
+  if (!check.prediction.one_step_error.allFinite() ||
+      check.prediction.one_step_error.maxCoeff() > options.horizon_error) {
+    gate.reasons.push_back("one-step error " +
+                           Describe(check.prediction.one_step_error.maxCoeff()) +
+                           " of the state range exceeds " + Describe(options.horizon_error));
+  }
+  gate.passed = gate.reasons.empty();
+  return check;
+}
+
+void CheckNames(const sysid::SparseModel& model, const envs::EnvSpec& spec) {
+  if (model.time() != sysid::TimeKind::kDiscrete) {
+    throw std::invalid_argument(
+        "CheckModel: the model of " + spec.id +
+        " is continuous; the gate checks discrete models x[k+1] = f(x[k], u[k])");
+  }
+  if (model.state_names() != spec.state_names || model.control_names().size() != 1 ||
+      model.control_names()[0] != spec.control_name) {
+    std::string expected;
+    for (const std::string& name : spec.state_names) expected += name + ", ";
+    throw std::invalid_argument("CheckModel: the model's states and control do not match " +
+                                spec.id + ", which has the states " + expected +
+                                "and the control " + spec.control_name);
+  }
+}
+
+}  // namespace
+
+void ValidationOptions::Validate() const {
+  auto fail = [](const char* field, double value, const char* expected) {
+    std::ostringstream message;
+    message << "ValidationOptions::" << field << " = " << value << "; must be " << expected;
+    throw std::invalid_argument(message.str());
+  };
+  if (test_rollouts_per_policy < 1)
+    fail("test_rollouts_per_policy", test_rollouts_per_policy, ">= 1");
+  if (max_test_steps < 0) fail("max_test_steps", max_test_steps, ">= 0");
+  if (!(coefficient_tolerance > 0.0) || !std::isfinite(coefficient_tolerance)) {
+    fail("coefficient_tolerance", coefficient_tolerance, "> 0");
+  }
+  if (!(horizon_error > 0.0 && horizon_error < 1.0))
+    fail("horizon_error", horizon_error, "in (0, 1)");
+  if (min_horizon < 0) fail("min_horizon", min_horizon, ">= 0");
+}
+
+const std::vector<std::string>& ValidatedEnvIds() { return envs::EnvIds(); }
+
+ModelCheck CheckModel(const sysid::SparseModel& model, std::string_view env_name,
+                      const ValidationOptions& options) {
+  options.Validate();
+  std::unique_ptr<envs::Env> env = envs::MakeEnv(env_name);
+  CheckNames(model, env->spec());
+  long cut = 0;
+  const std::vector<Rollout> tests = TestRollouts(*env, options, &cut);
+  const int min_horizon =
+      options.min_horizon > 0 ? options.min_horizon : SurvivalHorizon(*env, options.seed);
+  ModelCheck check = CheckAgainst(model, env->task(), tests, options, min_horizon);
+  check.prediction.transitions_at_limits = cut;
+  return check;
+}
+
+namespace {
+
+// One recipe on one rollout: the literal STLSQ fit, or best-subset selection.
+RecipeResult RunRecipe(const std::string& name, const Rollout& rollout, const envs::Task& task,
+                       const std::vector<Rollout>& tests, const ValidationOptions& options,
+                       int min_horizon, Coverage coverage) {
+  const envs::EnvSpec& spec = task.spec();
+  const Protocol protocol = ProtocolFor(spec.id);
+  RecipeResult recipe;
+  recipe.name = name;
+  const sysid::Trajectory trajectory = FittingTrajectory(rollout, spec, coverage);
+  recipe.coverage = coverage;
+  const sysid::Library library =
+      sysid::LibraryFromSpec(protocol.library, spec.state_names, {spec.control_name});
+  sysid::FitOptions fit_options;
+  fit_options.time = sysid::TimeKind::kDiscrete;
+  fit_options.stlsq.threshold = 0.0009;
+  fit_options.stlsq.alpha = 0.05;
+  fit_options.allow_rank_deficient = true;
+  // The literal recipe's fit also gives the conditioning of the library on the data.
+  const sysid::FitResult fit = sysid::FitModel(trajectory, library, fit_options);
+  recipe.rank_deficient = fit.stlsq.status == sysid::StlsqStatus::kRankDeficient;
+  recipe.rank = fit.stlsq.conditioning.rank;
+  if (name == "paper") {
+    // STLSQ with the paper's threshold and PySINDy's ridge 0.05 on the whole library, even where
+    // it is rank-deficient on these few samples.
+    recipe.description =
+        "STLSQ, threshold 0.0009, ridge 0.05, unbiased refit, whole library (PySINDy's defaults "
+        "with the paper's threshold)";
+    recipe.warnings = fit.warnings;
+    recipe.model = fit.model;
+  } else {
+    // Best-subset selection by BIC: only full-rank least-squares problems, then the threshold.
+    const sysid::RegressionData regression = sysid::BuildRegression(trajectory, fit_options);
+    std::vector<std::string> variables = spec.state_names;
+    variables.push_back(spec.control_name);
+    const Eigen::MatrixXd theta = sysid::EvaluateLibrary(library, variables, regression.inputs);
+    sysid::SubsetSelectionOptions selection;
+    // The paper's threshold where its claim is exact coefficients (Pendulum, MountainCar, whose
+    // nominal control is the action itself). For the cart-pole envs the criterion alone decides:
+    // a raw threshold depends on the control's unit, and InvertedPendulum's force is 100 N per
+    // action unit, so 0.0009 per newton would drop the force's effect on the position
+    // (≈ 7e-5 m/N, 0.02 m at full force).
+    const bool exact = !task.TrueModel().empty();
+    selection.threshold = exact ? 0.0009 : 0.0;
+    // Refuse supports whose unit-norm columns have a pivot ratio below 1e-4 (κ ≳ 1e4): they
+    // amplify the data's relative rounding (float32 states: 6e-8) to ≳ 6e-4 relative coefficient
+    // error, beyond the 5e-5 the gate allows, and let near-duplicates win the criterion by
+    // fitting rounding (velocity and sin(velocity) for |velocity| < 0.01: MountainCar seed 7
+    // picks both at 1e-10; seeds 0-19 all pass at 1e-4).
+    selection.rank_tolerance = 1e-4;
+    // Supports of up to 5 terms of 18 (12,000 fits per state); of up to 4 of the cart-pole
+    // library's 41 terms (113,000 fits per state, well under a second).
+    selection.max_terms = exact ? 5 : 4;
+    const sysid::SubsetSelectionResult selected =
+        sysid::SelectBestSubsets(theta, regression.targets, selection);
+    recipe.description = "best-subset selection (supports of up to " +
+                         std::to_string(selection.max_terms) +
+                         " terms per state, Bayesian information criterion, least squares on "
+                         "unit-norm columns)" +
+                         (exact ? std::string(", then the threshold 0.0009") : std::string());
+    recipe.model = sysid::SparseModel(sysid::TimeKind::kDiscrete, regression.dt, spec.state_names,
+                                      {spec.control_name}, library, selected.coefficients);
+  }
+  recipe.check = CheckAgainst(*recipe.model, task, tests, options, min_horizon);
+  return recipe;
+}
+
+}  // namespace
+
+EnvValidation ValidateEnv(std::string_view env_name, const ValidationOptions& options) {
+  options.Validate();
+  std::unique_ptr<envs::Env> env = envs::MakeEnv(env_name);
+  const envs::EnvSpec& spec = env->spec();
+  const envs::Task& task = env->task();
+  const Protocol protocol = ProtocolFor(spec.id);
+  EnvValidation result;
+  result.env_id = spec.id;
+  result.library_spec = protocol.library;
+  result.policy = protocol.policy;
+  result.rollout_steps = protocol.steps;
+  result.paper_parameters = protocol.paper_parameters;
+  result.paper_nonzero = protocol.paper_nonzero;
+  result.min_horizon =
+      options.min_horizon > 0 ? options.min_horizon : SurvivalHorizon(*env, options.seed);
+  long cut = 0;
+  const std::vector<Rollout> tests = TestRollouts(*env, options, &cut);
+
+  // The paper's one real rollout (N_e = 1) of R steps, stepped on after a termination.
+  Coverage coverage;
+  const Rollout rollout =
+      RunRollout(*env, protocol.policy, options.seed, protocol.steps,
+                 /*continue_past_termination=*/true, &coverage.after_termination);
+  result.paper = RunRecipe("paper", rollout, task, tests, options, result.min_horizon, coverage);
+  result.paper.exploration = protocol.policy;
+
+  // The gated recipe: best-subset selection on the same rollout. For the approximate envs, when
+  // the paper's open-loop pushes end the episode within R steps (the pole falls in ~15 steps
+  // under them and the rest of the rollout lies outside the small-angle region the library
+  // assumes), the gated rollout uses the "balance" exploration instead: noisy PD pushes toward
+  // the pole's lean, with the same R and seed.
+  Coverage gated_coverage;
+  Rollout gated_rollout = rollout;
+  std::string gated_policy = protocol.policy;
+  if (task.TrueModel().empty() && coverage.after_termination > 0) {
+    gated_policy = "balance";
+    gated_rollout = RunRollout(*env, gated_policy, options.seed, protocol.steps, true,
+                               &gated_coverage.after_termination);
+  } else {
+    gated_coverage.after_termination = coverage.after_termination;
+  }
+  result.gated = RunRecipe("best-subset", gated_rollout, task, tests, options, result.min_horizon,
+                           gated_coverage);
+  result.gated.exploration = gated_policy;
+  result.paper.check.prediction.transitions_at_limits = cut;
+  result.gated.check.prediction.transitions_at_limits = cut;
+  return result;
+}
+
+}  // namespace validation
+
+namespace validation {
+namespace {
+
+// Adds N(0, (level·std(x_i))²) to every column of x.
+Eigen::MatrixXd AddNoise(const Eigen::MatrixXd& x, double level, std::mt19937_64& rng) {
+  Eigen::MatrixXd noisy = x;
+  if (level == 0.0) return noisy;
+  std::normal_distribution<double> normal(0.0, 1.0);
+  for (int i = 0; i < x.cols(); ++i) {
+    const double mean = x.col(i).mean();
+    const double sd = std::sqrt((x.col(i).array() - mean).square().sum() /
+                                std::max<Eigen::Index>(1, x.rows() - 1));
+    for (int k = 0; k < x.rows(); ++k) noisy(k, i) += level * sd * normal(rng);
+  }
+  return noisy;
+}
+
+void ScoreRow(const Eigen::MatrixXd& recovered, const Eigen::MatrixXd& truth, NoiseRow& row) {
+  row.max_error = (recovered - truth).cwiseAbs().maxCoeff();
+  row.relative_error = (recovered - truth).norm() / truth.norm();
+  for (int i = 0; i < truth.rows(); ++i) {
+    for (int j = 0; j < truth.cols(); ++j) {
+      const bool t = truth(i, j) != 0.0, r = recovered(i, j) != 0.0;
+      row.found += t && r;
+      row.spurious += !t && r;
+      row.missed += t && !r;
+    }
+  }
+}
+
+// Fits one trajectory by both recipes and appends their rows.
+void FitBoth(const sysid::Trajectory& data, const sysid::Library& library,
+             const sysid::FitOptions& base, double threshold, const Eigen::MatrixXd& truth,
+             NoiseRow row, std::vector<NoiseRow>& rows) {
+  for (const char* recipe : {"paper", "best-subset"}) {
+    NoiseRow out = row;
+    out.recipe = recipe;
+    try {
+      sysid::FitOptions options = base;
+      options.stlsq.threshold = threshold;
+      options.stlsq.alpha = 0.05;
+      options.allow_rank_deficient = true;
+      Eigen::MatrixXd recovered;
+      if (out.recipe == "paper") {
+        recovered = sysid::FitModel(data, library, options).model.coefficients();
+      } else {
+        const sysid::RegressionData regression = sysid::BuildRegression(data, options);
+        std::vector<std::string> variables = data.state_names;
+        variables.insert(variables.end(), data.control_names.begin(), data.control_names.end());
+        sysid::SubsetSelectionOptions selection;
+        selection.threshold = threshold;
+        selection.rank_tolerance = 1e-4;  // as in ValidateEnv
+        recovered =
+            sysid::SelectBestSubsets(sysid::EvaluateLibrary(library, variables, regression.inputs),
+                                     regression.targets, selection)
+                .coefficients;
+      }
+      ScoreRow(recovered, truth, out);
+    } catch (const std::exception& e) {
+      out.failed = true;
+      out.note = e.what();
+    }
+    rows.push_back(out);
+  }
+}
+
+}  // namespace
+
+std::vector<NoiseRow> NoiseRobustness(std::uint64_t seed) {
+  const std::vector<double> levels = {0.0, 0.001, 0.01, 0.05};
+  std::vector<NoiseRow> rows;
+  std::mt19937_64 rng(seed ^ 0x6e6f697365ULL);
+
+  // Pendulum-v1, discrete.
+  std::unique_ptr<envs::Env> env = envs::MakeEnv("Pendulum-v1");
+  const envs::EnvSpec& spec = env->spec();
+  const sysid::Library pendulum_library =
+      sysid::LibraryFromSpec("paper:pendulum", spec.state_names, {spec.control_name});
+  Eigen::MatrixXd pendulum_truth = Eigen::MatrixXd::Zero(pendulum_library.size(), 2);
+  for (const envs::TrueTerm& term : env->task().TrueModel()) {
+    pendulum_truth(pendulum_library.IndexOf(term.term), term.state == spec.state_names[0] ? 0 : 1) =
+        term.coefficient;
+  }
+  for (int steps : {20, 200}) {
+    const Rollout clean = RunRollout(*env, "random", seed, steps);
+    for (double level : levels) {
+      Rollout noisy = clean;
+      noisy.x = AddNoise(clean.x, level, rng);
+      // Clip transitions found on the clean states, then the noisy states fitted.
+      Coverage coverage;
+      sysid::Trajectory data = FittingTrajectory(clean, spec, coverage);
+      for (sysid::Episode& episode : data.episodes) {
+        for (Eigen::Index r = 0; r < episode.x.rows(); ++r) {
+          const int k = static_cast<int>(std::lround(episode.t[r] / spec.dt));
+          episode.x.row(r) = noisy.x.row(k);
+        }
+      }
+      NoiseRow row;
+      row.system = "Pendulum-v1 (discrete, R = " + std::to_string(steps) + ")";
+      row.derivative = "none";
+      row.noise = level;
+      sysid::FitOptions options;
+      options.time = sysid::TimeKind::kDiscrete;
+      FitBoth(data, pendulum_library, options, 0.0009, pendulum_truth, row, rows);
+    }
+  }
+
+  // Lorenz, continuous.
+  integrators::FunctionOde lorenz(
+      3, 0,
+      [](double, const Eigen::Ref<const Eigen::VectorXd>& x,
+         const Eigen::Ref<const Eigen::VectorXd>&, Eigen::Ref<Eigen::VectorXd> dxdt) {
+        dxdt[0] = 10.0 * (x[1] - x[0]);
+        dxdt[1] = x[0] * (28.0 - x[2]) - x[1];
+        dxdt[2] = x[0] * x[1] - 8.0 / 3.0 * x[2];
+      });
+  const int samples = 5001;
+  const Eigen::VectorXd times = Eigen::VectorXd::LinSpaced(samples, 0.0, 10.0);
+  integrators::Rk4Options rk4;
+  rk4.max_step = 2.5e-4;
+  Eigen::VectorXd x0(3);
+  x0 << -8.0, 7.0, 27.0;
+  const integrators::SimulationResult simulation =
+      integrators::Rk4Integrator(rk4).Integrate(lorenz, x0, times, Eigen::MatrixXd(samples, 0));
+  const std::vector<std::string> names = {"x", "y", "z"};
+  const sysid::Library lorenz_library = sysid::LibraryFromSpec("poly:2", names, {});
+  Eigen::MatrixXd lorenz_truth = Eigen::MatrixXd::Zero(lorenz_library.size(), 3);
+  lorenz_truth(lorenz_library.IndexOf("x"), 0) = -10.0;
+  lorenz_truth(lorenz_library.IndexOf("y"), 0) = 10.0;
+  lorenz_truth(lorenz_library.IndexOf("x"), 1) = 28.0;
+  lorenz_truth(lorenz_library.IndexOf("y"), 1) = -1.0;
+  lorenz_truth(lorenz_library.IndexOf("x*z"), 1) = -1.0;
+  lorenz_truth(lorenz_library.IndexOf("z"), 2) = -8.0 / 3.0;
+  lorenz_truth(lorenz_library.IndexOf("x*y"), 2) = 1.0;
+  for (double level : levels) {
+    sysid::Trajectory data;
+    data.source = "Lorenz";
+    data.state_names = names;
+    sysid::Episode episode;
+    episode.t = simulation.times;
+    episode.x = AddNoise(simulation.states, level, rng);
+    episode.u.resize(samples, 0);
+    data.episodes.push_back(episode);
+    for (const char* method : {"fd2", "fd4", "savgol:9:3", "savgol:25:3"}) {
+      NoiseRow row;
+      row.system = "Lorenz (continuous)";
+      row.noise = level;
+      sysid::FitOptions options;
+      options.time = sysid::TimeKind::kContinuous;
+      options.derivative = sysid::ParseDerivativeSpec(method);
+      row.derivative = method;
+      FitBoth(data, lorenz_library, options, 0.1, lorenz_truth, row, rows);
+    }
+  }
+  return rows;
+}
+
+}  // namespace validation
