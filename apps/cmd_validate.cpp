@@ -2,6 +2,7 @@
 // protocol per env and the validation gate (validation/accuracy.hpp). Exit 1 when a gate fails.
 
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iomanip>
@@ -329,6 +330,19 @@ void RunValidate(const ValidateCliOptions& options) {
       throw UsageError(std::string("--env: ") + e.what());
     }
   }
+  if (!(options.tolerance > 0.0) || !std::isfinite(options.tolerance)) {
+    throw UsageError("--tolerance " + sysid::FormatDouble(options.tolerance) +
+                     ": expected a finite number > 0");
+  }
+  // The report directory before the minutes of work, so that an unwritable one fails at once.
+  if (!options.report_dir.empty()) {
+    std::error_code error;
+    std::filesystem::create_directories(options.report_dir, error);
+    if (error || !std::filesystem::is_directory(options.report_dir)) {
+      throw UsageError("--report " + options.report_dir + ": cannot create the directory" +
+                       (error ? " (" + error.message() + ")" : std::string(" (not a directory)")));
+    }
+  }
   validation::ValidationOptions validation_options;
   validation_options.seed = options.seed;
   validation_options.coefficient_tolerance = options.tolerance;
@@ -377,7 +391,6 @@ void AddValidateCommand(CLI::App& app) {
       ->add_option("--tolerance", options->tolerance,
                    "Coefficient gate: |recovered - true| must not exceed this (the paper's 4 "
                    "decimals: 5e-5)")
-      ->check(CLI::PositiveNumber)
       ->capture_default_str();
   command->add_flag(
       "--noise-table", options->noise_table,

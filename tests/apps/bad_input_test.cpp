@@ -32,6 +32,9 @@ const char* kGoodModel = R"({"format": "sindy-model", "version": 1, "time": "dis
  "state": ["x", "v"], "control": ["u"], "terms": ["x", "v", "u"],
  "coefficients": [[1, 0.05, 0], [0, 1, 0.05]]})";
 
+// A short episode in the layout of kGoodModel.
+const char* kGoodData = "t,x,v,u\n0,1,0,0\n0.05,1,0,0\n0.1,1,0,0\n0.15,1,0,0\n0.2,1,0,0\n";
+
 void RunCase(const BadCase& c, bool output_exists) {
   TempDir dir;
   const bool is_model = c.command.find("IN.json") != std::string::npos;
@@ -125,6 +128,55 @@ const std::vector<BadCase>& Cases() {
       {"unknown effect", "", "record --env pendulum --effect friction=0.1 -o OUT", {"friction"}},
       {"unwritable output directory", "t,x\n0,1\n1,2\n2,4\n3,8\n",
        "fit IN --state x -o IN/sub/model.json", {"model.json"}},
+      // predict, simulate, record: options.
+      {"predict into an unwritable directory", "x,v,u\n1,2,0\n", "predict MODEL IN -o IN/sub/out.csv",
+       {"out.csv"}},
+      {"simulate with a negative step count", "", "simulate MODEL --x0 1,2 --steps -3 -o OUT",
+       {"--steps"}},
+      {"simulate with an unknown option", "", "simulate MODEL --x0 1,2 --steps 3 --bogus -o OUT",
+       {"--bogus"}},
+      {"record with an unknown policy", "", "record --env pendulum --policy chaos -o OUT",
+       {"--policy", "chaos"}},
+      {"record with a negative step count", "", "record --env pendulum --steps -1 -o OUT",
+       {"--steps"}},
+      // compare: the model against data; --report is a directory.
+      {"compare with --horizon 0", kGoodData, "compare MODEL IN --horizon 0 --report OUT",
+       {"--horizon 0", ">= 1"}},
+      {"compare with a --horizon that is not a number", kGoodData,
+       "compare MODEL IN --horizon abc --report OUT", {"--horizon", "abc"}},
+      {"compare on data without the model's states", "t,x\n0,1\n0.05,2\n0.1,3\n",
+       "compare MODEL IN --report OUT", {"in.csv:1:", "'v'"}},
+      {"compare on data without the model's control", "t,x,v\n0,1,0\n0.05,2,0\n0.1,3,0\n",
+       "compare MODEL IN --report OUT", {"in.csv:1:", "'u'"}},
+      {"compare with an unknown control hold", kGoodData, "compare MODEL IN --hold cubic --report OUT",
+       {"--hold 'cubic'", "zoh or linear"}},
+      {"compare with a negative --skip", kGoodData, "compare MODEL IN --skip -1 --report OUT",
+       {"--skip -1"}},
+      {"compare with a model file that is not JSON", "{\"format\": \"sindy-model\",\n oops}",
+       "compare IN.json MODEL --report OUT", {"in.json:2:", "not a JSON model file"}},
+      {"compare with an unknown option", kGoodData, "compare MODEL IN --bogus --report OUT",
+       {"--bogus"}},
+      {"compare into an unwritable report directory", kGoodData, "compare MODEL IN --report IN/rep",
+       {"rep", "Not a directory"}},
+      // validate.
+      {"validate an unknown env", "", "validate --env Acrobot-v9 --report OUT", {"--env", "Acrobot-v9"}},
+      {"validate with a negative tolerance", "", "validate --env pendulum --tolerance -1 --report OUT",
+       {"--tolerance", "-1"}},
+      {"validate into an unwritable report directory", "", "validate --env pendulum --report MODEL/rep",
+       {"--report", "rep"}},
+      // train: every option is checked before the output directory is made.
+      {"train an unknown env", "", "train --env Acrobot-v9 --out OUT", {"--env", "Acrobot-v9"}},
+      {"train an unknown agent", "", "train --env pendulum --agent ppo --out OUT",
+       {"--agent 'ppo'", "dyna-sindy or sac"}},
+      {"train with a negative step budget", "", "train --env pendulum --steps -5 --out OUT",
+       {"total_steps = -5", "--steps"}},
+      {"train with a zero-width network", "", "train --env pendulum --hidden 0 --out OUT",
+       {"hidden", "--hidden"}},
+      {"train with a zero checkpoint interval", "", "train --env pendulum --checkpoint-seconds 0 --out OUT",
+       {"--checkpoint-seconds"}},
+      {"train into an unwritable directory", "", "train --env pendulum --steps 10 --out MODEL/run",
+       {"run"}},
+      {"train --resume of a directory that is no run", "", "train --resume OUT", {"--resume", "config.json"}},
   };
   return cases;
 }
