@@ -27,6 +27,7 @@
 
 #include "cli_common.hpp"
 #include "envs/env.hpp"
+#include "envs/policies.hpp"
 #include "sysid/csv.hpp"
 
 namespace app {
@@ -135,79 +136,6 @@ std::vector<Eigen::VectorXd> ReadActions(const std::string& path, const envs::Ta
   return actions;
 }
 
-// The built-in exploration policies.
-class Policy {
- public:
-  Policy(const RecordOptions& options, const envs::ActionSpace& space)
-      : name_(options.policy), space_(space), explore_(options.explore), period_(options.period) {
-    // The policy's generator is separate from the env's reset generator, both from --seed.
-    std::seed_seq sequence{static_cast<std::uint32_t>(options.seed),
-                           static_cast<std::uint32_t>(options.seed >> 32), 0x706f6cu};
-    rng_.seed(sequence);
-    if (space.type == envs::ActionType::kDiscrete && name_ == "zero") {
-      throw UsageError(
-          "--policy zero needs a continuous action; this env's actions are "
-          "Discrete(" +
-          std::to_string(space.num_choices) + ") (use random, alternating or sine)");
-    }
-    amplitude_.resize(space.dim());
-    for (int i = 0; i < space.dim(); ++i) {
-      amplitude_[i] = std::isnan(options.amplitude)
-                          ? std::min(std::abs(space.low[i]), std::abs(space.high[i]))
-                          : options.amplitude;
-    }
-  }
-
-  // The action at step k of an episode.
-  void Act(int k, Eigen::Ref<Eigen::VectorXd> action) {
-    const bool discrete = space_.type == envs::ActionType::kDiscrete;
-    if (name_ == "random") {
-      Random(action);
-    } else if (name_ == "alternating") {
-      // The paper's exploration for CartPole: push in opposite directions on alternate steps,
-      // with an occasional random action.
-      if (std::uniform_real_distribution<double>(0.0, 1.0)(rng_) < explore_) {
-        Random(action);
-      } else if (discrete) {
-        action[0] = k % 2 == 0 ? space_.num_choices - 1 : 0;
-      } else {
-        action = k % 2 == 0 ? space_.high : space_.low;
-      }
-    } else if (name_ == "zero") {
-      action.setZero();
-    } else {  // sine
-      const double phase = std::sin(2.0 * kPi * k / period_);
-      if (discrete) {
-        action[0] = phase >= 0.0 ? space_.num_choices - 1 : 0;
-      } else {
-        for (int i = 0; i < space_.dim(); ++i) {
-          action[i] = envs::RoundToFloat32(amplitude_[i] * phase);
-        }
-      }
-    }
-  }
-
- private:
-  // Box.sample: uniform in [low, high] in float32; Discrete: uniform over the choices.
-  void Random(Eigen::Ref<Eigen::VectorXd> action) {
-    if (space_.type == envs::ActionType::kDiscrete) {
-      action[0] = std::uniform_int_distribution<int>(0, space_.num_choices - 1)(rng_);
-      return;
-    }
-    for (int i = 0; i < space_.dim(); ++i) {
-      const double unit = static_cast<double>(rng_() >> 11) * 0x1.0p-53;
-      action[i] = envs::RoundToFloat32(space_.low[i] + (space_.high[i] - space_.low[i]) * unit);
-    }
-  }
-
-  std::string name_;
-  envs::ActionSpace space_;
-  double explore_;
-  int period_;
-  Eigen::VectorXd amplitude_;
-  std::mt19937_64 rng_;
-};
-
 envs::Effects ParseEffects(const std::vector<std::string>& assignments, const envs::EnvSpec& spec) {
   envs::Effects effects;
   std::vector<envs::Effect> seen;
@@ -280,7 +208,20 @@ void RunRecord(const RecordOptions& options) {
     throw UsageError(message.str());
   }
   env->set_max_episode_steps(steps);
-  Policy policy(options, spec.action_space);
+  envs::ExplorationOptions exploration;
+  exploration.kind = options.policy;
+  exploration.explore = options.explore;
+  exploration.period = options.period;
+  exploration.amplitude = options.amplitude;
+  // The policy's generator is separate from the env's reset generator, both from --seed.
+  const auto make_policy = [&] {
+    try {
+      return envs::ExplorationPolicy(spec, exploration, options.seed, 0x706f6cu);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--policy ") + e.what());
+    }
+  };
+  envs::ExplorationPolicy policy = make_policy();
 
   const std::vector<std::string> columns = RecordColumns(spec);
   const int num_columns = static_cast<int>(columns.size());
@@ -329,7 +270,7 @@ void RunRecord(const RecordOptions& options) {
       if (!file_actions.empty()) {
         action = file_actions[k];
       } else {
-        policy.Act(k, action);
+        policy.Act(k, env->state(), action);
       }
       const std::size_t row_start = table.size();
       // The row's state is the state before the step: record it first, then fill in the step.

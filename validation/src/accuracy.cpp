@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "envs/env.hpp"
+#include "envs/policies.hpp"
 #include "integrators/ode.hpp"
 #include "integrators/rk4.hpp"
 #include "sysid/fit.hpp"
@@ -39,82 +40,6 @@ Protocol ProtocolFor(const std::string& id) {
   return {"paper:cartpole", "alternating", 30, 100, 50};  // InvertedPendulum-v4
 }
 
-// The exploration policies (the same definitions as `sindy record --policy`).
-class Explorer {
- public:
-  Explorer(std::string kind, const envs::ActionSpace& space, std::uint64_t seed)
-      : kind_(std::move(kind)), space_(space) {
-    std::seed_seq sequence{static_cast<std::uint32_t>(seed), static_cast<std::uint32_t>(seed >> 32),
-                           0x76616cu};
-    rng_.seed(sequence);
-  }
-  // `theta` and `theta_dot` index the pole angle and rate in the state (balance only; -1 if none).
-  void set_pole(int theta, int theta_dot) {
-    theta_ = theta;
-    theta_dot_ = theta_dot;
-  }
-
-  void Act(int k, const Eigen::VectorXd& state, Eigen::Ref<Eigen::VectorXd> action) {
-    const bool discrete = space_.type == envs::ActionType::kDiscrete;
-    if (kind_ == "balance") {
-      // Noisy proportional-derivative pushes toward the pole's lean: a pseudo-random policy that
-      // keeps a cart-pole inside its termination region for longer than open-loop pushes, while
-      // the noise (half the action range) keeps every action level excited.
-      std::uniform_real_distribution<double> noise(-0.5, 0.5);
-      const double lean = state[theta_] + 0.2 * state[theta_dot_];
-      if (discrete) {
-        action[0] = lean + 0.05 * noise(rng_) > 0.0 ? space_.num_choices - 1 : 0;
-      } else {
-        for (int i = 0; i < space_.dim(); ++i) {
-          const double bound = space_.high[i];
-          const double value = bound * (lean / 0.1 + noise(rng_));
-          action[i] = envs::RoundToFloat32(std::clamp(value, space_.low[i], space_.high[i]));
-        }
-      }
-      return;
-    }
-    if (kind_ == "random" ||
-        (kind_ == "alternating" && std::uniform_real_distribution<double>(0, 1)(rng_) < 0.1)) {
-      Random(action);
-    } else if (kind_ == "alternating") {
-      if (discrete) {
-        action[0] = k % 2 == 0 ? space_.num_choices - 1 : 0;
-      } else {
-        for (int i = 0; i < space_.dim(); ++i) {
-          action[i] = k % 2 == 0 ? space_.high[i] : space_.low[i];
-        }
-      }
-    } else {  // sine, period 50 steps, full amplitude
-      const double phase = std::sin(2.0 * 3.141592653589793 * k / 50.0);
-      if (discrete) {
-        action[0] = phase >= 0.0 ? space_.num_choices - 1 : 0;
-      } else {
-        for (int i = 0; i < space_.dim(); ++i) {
-          action[i] =
-              envs::RoundToFloat32(std::min(std::abs(space_.low[i]), space_.high[i]) * phase);
-        }
-      }
-    }
-  }
-
- private:
-  void Random(Eigen::Ref<Eigen::VectorXd> action) {
-    if (space_.type == envs::ActionType::kDiscrete) {
-      action[0] = std::uniform_int_distribution<int>(0, space_.num_choices - 1)(rng_);
-      return;
-    }
-    for (int i = 0; i < space_.dim(); ++i) {
-      const double unit = static_cast<double>(rng_() >> 11) * 0x1.0p-53;
-      action[i] = envs::RoundToFloat32(space_.low[i] + (space_.high[i] - space_.low[i]) * unit);
-    }
-  }
-  std::string kind_;
-  envs::ActionSpace space_;
-  int theta_ = -1;
-  int theta_dot_ = -1;
-  std::mt19937_64 rng_;
-};
-
 // One real rollout: states x (L+1 × n) and nominal controls u (L × 1).
 struct Rollout {
   Eigen::MatrixXd x;
@@ -131,12 +56,9 @@ Rollout RunRollout(envs::Env& env, const std::string& policy, std::uint64_t seed
   const int n = env.spec().state_dim();
   env.set_max_episode_steps(std::max(steps, 1));
   env.Reset(seed);
-  Explorer explorer(policy, env.spec().action_space, seed);
-  const std::vector<std::string>& names = env.spec().state_names;
-  const auto index = [&](const char* name) {
-    return static_cast<int>(std::find(names.begin(), names.end(), name) - names.begin());
-  };
-  if (policy == "balance") explorer.set_pole(index("theta"), index("theta_dot"));
+  envs::ExplorationOptions exploration;
+  exploration.kind = policy;
+  envs::ExplorationPolicy explorer(env.spec(), exploration, seed, 0x76616cu);
   std::vector<Eigen::VectorXd> states{env.state()};
   std::vector<double> controls;
   Eigen::VectorXd action(env.spec().action_dim());
