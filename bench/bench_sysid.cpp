@@ -145,9 +145,16 @@ void BM_Simulate1000(benchmark::State& state) {
   for (int k = 0; k < n; ++k) controls(k, 0) = dist(rng);
   Eigen::VectorXd x0(4);
   x0 << 0.5, 0.0, -0.3, 0.1;
+  // Arg 0/1: a new control held over each sample (zero-order hold) at rtol 1e-6 / 1e-8; arg 2/3:
+  // the same controls interpolated linearly (no restarts) at rtol 1e-6 / 1e-8; arg 4: one control
+  // held over the whole run.
   integrators::CvodeOptions options;
-  options.relative_tolerance = state.range(0) == 0 ? 1e-6 : 1e-8;
+  options.relative_tolerance = state.range(0) % 2 == 0 ? 1e-6 : 1e-8;
   options.absolute_tolerance = options.relative_tolerance * 1e-2;
+  if (state.range(0) == 2 || state.range(0) == 3) {
+    options.control_hold = integrators::ControlHold::kLinear;
+  }
+  if (state.range(0) == 4) controls.setConstant(0.3);
   long rhs = 0, steps = 0;
   for (auto _ : state) {
     const auto result = model.Simulate(x0, times, controls, options);
@@ -157,7 +164,9 @@ void BM_Simulate1000(benchmark::State& state) {
   }
   state.counters["rhs_evals"] = static_cast<double>(rhs);
   state.counters["cvode_steps"] = static_cast<double>(steps);
-  state.SetLabel(state.range(0) == 0 ? "rtol 1e-6" : "rtol 1e-8");
+  const char* labels[] = {"zoh, rtol 1e-6", "zoh, rtol 1e-8", "linear, rtol 1e-6",
+                          "linear, rtol 1e-8", "constant control, rtol 1e-6"};
+  state.SetLabel(labels[state.range(0)]);
 }
 
 }  // namespace
@@ -167,5 +176,5 @@ BENCHMARK(BM_ThetaAssembly)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchma
 BENCHMARK(BM_NormalEquations)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StlsqFit)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StlsqSolveOnly)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_Simulate1000)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Simulate1000)->DenseRange(0, 4)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();
