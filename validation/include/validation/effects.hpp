@@ -1,0 +1,136 @@
+#pragma once
+// Which physical effect is missing: a catalogue of named families of candidate terms over the
+// model's own variables, ranked by how much of each equation's remaining residual they explain
+// (the error reduction ratio after orthogonalising against the equation's active terms) and
+// confirmed by an information criterion of the refitted equation on held-out rows, so that noise
+// does not win. The second half of `sindy diagnose`.
+//
+// Error reduction ratio (Billings, Korenberg & Chen, Int. J. Control 48:193, 1988), here taken
+// relative to the residual: with Θ_S the active terms of equation i, P the projection onto the
+// complement of span(Θ_S), r = P·y and φ⊥ = P·φ,
+//   ERR(φ) = (φ⊥ᵀ r)² / (φ⊥ᵀ φ⊥ · rᵀ r)  ∈ [0, 1],
+// the share of the equation's least-squares residual that adding φ removes.
+
+#include <Eigen/Core>
+#include <optional>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "sysid/model.hpp"
+#include "validation/residuals.hpp"
+
+namespace validation {
+
+/// The families of the catalogue.
+enum class EffectFamily {
+  kViscous,        // v: viscous damping
+  kCoulomb,        // sign(v): dry friction
+  kSmoothCoulomb,  // tanh(v/ε): dry friction smoothed over ε = 0.05·RMS(v)
+  kStribeck,       // sign(v)·exp(−(v/v_s)²), v_s = 0.2·RMS(v): friction that falls with speed
+  kDrag,           // v·|v|: quadratic drag
+  kBias,           // 1: a constant bias or offset
+  kStiffness,      // x³: a hardening or softening spring
+  kGravity,        // sin(x), cos(x): gravity in a rotated frame
+  kDeadzone,       // clip(u, −d, d) = (|u + d| − |u − d|)/2: what a dead band removes
+  kSaturation,     // u − clip(u, −c, c): what an actuator limit removes
+  kDelay,          // u[k − L]: the control acting L samples late
+  kUser,           // a term the user supplied
+};
+/// The effect's name: "viscous", "coulomb" (for both forms of dry friction), "stribeck", "drag",
+/// "bias", "stiffness", "gravity", "deadzone", "saturation", "delay", "user".
+const char* ToString(EffectFamily family);
+std::ostream& operator<<(std::ostream& os, EffectFamily family);
+
+/// How the information criterion penalises a term.
+enum class InformationCriterion { kBic, kAicc };
+const char* ToString(InformationCriterion criterion);  // "BIC", "AICc"
+
+/// Options of RankEffects.
+struct EffectOptions {
+  /// Held-out rows: blocks of `block_length` consecutive rows, every 4th block held out (25%),
+  /// so the held-out rows cover the whole record; >= 2.
+  long block_length = 100;
+  /// Input delays tried: 1..max_delay samples; >= 0 (0: no delay candidates).
+  int max_delay = 5;
+  /// The criterion compared on the held-out rows.
+  InformationCriterion criterion = InformationCriterion::kBic;
+  /// A candidate is significant when the criterion of the refitted equation on the held-out rows
+  /// falls by more than this (10: "very strong" evidence on the Kass & Raftery scale) ...
+  double min_criterion_drop = 10.0;
+  /// ... and the held-out RMS residual falls by at least this fraction (dimensionless, in [0, 1)),
+  /// so that an effect must matter, not only be detectable.
+  double min_improvement = 0.01;
+  /// Extra candidate terms (expressions over the model's variables), family kUser.
+  std::vector<std::string> user_terms;
+  /// Throws std::invalid_argument naming the first field out of range.
+  void Validate() const;
+};
+
+/// One candidate term for one equation, scored.
+struct EffectCandidate {
+  std::string state;  // the equation it enters
+  int state_index = 0;
+  EffectFamily family = EffectFamily::kUser;
+  std::string label;     // "coulomb friction in theta_dot", "input delay of 2 samples on u"
+  std::string term;      // the expression to add ("sign(theta_dot)"), or "u[k-2]" for a delay
+  std::string variable;  // the model variable the family was built on
+  int lag = 0;           // delay candidates: L [samples]
+  double err = 0.0;      // error reduction ratio (see the top of this header)
+  /// Its coefficient in the least-squares refit of the equation's active terms plus this term on
+  /// every row (units of the target per unit of the term).
+  double coefficient = 0.0;
+  /// Held-out RMS residual of the refitted equation without and with the term (units of the
+  /// target): the predicted error after adding it.
+  double error_before = 0.0;
+  double error_after = 0.0;
+  /// criterion(with) − criterion(without) on the held-out rows (negative: the term helps),
+  /// with the log-likelihood scaled to the effective sample size of the correlated residual.
+  double criterion_change = 0.0;
+  bool significant = false;
+};
+
+/// The ranking of every candidate.
+struct EffectRanking {
+  /// Best first: significant before not, then by ERR.
+  std::vector<EffectCandidate> candidates;
+  InformationCriterion criterion = InformationCriterion::kBic;
+  long training_rows = 0;
+  long held_out_rows = 0;
+  /// Per equation, the first-ranked candidate (index into `candidates`), or nullopt.
+  std::optional<std::size_t> best_for(const std::string& state) const;
+  /// The first significant candidate, if any.
+  std::optional<std::size_t> winner() const;
+};
+
+/// The catalogue's candidates for `model` (families over the states, plus the control families,
+/// the delays and the user terms), without their scores. Terms already active in an equation are
+/// left out of it. When a continuous model shows its kinematics (an equation x' = c·v whose one
+/// term is another state v), x is taken as a position and v as a velocity: the friction and drag
+/// families are built on velocities only, stiffness and gravity on positions only; a state of
+/// neither kind gets every family. Throws std::invalid_argument for a user term that does not parse
+/// or names an unknown variable.
+std::vector<EffectCandidate> EffectCatalogue(const sysid::SparseModel& model,
+                                             const ModelResiduals& residuals,
+                                             const EffectOptions& options);
+
+/// Scores and ranks the catalogue. Throws std::invalid_argument for invalid options or a
+/// `residuals` that is not of `model`.
+EffectRanking RankEffects(const sysid::SparseModel& model, const ModelResiduals& residuals,
+                          const EffectOptions& options = {});
+
+/// The column of values of a candidate on the residual rows (a lagged control for kDelay, with
+/// u[k − L] = u[0] at the first L samples of an episode). For a continuous model the column is
+/// passed through the targets' differentiator (integrated along each episode by the trapezoid
+/// rule, then differentiated with residuals.derivative), because the targets are the
+/// differentiator's estimate of dx/dt: a term that jumps, such as sign(v), reaches them smoothed
+/// over the stencil, and comparing the raw term with them would favour a smooth look-alike
+/// (tanh(v/ε)) over the true law. Its coefficient is then that of the term in dx/dt itself.
+Eigen::VectorXd CandidateColumn(const EffectCandidate& candidate, const ModelResiduals& residuals);
+
+/// The residual of the candidate's equation after the least-squares refit of its active terms
+/// plus the candidate on every row (N; the "after" curve of the report's plots).
+Eigen::VectorXd ResidualAfter(const sysid::SparseModel& model, const ModelResiduals& residuals,
+                              const EffectCandidate& candidate);
+
+}  // namespace validation

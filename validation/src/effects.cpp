@@ -1,0 +1,517 @@
+#include "validation/effects.hpp"
+
+#include <Eigen/QR>
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <map>
+#include <sstream>
+#include <stdexcept>
+
+#include "sysid/csv.hpp"
+#include "sysid/fit.hpp"
+
+namespace validation {
+
+const char* ToString(EffectFamily family) {
+  switch (family) {
+    case EffectFamily::kViscous:
+      return "viscous";
+    case EffectFamily::kCoulomb:
+      return "coulomb";
+    case EffectFamily::kSmoothCoulomb:
+      return "coulomb";  // the same effect, smooth form
+    case EffectFamily::kStribeck:
+      return "stribeck";
+    case EffectFamily::kDrag:
+      return "drag";
+    case EffectFamily::kBias:
+      return "bias";
+    case EffectFamily::kStiffness:
+      return "stiffness";
+    case EffectFamily::kGravity:
+      return "gravity";
+    case EffectFamily::kDeadzone:
+      return "deadzone";
+    case EffectFamily::kSaturation:
+      return "saturation";
+    case EffectFamily::kDelay:
+      return "delay";
+    case EffectFamily::kUser:
+      return "user";
+  }
+  return "?";
+}
+std::ostream& operator<<(std::ostream& os, EffectFamily family) { return os << ToString(family); }
+
+const char* ToString(InformationCriterion criterion) {
+  return criterion == InformationCriterion::kBic ? "BIC" : "AICc";
+}
+
+void EffectOptions::Validate() const {
+  auto fail = [](const std::string& field, const std::string& value, const std::string& rule) {
+    throw std::invalid_argument("EffectOptions::" + field + " = " + value + "; " + rule);
+  };
+  if (block_length < 2) fail("block_length", std::to_string(block_length), "must be >= 2");
+  if (max_delay < 0) fail("max_delay", std::to_string(max_delay), "must be >= 0");
+  if (!(min_criterion_drop >= 0.0) || !std::isfinite(min_criterion_drop)) {
+    fail("min_criterion_drop", sysid::FormatDouble(min_criterion_drop), "must be finite and >= 0");
+  }
+  if (!(min_improvement >= 0.0 && min_improvement < 1.0)) {
+    fail("min_improvement", sysid::FormatDouble(min_improvement), "must be in [0, 1)");
+  }
+}
+
+std::optional<std::size_t> EffectRanking::best_for(const std::string& state) const {
+  for (std::size_t j = 0; j < candidates.size(); ++j) {
+    if (candidates[j].state == state) return j;
+  }
+  return std::nullopt;
+}
+
+std::optional<std::size_t> EffectRanking::winner() const {
+  if (!candidates.empty() && candidates.front().significant) return 0;
+  return std::nullopt;
+}
+
+namespace {
+
+// A number for a term's text: 3 significant digits, so the suggested term reads well.
+std::string Rounded(double value) {
+  std::ostringstream out;
+  out.precision(3);
+  out << value;
+  return sysid::FormatDouble(std::stod(out.str()));
+}
+
+double Rms(const Eigen::Ref<const Eigen::VectorXd>& v) {
+  return v.size() > 0 ? std::sqrt(v.squaredNorm() / static_cast<double>(v.size())) : 0.0;
+}
+
+std::string Canonical(const std::string& text) { return sysid::Expression::Parse(text).ToString(); }
+
+// The effective share of independent samples of a correlated series, 1/(1 + 2 Σ ρ_k) over the
+// initial positive autocorrelations (k = 1..max_lag), in [1/(1 + 2·max_lag), 1].
+double EffectiveFraction(const Eigen::VectorXd& r, const std::vector<long>& starts, int max_lag) {
+  const Correlogram c = Correlate(r, r, starts, max_lag);
+  double sum = 0.0;
+  for (std::size_t j = 0; j < c.lags.size(); ++j) {
+    if (c.lags[j] <= 0) continue;
+    if (c.values[j] <= 0.0) break;
+    sum += c.values[j];
+  }
+  return 1.0 / (1.0 + 2.0 * sum);
+}
+
+}  // namespace
+
+std::vector<EffectCandidate> EffectCatalogue(const sysid::SparseModel& model,
+                                             const ModelResiduals& residuals,
+                                             const EffectOptions& options) {
+  options.Validate();
+  const int n = model.state_dim();
+  const int m = model.control_dim();
+  // (family, variable, label, term text) before they are assigned to equations.
+  struct Proto {
+    EffectFamily family;
+    std::string variable;
+    std::string label;
+    std::string term;
+    int lag = 0;
+  };
+  std::vector<Proto> protos;
+  protos.push_back({EffectFamily::kBias, "1", "constant bias or offset", "1"});
+  // The kinematic structure, when the model shows it: a continuous equation x' = c·v with the one
+  // term v (another state) makes x a position and v a velocity. Friction and drag then act on
+  // velocities only, stiffness and gravity on positions only; states of neither kind get all.
+  std::vector<int> kind(n, 0);  // 1 position, 2 velocity
+  if (model.time() == sysid::TimeKind::kContinuous) {
+    for (int s = 0; s < n; ++s) {
+      int count = 0, term = -1;
+      for (int j = 0; j < model.library().size(); ++j) {
+        if (model.coefficients()(j, s) != 0.0) {
+          ++count;
+          term = j;
+        }
+      }
+      if (count != 1) continue;
+      const sysid::Expression& e = model.library().terms()[term];
+      if (e.kind() != sysid::ExprKind::kVariable) continue;
+      const auto it = std::find(model.state_names().begin(), model.state_names().end(), e.name());
+      if (it == model.state_names().end() || *it == model.state_names()[s]) continue;
+      kind[s] = 1;
+      kind[it - model.state_names().begin()] = 2;
+    }
+  }
+  for (int s = 0; s < n; ++s) {
+    const std::string& v = model.state_names()[s];
+    const double rms = Rms(residuals.inputs.col(s));
+    const bool velocity = kind[s] != 1, position = kind[s] != 2;
+    if (velocity) {
+      protos.push_back({EffectFamily::kViscous, v, "viscous damping in " + v, v});
+      protos.push_back({EffectFamily::kCoulomb, v, "Coulomb friction in " + v, "sign(" + v + ")"});
+      if (rms > 0.0) {
+        protos.push_back({EffectFamily::kSmoothCoulomb, v, "smooth Coulomb friction in " + v,
+                          "tanh(" + v + "/" + Rounded(0.05 * rms) + ")"});
+        protos.push_back({EffectFamily::kStribeck, v, "Stribeck friction in " + v,
+                          "sign(" + v + ")*exp(-(" + v + "/" + Rounded(0.2 * rms) + ")^2)"});
+      }
+      protos.push_back({EffectFamily::kDrag, v, "quadratic drag in " + v, v + "*abs(" + v + ")"});
+    }
+    if (position) {
+      protos.push_back({EffectFamily::kStiffness, v, "cubic stiffness in " + v, v + "^3"});
+      protos.push_back({EffectFamily::kGravity, v, "gravity in a rotated frame (sin " + v + ")",
+                        "sin(" + v + ")"});
+      protos.push_back({EffectFamily::kGravity, v, "gravity in a rotated frame (cos " + v + ")",
+                        "cos(" + v + ")"});
+    }
+  }
+  for (int c = 0; c < m; ++c) {
+    const std::string& u = model.control_names()[c];
+    const double peak = residuals.inputs.col(n + c).cwiseAbs().maxCoeff();
+    if (peak > 0.0) {
+      for (double share : {0.05, 0.1, 0.2, 0.3}) {
+        const std::string d = Rounded(share * peak);
+        protos.push_back({EffectFamily::kDeadzone, u, "actuator dead band +-" + d + " on " + u,
+                          "(abs(" + u + "+" + d + ")-abs(" + u + "-" + d + "))/2"});
+      }
+      for (double share : {0.5, 0.7, 0.8, 0.9}) {
+        const std::string level = Rounded(share * peak);
+        protos.push_back({EffectFamily::kSaturation, u,
+                          "actuator saturation at +-" + level + " on " + u,
+                          u + "-(abs(" + u + "+" + level + ")-abs(" + u + "-" + level + "))/2"});
+      }
+    }
+    for (int lag = 1; lag <= options.max_delay; ++lag) {
+      protos.push_back({EffectFamily::kDelay, u,
+                        "input delay of " + std::to_string(lag) + " sample(s) on " + u,
+                        u + "[k-" + std::to_string(lag) + "]", lag});
+    }
+  }
+  for (const std::string& text : options.user_terms) {
+    const sysid::Expression e = sysid::Expression::Parse(text);
+    // Names outside the model's variables are an error now, not at evaluation.
+    sysid::CompiledExpressions check({e}, residuals.variables);
+    protos.push_back({EffectFamily::kUser, "", "user term " + e.ToString(), e.ToString()});
+  }
+
+  std::vector<EffectCandidate> out;
+  for (int i = 0; i < n; ++i) {
+    std::vector<std::string> active;
+    for (int j = 0; j < model.library().size(); ++j) {
+      if (model.coefficients()(j, i) != 0.0) {
+        active.push_back(model.library().terms()[j].ToString());
+      }
+    }
+    for (const Proto& p : protos) {
+      const std::string term = p.family == EffectFamily::kDelay ? p.term : Canonical(p.term);
+      if (std::find(active.begin(), active.end(), term) != active.end()) continue;
+      EffectCandidate c;
+      c.state = model.state_names()[i];
+      c.state_index = i;
+      c.family = p.family;
+      c.label = p.label;
+      c.term = term;
+      c.variable = p.variable;
+      c.lag = p.lag;
+      out.push_back(c);
+    }
+  }
+  return out;
+}
+
+namespace {
+
+// A continuous model's targets are the differentiator's estimate of dx/dt, which smooths a term
+// that jumps (sign(v) at v = 0) over the stencil. A candidate φ is put through the same
+// operator: integrated along each episode (trapezoid rule) and differentiated with the targets'
+// method, so it is compared like with like. Discrete models: φ unchanged.
+Eigen::VectorXd ThroughDifferentiator(const Eigen::VectorXd& phi, const ModelResiduals& residuals) {
+  if (!residuals.derivative || !phi.allFinite()) return phi;
+  Eigen::VectorXd out(phi.size());
+  std::vector<long> starts = residuals.episode_starts;
+  starts.push_back(residuals.num_rows());
+  for (std::size_t e = 0; e + 1 < starts.size(); ++e) {
+    const long begin = starts[e], count = starts[e + 1] - starts[e];
+    const Eigen::VectorXd t = residuals.time.segment(begin, count);
+    Eigen::MatrixXd integral(count, 1);
+    integral(0, 0) = 0.0;
+    for (long k = 1; k < count; ++k) {
+      integral(k, 0) =
+          integral(k - 1, 0) + 0.5 * (t[k] - t[k - 1]) * (phi[begin + k] + phi[begin + k - 1]);
+    }
+    out.segment(begin, count) = sysid::Differentiate(t, integral, *residuals.derivative).col(0);
+  }
+  return out;
+}
+
+}  // namespace
+
+namespace {
+
+// A term's values at the rows (x_k, u_k) and, for one-step residuals, at (x_{k+1}, u_{k+1}).
+struct RawColumn {
+  Eigen::VectorXd at_k;
+  Eigen::VectorXd at_next;  // empty unless residuals.one_step
+};
+
+RawColumn Raw(const EffectCandidate& candidate, const ModelResiduals& residuals) {
+  RawColumn raw;
+  if (candidate.family == EffectFamily::kDelay) {
+    const auto it =
+        std::find(residuals.variables.begin(), residuals.variables.end(), candidate.variable);
+    if (it == residuals.variables.end()) {
+      throw std::invalid_argument("CandidateColumn: '" + candidate.variable +
+                                  "' is not a variable of the residuals");
+    }
+    const long column = it - residuals.variables.begin();
+    const long rows = residuals.num_rows();
+    raw.at_k.resize(rows);
+    for (long k = 0; k < rows; ++k) {
+      const long back = std::min<long>(candidate.lag, residuals.sample[k]);
+      raw.at_k[k] = residuals.inputs(k - back, column);
+    }
+    if (residuals.one_step) {
+      // u[k + 1 − L]: the row L − 1 back, or the next sample itself for L = 1.
+      raw.at_next.resize(rows);
+      for (long k = 0; k < rows; ++k) {
+        const long back = std::min<long>(candidate.lag - 1, residuals.sample[k]);
+        raw.at_next[k] =
+            back == 0 ? residuals.next_inputs(k, column) : residuals.inputs(k - back + 1, column);
+      }
+    }
+    return raw;
+  }
+  const sysid::CompiledExpressions compiled({sysid::Expression::Parse(candidate.term)},
+                                            residuals.variables);
+  Eigen::MatrixXd out;
+  compiled.EvaluateColumns(residuals.inputs, out);
+  raw.at_k = out.col(0);
+  if (residuals.one_step) {
+    compiled.EvaluateColumns(residuals.next_inputs, out);
+    raw.at_next = out.col(0);
+  }
+  return raw;
+}
+
+// The regressor of a term in equation i as the residual sees it:
+//  - one-step residuals: its effect on x̂_{k+1,i} per unit coefficient, divided by h, by the
+//    trapezoid rule with the step's own decay:  ((1 + h ∂f_i/∂x_i) φ_k + φ_{k+1}) / 2;
+//  - derivative residuals of a continuous model: a candidate through the differentiator (the
+//    model's own terms, which the fit used raw, stay raw);
+//  - discrete models: φ_k.
+Eigen::VectorXd Regressor(const RawColumn& raw, const ModelResiduals& residuals, int i,
+                          bool candidate) {
+  if (residuals.one_step) {
+    return 0.5 * ((1.0 + residuals.step_jacobian_diagonal.col(i).array()) * raw.at_k.array() +
+                  raw.at_next.array())
+                     .matrix();
+  }
+  return candidate ? ThroughDifferentiator(raw.at_k, residuals) : raw.at_k;
+}
+
+// The regressors of the model's active terms of equation i (N × S).
+Eigen::MatrixXd ActiveRegressors(const std::vector<sysid::Expression>& active,
+                                 const ModelResiduals& residuals, int i) {
+  const long rows = residuals.num_rows();
+  if (active.empty()) return Eigen::MatrixXd(rows, 0);
+  const sysid::Library library(active);
+  Eigen::MatrixXd theta = sysid::EvaluateLibrary(library, residuals.variables, residuals.inputs);
+  if (residuals.one_step) {
+    const Eigen::MatrixXd next =
+        sysid::EvaluateLibrary(library, residuals.variables, residuals.next_inputs);
+    for (long j = 0; j < theta.cols(); ++j) {
+      theta.col(j) = Regressor({theta.col(j), next.col(j)}, residuals, i, false);
+    }
+  }
+  return theta;
+}
+
+// The target the regressors are fitted to: the model's residual plus its active terms' share,
+// r_i + Θ_S ξ_S. For derivative and discrete residuals this is the target itself; for one-step
+// residuals it is the linearisation of the prediction in the coefficients around the model, so
+// that the model's own dynamics are measured by its accurate integration, not the trapezoid rule.
+Eigen::VectorXd LinearisedTarget(const sysid::SparseModel& model, const ModelResiduals& residuals,
+                                 const Eigen::Ref<const Eigen::MatrixXd>& theta, int i) {
+  Eigen::VectorXd xi(theta.cols());
+  long a = 0;
+  for (int j = 0; j < model.library().size(); ++j) {
+    if (model.coefficients()(j, i) != 0.0) xi[a++] = model.coefficients()(j, i);
+  }
+  assert(a == theta.cols());
+  Eigen::VectorXd y = residuals.residual.col(i);
+  if (theta.cols() > 0) y += theta * xi;
+  return y;
+}
+
+}  // namespace
+
+Eigen::VectorXd CandidateColumn(const EffectCandidate& candidate, const ModelResiduals& residuals) {
+  return Regressor(Raw(candidate, residuals), residuals, candidate.state_index, true);
+}
+
+EffectRanking RankEffects(const sysid::SparseModel& model, const ModelResiduals& residuals,
+                          const EffectOptions& options) {
+  options.Validate();
+  if (residuals.state_names != model.state_names() ||
+      residuals.control_names != model.control_names()) {
+    throw std::invalid_argument("RankEffects: the residuals are not of this model's signals");
+  }
+  std::vector<EffectCandidate> candidates = EffectCatalogue(model, residuals, options);
+  const long rows = residuals.num_rows();
+  // Held-out blocks: every 4th block of `block` rows, with blocks short enough that short records
+  // still have several held-out blocks.
+  const long block = std::max<long>(2, std::min<long>(options.block_length, rows / 16));
+  std::vector<long> train, test;
+  for (long k = 0; k < rows; ++k) ((k / block) % 4 == 3 ? test : train).push_back(k);
+  EffectRanking ranking;
+  ranking.criterion = options.criterion;
+  ranking.training_rows = static_cast<long>(train.size());
+  ranking.held_out_rows = static_cast<long>(test.size());
+  if (test.size() < 8 || train.size() < 8) {
+    throw std::invalid_argument("RankEffects: " + std::to_string(rows) +
+                                " regression rows are too few to hold some out; need >= 32");
+  }
+  auto take = [](const Eigen::MatrixXd& a, const std::vector<long>& idx) {
+    Eigen::MatrixXd out(static_cast<long>(idx.size()), a.cols());
+    for (std::size_t k = 0; k < idx.size(); ++k) out.row(static_cast<long>(k)) = a.row(idx[k]);
+    return out;
+  };
+
+  // Every candidate column, once (equations share terms).
+  std::map<std::pair<std::string, int>, RawColumn> columns;
+  for (const EffectCandidate& c : candidates) {
+    const auto key = std::make_pair(c.family == EffectFamily::kDelay ? c.variable : c.term, c.lag);
+    if (!columns.count(key)) columns[key] = Raw(c, residuals);
+  }
+
+  const int n = model.state_dim();
+  for (int i = 0; i < n; ++i) {
+    std::vector<sysid::Expression> active;
+    for (int j = 0; j < model.library().size(); ++j) {
+      if (model.coefficients()(j, i) != 0.0) active.push_back(model.library().terms()[j]);
+    }
+    const Eigen::MatrixXd theta = ActiveRegressors(active, residuals, i);
+    const Eigen::VectorXd y = LinearisedTarget(model, residuals, theta, i);
+    // Column scales, so that the QR sees columns of comparable norm.
+    Eigen::VectorXd scale = Eigen::VectorXd::Ones(theta.cols());
+    for (long j = 0; j < theta.cols(); ++j) {
+      const double norm = theta.col(j).norm();
+      if (norm > 0.0) scale[j] = 1.0 / norm;
+    }
+    const Eigen::MatrixXd a = theta * scale.asDiagonal();
+    const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr_all(a);
+    auto project_all = [&](const Eigen::VectorXd& z) -> Eigen::VectorXd {
+      if (a.cols() == 0) return z;
+      return z - a * qr_all.solve(z);
+    };
+    const Eigen::MatrixXd a_train = take(a, train), a_test = take(a, test);
+    const Eigen::VectorXd y_train = take(y, train), y_test = take(y, test);
+    const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr_train(a_train);
+    auto solve_train = [&](const Eigen::VectorXd& z) -> Eigen::VectorXd {
+      if (a_train.cols() == 0) return Eigen::VectorXd(0);
+      return qr_train.solve(z);
+    };
+    const Eigen::VectorXd r = project_all(y);
+    const double rr = r.squaredNorm();
+    const Eigen::VectorXd beta0 = solve_train(y_train);
+    const Eigen::VectorXd r_train =
+        a_train.cols() ? Eigen::VectorXd(y_train - a_train * beta0) : y_train;
+    const Eigen::VectorXd r0_test =
+        a_test.cols() ? Eigen::VectorXd(y_test - a_test * beta0) : y_test;
+    const double rss0 = r0_test.squaredNorm();
+    const double n_test = static_cast<double>(test.size());
+    const double floor = 1e-9 * Rms(y);
+
+    for (EffectCandidate& c : candidates) {
+      if (c.state_index != i) continue;
+      const auto key =
+          std::make_pair(c.family == EffectFamily::kDelay ? c.variable : c.term, c.lag);
+      const Eigen::VectorXd phi = Regressor(columns.at(key), residuals, i, true);
+      c.error_before = std::sqrt(rss0 / n_test);
+      c.error_after = c.error_before;
+      if (!phi.allFinite()) continue;
+      const Eigen::VectorXd phi_perp = project_all(phi);
+      const double d = phi_perp.squaredNorm();
+      if (!(d > 1e-12 * phi.squaredNorm()) || !(rr > 0.0)) continue;  // already representable
+      const double cross = phi_perp.dot(r);
+      c.err = cross * cross / (d * rr);
+      c.coefficient = cross / d;
+      // Refit on the training rows (Frisch-Waugh-Lovell: the new coefficient from the projected
+      // column, the old ones corrected), scored on the held-out rows.
+      const Eigen::VectorXd phi_train = take(phi, train), phi_test = take(phi, test);
+      const Eigen::VectorXd back = solve_train(phi_train);
+      const Eigen::VectorXd phi_perp_train =
+          a_train.cols() ? Eigen::VectorXd(phi_train - a_train * back) : phi_train;
+      const double d_train = phi_perp_train.squaredNorm();
+      if (!(d_train > 0.0)) continue;
+      const double gamma = phi_perp_train.dot(r_train) / d_train;
+      Eigen::VectorXd r1_test = r0_test - gamma * phi_test;
+      if (a_test.cols()) r1_test += gamma * (a_test * back);
+      const double rss1 = r1_test.squaredNorm();
+      c.error_after = std::sqrt(rss1 / n_test);
+      // The criterion on the held-out rows, with the log-likelihood counted over the effective
+      // number of independent samples of the remaining (correlated) residual.
+      const Eigen::VectorXd r_after = r - c.coefficient * phi_perp;
+      const double n_eff =
+          std::max(2.0, n_test * EffectiveFraction(r_after, residuals.episode_starts, 25));
+      const double log_ratio = std::log(std::max(rss1, 1e-300) / std::max(rss0, 1e-300));
+      double penalty = std::log(n_eff);
+      if (options.criterion == InformationCriterion::kAicc) {
+        const double p = static_cast<double>(active.size()) + 1.0;
+        auto correction = [n_eff](double k) {
+          return 2.0 * k * (k + 1.0) / std::max(n_eff - k - 1.0, 1.0);
+        };
+        penalty = 2.0 + correction(p) - correction(p - 1.0);
+      }
+      c.criterion_change = n_eff * log_ratio + penalty;
+      c.significant = c.criterion_change < -options.min_criterion_drop &&
+                      c.error_after <= (1.0 - options.min_improvement) * c.error_before &&
+                      c.error_before > floor;
+    }
+  }
+
+  // Best first; one candidate per (equation, family, variable): its best parameter or lag.
+  std::stable_sort(candidates.begin(), candidates.end(),
+                   [](const EffectCandidate& a, const EffectCandidate& b) {
+                     if (a.significant != b.significant) return a.significant;
+                     return a.err > b.err;
+                   });
+  std::vector<std::tuple<int, EffectFamily, std::string>> seen;
+  for (const EffectCandidate& c : candidates) {
+    const auto key = std::make_tuple(c.state_index, c.family,
+                                     c.family == EffectFamily::kUser ? c.term : c.variable);
+    if (c.family != EffectFamily::kGravity &&
+        std::find(seen.begin(), seen.end(), key) != seen.end()) {
+      continue;
+    }
+    seen.push_back(key);
+    ranking.candidates.push_back(c);
+  }
+  return ranking;
+}
+
+Eigen::VectorXd ResidualAfter(const sysid::SparseModel& model, const ModelResiduals& residuals,
+                              const EffectCandidate& candidate) {
+  const int i = candidate.state_index;
+  std::vector<sysid::Expression> active;
+  for (int j = 0; j < model.library().size(); ++j) {
+    if (model.coefficients()(j, i) != 0.0) active.push_back(model.library().terms()[j]);
+  }
+  const long rows = residuals.num_rows();
+  Eigen::MatrixXd a(rows, static_cast<long>(active.size()) + 1);
+  if (!active.empty()) {
+    a.leftCols(static_cast<long>(active.size())) = ActiveRegressors(active, residuals, i);
+  }
+  a.col(a.cols() - 1) = CandidateColumn(candidate, residuals);
+  Eigen::VectorXd scale = Eigen::VectorXd::Ones(a.cols());
+  for (long j = 0; j < a.cols(); ++j) {
+    const double norm = a.col(j).norm();
+    if (norm > 0.0) scale[j] = 1.0 / norm;
+  }
+  const Eigen::MatrixXd scaled = a * scale.asDiagonal();
+  const Eigen::VectorXd y = LinearisedTarget(model, residuals, a.leftCols(a.cols() - 1), i);
+  return y - scaled * scaled.colPivHouseholderQr().solve(y);
+}
+
+}  // namespace validation
