@@ -6,6 +6,8 @@
 // gnuplot is installed), for dyna-sindy model.json and model_validation.txt, and checkpoint.bin.
 // SIGINT/SIGTERM stop the run at the next episode boundary and write a checkpoint; --resume
 // continues it to the same result as an uninterrupted run with the same seed.
+// Dyna-SINDy trains only on a model its gate accepts (--gate validation by default: the checks of
+// sindy validate, validation::CheckModel); a refusal exits 1 with the reason unless --force.
 #include <unistd.h>
 
 #include <atomic>
@@ -24,6 +26,7 @@
 #include "rl/dyna.hpp"
 #include "rl/mlp.hpp"
 #include "sysid/csv.hpp"
+#include "validation/accuracy.hpp"
 
 namespace app {
 
@@ -56,6 +59,11 @@ struct TrainArgs {
   double region_margin = 2.0;
   std::optional<std::string> library;
   double threshold = 0.0009;
+  // The gate on the SINDy model: "validation" (validation::CheckModel), "free-run"
+  // (rl::FreeRunGate with gate_min_fit) or "none".
+  std::string gate = "validation";
+  // The SINDy fit: "best-subset" (validation's gated recipe) or "stlsq" (the paper's literal one).
+  std::string fit = "best-subset";
   double gate_min_fit = 90.0;
   bool force_unvalidated = false;
   double checkpoint_seconds = 60.0;
@@ -87,6 +95,8 @@ nlohmann::json ToJson(const TrainArgs& a) {
                       {"region_margin", a.region_margin},
                       {"library", nullptr},
                       {"threshold", a.threshold},
+                      {"gate", a.gate},
+                      {"fit", a.fit},
                       {"gate_min_fit", a.gate_min_fit},
                       {"force_unvalidated", a.force_unvalidated}};
   if (a.target_entropy) j["target_entropy"] = *a.target_entropy;
@@ -121,6 +131,9 @@ TrainArgs FromJson(const nlohmann::json& j) {
   a.region_margin = j.at("region_margin").get<double>();
   if (!j.at("library").is_null()) a.library = j["library"].get<std::string>();
   a.threshold = j.at("threshold").get<double>();
+  // Runs written before --gate existed used the free-run gate.
+  a.gate = j.value("gate", std::string("free-run"));
+  a.fit = j.value("fit", std::string("stlsq"));
   a.gate_min_fit = j.at("gate_min_fit").get<double>();
   a.force_unvalidated = j.at("force_unvalidated").get<bool>();
   return a;
@@ -134,6 +147,12 @@ rl::TrainOptions MakeOptions(const TrainArgs& a, const envs::EnvSpec& spec) {
     options.agent = rl::AgentKind::kDynaSindy;
   } else {
     throw UsageError("--agent '" + a.agent + "': expected dyna-sindy or sac");
+  }
+  if (a.gate != "validation" && a.gate != "free-run" && a.gate != "none") {
+    throw UsageError("--gate '" + a.gate + "': expected validation, free-run or none");
+  }
+  if (a.fit != "best-subset" && a.fit != "stlsq") {
+    throw UsageError("--fit '" + a.fit + "': expected best-subset or stlsq");
   }
   options.sac.hidden = a.hidden;
   options.sac.batch_size = a.batch_size;
@@ -149,6 +168,8 @@ rl::TrainOptions MakeOptions(const TrainArgs& a, const envs::EnvSpec& spec) {
   options.dyna.region_margin = a.region_margin;
   if (a.library) options.dyna.library = *a.library;
   options.dyna.fit.stlsq.threshold = a.threshold;
+  options.dyna.fit_method =
+      a.fit == "stlsq" ? rl::DynaFitMethod::kStlsq : rl::DynaFitMethod::kBestSubset;
   options.dyna.force_unvalidated = a.force_unvalidated;
   options.total_steps = a.steps;
   options.learning_starts = a.learning_starts;
@@ -171,6 +192,76 @@ rl::TrainOptions MakeOptions(const TrainArgs& a, const envs::EnvSpec& spec) {
                      "--exploration-*, --model-episodes, --region-margin, --threshold)");
   }
   return options;
+}
+
+// The validation library's gate (validation::CheckModel): coefficients and support against the
+// env's true model where it has one, and the multi-step prediction of fresh real rollouts. Its
+// test rollouts are seeded by the run's seed. `last_reason` receives the latest verdict.
+rl::ModelGate ValidationGate(const std::string& env_id, std::uint64_t seed,
+                             std::shared_ptr<std::string> last_reason) {
+  return [env_id, seed, last_reason](const sysid::SparseModel& model, const sysid::Trajectory&) {
+    rl::GateDecision decision;
+    std::ostringstream reason;
+    reason.precision(3);
+    try {
+      validation::ValidationOptions options;
+      options.seed = seed;
+      const validation::ModelCheck check = validation::CheckModel(model, env_id, options);
+      decision.accepted = check.gate.passed;
+      reason << (decision.accepted ? "accepted" : "rejected")
+             << " by the validation gate (validation::CheckModel, the checks of sindy validate)";
+      if (!decision.accepted) {
+        const char* separator = ": ";
+        for (const std::string& why : check.gate.reasons) {
+          reason << separator << why;
+          separator = "; ";
+        }
+      } else {
+        if (check.max_coefficient_error) {
+          reason << ": largest coefficient error " << *check.max_coefficient_error
+                 << " (tolerance " << options.coefficient_tolerance << "), "
+                 << check.terms_found << " true terms found, none spurious or missed;";
+        } else {
+          reason << ":";
+        }
+        const auto& prediction = check.prediction;
+        reason << " the prediction error of " << prediction.test_rollouts
+               << " fresh real rollouts stays within " << options.horizon_error * 100
+               << "% of each state's range for ";
+        if (prediction.valid_horizon) {
+          reason << *prediction.valid_horizon - 1 << " steps";
+        } else {
+          reason << "all " << prediction.multi_step_error.rows() << " steps evaluated";
+        }
+      }
+    } catch (const std::invalid_argument& e) {
+      decision.accepted = false;
+      reason << "rejected: the validation gate cannot check this model: " << e.what()
+             << " (--gate free-run checks any model against its own data)";
+    }
+    decision.reason = reason.str();
+    *last_reason = decision.reason;
+    return decision;
+  };
+}
+
+// The gate chosen by --gate; "none" accepts every model.
+rl::ModelGate MakeGate(const TrainArgs& args, const envs::EnvSpec& spec,
+                       std::shared_ptr<std::string> last_reason) {
+  if (args.gate == "validation") return ValidationGate(spec.id, args.seed, last_reason);
+  if (args.gate == "free-run") {
+    rl::ModelGate inner = rl::FreeRunGate(envs::GetTask(spec.id), args.gate_min_fit);
+    return [inner, last_reason](const sysid::SparseModel& model, const sysid::Trajectory& data) {
+      rl::GateDecision decision = inner(model, data);
+      *last_reason = decision.reason;
+      return decision;
+    };
+  }
+  return [last_reason](const sysid::SparseModel&, const sysid::Trajectory&) {
+    rl::GateDecision decision{true, "accepted without checks (--gate none)"};
+    *last_reason = decision.reason;
+    return decision;
+  };
 }
 
 std::atomic<bool> g_stop{false};
@@ -337,8 +428,8 @@ void RunTrain(TrainArgs args) {
     config["command"] = CommandLine();
     sysid::WriteFileAtomically(dir / "config.json", config.dump(2) + "\n");
   }
-  rl::Trainer trainer(std::move(env), options, args.seed,
-                      rl::FreeRunGate(envs::GetTask(spec.id), args.gate_min_fit));
+  auto gate_reason = std::make_shared<std::string>();
+  rl::Trainer trainer(std::move(env), options, args.seed, MakeGate(args, spec, gate_reason));
   if (resuming) {
     const auto checkpoint_path = dir / "checkpoint.bin";
     std::ifstream in(checkpoint_path, std::ios::binary);
@@ -396,9 +487,10 @@ void RunTrain(TrainArgs args) {
 
   if (status == rl::TrainStatus::kModelRejected) {
     throw MethodFailure("the validation gate refused the SINDy model, so nothing was trained on "
-                        "it; see " + (dir / "model_validation.txt").string() +
-                        " (--force-unvalidated trains on it anyway; more data: "
-                        "--exploration-rollouts, --exploration-steps)");
+                        "it: " + *gate_reason + "; see " +
+                        (dir / "model_validation.txt").string() +
+                        " (--force trains on it anyway; more data: --exploration-rollouts, "
+                        "--exploration-steps)");
   }
   if (status == rl::TrainStatus::kStopped) {
     throw MethodFailure("interrupted after " + std::to_string(trainer.real_steps()) +
@@ -493,14 +585,24 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--library", args->library,
                   "SINDy library SPEC (default the paper's: paper:pendulum, paper:mountaincar, "
                   "paper:cartpole)");
+  cmd->add_option("--fit", args->fit,
+                  "SINDy fit: best-subset (BIC over small supports, the recipe sindy validate "
+                  "gates; robust on 20 rank-deficient samples) or stlsq (the paper's literal "
+                  "recipe, --threshold)")
+      ->capture_default_str();
   cmd->add_option("--threshold", args->threshold, "STLSQ threshold (the paper: 0.0009)")
       ->capture_default_str();
+  cmd->add_option("--gate", args->gate,
+                  "Gate on the SINDy model: validation (coefficients against the true model and "
+                  "prediction of fresh real rollouts, as sindy validate), free-run (the model's "
+                  "free run on its own data, --gate-min-fit) or none")
+      ->capture_default_str();
   cmd->add_option("--gate-min-fit", args->gate_min_fit,
-                  "Validation gate: the model's free run on its data must fit every state to at "
+                  "Free-run gate: the model's free run on its data must fit every state to at "
                   "least this many percent")
       ->capture_default_str();
-  cmd->add_flag("--force-unvalidated", args->force_unvalidated,
-                "Train on the model even if the validation gate refuses it");
+  cmd->add_flag("--force,--force-unvalidated", args->force_unvalidated,
+                "Train on the model even if the gate refuses it (the report says so)");
   cmd->add_option("--checkpoint-seconds", args->checkpoint_seconds,
                   "Write a checkpoint this often (wall seconds)")
       ->capture_default_str();

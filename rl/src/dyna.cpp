@@ -312,6 +312,7 @@ void DynaOptions::Validate() const {
     fail("region_margin", region_margin, ">= 0");
   }
   fit.Validate();
+  subset.Validate();
 }
 
 void TrainOptions::Validate() const {
@@ -333,11 +334,19 @@ void TrainOptions::Validate() const {
   }
 }
 
+const char* ToString(DynaFitMethod method) {
+  return method == DynaFitMethod::kBestSubset ? "best-subset" : "stlsq";
+}
+
 DynaOptions PaperDynaOptions(const envs::EnvSpec& spec) {
   DynaOptions options;
   options.fit.time = sysid::TimeKind::kDiscrete;
   options.fit.stlsq.threshold = 0.0009;
   options.fit.allow_rank_deficient = true;
+  const bool exact = spec.id == "Pendulum-v1" || spec.id == "MountainCarContinuous-v0";
+  options.subset.max_terms = exact ? 5 : 4;
+  options.subset.threshold = exact ? 0.0009 : 0.0;
+  options.subset.rank_tolerance = 1e-4;
   if (spec.id == "Pendulum-v1") {
     options.library = "paper:pendulum";
     options.exploration_steps = 20;
@@ -502,12 +511,36 @@ void Trainer::Fit() {
   const envs::EnvSpec& spec = task_->spec();
   const sysid::Library library =
       sysid::LibraryFromSpec(options_.dyna.library, spec.state_names, {spec.control_name});
-  const sysid::FitResult fit = sysid::FitModel(sindy_data_, library, options_.dyna.fit);
+  sysid::FitResult fit = sysid::FitModel(sindy_data_, library, options_.dyna.fit);
+  const bool subset = options_.dyna.fit_method == DynaFitMethod::kBestSubset;
+  if (subset) {
+    // Best-subset selection on the same regression; R² recomputed from its residuals.
+    const sysid::RegressionData regression = sysid::BuildRegression(sindy_data_, options_.dyna.fit);
+    std::vector<std::string> variables = spec.state_names;
+    variables.push_back(spec.control_name);
+    const Eigen::MatrixXd theta = sysid::EvaluateLibrary(library, variables, regression.inputs);
+    const sysid::SubsetSelectionResult selected =
+        sysid::SelectBestSubsets(theta, regression.targets, options_.dyna.subset);
+    fit.model = sysid::SparseModel(fit.model.time(), regression.dt, spec.state_names,
+                                   {spec.control_name}, library, selected.coefficients);
+    for (int i = 0; i < fit.r_squared.size(); ++i) {
+      const Eigen::VectorXd y = regression.targets.col(i);
+      const double total = (y.array() - y.mean()).square().sum();
+      fit.r_squared[i] =
+          total > 0.0 ? 1.0 - selected.residual_sum_of_squares[i] / total : 1.0;
+    }
+  }
   const GateDecision decision = gate_(fit.model, sindy_data_);
   std::ostringstream report;
   report << "SINDy fit (" << sysid::ToString(fit.model.time()) << " time, library "
-         << options_.dyna.library << ", " << library.size() << " terms, threshold "
-         << options_.dyna.fit.stlsq.threshold << ") on " << fit.num_samples << " samples of "
+         << options_.dyna.library << ", " << library.size() << " terms, ";
+  if (subset) {
+    report << "best-subset selection, supports of up to " << options_.dyna.subset.max_terms
+           << " terms, BIC, threshold " << options_.dyna.subset.threshold;
+  } else {
+    report << "STLSQ threshold " << options_.dyna.fit.stlsq.threshold;
+  }
+  report << ") on " << fit.num_samples << " samples of "
          << sindy_data_.episodes.size() << " real episode(s), " << real_steps_
          << " real steps:\n"
          << fit.model.Equations() << "\n";

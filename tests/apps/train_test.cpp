@@ -119,12 +119,14 @@ BOOST_AUTO_TEST_CASE(cartpole_trains_with_discrete_sac) {
   BOOST_TEST(summary["real_steps"] == 400);
 }
 
-// A gate no model can pass (free-run fit >= 101%) refuses: exit 1, nothing trained, the report
+// A free-run gate no model can pass (fit >= 101%) refuses: exit 1, nothing trained, the report
 // says why; --force-unvalidated trains and marks the model as unvalidated.
-BOOST_AUTO_TEST_CASE(validation_gate_refusal_is_a_method_failure_unless_forced) {
+BOOST_AUTO_TEST_CASE(free_run_gate_refusal_is_a_method_failure_unless_forced) {
   TempDir dir;
   const auto out = dir / "refused";
-  const std::string common = "train --env pendulum --agent dyna-sindy --seed 3 --gate-min-fit 101" + kSmall;
+  const std::string common =
+      "train --env pendulum --agent dyna-sindy --seed 3 --gate free-run --gate-min-fit 101" +
+      kSmall;
   const auto refused = RunSindy(common + " --out " + Quote(out), dir.path());
   BOOST_TEST(refused.exit_code == 1);
   BOOST_TEST(Contains(refused.err, "validation gate refused"));
@@ -142,6 +144,56 @@ BOOST_AUTO_TEST_CASE(validation_gate_refusal_is_a_method_failure_unless_forced) 
   BOOST_TEST(nlohmann::json::parse(ReadText(forced_out / "summary.json"))["model_forced"] == true);
 }
 
+// The default gate is the validation library's (the checks of sindy validate). The paper's
+// Pendulum fit on 20 random steps recovers the true discrete model (to rounding), so it passes; a
+// linear library cannot contain sin(theta), so its model misses true terms and is refused with
+// that reason; --force trains on it anyway and says so.
+BOOST_AUTO_TEST_CASE(validation_gate_accepts_the_true_model_and_refuses_a_wrong_library) {
+  TempDir dir;
+  const auto good = dir / "good";
+  const std::string common = "train --env pendulum --agent dyna-sindy --seed 3" + kSmall;
+  const auto accepted = RunSindy(common + " --out " + Quote(good), dir.path());
+  BOOST_TEST_REQUIRE(accepted.exit_code == 0, accepted.err);
+  BOOST_TEST(Contains(ReadText(good / "model_validation.txt"),
+                      "accepted by the validation gate"));
+  BOOST_TEST(nlohmann::json::parse(ReadText(good / "config.json"))["gate"] == "validation");
+
+  const auto bad = dir / "linear";
+  const auto refused = RunSindy(common + " --library poly:1 --out " + Quote(bad), dir.path());
+  BOOST_TEST(refused.exit_code == 1);
+  BOOST_TEST(Contains(refused.err, "rejected by the validation gate"));
+  BOOST_TEST(Contains(refused.err, "missed"));
+  BOOST_TEST(Contains(refused.err, "--force"));
+  BOOST_TEST(nlohmann::json::parse(ReadText(bad / "summary.json"))["model_steps"] == 0);
+
+  const auto forced = RunSindy(common + " --library poly:1 --force --out " + Quote(dir / "forced"),
+                               dir.path());
+  BOOST_TEST_REQUIRE(forced.exit_code == 0, forced.err);
+  BOOST_TEST(Contains(forced.out, "UNVALIDATED"));
+
+  // --gate none accepts the same model without checks.
+  const auto unchecked =
+      RunSindy(common + " --library poly:1 --gate none --out " + Quote(dir / "none"), dir.path());
+  BOOST_TEST_REQUIRE(unchecked.exit_code == 0, unchecked.err);
+  BOOST_TEST(Contains(ReadText(dir / "none" / "model_validation.txt"), "--gate none"));
+}
+
+// Seed 5's 20 random Pendulum steps leave the paper's library rank-deficient (rank 15 of 18):
+// the paper's STLSQ keeps spurious collinear terms and the validation gate refuses its model,
+// while best-subset selection (the default) recovers the 7 true terms and is accepted.
+BOOST_AUTO_TEST_CASE(best_subset_fit_passes_the_gate_where_stlsq_does_not) {
+  TempDir dir;
+  const std::string common = "train --env pendulum --agent dyna-sindy --seed 5" + kSmall;
+  const auto stlsq = RunSindy(common + " --fit stlsq --out " + Quote(dir / "stlsq"), dir.path());
+  BOOST_TEST(stlsq.exit_code == 1);
+  BOOST_TEST(Contains(stlsq.err, "spurious"));
+  const auto subset = RunSindy(common + " --out " + Quote(dir / "subset"), dir.path());
+  BOOST_TEST_REQUIRE(subset.exit_code == 0, subset.err);
+  const std::string report = ReadText(dir / "subset" / "model_validation.txt");
+  BOOST_TEST(Contains(report, "best-subset selection"));
+  BOOST_TEST(Contains(report, "7 true terms found, none spurious or missed"));
+}
+
 BOOST_AUTO_TEST_CASE(bad_input_exits_2_naming_the_option) {
   TempDir dir;
   const auto out = Quote(dir / "x");
@@ -154,6 +206,12 @@ BOOST_AUTO_TEST_CASE(bad_input_exits_2_naming_the_option) {
   r = RunSindy("train --env pendulum --tau 0 --out " + out, dir.path());
   BOOST_TEST(r.exit_code == 2);
   BOOST_TEST(Contains(r.err, "SacOptions::tau"));
+  r = RunSindy("train --env pendulum --gate strict --out " + out, dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "--gate 'strict'"));
+  r = RunSindy("train --env pendulum --fit lasso --out " + out, dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "--fit 'lasso'"));
   r = RunSindy("train --env pendulum --hidden 0 --out " + out, dir.path());
   BOOST_TEST(r.exit_code == 2);
   BOOST_TEST(Contains(r.err, "SacOptions::hidden"));

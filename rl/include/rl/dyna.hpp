@@ -27,6 +27,7 @@
 #include "rl/sac.hpp"
 #include "sysid/fit.hpp"
 #include "sysid/model.hpp"
+#include "sysid/selection.hpp"
 #include "sysid/trajectory.hpp"
 
 namespace rl {
@@ -107,6 +108,19 @@ enum class AgentKind { kSac, kDynaSindy };
 const char* ToString(AgentKind kind);  // "sac", "dyna-sindy"
 std::ostream& operator<<(std::ostream& os, AgentKind kind);
 
+/// How the SINDy model is selected from the candidate library.
+enum class DynaFitMethod {
+  /// STLSQ with `fit.stlsq` (the paper's recipe).
+  kStlsq,
+  /// Best-subset selection by BIC (sysid::SelectBestSubsets with `subset`) on the regression of
+  /// `fit`: the recipe the validation gate judges in `sindy validate`. On 20 random Pendulum steps
+  /// the library is rank-deficient and STLSQ can keep spurious collinear terms (seed 5: 15
+  /// spurious terms, coefficient error 0.67); the least-squares fits of small full-rank supports
+  /// recover the true model.
+  kBestSubset,
+};
+const char* ToString(DynaFitMethod method);  // "stlsq", "best-subset"
+
 /// The Dyna-SINDy hyper-parameters (Algorithm 1 and Table 1 of the paper).
 struct DynaOptions {
   /// N_e: exploration rollouts on the real env with uniformly random actions (>= 1).
@@ -125,6 +139,9 @@ struct DynaOptions {
   /// The candidate library (sysid::LibraryFromSpec) and the fit (discrete time by default).
   std::string library = "paper:pendulum";
   sysid::FitOptions fit;
+  /// kStlsq uses fit.stlsq; kBestSubset uses `subset` (fit gives the time kind and regression).
+  DynaFitMethod fit_method = DynaFitMethod::kStlsq;
+  sysid::SubsetSelectionOptions subset;
   /// Train on a model the gate rejected (the report says so).
   bool force_unvalidated = false;
   void Validate() const;
@@ -154,7 +171,12 @@ struct TrainOptions {
 
 /// The defaults of the paper for an env: its library and rollout length R (Table 1), the
 /// discrete-time fit with the paper's threshold 0.0009 and a rank-deficient library allowed (20
-/// samples cannot separate 1, θ, θ² and cos θ; the gate judges the result).
+/// samples cannot separate 1, θ, θ² and cos θ; the gate judges the result), fit_method kStlsq.
+/// `subset` holds the settings of validation's best-subset recipe for the env, used when
+/// fit_method is set to kBestSubset: Pendulum and MountainCar (exact models) supports of up to 5
+/// terms, threshold 0.0009; the cart-pole envs up to 4 terms, no threshold (a threshold in the
+/// control's unit would drop InvertedPendulum's 100 N-per-action force terms); rank tolerance
+/// 1e-4 (supports with κ ≳ 1e4 amplify float32 rounding past the gate's 5e-5).
 DynaOptions PaperDynaOptions(const envs::EnvSpec& spec);
 
 /// One point of the learning curve.

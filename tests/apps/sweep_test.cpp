@@ -1,0 +1,179 @@
+// `sindy sweep`: the job files of a dry run, a small local sweep where one job fails, and the
+// aggregation of fabricated run directories whose means and standard deviations are known.
+#include <boost/test/unit_test.hpp>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "sysid/csv.hpp"
+#include "test_util.hpp"
+
+namespace {
+
+using test_util::ReadText;
+using test_util::RunSindy;
+using test_util::TempDir;
+
+bool Contains(const std::string& text, const std::string& needle) {
+  const bool found = text.find(needle) != std::string::npos;
+  if (!found) BOOST_TEST_MESSAGE("text was: " << text << "\n(expected: " << needle << ")");
+  return found;
+}
+
+std::string Quote(const std::filesystem::path& path) { return "'" + path.string() + "'"; }
+
+std::vector<std::string> Lines(const std::string& text) {
+  std::vector<std::string> lines;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  return lines;
+}
+
+// A run directory as sindy train leaves it: summary.json and learning_curve.csv.
+void FakeRun(const std::filesystem::path& dir, const std::string& agent, int seed,
+             const std::string& status, double wall, const std::vector<double>& real,
+             const std::vector<double>& model, const std::vector<double>& returns) {
+  std::filesystem::create_directories(dir);
+  const nlohmann::json summary = {{"env", "Pendulum-v1"}, {"agent", agent},   {"seed", seed},
+                                  {"threshold", nullptr}, {"status", status}, {"wall_seconds", wall}};
+  std::ofstream(dir / "summary.json") << summary.dump(2);
+  std::ofstream curve(dir / "learning_curve.csv");
+  curve << "real_steps,model_steps,return_mean,return_std,wall_seconds\n";
+  for (std::size_t i = 0; i < real.size(); ++i) {
+    curve << real[i] << ',' << model[i] << ',' << returns[i] << ",1," << i << '\n';
+  }
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(sweep)
+
+// A dry run writes one sindy train command per env × agent × seed, with the extra options passed
+// through, and a Slurm array over them; nothing is run.
+BOOST_AUTO_TEST_CASE(dry_run_writes_the_job_list_and_slurm_array) {
+  TempDir dir;
+  const auto out = dir / "grid";
+  const auto result = RunSindy("sweep --env pendulum,cartpole --agent dyna-sindy,sac --seeds 3..5 "
+                               "--out " + Quote(out) + " --dry-run --steps 1234",
+                               dir.path());
+  BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
+  const auto lines = Lines(ReadText(out / "jobs.txt"));
+  BOOST_TEST_REQUIRE(lines.size() == 12u);  // 2 envs × 2 agents × 3 seeds
+  for (const std::string& line : lines) {
+    BOOST_TEST(Contains(line, "'train' '--env' '"));
+    BOOST_TEST(Contains(line, "'--steps' '1234'"));
+    BOOST_TEST(Contains(line, "train.log"));
+  }
+  BOOST_TEST(Contains(lines.front(), "'--env' 'Pendulum-v1' '--agent' 'dyna-sindy' '--seed' '3'"));
+  BOOST_TEST(Contains(lines.front(), (out / "Pendulum-v1" / "dyna-sindy" / "seed3").string()));
+  BOOST_TEST(Contains(lines.back(), "'--env' 'CartPole-v1' '--agent' 'sac' '--seed' '5'"));
+  const std::string slurm = ReadText(out / "slurm.sh");
+  BOOST_TEST(Contains(slurm, "#SBATCH --array=1-12\n"));
+  BOOST_TEST(Contains(slurm, "SLURM_ARRAY_TASK_ID"));
+  BOOST_TEST(!std::filesystem::exists(out / "Pendulum-v1"));  // nothing ran
+}
+
+// Two tiny runs here: dyna-sindy with a linear library is refused by the validation gate (exit 1),
+// sac is not affected by --library and finishes; the sweep reports the failure and exits 1.
+BOOST_AUTO_TEST_CASE(local_sweep_reports_a_failed_job_and_runs_the_others) {
+  TempDir dir;
+  const auto out = dir / "local";
+  const auto result = RunSindy(
+      "sweep --env pendulum --agent dyna-sindy,sac --seeds 1 --jobs 1 --out " + Quote(out) +
+          " --steps 300 --hidden 16,16 --batch-size 32 --eval-interval 150 --eval-episodes 1"
+          " --learning-starts 100 --library poly:1",
+      dir.path());
+  BOOST_TEST(result.exit_code == 1);
+  BOOST_TEST(Contains(result.err, "1 of 2 runs failed"));
+  BOOST_TEST(Contains(result.err, "dyna-sindy"));
+  BOOST_TEST(Contains(ReadText(out / "Pendulum-v1" / "dyna-sindy" / "seed1" / "train.log"),
+                      "rejected by the validation gate"));
+  const auto sac = nlohmann::json::parse(
+      ReadText(out / "Pendulum-v1" / "sac" / "seed1" / "summary.json"));
+  BOOST_TEST(sac["status"] == "finished");
+}
+
+// Fabricated runs with round numbers. sac: seed 0 returns -1200, -1000, -150 and seed 1 -1400,
+// -800, -250 at 0, 100, 200 real steps: means -1300, -900, -200 and population stds 100, 100, 50
+// (all exact in binary floating point). Against Pendulum's threshold -200 only seed 0 gets there,
+// at 200 real steps. dyna-sindy: 20 real steps throughout, seed 0 reaches -200 at 1000 model
+// steps and seed 1 at 2000: real steps 20 ± 0, model steps 1500 ± 500, speedup 200 / 20 = 10.
+// A rejected run is counted apart, not averaged.
+BOOST_AUTO_TEST_CASE(aggregate_computes_the_documented_means) {
+  TempDir dir;
+  const auto root = dir / "sweep";
+  FakeRun(root / "Pendulum-v1" / "sac" / "seed0", "sac", 0, "finished", 10.0, {0, 100, 200},
+          {0, 0, 0}, {-1200, -1000, -150});
+  FakeRun(root / "Pendulum-v1" / "sac" / "seed1", "sac", 1, "finished", 30.0, {0, 100, 200},
+          {0, 0, 0}, {-1400, -800, -250});
+  FakeRun(root / "Pendulum-v1" / "dyna-sindy" / "seed0", "dyna-sindy", 0, "finished", 5.0,
+          {20, 20, 20}, {0, 1000, 2000}, {-1000, -190, -150});
+  FakeRun(root / "Pendulum-v1" / "dyna-sindy" / "seed1", "dyna-sindy", 1, "finished", 5.0,
+          {20, 20, 20}, {0, 1000, 2000}, {-1000, -500, -180});
+  FakeRun(root / "Pendulum-v1" / "dyna-sindy" / "seed2", "dyna-sindy", 2, "model_rejected", 1.0,
+          {20}, {0}, {-1500});
+  const auto result = RunSindy("sweep --aggregate " + Quote(root), dir.path());
+  BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
+
+  const auto lines = Lines(ReadText(root / "aggregate.csv"));
+  BOOST_TEST_REQUIRE(lines.size() == 7u);  // header + 3 points × 2 agents
+  BOOST_TEST(lines[0] ==
+             "env,agent,point,seeds,real_steps,model_steps,return_mean,return_std,wall_seconds");
+  std::map<std::string, std::vector<double>> rows;  // "agent/point" -> numbers after `point`
+  for (std::size_t i = 1; i < lines.size(); ++i) {
+    std::vector<std::string> cells;
+    std::istringstream in(lines[i]);
+    for (std::string cell; std::getline(in, cell, ',');) cells.push_back(cell);
+    BOOST_TEST_REQUIRE(cells.size() == 9u);
+    BOOST_TEST(cells[0] == "Pendulum-v1");
+    std::vector<double> numbers;
+    for (std::size_t c = 3; c < cells.size(); ++c) numbers.push_back(std::stod(cells[c]));
+    rows[cells[1] + "/" + cells[2]] = numbers;
+  }
+  // seeds, real_steps, model_steps, return_mean, return_std
+  const auto check = [&](const std::string& key, std::vector<double> expected) {
+    BOOST_TEST_REQUIRE(rows.count(key) == 1u, key);
+    for (std::size_t i = 0; i < expected.size(); ++i) BOOST_TEST(rows[key][i] == expected[i], key);
+  };
+  check("sac/0", {2, 0, 0, -1300, 100});
+  check("sac/1", {2, 100, 0, -900, 100});
+  check("sac/2", {2, 200, 0, -200, 50});
+  check("dyna-sindy/1", {2, 20, 1000, -345, 155});
+  check("dyna-sindy/2", {2, 20, 2000, -165, 15});
+
+  const std::string summary = ReadText(root / "summary.md");
+  BOOST_TEST(Contains(summary, "## Pendulum-v1 (threshold -200)"));
+  BOOST_TEST(Contains(summary, "| dyna-sindy | 2 (+1 not finished) | 2/2 | 20 ± 0 | 1500 ± 500 |"));
+  BOOST_TEST(Contains(summary, "| sac | 2 | 1/2 | 200 ± 0 | 0 ± 0 |"));
+  BOOST_TEST(Contains(summary, "| 20 ± 10 |"));  // sac's wall seconds per run: 10 and 30
+  BOOST_TEST(Contains(summary, "(sac / dyna-sindy): 10x"));
+  BOOST_TEST(Contains(summary, "the paper's: 60x"));
+  BOOST_TEST(Contains(summary, "status model_rejected"));
+  BOOST_TEST(std::filesystem::exists(root / "Pendulum-v1.gp"));
+}
+
+BOOST_AUTO_TEST_CASE(bad_input_exits_2_naming_the_option) {
+  TempDir dir;
+  const auto out = Quote(dir / "x");
+  auto r = RunSindy("sweep --env pendulum --agent sac --seeds 3..1 --out " + out, dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "--seeds '3..1'"));
+  r = RunSindy("sweep --env pendulum --agent ppo --seeds 0 --out " + out, dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "--agent 'ppo'"));
+  r = RunSindy("sweep --env nowhere --agent sac --seeds 0 --out " + out, dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "--env"));
+  r = RunSindy("sweep --env pendulum --agent sac --seeds 0 --seed 4 --out " + out, dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "--seed is set per run"));
+  std::filesystem::create_directories(dir / "empty");
+  r = RunSindy("sweep --aggregate " + Quote(dir / "empty"), dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "no summary.json"));
+}
+
+BOOST_AUTO_TEST_SUITE_END()
