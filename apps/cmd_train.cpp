@@ -22,6 +22,7 @@
 #include <sstream>
 
 #include "cli_common.hpp"
+#include "sysid/library.hpp"
 #include "envs/env.hpp"
 #include "rl/dyna.hpp"
 #include "rl/mlp.hpp"
@@ -103,6 +104,7 @@ nlohmann::json ToJson(const TrainArgs& a) {
   if (a.return_threshold) j["return_threshold"] = *a.return_threshold;
   if (a.exploration_steps) j["exploration_steps"] = *a.exploration_steps;
   if (a.library) j["library"] = *a.library;
+  j["checkpoint_seconds"] = a.checkpoint_seconds;
   return j;
 }
 
@@ -136,6 +138,8 @@ TrainArgs FromJson(const nlohmann::json& j) {
   a.fit = j.value("fit", std::string("stlsq"));
   a.gate_min_fit = j.at("gate_min_fit").get<double>();
   a.force_unvalidated = j.at("force_unvalidated").get<bool>();
+  // A resumed run keeps its checkpoint cadence (runs written before this key: the default).
+  a.checkpoint_seconds = j.value("checkpoint_seconds", a.checkpoint_seconds);
   return a;
 }
 
@@ -417,6 +421,15 @@ void RunTrain(TrainArgs args) {
   }
   const envs::EnvSpec spec = env->spec();
   const rl::TrainOptions options = MakeOptions(args, spec);
+  // Bad options are found before anything is written: the library must parse over the env's
+  // variables.
+  if (args.agent == "dyna-sindy") {
+    try {
+      sysid::LibraryFromSpec(options.dyna.library, spec.state_names, {spec.control_name});
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+  }
   std::filesystem::create_directories(dir);
   if (!resuming) {
     if (std::filesystem::exists(dir / "checkpoint.bin")) {
@@ -430,8 +443,12 @@ void RunTrain(TrainArgs args) {
   }
   auto gate_reason = std::make_shared<std::string>();
   rl::Trainer trainer(std::move(env), options, args.seed, MakeGate(args, spec, gate_reason));
-  if (resuming) {
-    const auto checkpoint_path = dir / "checkpoint.bin";
+  const auto checkpoint_path = dir / "checkpoint.bin";
+  if (resuming && !std::filesystem::exists(checkpoint_path)) {
+    // Killed before the first checkpoint: nothing was done that a fresh start would not redo.
+    std::cerr << "sindy train: " << dir.string()
+              << " has no checkpoint yet; starting the run from the beginning\n";
+  } else if (resuming) {
     std::ifstream in(checkpoint_path, std::ios::binary);
     if (!in) throw UsageError("--resume: cannot open " + checkpoint_path.string());
     try {

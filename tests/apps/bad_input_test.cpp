@@ -126,6 +126,9 @@ const std::vector<BadCase>& Cases() {
        {"in.csv:1:", "'u'"}},
       {"unknown environment", "", "record --env Acrobot-v9 -o OUT", {"Acrobot-v9"}},
       {"unknown effect", "", "record --env pendulum --effect friction=0.1 -o OUT", {"friction"}},
+      {"train with a library that does not parse", "",
+       "train --env pendulum --agent dyna-sindy --library fourier:3 --out OUT",
+       {"--library 'fourier:3'", "expected poly"}},
       {"unwritable output directory", "t,x\n0,1\n1,2\n2,4\n3,8\n",
        "fit IN --state x -o IN/sub/model.json", {"model.json"}},
       // predict, simulate, record: options.
