@@ -6,7 +6,7 @@ function(sindy_add_tests module)
   target_include_directories(${module}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${module}_tests PRIVATE BOOST_TEST_DYN_LINK
     SINDY_SOURCE_DIR="${CMAKE_SOURCE_DIR}" SINDY_BINARY_DIR="${CMAKE_BINARY_DIR}"
-    SINDY_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
+    SINDY_SHARED_DIR="${CMAKE_SOURCE_DIR}/docs")
   add_test(NAME ${module} COMMAND ${module}_tests)
 endfunction()
 
