@@ -25,6 +25,38 @@ constexpr double kLogTwo = 0.69314718055994530942;
 // softplus(x) = log(1 + eˣ) without overflow.
 float Softplus(float x) { return std::max(x, 0.0f) + std::log1p(std::exp(-std::abs(x))); }
 
+// The learned state both SAC variants hold, in checkpoint order: generator, actor and its Adam,
+// the twin critics with their targets and Adams, log α and its Adam.
+void WriteLearnedState(std::ostream& out, const std::mt19937_64& rng, const Mlp& actor,
+                       const Adam& actor_adam, const Mlp (&critics)[2], const Mlp (&targets)[2],
+                       const Adam (&critic_adams)[2], float log_alpha, const Adam& alpha_adam) {
+  WriteRng(out, rng);
+  actor.Write(out);
+  actor_adam.Write(out);
+  for (int j = 0; j < 2; ++j) {
+    critics[j].Write(out);
+    targets[j].Write(out);
+    critic_adams[j].Write(out);
+  }
+  WritePod(out, log_alpha);
+  alpha_adam.Write(out);
+}
+
+void ReadLearnedState(std::istream& in, std::mt19937_64& rng, Mlp& actor, Adam& actor_adam,
+                      Mlp (&critics)[2], Mlp (&targets)[2], Adam (&critic_adams)[2],
+                      float& log_alpha, Adam& alpha_adam) {
+  ReadRng(in, rng);
+  actor.Read(in);
+  actor_adam.Read(in);
+  for (int j = 0; j < 2; ++j) {
+    critics[j].Read(in);
+    targets[j].Read(in);
+    critic_adams[j].Read(in);
+  }
+  ReadPod(in, log_alpha);
+  alpha_adam.Read(in);
+}
+
 }  // namespace
 
 void SacOptions::Validate() const {
@@ -257,29 +289,11 @@ UpdateStats Sac::Update(const Batch& batch) {
 }
 
 void Sac::Write(std::ostream& out) const {
-  WriteRng(out, rng_);
-  actor_.Write(out);
-  actor_adam_.Write(out);
-  for (int j = 0; j < 2; ++j) {
-    critics_[j].Write(out);
-    target_critics_[j].Write(out);
-    critic_adams_[j].Write(out);
-  }
-  WritePod(out, log_alpha_);
-  alpha_adam_.Write(out);
+  WriteLearnedState(out, rng_, actor_, actor_adam_, critics_, target_critics_, critic_adams_, log_alpha_, alpha_adam_);
 }
 
 void Sac::Read(std::istream& in) {
-  ReadRng(in, rng_);
-  actor_.Read(in);
-  actor_adam_.Read(in);
-  for (int j = 0; j < 2; ++j) {
-    critics_[j].Read(in);
-    target_critics_[j].Read(in);
-    critic_adams_[j].Read(in);
-  }
-  ReadPod(in, log_alpha_);
-  alpha_adam_.Read(in);
+  ReadLearnedState(in, rng_, actor_, actor_adam_, critics_, target_critics_, critic_adams_, log_alpha_, alpha_adam_);
 }
 
 }  // namespace rl
@@ -434,29 +448,11 @@ UpdateStats DiscreteSac::Update(const Batch& batch) {
 }
 
 void DiscreteSac::Write(std::ostream& out) const {
-  WriteRng(out, rng_);
-  actor_.Write(out);
-  actor_adam_.Write(out);
-  for (int j = 0; j < 2; ++j) {
-    critics_[j].Write(out);
-    target_critics_[j].Write(out);
-    critic_adams_[j].Write(out);
-  }
-  WritePod(out, log_alpha_);
-  alpha_adam_.Write(out);
+  WriteLearnedState(out, rng_, actor_, actor_adam_, critics_, target_critics_, critic_adams_, log_alpha_, alpha_adam_);
 }
 
 void DiscreteSac::Read(std::istream& in) {
-  ReadRng(in, rng_);
-  actor_.Read(in);
-  actor_adam_.Read(in);
-  for (int j = 0; j < 2; ++j) {
-    critics_[j].Read(in);
-    target_critics_[j].Read(in);
-    critic_adams_[j].Read(in);
-  }
-  ReadPod(in, log_alpha_);
-  alpha_adam_.Read(in);
+  ReadLearnedState(in, rng_, actor_, actor_adam_, critics_, target_critics_, critic_adams_, log_alpha_, alpha_adam_);
 }
 
 }  // namespace rl
