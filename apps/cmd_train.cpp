@@ -48,16 +48,18 @@ struct TrainArgs {
   std::vector<int> hidden = {256, 256};
   int batch_size = 256;
   double learning_rate = 3e-4;
-  double gamma = 0.99;
+  std::optional<double> gamma;  // default 0.99 (rl::EnvTrainOptions: CartPole 0.995)
   double tau = 0.005;
   std::optional<double> target_entropy;
   std::optional<double> return_threshold;
-  // Dyna-SINDy; unset values take the paper's per-env defaults (rl::PaperDynaOptions).
+  // Dyna-SINDy; unset values take the per-env defaults (rl::EnvTrainOptions).
   int exploration_rollouts = 1;
   std::optional<int> exploration_steps;
   int model_episodes = 0;
   bool refit = false;
-  double region_margin = 2.0;
+  std::optional<double> region_margin;
+  std::optional<std::string> exploration;  // exploration policy kind; default per env
+  std::optional<double> warmup_correlation;
   std::optional<std::string> library;
   double threshold = 0.0009;
   // The gate on the SINDy model: "validation" (validation::CheckModel), "free-run"
@@ -85,7 +87,7 @@ nlohmann::json ToJson(const TrainArgs& a) {
                       {"hidden", a.hidden},
                       {"batch_size", a.batch_size},
                       {"learning_rate", a.learning_rate},
-                      {"gamma", a.gamma},
+                      {"gamma", nullptr},
                       {"tau", a.tau},
                       {"target_entropy", nullptr},
                       {"return_threshold", nullptr},
@@ -93,7 +95,9 @@ nlohmann::json ToJson(const TrainArgs& a) {
                       {"exploration_steps", nullptr},
                       {"model_episodes", a.model_episodes},
                       {"refit", a.refit},
-                      {"region_margin", a.region_margin},
+                      {"region_margin", nullptr},
+                      {"exploration", nullptr},
+                      {"warmup_correlation", nullptr},
                       {"library", nullptr},
                       {"threshold", a.threshold},
                       {"gate", a.gate},
@@ -104,6 +108,10 @@ nlohmann::json ToJson(const TrainArgs& a) {
   if (a.return_threshold) j["return_threshold"] = *a.return_threshold;
   if (a.exploration_steps) j["exploration_steps"] = *a.exploration_steps;
   if (a.library) j["library"] = *a.library;
+  if (a.region_margin) j["region_margin"] = *a.region_margin;
+  if (a.gamma) j["gamma"] = *a.gamma;
+  if (a.exploration) j["exploration"] = *a.exploration;
+  if (a.warmup_correlation) j["warmup_correlation"] = *a.warmup_correlation;
   j["checkpoint_seconds"] = a.checkpoint_seconds;
   return j;
 }
@@ -122,7 +130,7 @@ TrainArgs FromJson(const nlohmann::json& j) {
   a.hidden = j.at("hidden").get<std::vector<int>>();
   a.batch_size = j.at("batch_size").get<int>();
   a.learning_rate = j.at("learning_rate").get<double>();
-  a.gamma = j.at("gamma").get<double>();
+  if (!j.at("gamma").is_null()) a.gamma = j["gamma"].get<double>();
   a.tau = j.at("tau").get<double>();
   if (!j.at("target_entropy").is_null()) a.target_entropy = j["target_entropy"].get<double>();
   if (!j.at("return_threshold").is_null()) a.return_threshold = j["return_threshold"].get<double>();
@@ -130,7 +138,13 @@ TrainArgs FromJson(const nlohmann::json& j) {
   if (!j.at("exploration_steps").is_null()) a.exploration_steps = j["exploration_steps"].get<int>();
   a.model_episodes = j.at("model_episodes").get<int>();
   a.refit = j.at("refit").get<bool>();
-  a.region_margin = j.at("region_margin").get<double>();
+  if (!j.at("region_margin").is_null()) a.region_margin = j["region_margin"].get<double>();
+  if (j.contains("exploration") && !j["exploration"].is_null()) {
+    a.exploration = j["exploration"].get<std::string>();
+  }
+  if (j.contains("warmup_correlation") && !j["warmup_correlation"].is_null()) {
+    a.warmup_correlation = j["warmup_correlation"].get<double>();
+  }
   if (!j.at("library").is_null()) a.library = j["library"].get<std::string>();
   a.threshold = j.at("threshold").get<double>();
   // Runs written before --gate existed used the free-run gate.
@@ -144,14 +158,14 @@ TrainArgs FromJson(const nlohmann::json& j) {
 }
 
 rl::TrainOptions MakeOptions(const TrainArgs& a, const envs::EnvSpec& spec) {
-  rl::TrainOptions options;
+  rl::AgentKind agent = rl::AgentKind::kDynaSindy;
   if (a.agent == "sac") {
-    options.agent = rl::AgentKind::kSac;
-  } else if (a.agent == "dyna-sindy") {
-    options.agent = rl::AgentKind::kDynaSindy;
-  } else {
+    agent = rl::AgentKind::kSac;
+  } else if (a.agent != "dyna-sindy") {
     throw UsageError("--agent '" + a.agent + "': expected dyna-sindy or sac");
   }
+  // The per-env defaults; what the user gave overrides them.
+  rl::TrainOptions options = rl::EnvTrainOptions(spec, agent);
   if (a.gate != "validation" && a.gate != "free-run" && a.gate != "none") {
     throw UsageError("--gate '" + a.gate + "': expected validation, free-run or none");
   }
@@ -161,15 +175,16 @@ rl::TrainOptions MakeOptions(const TrainArgs& a, const envs::EnvSpec& spec) {
   options.sac.hidden = a.hidden;
   options.sac.batch_size = a.batch_size;
   options.sac.learning_rate = a.learning_rate;
-  options.sac.gamma = a.gamma;
+  if (a.gamma) options.sac.gamma = *a.gamma;
   options.sac.tau = a.tau;
   options.sac.target_entropy = a.target_entropy;
-  options.dyna = rl::PaperDynaOptions(spec);
   options.dyna.exploration_rollouts = a.exploration_rollouts;
   if (a.exploration_steps) options.dyna.exploration_steps = *a.exploration_steps;
   options.dyna.model_episodes_per_real = a.model_episodes;
   options.dyna.refit = a.refit;
-  options.dyna.region_margin = a.region_margin;
+  if (a.region_margin) options.dyna.region_margin = *a.region_margin;
+  if (a.exploration) options.dyna.exploration.kind = *a.exploration;
+  if (a.warmup_correlation) options.warmup_correlation = *a.warmup_correlation;
   if (a.library) options.dyna.library = *a.library;
   options.dyna.fit.stlsq.threshold = a.threshold;
   options.dyna.fit_method =
@@ -193,7 +208,8 @@ rl::TrainOptions MakeOptions(const TrainArgs& a, const envs::EnvSpec& spec) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(std::string("sindy train: ") + e.what() +
                      " (--steps, --eval-*, --hidden, --batch-size, --lr, --gamma, --tau, "
-                     "--exploration-*, --model-episodes, --region-margin, --threshold)");
+                     "--exploration*, --warmup-correlation, --model-episodes, --region-margin, "
+                     "--threshold)");
   }
   return options;
 }
@@ -580,7 +596,7 @@ void AddTrainCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--batch-size", args->batch_size, "Minibatch size")->capture_default_str();
   cmd->add_option("--lr", args->learning_rate, "Adam step size")->capture_default_str();
-  cmd->add_option("--gamma", args->gamma, "Discount")->capture_default_str();
+  cmd->add_option("--gamma", args->gamma, "Discount (default 0.99; CartPole-v1 0.995)");
   cmd->add_option("--tau", args->tau, "Polyak coefficient of the target critics")
       ->capture_default_str();
   cmd->add_option("--target-entropy", args->target_entropy, "Target entropy (default -|A|)");
@@ -597,8 +613,14 @@ void AddTrainCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("--refit", args->refit, "Refit SINDy after each real rollout");
   cmd->add_option("--region-margin", args->region_margin,
-                  "Model rollouts stop outside the data box widened by this many widths per side")
-      ->capture_default_str();
+                  "Model rollouts stop outside the data box widened by this many widths per side "
+                  "(default 2; MountainCar 5, which covers its whole state box)");
+  cmd->add_option("--exploration", args->exploration,
+                  "Policy of the SINDy data rollouts: random, alternating, sine or balance "
+                  "(default random; the cart-pole envs balance)");
+  cmd->add_option("--warmup-correlation", args->warmup_correlation,
+                  "Temporal correlation in [0, 1) of the random warm-up actions before "
+                  "--learning-starts (default 0; dyna-sindy on MountainCar 0.98)");
   cmd->add_option("--library", args->library,
                   "SINDy library SPEC (default the paper's: paper:pendulum, paper:mountaincar, "
                   "paper:cartpole)");

@@ -7,7 +7,16 @@ function(sindy_add_tests module)
   target_compile_definitions(${module}_tests PRIVATE BOOST_TEST_DYN_LINK
     SINDY_SOURCE_DIR="${CMAKE_SOURCE_DIR}" SINDY_BINARY_DIR="${CMAKE_BINARY_DIR}"
     SINDY_SHARED_DIR="${CMAKE_SOURCE_DIR}/docs")
-  add_test(NAME ${module} COMMAND ${module}_tests)
+  # One CTest entry per top-level Boost.Test suite (every test file opens one or more at top
+  # level), so that `ctest -j` spreads a long executable over the cores.
+  foreach(source ${sources})
+    set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${source})
+    file(STRINGS ${source} suite_lines REGEX "^BOOST_AUTO_TEST_SUITE\\([a-z_0-9]+\\)")
+    foreach(line ${suite_lines})
+      string(REGEX REPLACE "^BOOST_AUTO_TEST_SUITE\\(([a-z_0-9]+)\\).*" "\\1" suite "${line}")
+      add_test(NAME ${module}.${suite} COMMAND ${module}_tests --run_test=${suite})
+    endforeach()
+  endforeach()
 endfunction()
 
 sindy_add_tests(integrators integrators)

@@ -62,7 +62,7 @@ bool ModelRegion::Contains(const Eigen::Ref<const Eigen::VectorXd>& state) const
 }
 
 ModelRegion DataRegion(const Eigen::MatrixXd& states, const envs::Task& task, double margin,
-                       std::uint64_t seed) {
+                       std::uint64_t seed, const sysid::SparseModel* model) {
   const int n = task.spec().state_dim();
   if (!(margin >= 0.0)) {
     throw std::invalid_argument("DataRegion: margin = " + std::to_string(margin) +
@@ -90,7 +90,66 @@ ModelRegion DataRegion(const Eigen::MatrixXd& states, const envs::Task& task, do
   const Eigen::VectorXd width = (high - low).cwiseMax(1e-9);
   region.low = low - margin * width;
   region.high = high + margin * width;
+  if (model == nullptr || states.rows() == 0) return region;
+  // The controls to probe: every choice of a Discrete space, else low, middle and high.
+  const envs::ActionSpace& space = task.spec().action_space;
+  std::vector<Eigen::VectorXd> actions;
+  if (space.type == envs::ActionType::kDiscrete) {
+    for (int a = 0; a < space.num_choices; ++a) actions.push_back(Eigen::VectorXd::Constant(1, a));
+  } else {
+    actions = {space.low, 0.5 * (space.low + space.high), space.high};
+  }
+  Eigen::VectorXd control(1);
+  Eigen::MatrixXd jacobian(n, n);
+  Eigen::VectorXd read = Eigen::VectorXd::Zero(n);  // max |∂ increment / ∂ x_j|
+  for (const Eigen::VectorXd& action : actions) {
+    task.ActionToControl(action, control);
+    for (long k = 0; k < states.rows(); ++k) {
+      const Eigen::VectorXd x = states.row(k).transpose();
+      model->Jacobian(x.data(), control.data(), jacobian);
+      if (model->time() == sysid::TimeKind::kDiscrete) jacobian -= Eigen::MatrixXd::Identity(n, n);
+      read = read.cwiseMax(jacobian.cwiseAbs().colwise().maxCoeff().transpose());
+    }
+  }
+  for (int j = 0; j < n; ++j) {
+    if (read[j] <= 1e-9) {
+      region.low[j] = -std::numeric_limits<double>::infinity();
+      region.high[j] = std::numeric_limits<double>::infinity();
+    }
+  }
   return region;
+}
+
+CorrelatedUniform::CorrelatedUniform(int dim, double rho) : rho_(rho) {
+  if (dim < 1) throw std::invalid_argument("CorrelatedUniform: dim must be >= 1");
+  if (!(rho >= 0.0 && rho < 1.0)) {
+    throw std::invalid_argument("CorrelatedUniform: rho = " + std::to_string(rho) +
+                                "; must be in [0, 1)");
+  }
+  epsilon_.setZero(dim);
+  unit_.setZero(dim);
+}
+
+void CorrelatedUniform::Start(std::mt19937_64& rng) {
+  std::normal_distribution<double> normal(0.0, 1.0);
+  for (long i = 0; i < epsilon_.size(); ++i) epsilon_[i] = normal(rng);
+  fresh_ = true;
+}
+
+const Eigen::VectorXd& CorrelatedUniform::Next(std::mt19937_64& rng) {
+  if (fresh_) {
+    fresh_ = false;  // the first draw after Start is Φ(ε_0)
+  } else {
+    std::normal_distribution<double> normal(0.0, 1.0);
+    const double innovation = std::sqrt(1.0 - rho_ * rho_);
+    for (long i = 0; i < epsilon_.size(); ++i) {
+      epsilon_[i] = rho_ * epsilon_[i] + innovation * normal(rng);
+    }
+  }
+  for (long i = 0; i < epsilon_.size(); ++i) {
+    unit_[i] = 0.5 * std::erfc(-epsilon_[i] / std::sqrt(2.0));
+  }
+  return unit_;
 }
 
 const char* ToString(ModelStepStatus status) {
@@ -311,6 +370,7 @@ void DynaOptions::Validate() const {
   if (!(region_margin >= 0.0) || !std::isfinite(region_margin)) {
     fail("region_margin", region_margin, ">= 0");
   }
+  exploration.Validate();
   fit.Validate();
   subset.Validate();
 }
@@ -327,6 +387,9 @@ void TrainOptions::Validate() const {
   if (learning_starts < 0) fail("learning_starts", learning_starts, ">= 0");
   if (updates_per_step < 1) fail("updates_per_step", updates_per_step, ">= 1");
   if (replay_capacity < 1) fail("replay_capacity", replay_capacity, ">= 1");
+  if (!(warmup_correlation >= 0.0 && warmup_correlation < 1.0)) {
+    fail("warmup_correlation", warmup_correlation, "in [0, 1)");
+  }
   if (eval_interval < 1) fail("eval_interval", eval_interval, ">= 1");
   if (eval_episodes < 1) fail("eval_episodes", eval_episodes, ">= 1");
   if (return_threshold && !std::isfinite(*return_threshold)) {
@@ -353,9 +416,23 @@ DynaOptions PaperDynaOptions(const envs::EnvSpec& spec) {
   } else if (spec.id == "MountainCarContinuous-v0") {
     options.library = "paper:mountaincar";
     options.exploration_steps = 50;
+    options.region_margin = 5.0;
   } else {
     options.library = "paper:cartpole";
     options.exploration_steps = 30;
+    options.exploration.kind = "balance";
+    options.region_margin = 5.0;
+  }
+  return options;
+}
+
+TrainOptions EnvTrainOptions(const envs::EnvSpec& spec, AgentKind agent) {
+  TrainOptions options;
+  options.agent = agent;
+  options.dyna = PaperDynaOptions(spec);
+  if (spec.id == "CartPole-v1") options.sac.gamma = 0.995;
+  if (spec.id == "MountainCarContinuous-v0" && agent == AgentKind::kDynaSindy) {
+    options.warmup_correlation = 0.98;
   }
   return options;
 }
@@ -375,6 +452,7 @@ Trainer::Trainer(std::unique_ptr<envs::Env> env, const TrainOptions& options, st
     agent_ = std::make_unique<Sac>(spec.observation_dim(), spec.action_space.low,
                                    spec.action_space.high, options_.sac, rng_());
   }
+  warmup_noise_ = CorrelatedUniform(spec.action_dim(), options_.warmup_correlation);
   replay_ = ReplayBuffer(options_.replay_capacity, spec.observation_dim(),
                          agent_->stored_action_dim());
   sindy_data_.source = "the real rollouts of dyna-sindy";
@@ -432,9 +510,18 @@ void Trainer::RealEpisode(bool exploration, Progress& progress) {
   std::vector<Eigen::VectorXd> states{env_->state()};
   std::vector<double> controls;
   double total = 0.0;
+  std::optional<envs::ExplorationPolicy> policy;
+  if (exploration && options_.dyna.exploration.kind != "random") {
+    policy.emplace(spec, options_.dyna.exploration, rng_(), 0x64796eU);
+  }
   for (int k = 0;; ++k) {
-    if (exploration || training_steps_ < options_.learning_starts) {
+    if (policy) {
+      policy->Act(k, env_->state(), action);
+      agent_->StoredAction(action, stored);
+    } else if (exploration) {
       agent_->RandomAction(stored, action);
+    } else if (training_steps_ < options_.learning_starts) {
+      WarmupAction(k == 0, stored, action);
     } else {
       agent_->Act(observation, false, stored, action);
     }
@@ -470,6 +557,23 @@ void Trainer::RealEpisode(bool exploration, Progress& progress) {
   progress.last_episode_real = true;
 }
 
+void Trainer::WarmupAction(bool episode_start, Eigen::Ref<Eigen::VectorXd> stored,
+                           Eigen::Ref<Eigen::VectorXd> action) {
+  if (options_.warmup_correlation == 0.0) {
+    agent_->RandomAction(stored, action);
+    return;
+  }
+  const envs::ActionSpace& space = task_->spec().action_space;
+  if (episode_start) warmup_noise_.Start(rng_);
+  const Eigen::VectorXd& unit = warmup_noise_.Next(rng_);
+  if (space.type == envs::ActionType::kDiscrete) {
+    action[0] = std::min(std::floor(unit[0] * space.num_choices), space.num_choices - 1.0);
+  } else {
+    action = space.low.array() + (space.high - space.low).array() * unit.array();
+  }
+  agent_->StoredAction(action, stored);
+}
+
 void Trainer::ModelEpisode(Progress& progress) {
   const envs::EnvSpec& spec = task_->spec();
   const int obs_dim = spec.observation_dim();
@@ -480,7 +584,7 @@ void Trainer::ModelEpisode(Progress& progress) {
   double total = 0.0;
   for (int k = 0; k < env_->max_episode_steps(); ++k) {
     if (training_steps_ < options_.learning_starts) {
-      agent_->RandomAction(stored, action);
+      WarmupAction(k == 0, stored, action);
     } else {
       agent_->Act(observation, false, stored, action);
     }
@@ -568,8 +672,15 @@ void Trainer::Fit() {
   if (!use) return;
   model_ = std::make_unique<sysid::SparseModel>(fit.model);
   const ModelRegion region = DataRegion(sindy_data_.StackedStates(), *task_,
-                                        options_.dyna.region_margin, seed_);
+                                        options_.dyna.region_margin, seed_, model_.get());
   model_env_ = std::make_unique<LearnedModelEnv>(*task_, *model_, region);
+  std::ostringstream box;
+  box << "model rollouts are cut outside the data region (margin " << options_.dyna.region_margin
+      << " widths per side):";
+  for (int i = 0; i < spec.state_dim(); ++i) {
+    box << ' ' << spec.state_names[i] << " [" << region.low[i] << ", " << region.high[i] << "]";
+  }
+  gate_report_ += box.str() + "\n";
 }
 
 TrainStatus Trainer::Run(const std::atomic<bool>* should_stop,

@@ -164,6 +164,14 @@ void Sac::RandomAction(Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::Vec
   ToEnvAction(stored, env_action);
 }
 
+void Sac::StoredAction(const Eigen::Ref<const Eigen::VectorXd>& env_action,
+                       Eigen::Ref<Eigen::VectorXd> stored) const {
+  for (long i = 0; i < stored.size(); ++i) {
+    const double clipped = std::clamp(env_action[i], action_low_[i], action_high_[i]);
+    stored[i] = 2.0 * (clipped - action_low_[i]) / (action_high_[i] - action_low_[i]) - 1.0;
+  }
+}
+
 void Sac::SampleAction(const MatrixF& observations, const MatrixF& noise, MatrixF& actions,
                        VectorF& log_prob) {
   const int a = action_dim();
@@ -370,6 +378,16 @@ void DiscreteSac::RandomAction(Eigen::Ref<Eigen::VectorXd> stored,
                                Eigen::Ref<Eigen::VectorXd> env_action) {
   std::uniform_int_distribution<int> pick(0, num_actions() - 1);
   stored[0] = env_action[0] = pick(rng_);
+}
+
+void DiscreteSac::StoredAction(const Eigen::Ref<const Eigen::VectorXd>& env_action,
+                               Eigen::Ref<Eigen::VectorXd> stored) const {
+  const double index = env_action[0];
+  if (!(index >= 0.0 && index < num_actions() && index == std::floor(index))) {
+    throw std::invalid_argument("DiscreteSac::StoredAction: action " + std::to_string(index) +
+                                " is not one of 0.." + std::to_string(num_actions() - 1));
+  }
+  stored[0] = index;
 }
 
 VectorF DiscreteSac::CriticTarget(const Batch& batch) {

@@ -296,6 +296,108 @@ BOOST_AUTO_TEST_CASE(dyna_sindy_on_pendulum_beats_the_random_policy) {
   BOOST_TEST(trained > random_mean + 600.0, "trained " << trained << " random " << random_mean);
 }
 
+// A CartPole model of the form SINDy finds (linearised about upright, Euler steps of 0.02 s):
+// only x[k+1] = x + 0.02 x_dot reads x, and its increment does not, so x is left unbounded; every
+// other state stays bounded by the widened data box.
+BOOST_AUTO_TEST_CASE(data_region_leaves_the_states_the_model_does_not_read_unbounded) {
+  const envs::Task& task = envs::GetTask("cartpole");
+  const envs::EnvSpec& spec = task.spec();  // states x, x_dot, theta, theta_dot; control force
+  Eigen::MatrixXd xi = Eigen::MatrixXd::Zero(5, 4);  // terms x, x_dot, theta, theta_dot, force
+  xi(0, 0) = 1.0;
+  xi(1, 0) = 0.02;
+  xi(1, 1) = 1.0;
+  xi(2, 1) = -0.0143;
+  xi(4, 1) = 0.0195;
+  xi(2, 2) = 1.0;
+  xi(3, 2) = 0.02;
+  xi(3, 3) = 1.0;
+  xi(2, 3) = 0.3146;
+  xi(4, 3) = -0.0293;
+  const sysid::SparseModel model(
+      sysid::TimeKind::kDiscrete, spec.dt, spec.state_names, {spec.control_name},
+      sysid::Library::FromStrings({"x", "x_dot", "theta", "theta_dot", "force"}), xi);
+  std::mt19937_64 rng(3);
+  Eigen::MatrixXd states(30, 4);
+  Eigen::VectorXd x(4);
+  for (int k = 0; k < 30; ++k) {
+    task.SampleInitialState(rng, x);
+    states.row(k) = x.transpose();
+  }
+  const rl::ModelRegion boxed = rl::DataRegion(states, task, 2.0);
+  const rl::ModelRegion region = rl::DataRegion(states, task, 2.0, 0, &model);
+  BOOST_TEST(std::isinf(region.low[0]));
+  BOOST_TEST(std::isinf(region.high[0]));
+  BOOST_TEST(region.low[0] < 0.0);
+  for (int i = 1; i < 4; ++i) {
+    BOOST_TEST(region.low[i] == boxed.low[i]);
+    BOOST_TEST(region.high[i] == boxed.high[i]);
+  }
+  BOOST_TEST(region.Contains(Eigen::Vector4d(2.0, 0.0, 0.0, 0.0)));
+  BOOST_TEST(!boxed.Contains(Eigen::Vector4d(2.0, 0.0, 0.0, 0.0)));
+}
+
+// Gaussian copula of an AR(1) process: uniform marginals (mean 1/2, variance 1/12) and lag-1
+// correlation (6/π) asin(ρ/2) (0.8915 for ρ = 0.9). 200 episodes of 200 draws, correlated: the
+// effective sample size is about n (1 − r)/(1 + r) ≈ 2300, so the standard error of the mean is
+// ~0.29/√2300 ≈ 0.006, of the variance ~0.075/√2300 ≈ 0.0016, of the lag-1 correlation ≲ 0.01;
+// the tolerances are 4 to 6 standard errors.
+BOOST_AUTO_TEST_CASE(correlated_uniform_has_uniform_marginals_and_the_copula_correlation) {
+  rl::CorrelatedUniform noise(1, 0.9);
+  std::mt19937_64 rng(11);
+  double sum = 0.0, sum_squares = 0.0, products = 0.0;
+  long count = 0, pairs = 0;
+  for (int episode = 0; episode < 200; ++episode) {
+    noise.Start(rng);
+    double previous = 0.0;
+    for (int k = 0; k < 200; ++k) {
+      const double u = noise.Next(rng)[0];
+      BOOST_REQUIRE(u > 0.0);
+      BOOST_REQUIRE(u < 1.0);
+      sum += u;
+      sum_squares += u * u;
+      ++count;
+      if (k > 0) {
+        products += (u - 0.5) * (previous - 0.5);
+        ++pairs;
+      }
+      previous = u;
+    }
+  }
+  const double mean = sum / count;
+  const double variance = sum_squares / count - mean * mean;
+  BOOST_TEST(std::abs(mean - 0.5) < 0.025);
+  BOOST_TEST(std::abs(variance - 1.0 / 12.0) < 0.01);
+  const double correlation = (products / pairs) / (1.0 / 12.0);
+  const double expected = 6.0 / M_PI * std::asin(0.45);
+  BOOST_TEST_MESSAGE("lag-1 correlation " << correlation << ", closed form " << expected);
+  BOOST_TEST(std::abs(correlation - expected) < 0.05);
+  BOOST_CHECK_EXCEPTION(rl::CorrelatedUniform(1, 1.0), std::invalid_argument,
+                        test_util::MessageContains("rho"));
+}
+
+// The cart-pole envs record their SINDy data with the "balance" exploration: all R = 30 steps are
+// recorded, where uniformly random pushes end the episode early (the pole falls in ~10 to 25 steps).
+BOOST_AUTO_TEST_CASE(cartpole_exploration_uses_the_balance_policy) {
+  auto env = envs::MakeEnv("cartpole");
+  rl::TrainOptions options = SmallOptions(env->spec());
+  BOOST_TEST(options.dyna.exploration.kind == "balance");
+  options.total_steps = 1;
+  options.dyna.force_unvalidated = true;
+  int full_random = 0;
+  for (std::uint64_t seed = 0; seed < 5; ++seed) {
+    rl::Trainer trainer(envs::MakeEnv("cartpole"), options, seed);
+    trainer.Run();
+    BOOST_REQUIRE(trainer.sindy_data().episodes.size() == 1u);
+    BOOST_TEST(trainer.sindy_data().episodes[0].num_samples() == 31);
+    rl::TrainOptions random = options;
+    random.dyna.exploration.kind = "random";
+    rl::Trainer open_loop(envs::MakeEnv("cartpole"), random, seed);
+    open_loop.Run();
+    full_random += open_loop.sindy_data().episodes[0].num_samples() == 31;
+  }
+  BOOST_TEST(full_random < 5);
+}
+
 BOOST_AUTO_TEST_CASE(rejects_bad_options) {
   rl::TrainOptions options;
   options.dyna.exploration_steps = 1;
@@ -305,6 +407,14 @@ BOOST_AUTO_TEST_CASE(rejects_bad_options) {
   options.eval_episodes = 0;
   BOOST_CHECK_EXCEPTION(options.Validate(), std::invalid_argument,
                         test_util::MessageContains("TrainOptions::eval_episodes"));
+  options = {};
+  options.warmup_correlation = 1.0;
+  BOOST_CHECK_EXCEPTION(options.Validate(), std::invalid_argument,
+                        test_util::MessageContains("TrainOptions::warmup_correlation"));
+  options = {};
+  options.dyna.exploration.kind = "wild";
+  BOOST_CHECK_EXCEPTION(options.Validate(), std::invalid_argument,
+                        test_util::MessageContains("ExplorationOptions::kind"));
 }
 
 BOOST_AUTO_TEST_SUITE_END()

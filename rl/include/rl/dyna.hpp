@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "envs/env.hpp"
+#include "envs/policies.hpp"
 #include "rl/replay_buffer.hpp"
 #include "rl/sac.hpp"
 #include "sysid/fit.hpp"
@@ -44,8 +45,16 @@ struct ModelRegion {
 /// `states` has one state per row. The reset box is estimated from 1000 draws of
 /// task.SampleInitialState with a generator seeded by `seed`. Throws std::invalid_argument for a
 /// negative margin or a column count that differs from the env's state dimension.
+///
+/// With a `model`, a state variable that the model's step does not read is left unbounded: the
+/// increment x[k+1] − x[k] (discrete) or dx/dt (continuous) has a zero derivative with respect to
+/// it (|∂| ≤ 1e-9, checked at every data state under the env's extreme and middle controls), so
+/// leaving the data box in that variable cannot change what the model predicts. CartPole's cart
+/// position is one: the fitted x[k+1] = x + 0.02 x_dot and no other equation reads x, and 30
+/// samples cover a few centimetres of the ±2.4 m track, so bounding it would cut nearly every
+/// model episode (measured: 400 of 451 episodes cut, seed 0).
 ModelRegion DataRegion(const Eigen::MatrixXd& states, const envs::Task& task, double margin,
-                       std::uint64_t seed = 0);
+                       std::uint64_t seed = 0, const sysid::SparseModel* model = nullptr);
 
 /// Why a model step ended the episode.
 enum class ModelStepStatus { kOk, kLeftRegion, kNonFinite };
@@ -78,6 +87,27 @@ class LearnedModelEnv {
   const sysid::SparseModel* model_;
   ModelRegion region_;
   Eigen::VectorXd state_, next_, control_, k1_, k2_, k3_, k4_, scratch_;
+};
+
+/// Temporally correlated uniform draws (a Gaussian copula of an AR(1) process): per component,
+/// ε_0 ~ N(0, 1) at Start, ε_k = ρ ε_{k−1} + √(1 − ρ²) ξ_k with ξ_k ~ N(0, 1), and the draw is
+/// u_k = Φ(ε_k) ∈ (0, 1). Every u_k is uniform on (0, 1); the lag-1 correlation of u is
+/// (6/π) asin(ρ/2) and ε stays on one side of 0 for about (1 + ρ)/(1 − ρ) steps at a time (ρ = 0
+/// gives independent draws).
+class CorrelatedUniform {
+ public:
+  CorrelatedUniform() = default;  // no components
+  /// Throws std::invalid_argument for dim < 1 or ρ outside [0, 1).
+  CorrelatedUniform(int dim, double rho);
+  void Start(std::mt19937_64& rng);
+  /// The next draw: Φ(ε_0) right after Start, else the process advanced one step (before any
+  /// Start, ε starts at 0).
+  const Eigen::VectorXd& Next(std::mt19937_64& rng);
+
+ private:
+  double rho_ = 0.0;
+  bool fresh_ = false;
+  Eigen::VectorXd epsilon_, unit_;
 };
 
 /// The gate's verdict on a fitted model, with the reason shown to the user.
@@ -123,8 +153,13 @@ const char* ToString(DynaFitMethod method);  // "stlsq", "best-subset"
 
 /// The Dyna-SINDy hyper-parameters (Algorithm 1 and Table 1 of the paper).
 struct DynaOptions {
-  /// N_e: exploration rollouts on the real env with uniformly random actions (>= 1).
+  /// N_e: exploration rollouts on the real env (>= 1).
   int exploration_rollouts = 1;
+  /// The policy of the exploration rollouts. kind "random" draws the agent's uniformly random
+  /// actions (the same draws as SAC's warm-up); any other kind is an envs::ExplorationPolicy seeded
+  /// from the run's generator (the cart-pole envs use "balance": open-loop random pushes end the
+  /// episode in about 10 steps, before the R = 30 the paper records, see validation).
+  envs::ExplorationOptions exploration;
   /// R: steps per exploration rollout (>= 2; the rollout also ends at termination).
   int exploration_steps = 20;
   /// N: model episodes between real rollouts; 0 means never (the paper's ∞).
@@ -159,6 +194,12 @@ struct TrainOptions {
   long learning_starts = 1000;
   /// Gradient updates per training step (>= 1).
   int updates_per_step = 1;
+  /// Temporal correlation ρ ∈ [0, 1) of the warm-up actions. 0: independent uniform draws (SB3).
+  /// ρ > 0: each action component is low + (high − low)·u_k with u from CorrelatedUniform,
+  /// restarted at each episode: still uniform at every step, but pushing one way for about
+  /// (1 + ρ)/(1 − ρ) steps, long enough to reach states that independent draws average away
+  /// (MountainCar's goal). For Discrete actions the index is ⌊n u_k⌋.
+  double warmup_correlation = 0.0;
   long replay_capacity = 1000000;
   /// Evaluate every this many training steps (and once at the end), with `eval_episodes`
   /// episodes of the deterministic policy.
@@ -176,8 +217,26 @@ struct TrainOptions {
 /// fit_method is set to kBestSubset: Pendulum and MountainCar (exact models) supports of up to 5
 /// terms, threshold 0.0009; the cart-pole envs up to 4 terms, no threshold (a threshold in the
 /// control's unit would drop InvertedPendulum's 100 N-per-action force terms); rank tolerance
-/// 1e-4 (supports with κ ≳ 1e4 amplify float32 rounding past the gate's 5e-5).
+/// 1e-4 (supports with κ ≳ 1e4 amplify float32 rounding past the gate's 5e-5). The region margin
+/// is 2 for Pendulum and 5 for the others: 50 random MountainCar steps span a fifth of the track,
+/// and the goal must be inside the trusted box; on CartPole a margin of 2 cut 363 of 414 model
+/// episodes (real return 313 after 20,000 model steps, seed 0), 5 cut 26 (426, as with no cut).
+/// The exploration is "balance" for the cart-pole envs, "random" otherwise.
 DynaOptions PaperDynaOptions(const envs::EnvSpec& spec);
+
+/// The per-env defaults of `sindy train`, for either agent (what differs from TrainOptions{} and
+/// SacOptions{} is measured on seed 0 and stated):
+/// - dyna = PaperDynaOptions(spec);
+/// - CartPole-v1: gamma 0.995. An episode lasts up to 500 steps, and with gamma 0.99 (a ~100-step
+///   horizon) the policy on the learned model plateaus at a real return of ~430: slow drifts that
+///   end an episode after step 300 barely count. With 0.995 it reached 488 after 30,000 model
+///   steps on 30 real steps.
+/// - MountainCarContinuous-v0 with dyna-sindy: warmup_correlation 0.98. With independent uniform
+///   warm-up actions the car never reaches the goal on the model and SAC settles in the no-push
+///   optimum (return ≈ 0 for seeds 0–2 over 20,000 model steps); with correlated ones it reaches
+///   91 (seed 0) and 94 (seed 1) within 20,000 model steps. SAC on the real env keeps SB3's
+///   independent warm-up (correlated pushes cost real steps there).
+TrainOptions EnvTrainOptions(const envs::EnvSpec& spec, AgentKind agent);
 
 /// One point of the learning curve.
 struct CurvePoint {
@@ -249,6 +308,9 @@ class Trainer {
 
  private:
   void RealEpisode(bool exploration, Progress& progress);
+  // The warm-up action (before learning_starts): independent or correlated (warmup_correlation).
+  void WarmupAction(bool episode_start, Eigen::Ref<Eigen::VectorXd> stored,
+                    Eigen::Ref<Eigen::VectorXd> action);
   void ModelEpisode(Progress& progress);
   void AfterTrainingStep();
   void Fit();
@@ -283,6 +345,7 @@ class Trainer {
   long cut_episodes_ = 0;
   long evaluations_ = 0;
   std::vector<CurvePoint> curve_;
+  CorrelatedUniform warmup_noise_;  // the correlated warm-up, restarted at every episode start
   double wall_before_ = 0.0;  // wall seconds of earlier sessions (resume)
   double session_start_ = 0.0;
 };

@@ -71,6 +71,10 @@ class Agent {
   /// generator.
   virtual void RandomAction(Eigen::Ref<Eigen::VectorXd> stored,
                             Eigen::Ref<Eigen::VectorXd> env_action) = 0;
+  /// What the replay buffer keeps for an env action chosen by someone else (an exploration
+  /// policy): the inverse of the map Act applies. Box actions are clipped into the bounds first.
+  virtual void StoredAction(const Eigen::Ref<const Eigen::VectorXd>& env_action,
+                            Eigen::Ref<Eigen::VectorXd> stored) const = 0;
   /// One gradient step of every network on `batch`.
   virtual UpdateStats Update(const Batch& batch) = 0;
   virtual void Write(std::ostream& out) const = 0;
@@ -97,6 +101,9 @@ class Sac final : public Agent {
            Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) override;
   void RandomAction(Eigen::Ref<Eigen::VectorXd> stored,
                     Eigen::Ref<Eigen::VectorXd> env_action) override;
+  /// a = 2 (clip(action) − low)/(high − low) − 1.
+  void StoredAction(const Eigen::Ref<const Eigen::VectorXd>& env_action,
+                    Eigen::Ref<Eigen::VectorXd> stored) const override;
   UpdateStats Update(const Batch& batch) override;
   /// a ∈ [−1, 1]^A → low + (a + 1)(high − low)/2.
   void ToEnvAction(const Eigen::Ref<const Eigen::VectorXd>& squashed,
@@ -160,6 +167,9 @@ class DiscreteSac final : public Agent {
            Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) override;
   void RandomAction(Eigen::Ref<Eigen::VectorXd> stored,
                     Eigen::Ref<Eigen::VectorXd> env_action) override;
+  /// The index itself; throws std::invalid_argument for a value that is not one of 0..n−1.
+  void StoredAction(const Eigen::Ref<const Eigen::VectorXd>& env_action,
+                    Eigen::Ref<Eigen::VectorXd> stored) const override;
   UpdateStats Update(const Batch& batch) override;
   /// The critic target y for every column of `batch` (exposed for tests).
   VectorF CriticTarget(const Batch& batch);
