@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
 #include <cmath>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -134,5 +137,50 @@ void SetCommandLine(int argc, char** argv) {
   StoredCommandLine() = line;
 }
 std::string CommandLine() { return StoredCommandLine(); }
+
+std::string ShellQuote(const std::string& text) {
+  std::string quoted = "'";
+  for (const char c : text) {
+    if (c == '\'') {
+      quoted += "'\\''";
+    } else {
+      quoted += c;
+    }
+  }
+  return quoted + "'";
+}
+
+bool RunGnuplotAtomically(const std::filesystem::path& dir, const std::string& script,
+                          const std::string& png) {
+  namespace fs = std::filesystem;
+  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0) return false;
+  std::ifstream in(dir / script);
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string body = text.str();
+  const std::string line = "set output '" + png + "'";
+  const std::size_t at = body.find(line);
+  if (!in || at == std::string::npos) return false;
+  const std::string staged_png = "." + png + ".tmp";
+  const std::string staged_script = "." + script + ".tmp";
+  body.replace(at, line.size(), "set output '" + staged_png + "'");
+  {
+    std::ofstream out(dir / staged_script);
+    out << body;
+    if (!out) return false;
+  }
+  const std::string command =
+      "cd " + ShellQuote(dir.string()) + " && gnuplot " + ShellQuote(staged_script) +
+      " >/dev/null 2>&1";
+  const bool ok = std::system(command.c_str()) == 0 && fs::exists(dir / staged_png);
+  std::error_code ignored;
+  fs::remove(dir / staged_script, ignored);
+  if (!ok) {
+    fs::remove(dir / staged_png, ignored);
+    return false;
+  }
+  fs::rename(dir / staged_png, dir / png);
+  return true;
+}
 
 }  // namespace app

@@ -31,6 +31,7 @@ void AddRegisteredCommands(CLI::App& app);
 
 }  // namespace app
 
+#include <filesystem>
 #include <string_view>
 #include <vector>
 
@@ -56,6 +57,14 @@ void ApplyModelDerivations(sysid::Table& table, const std::string& metadata_json
 /// `given` if non-empty; else the time column the model was fitted with (its metadata's
 /// provenance.time_column); else "t".
 std::string TimeColumnFor(const std::string& given, const std::string& metadata_json);
+/// `text` in single quotes for a POSIX shell (a ' inside becomes '\'').
+std::string ShellQuote(const std::string& text);
+/// Runs the gnuplot script `script` in `dir`, whose `set output '<png>'` line names the plot, with
+/// the output sent to a hidden temporary file that is renamed over dir/png only when gnuplot
+/// succeeds: a failed or killed plot never leaves a half-written PNG. Returns false (and writes
+/// nothing) when gnuplot is not installed or fails.
+bool RunGnuplotAtomically(const std::filesystem::path& dir, const std::string& script,
+                          const std::string& png);
 /// The command line as one string, for provenance in output files.
 std::string CommandLine();
 void SetCommandLine(int argc, char** argv);

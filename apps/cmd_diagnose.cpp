@@ -47,18 +47,6 @@ struct DiagnoseArgs {
   std::string hold = "zoh";
 };
 
-std::string ShellQuote(const std::string& text) {
-  std::string out = "'";
-  for (char c : text) {
-    if (c == '\'') {
-      out += "'\\''";
-    } else {
-      out += c;
-    }
-  }
-  return out + "'";
-}
-
 // A token as a shell reads it back: bare when it holds only safe characters.
 std::string ShellWord(const std::string& token) {
   for (char c : token) {

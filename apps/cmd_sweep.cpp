@@ -75,15 +75,6 @@ std::string PaperSpeedup(const std::string& env) {
   return "-";
 }
 
-std::string ShellQuote(const std::string& text) {
-  std::string quoted = "'";
-  for (const char c : text) {
-    if (c == '\'') quoted += "'\\''";
-    else quoted += c;
-  }
-  return quoted + "'";
-}
-
 // "A..B" (inclusive) or "N".
 std::vector<std::uint64_t> ParseSeeds(const std::string& text) {
   const auto bad = [&](const std::string& why) {
@@ -500,6 +491,16 @@ void AggregateSweep(const fs::path& dir) {
           dyna->second.real_to.size() < dyna->second.runs.size()) {
         md << " (over the seeds that reached the threshold only)";
       }
+    } else if (sac != agents.end() && dyna != agents.end() && !sac->second.runs.empty() &&
+               !dyna->second.real_to.empty()) {
+      // SAC never reached it: its budget bounds the speedup from below.
+      double budget = std::numeric_limits<double>::infinity();
+      for (const Run& run : sac->second.runs) {
+        if (run.curve.rows() > 0) budget = std::min(budget, run.curve(run.curve.rows() - 1, 0));
+      }
+      md << "> " << Number(budget / MeanStd(dyna->second.real_to).first) << "x (sac reached the "
+         << "threshold in none of its " << sac->second.runs.size() << " runs of "
+         << Number(budget) << " real steps)";
     } else {
       md << "- (needs both agents with at least one seed at the threshold)";
     }
@@ -526,13 +527,8 @@ void AggregateSweep(const fs::path& dir) {
     }
     gp << "unset multiplot\n";
     sysid::WriteFileAtomically(dir / (env + ".gp"), gp.str());
-    if (std::system("command -v gnuplot >/dev/null 2>&1") == 0) {
-      const std::string command =
-          "cd " + ShellQuote(dir.string()) + " && gnuplot " + ShellQuote(env + ".gp") +
-          " 2>/dev/null";
-      if (std::system(command.c_str()) == 0) {
-        md << "\n![" << env << "](" << env << ".png)\n";
-      }
+    if (RunGnuplotAtomically(dir, env + ".gp", env + ".png")) {
+      md << "\n![" << env << "](" << env << ".png)\n";
     }
   }
   sysid::WriteFileAtomically(dir / "aggregate.csv", csv.str());

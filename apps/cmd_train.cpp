@@ -387,11 +387,7 @@ void WriteResults(const std::filesystem::path& dir, const TrainArgs& args,
          << args.agent << "'" << threshold_line.str() << "\nunset multiplot\n";
   }
   sysid::WriteFileAtomically(dir / "learning_curve.gp", plot.str());
-  if (!curve.empty() && std::system("command -v gnuplot >/dev/null 2>&1") == 0) {
-    const std::string command =
-        "cd '" + dir.string() + "' && gnuplot learning_curve.gp 2>/dev/null";
-    (void)std::system(command.c_str());
-  }
+  if (!curve.empty()) RunGnuplotAtomically(dir, "learning_curve.gp", "learning_curve.png");
 }
 
 void WriteCheckpoint(const std::filesystem::path& dir, const rl::Trainer& trainer) {
@@ -455,6 +451,17 @@ void RunTrain(TrainArgs args) {
     }
     nlohmann::json config = ToJson(args);
     config["command"] = CommandLine();
+    // What the unset options resolved to (the per-env defaults, rl::EnvTrainOptions); a resumed
+    // run recomputes them from the same arguments.
+    nlohmann::json resolved = {{"gamma", options.sac.gamma},
+                               {"warmup_correlation", options.warmup_correlation}};
+    if (args.agent == "dyna-sindy") {
+      resolved["library"] = options.dyna.library;
+      resolved["exploration"] = options.dyna.exploration.kind;
+      resolved["exploration_steps"] = options.dyna.exploration_steps;
+      resolved["region_margin"] = options.dyna.region_margin;
+    }
+    config["resolved"] = resolved;
     sysid::WriteFileAtomically(dir / "config.json", config.dump(2) + "\n");
   }
   auto gate_reason = std::make_shared<std::string>();

@@ -1,6 +1,9 @@
 // SAC network updates per second at the reference size (two hidden layers of 256, batch 256) on
 // Pendulum's dimensions (3 observations, 1 action), one thread, and the dense matrix-multiply
-// rate of this machine in float for comparison.
+// rate of this machine in float for comparison; discrete SAC's update on CartPole's dimensions;
+// and the cost of one step of each env's learned SINDy model (LearnedModelEnv::Step: the model,
+// state limits, reward, termination), against which a Dyna-SINDy training step (one model step +
+// one update) is almost all update.
 //
 //   build/bench/bench_rl --benchmark_counters_tabular=true
 //
@@ -12,6 +15,8 @@
 #include <Eigen/Core>
 #include <random>
 
+#include "envs/env.hpp"
+#include "rl/dyna.hpp"
 #include "rl/sac.hpp"
 
 namespace {
@@ -63,6 +68,74 @@ void BM_SacUpdate(benchmark::State& state) {
       benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
 BENCHMARK(BM_SacUpdate)->Args({256, 256})->Args({64, 256})->Unit(benchmark::kMillisecond);
+
+void BM_DiscreteSacUpdate(benchmark::State& state) {
+  rl::SacOptions options;  // 256 × 256, batch 256
+  rl::DiscreteSac agent(4, 2, options, 1);
+  rl::ReplayBuffer buffer(100000, 4, 1);
+  std::mt19937_64 rng(2);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  for (int i = 0; i < 10000; ++i) {
+    Eigen::VectorXd obs(4), next(4), action(1);
+    for (int k = 0; k < 4; ++k) {
+      obs[k] = normal(rng);
+      next[k] = normal(rng);
+    }
+    action[0] = i % 2;
+    buffer.Add(obs, action, 1.0, next, false, false);
+  }
+  rl::Batch batch;
+  for (auto _ : state) {
+    buffer.Sample(options.batch_size, rng, batch);
+    benchmark::DoNotOptimize(agent.Update(batch));
+  }
+  state.counters["updates/s"] = benchmark::Counter(1.0, benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_DiscreteSacUpdate)->Unit(benchmark::kMillisecond);
+
+// The env's SINDy model as `sindy train` fits it (seed 0, the env's defaults, 1 training step),
+// stepped under uniformly random actions from resets of the env's distribution.
+const char* const kEnvs[] = {"Pendulum-v1", "MountainCarContinuous-v0", "CartPole-v1",
+                             "InvertedPendulum-v4"};
+void BM_LearnedModelStep(benchmark::State& state) {
+  const std::string id = kEnvs[state.range(0)];
+  auto env = envs::MakeEnv(id);
+  const envs::EnvSpec spec = env->spec();
+  rl::TrainOptions options = rl::EnvTrainOptions(spec, rl::AgentKind::kDynaSindy);
+  options.total_steps = 1;
+  options.dyna.force_unvalidated = true;
+  options.sac.hidden = {8};
+  rl::Trainer trainer(std::move(env), options, 0);
+  trainer.Run();
+  const sysid::SparseModel model = *trainer.model();
+  rl::ModelRegion region;
+  region.low = Eigen::VectorXd::Constant(spec.state_dim(), -1e300);
+  region.high = -region.low;
+  rl::LearnedModelEnv model_env(envs::GetTask(id), model, region);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  Eigen::VectorXd action(spec.action_dim());
+  double reward = 0.0;
+  bool terminated = false;
+  model_env.Reset(rng);
+  long steps = 0;
+  for (auto _ : state) {
+    for (int i = 0; i < spec.action_dim(); ++i) {
+      action[i] = spec.action_space.type == envs::ActionType::kDiscrete
+                      ? static_cast<double>(rng() % spec.action_space.num_choices)
+                      : spec.action_space.low[i] +
+                            (spec.action_space.high[i] - spec.action_space.low[i]) * unit(rng);
+    }
+    if (model_env.Step(action, reward, terminated) != rl::ModelStepStatus::kOk || terminated ||
+        ++steps % 1000 == 0) {
+      model_env.Reset(rng);
+    }
+    benchmark::DoNotOptimize(reward);
+  }
+  state.SetLabel(id + ", " + std::to_string(model.num_nonzero()) + " terms");
+  state.counters["steps/s"] = benchmark::Counter(1.0, benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_LearnedModelStep)->DenseRange(0, 3);
 
 void BM_GemmFloat(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));

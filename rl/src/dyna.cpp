@@ -430,6 +430,7 @@ TrainOptions EnvTrainOptions(const envs::EnvSpec& spec, AgentKind agent) {
   TrainOptions options;
   options.agent = agent;
   options.dyna = PaperDynaOptions(spec);
+  options.dyna.fit_method = DynaFitMethod::kBestSubset;
   if (spec.id == "CartPole-v1") options.sac.gamma = 0.995;
   if (spec.id == "MountainCarContinuous-v0" && agent == AgentKind::kDynaSindy) {
     options.warmup_correlation = 0.98;

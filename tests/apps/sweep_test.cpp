@@ -35,9 +35,10 @@ std::vector<std::string> Lines(const std::string& text) {
 // A run directory as sindy train leaves it: summary.json and learning_curve.csv.
 void FakeRun(const std::filesystem::path& dir, const std::string& agent, int seed,
              const std::string& status, double wall, const std::vector<double>& real,
-             const std::vector<double>& model, const std::vector<double>& returns) {
+             const std::vector<double>& model, const std::vector<double>& returns,
+             const std::string& env = "Pendulum-v1") {
   std::filesystem::create_directories(dir);
-  const nlohmann::json summary = {{"env", "Pendulum-v1"}, {"agent", agent},   {"seed", seed},
+  const nlohmann::json summary = {{"env", env}, {"agent", agent},   {"seed", seed},
                                   {"threshold", nullptr}, {"status", status}, {"wall_seconds", wall}};
   std::ofstream(dir / "summary.json") << summary.dump(2);
   std::ofstream curve(dir / "learning_curve.csv");
@@ -153,6 +154,26 @@ BOOST_AUTO_TEST_CASE(aggregate_computes_the_documented_means) {
   BOOST_TEST(Contains(summary, "the paper's: 60x"));
   BOOST_TEST(Contains(summary, "status model_rejected"));
   BOOST_TEST(std::filesystem::exists(root / "Pendulum-v1.gp"));
+}
+
+// sac never reaches MountainCar's 90 within 300 and 400 real steps; dyna-sindy reaches it at 50
+// real steps: the speedup is bounded below by the shorter sac budget, 300 / 50 = 6.
+BOOST_AUTO_TEST_CASE(aggregate_bounds_the_speedup_when_sac_never_reaches_the_threshold) {
+  TempDir dir;
+  const auto root = dir / "sweep";
+  const std::string env = "MountainCarContinuous-v0";
+  FakeRun(root / env / "sac" / "seed0", "sac", 0, "finished", 10.0, {0, 150, 300}, {0, 0, 0},
+          {-30, -1, 0}, env);
+  FakeRun(root / env / "sac" / "seed1", "sac", 1, "finished", 10.0, {0, 200, 400}, {0, 0, 0},
+          {-30, -2, -1}, env);
+  FakeRun(root / env / "dyna-sindy" / "seed0", "dyna-sindy", 0, "finished", 5.0, {50, 50},
+          {0, 1000}, {-1, 93}, env);
+  const auto result = RunSindy("sweep --aggregate " + Quote(root), dir.path());
+  BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
+  const std::string summary = ReadText(root / "summary.md");
+  BOOST_TEST(Contains(summary, "| sac | 2 | 0/2 | - |"));
+  BOOST_TEST(Contains(summary, "(sac / dyna-sindy): > 6x (sac reached the threshold in none of "
+                               "its 2 runs of 300 real steps)"), summary);
 }
 
 BOOST_AUTO_TEST_CASE(bad_input_exits_2_naming_the_option) {

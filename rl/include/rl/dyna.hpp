@@ -226,7 +226,8 @@ DynaOptions PaperDynaOptions(const envs::EnvSpec& spec);
 
 /// The per-env defaults of `sindy train`, for either agent (what differs from TrainOptions{} and
 /// SacOptions{} is measured on seed 0 and stated):
-/// - dyna = PaperDynaOptions(spec);
+/// - dyna = PaperDynaOptions(spec) with fit_method kBestSubset (the recipe the validation gate
+///   accepts on every env; `sindy validate` shows the literal STLSQ recipe failing on three);
 /// - CartPole-v1: gamma 0.995. An episode lasts up to 500 steps, and with gamma 0.99 (a ~100-step
 ///   horizon) the policy on the learned model plateaus at a real return of ~430: slow drifts that
 ///   end an episode after step 300 barely count. With 0.995 it reached 488 after 30,000 model
