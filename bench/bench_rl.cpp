@@ -38,6 +38,23 @@ double UpdateFlops(int obs_dim, int action_dim, int hidden, int batch) {
   return 4.0 * actor + 2.0 * critic + 2.0 * 3.0 * critic + 2.0 * 2.0 * critic;
 }
 
+// 10,000 transitions with standard-normal observations and a one-component action: tanh of a
+// normal draw (continuous) or alternating indices 0, 1 (discrete).
+rl::ReplayBuffer RandomBuffer(int obs_dim, bool discrete, std::mt19937_64& rng) {
+  rl::ReplayBuffer buffer(100000, obs_dim, 1);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  Eigen::VectorXd obs(obs_dim), next(obs_dim), action(1);
+  for (int i = 0; i < 10000; ++i) {
+    for (int k = 0; k < obs_dim; ++k) {
+      obs[k] = normal(rng);
+      next[k] = normal(rng);
+    }
+    action[0] = discrete ? i % 2 : std::tanh(normal(rng));
+    buffer.Add(obs, action, -obs.squaredNorm(), next, false, false);
+  }
+  return buffer;
+}
+
 void BM_SacUpdate(benchmark::State& state) {
   const int hidden = static_cast<int>(state.range(0));
   const int batch_size = static_cast<int>(state.range(1));
@@ -45,18 +62,8 @@ void BM_SacUpdate(benchmark::State& state) {
   options.hidden = {hidden, hidden};
   options.batch_size = batch_size;
   rl::Sac agent(3, Eigen::VectorXd::Constant(1, -2), Eigen::VectorXd::Constant(1, 2), options, 1);
-  rl::ReplayBuffer buffer(100000, 3, 1);
   std::mt19937_64 rng(2);
-  std::normal_distribution<double> normal(0.0, 1.0);
-  for (int i = 0; i < 10000; ++i) {
-    Eigen::VectorXd obs(3), next(3), action(1);
-    for (int k = 0; k < 3; ++k) {
-      obs[k] = normal(rng);
-      next[k] = normal(rng);
-    }
-    action[0] = std::tanh(normal(rng));
-    buffer.Add(obs, action, -obs.squaredNorm(), next, false, false);
-  }
+  rl::ReplayBuffer buffer = RandomBuffer(3, false, rng);
   rl::Batch batch;
   for (auto _ : state) {
     buffer.Sample(batch_size, rng, batch);
@@ -72,18 +79,8 @@ BENCHMARK(BM_SacUpdate)->Args({256, 256})->Args({64, 256})->Unit(benchmark::kMil
 void BM_DiscreteSacUpdate(benchmark::State& state) {
   rl::SacOptions options;  // 256 × 256, batch 256
   rl::DiscreteSac agent(4, 2, options, 1);
-  rl::ReplayBuffer buffer(100000, 4, 1);
   std::mt19937_64 rng(2);
-  std::normal_distribution<double> normal(0.0, 1.0);
-  for (int i = 0; i < 10000; ++i) {
-    Eigen::VectorXd obs(4), next(4), action(1);
-    for (int k = 0; k < 4; ++k) {
-      obs[k] = normal(rng);
-      next[k] = normal(rng);
-    }
-    action[0] = i % 2;
-    buffer.Add(obs, action, 1.0, next, false, false);
-  }
+  rl::ReplayBuffer buffer = RandomBuffer(4, true, rng);
   rl::Batch batch;
   for (auto _ : state) {
     buffer.Sample(options.batch_size, rng, batch);
