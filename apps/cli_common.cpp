@@ -172,14 +172,15 @@ bool RunGnuplotAtomically(const std::filesystem::path& dir, const std::string& s
   const std::string command =
       "cd " + ShellQuote(dir.string()) + " && gnuplot " + ShellQuote(staged_script) +
       " >/dev/null 2>&1";
-  const bool ok = std::system(command.c_str()) == 0 && fs::exists(dir / staged_png);
+  std::error_code error;
+  const bool ok = std::system(command.c_str()) == 0 && fs::exists(dir / staged_png, error);
   std::error_code ignored;
   fs::remove(dir / staged_script, ignored);
-  if (!ok) {
+  if (ok) fs::rename(dir / staged_png, dir / png, error);
+  if (!ok || error) {
     fs::remove(dir / staged_png, ignored);
     return false;
   }
-  fs::rename(dir / staged_png, dir / png);
   return true;
 }
 

@@ -382,7 +382,8 @@ struct Group {
 ///    CartPole 475, Pendulum -200, MountainCar 90, InvertedPendulum 950), mean ± population std
 ///    over the seeds that reached it and how many did; the same for model steps and wall seconds;
 ///    wall seconds per run and the final return; then the speedup = mean real steps to threshold
-///    of sac / of dyna-sindy, next to the paper's.
+///    of sac / of dyna-sindy, next to the paper's. When no sac seed reached the threshold, the
+///    speedup is bounded below by the smallest sac budget in real steps over dyna-sindy's mean.
 void AggregateSweep(const fs::path& dir) {
   if (!fs::is_directory(dir)) throw UsageError("--aggregate " + dir.string() + ": not a directory");
   std::vector<fs::path> summaries;
@@ -498,9 +499,17 @@ void AggregateSweep(const fs::path& dir) {
       for (const Run& run : sac->second.runs) {
         if (run.curve.rows() > 0) budget = std::min(budget, run.curve(run.curve.rows() - 1, 0));
       }
-      md << "> " << Number(budget / MeanStd(dyna->second.real_to).first) << "x (sac reached the "
-         << "threshold in none of its " << sac->second.runs.size() << " runs of "
-         << Number(budget) << " real steps)";
+      if (std::isfinite(budget)) {
+        md << "> " << Number(budget / MeanStd(dyna->second.real_to).first)
+           << "x (sac reached the threshold in none of its " << sac->second.runs.size()
+           << " runs of at least " << Number(budget) << " real steps";
+        if (dyna->second.real_to.size() < dyna->second.runs.size()) {
+          md << "; dyna-sindy over the seeds that reached it only";
+        }
+        md << ")";
+      } else {
+        md << "- (the sac runs have no evaluations)";
+      }
     } else {
       md << "- (needs both agents with at least one seed at the threshold)";
     }

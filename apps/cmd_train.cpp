@@ -24,6 +24,7 @@
 #include "cli_common.hpp"
 #include "sysid/library.hpp"
 #include "envs/env.hpp"
+#include "envs/policies.hpp"
 #include "rl/dyna.hpp"
 #include "rl/mlp.hpp"
 #include "sysid/csv.hpp"
@@ -139,11 +140,34 @@ TrainArgs FromJson(const nlohmann::json& j) {
   a.model_episodes = j.at("model_episodes").get<int>();
   a.refit = j.at("refit").get<bool>();
   if (!j.at("region_margin").is_null()) a.region_margin = j["region_margin"].get<double>();
+  // Runs written before these options existed explored with uniformly random actions and warmed
+  // up with independent draws.
+  if (!j.contains("exploration")) a.exploration = "random";
+  if (!j.contains("warmup_correlation")) a.warmup_correlation = 0.0;
   if (j.contains("exploration") && !j["exploration"].is_null()) {
     a.exploration = j["exploration"].get<std::string>();
   }
   if (j.contains("warmup_correlation") && !j["warmup_correlation"].is_null()) {
     a.warmup_correlation = j["warmup_correlation"].get<double>();
+  }
+  // Unset options take what they resolved to when the run started, so that a binary with other
+  // per-env defaults continues the run unchanged.
+  if (j.contains("resolved") && j["resolved"].is_object()) {
+    const nlohmann::json& r = j["resolved"];
+    if (!a.gamma && r.contains("gamma")) a.gamma = r["gamma"].get<double>();
+    if (!a.warmup_correlation && r.contains("warmup_correlation")) {
+      a.warmup_correlation = r["warmup_correlation"].get<double>();
+    }
+    if (!a.exploration && r.contains("exploration")) {
+      a.exploration = r["exploration"].get<std::string>();
+    }
+    if (!a.region_margin && r.contains("region_margin")) {
+      a.region_margin = r["region_margin"].get<double>();
+    }
+    if (!a.library && r.contains("library")) a.library = r["library"].get<std::string>();
+    if (!a.exploration_steps && r.contains("exploration_steps")) {
+      a.exploration_steps = r["exploration_steps"].get<int>();
+    }
   }
   if (!j.at("library").is_null()) a.library = j["library"].get<std::string>();
   a.threshold = j.at("threshold").get<double>();
@@ -199,6 +223,18 @@ rl::TrainOptions MakeOptions(const TrainArgs& a, const envs::EnvSpec& spec) {
   options.return_threshold = a.return_threshold;
   try {
     options.Validate();
+    if (agent == rl::AgentKind::kDynaSindy) {
+      // The env-specific checks of the exploration policy (balance needs theta and theta_dot,
+      // zero needs continuous actions), before anything is written.
+      try {
+        envs::ExplorationPolicy probe(spec, options.dyna.exploration, 0, 0);
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument(std::string("--exploration: ") + e.what());
+      }
+    } else if (a.exploration) {
+      throw std::invalid_argument("--exploration applies to dyna-sindy only (sac collects no "
+                                  "SINDy data)");
+    }
     if (!std::isfinite(a.gate_min_fit)) {
       throw std::invalid_argument("--gate-min-fit must be finite");
     }
@@ -610,7 +646,7 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--return-threshold", args->return_threshold,
                   "Return that counts as solved (default the env's reward_threshold)");
   cmd->add_option("--exploration-rollouts", args->exploration_rollouts,
-                  "N_e: random-action rollouts for the SINDy data")
+                  "N_e: exploration rollouts for the SINDy data (policy: --exploration)")
       ->capture_default_str();
   cmd->add_option("--exploration-steps", args->exploration_steps,
                   "R: steps per exploration rollout (default the paper's: Pendulum 20, "
@@ -621,7 +657,7 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_flag("--refit", args->refit, "Refit SINDy after each real rollout");
   cmd->add_option("--region-margin", args->region_margin,
                   "Model rollouts stop outside the data box widened by this many widths per side "
-                  "(default 2; MountainCar 5, which covers its whole state box)");
+                  "(default 5; Pendulum 2)");
   cmd->add_option("--exploration", args->exploration,
                   "Policy of the SINDy data rollouts: random, alternating, sine or balance "
                   "(default random; the cart-pole envs balance)");

@@ -180,6 +180,13 @@ const std::vector<BadCase>& Cases() {
       {"train into an unwritable directory", "", "train --env pendulum --steps 10 --out MODEL/run",
        {"run"}},
       {"train --resume of a directory that is no run", "", "train --resume OUT", {"--resume", "config.json"}},
+      {"train with balance exploration on an env without a pole", "",
+       "train --env mountaincar --exploration balance --out OUT",
+       {"--exploration", "theta"}},
+      {"train with an unknown exploration policy", "",
+       "train --env cartpole --exploration wild --out OUT", {"--exploration", "wild"}},
+      {"train with a warm-up correlation of 1", "",
+       "train --env mountaincar --warmup-correlation 1 --out OUT", {"warmup_correlation", "[0, 1)"}},
   };
   return cases;
 }

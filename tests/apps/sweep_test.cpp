@@ -173,7 +173,7 @@ BOOST_AUTO_TEST_CASE(aggregate_bounds_the_speedup_when_sac_never_reaches_the_thr
   const std::string summary = ReadText(root / "summary.md");
   BOOST_TEST(Contains(summary, "| sac | 2 | 0/2 | - |"));
   BOOST_TEST(Contains(summary, "(sac / dyna-sindy): > 6x (sac reached the threshold in none of "
-                               "its 2 runs of 300 real steps)"), summary);
+                               "its 2 runs of at least 300 real steps)"), summary);
 }
 
 BOOST_AUTO_TEST_CASE(bad_input_exits_2_naming_the_option) {

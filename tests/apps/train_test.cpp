@@ -94,6 +94,38 @@ BOOST_AUTO_TEST_CASE(resume_continues_to_the_uninterrupted_result) {
   BOOST_TEST(sa["final_return_mean"] == sb["final_return_mean"]);
 }
 
+// A run directory written before --exploration and --warmup-correlation existed (its config.json
+// lacks them and the "resolved" block) resumes with the behaviour of its time, random exploration
+// and independent warm-up draws, not with today's cart-pole default (balance): with no checkpoint
+// it restarts and must end exactly as a fresh run with those settings given explicitly.
+BOOST_AUTO_TEST_CASE(old_config_resumes_with_the_settings_of_its_time) {
+  TempDir dir;
+  const auto fresh = dir / "fresh";
+  const auto old = dir / "old";
+  const std::string common =
+      "train --env cartpole --agent dyna-sindy --seed 3 --gate none --gamma 0.99" + kSmall;
+  BOOST_TEST_REQUIRE(RunSindy(common + " --exploration random --warmup-correlation 0 --out " +
+                                  Quote(fresh), dir.path()).exit_code == 0);
+  const auto stopped =
+      RunSindy(common + " --out " + Quote(old) + " --stop-after-episodes 1", dir.path());
+  BOOST_TEST_REQUIRE(stopped.exit_code == 1, stopped.err);
+  auto config = nlohmann::json::parse(ReadText(old / "config.json"));
+  BOOST_TEST(config["resolved"]["exploration"] == "balance");  // today's default for cart-poles
+  config.erase("exploration");
+  config.erase("warmup_correlation");
+  config.erase("resolved");
+  sysid::WriteFileAtomically(old / "config.json", config.dump(2));
+  std::filesystem::remove(old / "checkpoint.bin");
+  const auto resumed = RunSindy("train --resume " + Quote(old), dir.path());
+  BOOST_TEST_REQUIRE(resumed.exit_code == 0, resumed.err);
+  const sysid::Table a = sysid::ReadCsv((fresh / "learning_curve.csv").string());
+  const sysid::Table b = sysid::ReadCsv((old / "learning_curve.csv").string());
+  BOOST_TEST_REQUIRE(a.values.rows() == b.values.rows());
+  BOOST_TEST((a.values.leftCols(4) - b.values.leftCols(4)).cwiseAbs().maxCoeff() == 0.0);
+  BOOST_TEST(nlohmann::json::parse(ReadText(fresh / "summary.json"))["real_steps"] ==
+             nlohmann::json::parse(ReadText(old / "summary.json"))["real_steps"]);
+}
+
 BOOST_AUTO_TEST_CASE(sac_agent_trains_on_the_real_env_only) {
   TempDir dir;
   const auto out = dir / "sac";

@@ -107,6 +107,19 @@ BOOST_AUTO_TEST_CASE(solves_a_three_armed_bandit) {
   BOOST_TEST(stats.alpha < 1.0);
 }
 
+BOOST_AUTO_TEST_CASE(stored_action_is_the_index_and_refuses_others) {
+  rl::DiscreteSac agent(2, 3, Small(), 3);
+  Eigen::VectorXd stored(1);
+  for (const double index : {0.0, 1.0, 2.0}) {
+    agent.StoredAction(Eigen::VectorXd::Constant(1, index), stored);
+    BOOST_TEST(stored[0] == index);
+  }
+  for (const double bad : {-1.0, 3.0, 0.5}) {
+    BOOST_CHECK_EXCEPTION(agent.StoredAction(Eigen::VectorXd::Constant(1, bad), stored),
+                          std::invalid_argument, test_util::MessageContains("not one of 0..2"));
+  }
+}
+
 BOOST_AUTO_TEST_CASE(rejects_a_single_action) {
   BOOST_CHECK_EXCEPTION(rl::DiscreteSac(2, 1, Small(), 1), std::invalid_argument,
                         test_util::MessageContains("num_actions 1"));

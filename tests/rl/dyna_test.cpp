@@ -254,6 +254,45 @@ BOOST_AUTO_TEST_CASE(resume_from_a_checkpoint_matches_the_uninterrupted_run) {
                         test_util::MessageContains("another seed"));
 }
 
+// The same for CartPole with the balance exploration and correlated warm-up (the Discrete ⌊n u⌋
+// branch), stopped inside the warm-up: the warm-up noise restarts at every episode, so a
+// checkpoint at an episode boundary needs none of its state.
+BOOST_AUTO_TEST_CASE(resume_matches_with_balance_exploration_and_correlated_warmup) {
+  auto env = envs::MakeEnv("cartpole");
+  rl::TrainOptions options = SmallOptions(env->spec());
+  options.total_steps = 900;
+  options.learning_starts = 400;
+  options.warmup_correlation = 0.9;
+  options.eval_interval = 300;
+  options.eval_episodes = 2;
+  options.sac.hidden = {16, 16};
+  options.sac.batch_size = 32;
+  options.dyna.force_unvalidated = true;
+  rl::Trainer whole(envs::MakeEnv("cartpole"), options, 4);
+  BOOST_REQUIRE(whole.Run() == rl::TrainStatus::kFinished);
+  std::atomic<bool> stop{false};
+  long stopped_at = 0;
+  rl::Trainer first(envs::MakeEnv("cartpole"), options, 4);
+  BOOST_REQUIRE(first.Run(&stop, [&](const rl::Progress& p) {
+    if (p.model_steps > 50) {
+      stop = true;
+      stopped_at = p.model_steps;
+    }
+  }) == rl::TrainStatus::kStopped);
+  BOOST_TEST(stopped_at < options.learning_starts);  // inside the warm-up
+  std::stringstream checkpoint;
+  first.Write(checkpoint);
+  rl::Trainer second(envs::MakeEnv("cartpole"), options, 4);
+  second.Read(checkpoint);
+  BOOST_REQUIRE(second.Run() == rl::TrainStatus::kFinished);
+  BOOST_REQUIRE(second.curve().size() == whole.curve().size());
+  for (std::size_t i = 0; i < whole.curve().size(); ++i) {
+    BOOST_TEST(second.curve()[i].model_steps == whole.curve()[i].model_steps);
+    BOOST_TEST(second.curve()[i].return_mean == whole.curve()[i].return_mean);
+  }
+  BOOST_TEST(whole.sindy_data().episodes[0].num_samples() == 31);  // balance: no early fall
+}
+
 // Integration: 20 real steps of SINDy data, then 10⁴ steps of SAC (64 × 64) on the learned model
 // only. On the real env the deterministic policy must clearly beat uniformly random actions on the
 // same start states: random play scores about −1200 per episode (the spread over 10 episodes is
@@ -337,40 +376,42 @@ BOOST_AUTO_TEST_CASE(data_region_leaves_the_states_the_model_does_not_read_unbou
 }
 
 // Gaussian copula of an AR(1) process: uniform marginals (mean 1/2, variance 1/12) and lag-1
-// correlation (6/π) asin(ρ/2) (0.8915 for ρ = 0.9). 200 episodes of 200 draws, correlated: the
-// effective sample size is about n (1 − r)/(1 + r) ≈ 2300, so the standard error of the mean is
-// ~0.29/√2300 ≈ 0.006, of the variance ~0.075/√2300 ≈ 0.0016, of the lag-1 correlation ≲ 0.01;
-// the tolerances are 4 to 6 standard errors.
+// correlation (6/π) asin(ρ/2) = 0.8915 for ρ = 0.9, which the test separates from ρ itself
+// (0.0085 apart). 1000 episodes of 200 draws. The draws are correlated: the effective sample size
+// for the mean is about n (1 − r)/(1 + r) ≈ 1.1e4, so its standard error is ~0.29/√1.1e4 ≈ 0.003
+// and that of the variance ~0.075/√1.1e4 ≈ 0.0007; the lag-1 sample autocorrelation of an AR(1)-like
+// sequence has a standard error of about √((1 − r²)/n) ≈ 0.001. Tolerances: 4 standard errors.
 BOOST_AUTO_TEST_CASE(correlated_uniform_has_uniform_marginals_and_the_copula_correlation) {
   rl::CorrelatedUniform noise(1, 0.9);
   std::mt19937_64 rng(11);
-  double sum = 0.0, sum_squares = 0.0, products = 0.0;
-  long count = 0, pairs = 0;
-  for (int episode = 0; episode < 200; ++episode) {
+  std::vector<double> u;
+  std::vector<char> first;  // the first draw of an episode has no predecessor
+  for (int episode = 0; episode < 1000; ++episode) {
     noise.Start(rng);
-    double previous = 0.0;
     for (int k = 0; k < 200; ++k) {
-      const double u = noise.Next(rng)[0];
-      BOOST_REQUIRE(u > 0.0);
-      BOOST_REQUIRE(u < 1.0);
-      sum += u;
-      sum_squares += u * u;
-      ++count;
-      if (k > 0) {
-        products += (u - 0.5) * (previous - 0.5);
-        ++pairs;
-      }
-      previous = u;
+      u.push_back(noise.Next(rng)[0]);
+      first.push_back(k == 0);
+      BOOST_REQUIRE(u.back() > 0.0);
+      BOOST_REQUIRE(u.back() < 1.0);
     }
   }
-  const double mean = sum / count;
-  const double variance = sum_squares / count - mean * mean;
-  BOOST_TEST(std::abs(mean - 0.5) < 0.025);
-  BOOST_TEST(std::abs(variance - 1.0 / 12.0) < 0.01);
-  const double correlation = (products / pairs) / (1.0 / 12.0);
+  const Eigen::Map<const Eigen::VectorXd> draws(u.data(), static_cast<long>(u.size()));
+  const double mean = draws.mean();
+  const double variance = (draws.array() - mean).square().mean();
+  double products = 0.0;
+  long pairs = 0;
+  for (std::size_t k = 1; k < u.size(); ++k) {
+    if (first[k]) continue;
+    products += (u[k] - mean) * (u[k - 1] - mean);
+    ++pairs;
+  }
+  const double correlation = products / pairs / variance;
   const double expected = 6.0 / M_PI * std::asin(0.45);
-  BOOST_TEST_MESSAGE("lag-1 correlation " << correlation << ", closed form " << expected);
-  BOOST_TEST(std::abs(correlation - expected) < 0.05);
+  BOOST_TEST_MESSAGE("mean " << mean << ", variance " << variance << ", lag-1 correlation "
+                             << correlation << ", closed form " << expected);
+  BOOST_TEST(std::abs(mean - 0.5) < 0.012);
+  BOOST_TEST(std::abs(variance - 1.0 / 12.0) < 0.003);
+  BOOST_TEST(std::abs(correlation - expected) < 0.004);
   BOOST_CHECK_EXCEPTION(rl::CorrelatedUniform(1, 1.0), std::invalid_argument,
                         test_util::MessageContains("rho"));
 }
@@ -395,7 +436,9 @@ BOOST_AUTO_TEST_CASE(cartpole_exploration_uses_the_balance_policy) {
     open_loop.Run();
     full_random += open_loop.sindy_data().episodes[0].num_samples() == 31;
   }
-  BOOST_TEST(full_random < 5);
+  BOOST_TEST_MESSAGE("random exploration recorded all 30 steps in " << full_random << " of 5 seeds");
+  // Uniformly random pushes let the pole fall before step 30 in most seeds (measured: 4 of 5).
+  BOOST_TEST(full_random <= 1);
 }
 
 BOOST_AUTO_TEST_CASE(rejects_bad_options) {

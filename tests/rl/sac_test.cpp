@@ -207,6 +207,24 @@ BOOST_AUTO_TEST_CASE(learns_the_maximiser_of_a_one_step_reward) {
   BOOST_TEST(std::abs(action[0] - 0.5) < 0.1, "deterministic action " << action[0]);
 }
 
+// StoredAction inverts ToEnvAction (to rounding) and clips actions outside the Box first.
+BOOST_AUTO_TEST_CASE(stored_action_inverts_the_env_action_map) {
+  rl::Sac agent(3, Eigen::Vector2d(-1, -2), Eigen::Vector2d(1, 3), SmallOptions(), 7);
+  Eigen::VectorXd stored(2), env_action(2), back(2);
+  for (const double a : {-1.0, -0.3, 0.0, 0.8, 1.0}) {
+    stored << a, -a;
+    agent.ToEnvAction(stored, env_action);
+    agent.StoredAction(env_action, back);
+    BOOST_TEST((back - stored).cwiseAbs().maxCoeff() < 1e-15);
+  }
+  agent.StoredAction(Eigen::Vector2d(5.0, -9.0), back);  // beyond high and low
+  BOOST_TEST(back[0] == 1.0);
+  BOOST_TEST(back[1] == -1.0);
+  agent.StoredAction(Eigen::Vector2d(0.0, 0.5), back);  // the middles
+  BOOST_TEST(back[0] == 0.0);
+  BOOST_TEST(back[1] == 0.0);
+}
+
 BOOST_AUTO_TEST_CASE(rejects_bad_options_and_names_the_field) {
   rl::SacOptions options;
   options.tau = 0.0;

@@ -92,8 +92,9 @@ class LearnedModelEnv {
 /// Temporally correlated uniform draws (a Gaussian copula of an AR(1) process): per component,
 /// ε_0 ~ N(0, 1) at Start, ε_k = ρ ε_{k−1} + √(1 − ρ²) ξ_k with ξ_k ~ N(0, 1), and the draw is
 /// u_k = Φ(ε_k) ∈ (0, 1). Every u_k is uniform on (0, 1); the lag-1 correlation of u is
-/// (6/π) asin(ρ/2) and ε stays on one side of 0 for about (1 + ρ)/(1 − ρ) steps at a time (ρ = 0
-/// gives independent draws).
+/// (6/π) asin(ρ/2), ε changes sign with probability arccos(ρ)/π per step, so u stays on one side
+/// of 1/2 for π/arccos(ρ) steps on average (16 for ρ = 0.98, 7 for 0.9), and the correlation time
+/// of ε is (1 + ρ)/(1 − ρ) steps (99 for 0.98). ρ = 0 gives independent draws.
 class CorrelatedUniform {
  public:
   CorrelatedUniform() = default;  // no components
@@ -156,7 +157,7 @@ struct DynaOptions {
   /// N_e: exploration rollouts on the real env (>= 1).
   int exploration_rollouts = 1;
   /// The policy of the exploration rollouts. kind "random" draws the agent's uniformly random
-  /// actions (the same draws as SAC's warm-up); any other kind is an envs::ExplorationPolicy seeded
+  /// actions (Agent::RandomAction, independent draws); any other kind is an envs::ExplorationPolicy seeded
   /// from the run's generator (the cart-pole envs use "balance": open-loop random pushes end the
   /// episode in about 10 steps, before the R = 30 the paper records, see validation).
   envs::ExplorationOptions exploration;
@@ -196,9 +197,10 @@ struct TrainOptions {
   int updates_per_step = 1;
   /// Temporal correlation ρ ∈ [0, 1) of the warm-up actions. 0: independent uniform draws (SB3).
   /// ρ > 0: each action component is low + (high − low)·u_k with u from CorrelatedUniform,
-  /// restarted at each episode: still uniform at every step, but pushing one way for about
-  /// (1 + ρ)/(1 − ρ) steps, long enough to reach states that independent draws average away
-  /// (MountainCar's goal). For Discrete actions the index is ⌊n u_k⌋.
+  /// restarted at each episode: still uniform at every step, but pushing one way for π/arccos(ρ)
+  /// steps on average (16 for 0.98) with a drift that persists for ~(1 + ρ)/(1 − ρ) steps, long
+  /// enough to reach states that independent draws average away (MountainCar's goal). For
+  /// Discrete actions the index is ⌊n u_k⌋.
   double warmup_correlation = 0.0;
   long replay_capacity = 1000000;
   /// Evaluate every this many training steps (and once at the end), with `eval_episodes`
@@ -228,10 +230,10 @@ DynaOptions PaperDynaOptions(const envs::EnvSpec& spec);
 /// SacOptions{} is measured on seed 0 and stated):
 /// - dyna = PaperDynaOptions(spec) with fit_method kBestSubset (the recipe the validation gate
 ///   accepts on every env; `sindy validate` shows the literal STLSQ recipe failing on three);
-/// - CartPole-v1: gamma 0.995. An episode lasts up to 500 steps, and with gamma 0.99 (a ~100-step
-///   horizon) the policy on the learned model plateaus at a real return of ~430: slow drifts that
-///   end an episode after step 300 barely count. With 0.995 it reached 488 after 30,000 model
-///   steps on 30 real steps.
+/// - CartPole-v1: gamma 0.995, for both agents (one discount for the comparison). An episode lasts
+///   up to 500 steps, and with gamma 0.99 (a ~100-step horizon) the policy on the learned model
+///   plateaus at a real return of ~430: slow drifts that end an episode after step 300 barely
+///   count. With 0.995 it reached 488 after 30,000 model steps on 30 real steps (seed 0).
 /// - MountainCarContinuous-v0 with dyna-sindy: warmup_correlation 0.98. With independent uniform
 ///   warm-up actions the car never reaches the goal on the model and SAC settles in the no-push
 ///   optimum (return ≈ 0 for seeds 0–2 over 20,000 model steps); with correlated ones it reaches
