@@ -57,6 +57,8 @@ struct TrainArgs {
   int exploration_rollouts = 1;
   std::optional<int> exploration_steps;
   int model_episodes = 0;
+  int max_real_episodes = -1;
+  bool real_when_solved = false;
   bool refit = false;
   std::optional<double> region_margin;
   std::optional<std::string> exploration;  // exploration policy kind; default per env
@@ -95,6 +97,8 @@ nlohmann::json ToJson(const TrainArgs& a) {
                       {"exploration_rollouts", a.exploration_rollouts},
                       {"exploration_steps", nullptr},
                       {"model_episodes", a.model_episodes},
+                      {"max_real_episodes", a.max_real_episodes},
+                      {"real_when_solved", a.real_when_solved},
                       {"refit", a.refit},
                       {"region_margin", nullptr},
                       {"exploration", nullptr},
@@ -138,6 +142,8 @@ TrainArgs FromJson(const nlohmann::json& j) {
   a.exploration_rollouts = j.at("exploration_rollouts").get<int>();
   if (!j.at("exploration_steps").is_null()) a.exploration_steps = j["exploration_steps"].get<int>();
   a.model_episodes = j.at("model_episodes").get<int>();
+  a.max_real_episodes = j.value("max_real_episodes", -1);
+  a.real_when_solved = j.value("real_when_solved", false);
   a.refit = j.at("refit").get<bool>();
   if (!j.at("region_margin").is_null()) a.region_margin = j["region_margin"].get<double>();
   // Runs written before these options existed explored with uniformly random actions and warmed
@@ -205,6 +211,8 @@ rl::TrainOptions MakeOptions(const TrainArgs& a, const envs::EnvSpec& spec) {
   options.dyna.exploration_rollouts = a.exploration_rollouts;
   if (a.exploration_steps) options.dyna.exploration_steps = *a.exploration_steps;
   options.dyna.model_episodes_per_real = a.model_episodes;
+  options.dyna.max_real_rollouts = a.max_real_episodes;
+  options.dyna.real_when_model_solved = a.real_when_solved;
   options.dyna.refit = a.refit;
   if (a.region_margin) options.dyna.region_margin = *a.region_margin;
   if (a.exploration) options.dyna.exploration.kind = *a.exploration;
@@ -282,7 +290,10 @@ rl::ModelGate ValidationGate(const std::string& env_id, std::uint64_t seed,
         }
         const auto& prediction = check.prediction;
         reason << " the prediction error of " << prediction.test_rollouts
-               << " fresh real rollouts stays within " << options.horizon_error * 100
+               << " fresh real rollouts ("
+               << prediction.test_transitions + prediction.transitions_at_limits
+               << " real steps that validate and train nothing; not counted as real steps)"
+               << " stays within " << options.horizon_error * 100
                << "% of each state's range for ";
         if (prediction.valid_horizon) {
           reason << *prediction.valid_horizon - 1 << " steps";
@@ -654,6 +665,12 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--model-episodes", args->model_episodes,
                   "N: model episodes between real rollouts (0: never, the paper's setting)")
       ->capture_default_str();
+  cmd->add_option("--max-real-episodes", args->max_real_episodes,
+                  "The most real fine-tuning episodes (after the SINDy data); -1: no limit")
+      ->capture_default_str();
+  cmd->add_flag("--real-when-solved", args->real_when_solved,
+                "Run a real fine-tuning episode as soon as a model episode reaches the return "
+                "threshold (with --max-real-episodes, --refit)");
   cmd->add_flag("--refit", args->refit, "Refit SINDy after each real rollout");
   cmd->add_option("--region-margin", args->region_margin,
                   "Model rollouts stop outside the data box widened by this many widths per side "

@@ -14,7 +14,9 @@ namespace rl {
 namespace {
 
 constexpr double kBlowUp = 1e6;  // |x| beyond this ends a model rollout as non-finite
-constexpr char kMagic[8] = {'S', 'I', 'N', 'D', 'Y', 'R', 'L', '1'};
+constexpr char kMagic[8] = {'S', 'I', 'N', 'D', 'Y', 'R', 'L', '2'};
+// Version 1 (no pending-real flag before the end marker) is still read.
+constexpr char kMagicV1[8] = {'S', 'I', 'N', 'D', 'Y', 'R', 'L', '1'};
 
 double Now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -157,6 +159,7 @@ const char* ToString(ModelStepStatus status) {
     case ModelStepStatus::kOk: return "ok";
     case ModelStepStatus::kLeftRegion: return "left_region";
     case ModelStepStatus::kNonFinite: return "non_finite";
+    case ModelStepStatus::kAtLimit: return "at_limit";
   }
   return "?";
 }
@@ -224,7 +227,13 @@ ModelStepStatus LearnedModelEnv::Step(const Eigen::Ref<const Eigen::VectorXd>& e
   if (!next_.allFinite() || next_.cwiseAbs().maxCoeff() > kBlowUp) {
     return ModelStepStatus::kNonFinite;
   }
-  task_->ApplyStateLimits(next_);
+  if (task_->StateLimitsExact()) {
+    task_->ApplyStateLimits(next_);
+  } else {
+    scratch_ = next_;
+    task_->ApplyStateLimits(next_);
+    if (next_ != scratch_) return ModelStepStatus::kAtLimit;
+  }
   if (!region_.Contains(next_)) return ModelStepStatus::kLeftRegion;
   reward = task_->Reward(state_, env_action, next_);
   terminated = task_->Terminated(next_);
@@ -364,6 +373,7 @@ void DynaOptions::Validate() const {
   };
   if (exploration_rollouts < 1) fail("exploration_rollouts", exploration_rollouts, ">= 1");
   if (exploration_steps < 2) fail("exploration_steps", exploration_steps, ">= 2");
+  if (max_real_rollouts < -1) fail("max_real_rollouts", max_real_rollouts, ">= -1 (-1: no limit)");
   if (model_episodes_per_real < 0) {
     fail("model_episodes_per_real", model_episodes_per_real, ">= 0 (0: never)");
   }
@@ -583,6 +593,7 @@ void Trainer::ModelEpisode(Progress& progress) {
   model_env_->Reset(rng_);
   model_env_->Observe(observation);
   double total = 0.0;
+  const bool policy_acted = training_steps_ >= options_.learning_starts;
   for (int k = 0; k < env_->max_episode_steps(); ++k) {
     if (training_steps_ < options_.learning_starts) {
       WarmupAction(k == 0, stored, action);
@@ -607,7 +618,11 @@ void Trainer::ModelEpisode(Progress& progress) {
     if (terminated || training_steps_ >= options_.total_steps) break;
   }
   ++model_episodes_;
-  ++model_episodes_since_real_;
+  // Only the policy's episodes count toward the next real rollout, not the warm-up's.
+  if (policy_acted) ++model_episodes_since_real_;
+  if (policy_acted && options_.dyna.real_when_model_solved && threshold_ && total >= *threshold_) {
+    real_pending_ = true;
+  }
   progress.last_episode_return = total;
   progress.last_episode_real = false;
 }
@@ -715,10 +730,15 @@ TrainStatus Trainer::Run(const std::atomic<bool>* should_stop,
     if (evaluations_ == 0) Evaluate();  // the untrained policy (after the SINDy data for Dyna)
     if (options_.agent == AgentKind::kSac) {
       RealEpisode(false, report);
-    } else if (options_.dyna.model_episodes_per_real > 0 &&
-               model_episodes_since_real_ >= options_.dyna.model_episodes_per_real) {
+    } else if (((options_.dyna.model_episodes_per_real > 0 &&
+                 model_episodes_since_real_ >= options_.dyna.model_episodes_per_real) ||
+                real_pending_) &&
+               (options_.dyna.max_real_rollouts < 0 ||
+                static_cast<long>(sindy_data_.episodes.size()) - exploration_done_ <
+                    options_.dyna.max_real_rollouts)) {
       RealEpisode(false, report);
       model_episodes_since_real_ = 0;
+      real_pending_ = false;
       if (options_.dyna.refit) Fit();
     } else {
       ModelEpisode(report);
@@ -761,13 +781,15 @@ void Trainer::Write(std::ostream& out) const {
     WriteMatrixD(out, model_env_->region().low);
     WriteMatrixD(out, model_env_->region().high);
   }
+  WritePod(out, static_cast<char>(real_pending_));
   out.write(kMagic, sizeof(kMagic));
 }
 
 void Trainer::Read(std::istream& in) {
   char magic[sizeof(kMagic)];
   ReadBytes(in, magic, sizeof(magic));
-  if (!std::equal(magic, magic + sizeof(magic), kMagic)) {
+  const bool v1 = std::equal(magic, magic + sizeof(magic), kMagicV1);
+  if (!v1 && !std::equal(magic, magic + sizeof(magic), kMagic)) {
     throw std::runtime_error("checkpoint: not a sindy training checkpoint");
   }
   std::uint64_t seed = 0;
@@ -826,8 +848,13 @@ void Trainer::Read(std::istream& in) {
     region.high = high.col(0);
     model_env_ = std::make_unique<LearnedModelEnv>(*task_, *model_, region);
   }
+  real_pending_ = false;
+  if (!v1) {
+    ReadPod(in, flag);
+    real_pending_ = flag != 0;
+  }
   ReadBytes(in, magic, sizeof(magic));
-  if (!std::equal(magic, magic + sizeof(magic), kMagic)) {
+  if (!std::equal(magic, magic + sizeof(magic), v1 ? kMagicV1 : kMagic)) {
     throw std::runtime_error("checkpoint: corrupt (the end marker is missing)");
   }
 }

@@ -139,6 +139,10 @@ class Task {
   /// InvertedPendulum's joint ranges with the outward velocity zeroed, which approximates MuJoCo's
   /// soft limits; CartPole has none).
   virtual void ApplyStateLimits(Eigen::Ref<Eigen::VectorXd> state) const = 0;
+  /// Whether ApplyStateLimits is what the env does (the classic envs' clips and walls) rather
+  /// than an approximation (InvertedPendulum: MuJoCo's soft joint limits push back with an impulse
+  /// that a clamp does not reproduce, so a predicted state at a limit is not to be trusted).
+  virtual bool StateLimitsExact() const { return true; }
   /// The exact discrete-time model x[k+1] = sum c * term in the terms of the paper's libraries,
   /// valid away from the clips and walls, including the terms of the linear-in-magnitude hidden
   /// effects (viscous, coulomb, drag, bias). Empty when the env is not exactly representable

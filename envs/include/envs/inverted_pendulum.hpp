@@ -66,6 +66,7 @@ class InvertedPendulumTask final : public Task {
   void SampleInitialState(std::mt19937_64& rng, Eigen::Ref<Eigen::VectorXd> state) const override;
   /// Clamps x to [-1, 1] and theta to ±pi/2, zeroing the velocity that points further out.
   void ApplyStateLimits(Eigen::Ref<Eigen::VectorXd> state) const override;
+  bool StateLimitsExact() const override { return false; }
 };
 
 /// The InvertedPendulum-v4 env. Owns its MuJoCo model and data (and a second mjData for TrueStep,

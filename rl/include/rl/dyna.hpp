@@ -56,9 +56,11 @@ struct ModelRegion {
 ModelRegion DataRegion(const Eigen::MatrixXd& states, const envs::Task& task, double margin,
                        std::uint64_t seed = 0, const sysid::SparseModel* model = nullptr);
 
-/// Why a model step ended the episode.
-enum class ModelStepStatus { kOk, kLeftRegion, kNonFinite };
-const char* ToString(ModelStepStatus status);  // "ok", "left_region", "non_finite"
+/// Why a model step ended the episode. kAtLimit: the predicted state reached a joint limit that
+/// the env's state limits only approximate (Task::StateLimitsExact() is false), where neither the
+/// model nor the clamp is valid (validation does not score such transitions either).
+enum class ModelStepStatus { kOk, kLeftRegion, kNonFinite, kAtLimit };
+const char* ToString(ModelStepStatus status);  // "ok", "left_region", "non_finite", "at_limit"
 std::ostream& operator<<(std::ostream& os, ModelStepStatus status);
 
 /// A learned model dressed as an env: x' = f(x, u) from SparseModel::Evaluate (discrete models;
@@ -163,8 +165,18 @@ struct DynaOptions {
   envs::ExplorationOptions exploration;
   /// R: steps per exploration rollout (>= 2; the rollout also ends at termination).
   int exploration_steps = 20;
-  /// N: model episodes between real rollouts; 0 means never (the paper's ∞).
+  /// N: model episodes between real rollouts; 0 means never (the paper's ∞). Only episodes that
+  /// start after the warm-up (TrainOptions::learning_starts) count: a real rollout follows N
+  /// episodes of the policy.
   int model_episodes_per_real = 0;
+  /// The most real (fine-tuning) rollouts after the exploration ones; -1: no limit. After the
+  /// last one training continues on the model only.
+  int max_real_rollouts = -1;
+  /// Also run a real rollout (then refit, with `refit`) as soon as a model episode's return
+  /// reaches the return threshold: the policy has solved the model, and the real system shows
+  /// whether that holds outside it. The rollout is the most informative then: it follows the
+  /// policy's own closed-loop trajectory, where an approximate model matters.
+  bool real_when_model_solved = false;
   /// Refit SINDy (and re-run the gate) after each real rollout joins the data.
   bool refit = false;
   /// The widening of the data region (ModelRegion), >= 0. 2 makes the trusted box five times as
@@ -339,6 +351,7 @@ class Trainer {
   bool model_forced_ = false;
   bool rejected_ = false;
   int exploration_done_ = 0;
+  bool real_pending_ = false;  // a model episode reached the threshold (real_when_model_solved)
   int model_episodes_since_real_ = 0;
   // Counters.
   long real_steps_ = 0;
