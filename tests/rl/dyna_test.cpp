@@ -153,6 +153,70 @@ BOOST_AUTO_TEST_CASE(rollout_is_cut_when_the_state_leaves_the_data_region) {
   (void)exploding;
 }
 
+// InvertedPendulum's joint limits are approximated by a clamp (MuJoCo's soft limits push back), so
+// a model step that reaches the slider's ±1 m ends the episode as at_limit; MountainCar's left
+// wall is exact (Gymnasium zeroes the speed there), so stepping into it is an ordinary step.
+BOOST_AUTO_TEST_CASE(model_step_at_an_approximated_joint_limit_ends_the_episode) {
+  const envs::Task& ip = envs::GetTask("invertedpendulum");
+  BOOST_TEST(!ip.StateLimitsExact());
+  const envs::EnvSpec& spec = ip.spec();
+  // x[k+1] = x + 0.04 x_dot, other states held: a cart coasting at 4.5 m/s, 0.18 m per step.
+  Eigen::MatrixXd xi = Eigen::MatrixXd::Zero(4, 4);
+  xi(0, 0) = 1.0;
+  xi(2, 0) = 0.04;
+  xi(1, 1) = 1.0;
+  xi(2, 2) = 1.0;
+  xi(3, 3) = 1.0;
+  const std::vector<std::string> terms = {spec.state_names[0], spec.state_names[1],
+                                          spec.state_names[2], spec.state_names[3]};
+  const sysid::SparseModel coasting(sysid::TimeKind::kDiscrete, spec.dt, spec.state_names,
+                                    {spec.control_name}, sysid::Library::FromStrings(terms), xi);
+  rl::LearnedModelEnv model_env(ip, coasting, Unbounded(4));
+  Eigen::VectorXd start = Eigen::VectorXd::Zero(4);
+  start[2] = 4.5;  // x_dot
+  model_env.ResetToState(start);
+  double reward = 0.0;
+  bool terminated = false;
+  rl::ModelStepStatus status = rl::ModelStepStatus::kOk;
+  int steps = 0;
+  for (; steps < 10 && status == rl::ModelStepStatus::kOk; ++steps) {
+    status = model_env.Step(Eigen::VectorXd::Zero(1), reward, terminated);
+  }
+  BOOST_TEST(status == rl::ModelStepStatus::kAtLimit);
+  BOOST_TEST(steps == 6);  // x = 0.18 k: 0.9 after 5 steps, 1.08 > 1 at the 6th
+  BOOST_TEST(std::abs(model_env.state()[0] - 0.9) < 1e-12);  // the last trusted state
+
+  const envs::Task& car = envs::GetTask("mountaincar");
+  BOOST_TEST(car.StateLimitsExact());
+  const sysid::SparseModel exact = TrueSparseModel(car);
+  rl::LearnedModelEnv car_env(car, exact, Unbounded(2));
+  car_env.ResetToState(Eigen::Vector2d(-1.19, -0.05));  // heading into the wall at -1.2
+  BOOST_TEST(car_env.Step(Eigen::VectorXd::Zero(1), reward, terminated) == rl::ModelStepStatus::kOk);
+  BOOST_TEST(car_env.state()[0] == -1.2);
+  BOOST_TEST(car_env.state()[1] == 0.0);
+}
+
+// Fine-tuning: with real_when_model_solved and a threshold every model episode reaches, the first
+// policy episode on the model triggers a real rollout, and max_real_rollouts caps them: Pendulum
+// episodes last 200 steps, so the real steps are the 20 of SINDy data plus 200 per real rollout.
+BOOST_AUTO_TEST_CASE(real_rollouts_when_the_model_is_solved_are_capped) {
+  auto env = envs::MakeEnv("pendulum");
+  for (const int cap : {1, 2}) {
+    rl::TrainOptions options = SmallOptions(env->spec());
+    options.total_steps = 2000;
+    options.learning_starts = 200;
+    options.sac.hidden = {16, 16};
+    options.sac.batch_size = 32;
+    options.return_threshold = -1e9;  // every episode "solves" the model
+    options.dyna.real_when_model_solved = true;
+    options.dyna.max_real_rollouts = cap;
+    rl::Trainer trainer(envs::MakeEnv("pendulum"), options, 2);
+    BOOST_REQUIRE(trainer.Run() == rl::TrainStatus::kFinished);
+    BOOST_TEST(trainer.real_steps() == 20 + 200 * cap);
+    BOOST_TEST(trainer.sindy_data().episodes.size() == static_cast<std::size_t>(1 + cap));
+  }
+}
+
 // The free-run gate accepts the exact model and refuses one with the wrong gravity, naming the fit.
 BOOST_AUTO_TEST_CASE(free_run_gate_refuses_a_wrong_model) {
   auto env = envs::MakeEnv("pendulum");
