@@ -43,7 +43,7 @@ struct TrainArgs {
   long steps = 20000;
   long eval_interval = 1000;
   int eval_episodes = 10;
-  long learning_starts = 1000;
+  std::optional<long> learning_starts;  // default 1000 (rl::EnvTrainOptions: MountainCar 5000)
   int updates_per_step = 1;
   long buffer_size = 1000000;
   std::vector<int> hidden = {256, 256};
@@ -84,7 +84,7 @@ nlohmann::json ToJson(const TrainArgs& a) {
                       {"steps", a.steps},
                       {"eval_interval", a.eval_interval},
                       {"eval_episodes", a.eval_episodes},
-                      {"learning_starts", a.learning_starts},
+                      {"learning_starts", nullptr},
                       {"updates_per_step", a.updates_per_step},
                       {"buffer_size", a.buffer_size},
                       {"hidden", a.hidden},
@@ -115,6 +115,7 @@ nlohmann::json ToJson(const TrainArgs& a) {
   if (a.library) j["library"] = *a.library;
   if (a.region_margin) j["region_margin"] = *a.region_margin;
   if (a.gamma) j["gamma"] = *a.gamma;
+  if (a.learning_starts) j["learning_starts"] = *a.learning_starts;
   if (a.exploration) j["exploration"] = *a.exploration;
   if (a.warmup_correlation) j["warmup_correlation"] = *a.warmup_correlation;
   j["checkpoint_seconds"] = a.checkpoint_seconds;
@@ -129,7 +130,7 @@ TrainArgs FromJson(const nlohmann::json& j) {
   a.steps = j.at("steps").get<long>();
   a.eval_interval = j.at("eval_interval").get<long>();
   a.eval_episodes = j.at("eval_episodes").get<int>();
-  a.learning_starts = j.at("learning_starts").get<long>();
+  if (!j.at("learning_starts").is_null()) a.learning_starts = j["learning_starts"].get<long>();
   a.updates_per_step = j.at("updates_per_step").get<int>();
   a.buffer_size = j.at("buffer_size").get<long>();
   a.hidden = j.at("hidden").get<std::vector<int>>();
@@ -161,6 +162,9 @@ TrainArgs FromJson(const nlohmann::json& j) {
   if (j.contains("resolved") && j["resolved"].is_object()) {
     const nlohmann::json& r = j["resolved"];
     if (!a.gamma && r.contains("gamma")) a.gamma = r["gamma"].get<double>();
+    if (!a.learning_starts && r.contains("learning_starts")) {
+      a.learning_starts = r["learning_starts"].get<long>();
+    }
     if (!a.warmup_correlation && r.contains("warmup_correlation")) {
       a.warmup_correlation = r["warmup_correlation"].get<double>();
     }
@@ -223,7 +227,7 @@ rl::TrainOptions MakeOptions(const TrainArgs& a, const envs::EnvSpec& spec) {
       a.fit == "stlsq" ? rl::DynaFitMethod::kStlsq : rl::DynaFitMethod::kBestSubset;
   options.dyna.force_unvalidated = a.force_unvalidated;
   options.total_steps = a.steps;
-  options.learning_starts = a.learning_starts;
+  if (a.learning_starts) options.learning_starts = *a.learning_starts;
   options.updates_per_step = a.updates_per_step;
   options.replay_capacity = a.buffer_size;
   options.eval_interval = a.eval_interval;
@@ -501,6 +505,7 @@ void RunTrain(TrainArgs args) {
     // What the unset options resolved to (the per-env defaults, rl::EnvTrainOptions); a resumed
     // run recomputes them from the same arguments.
     nlohmann::json resolved = {{"gamma", options.sac.gamma},
+                               {"learning_starts", options.learning_starts},
                                {"warmup_correlation", options.warmup_correlation}};
     if (args.agent == "dyna-sindy") {
       resolved["library"] = options.dyna.library;
@@ -640,8 +645,8 @@ void AddTrainCommand(CLI::App& app) {
                   "Episodes of the deterministic policy per evaluation")
       ->capture_default_str();
   cmd->add_option("--learning-starts", args->learning_starts,
-                  "Random-action steps before the policy acts and updates start")
-      ->capture_default_str();
+                  "Random-action steps before the policy acts and updates start (default 1000; "
+                  "dyna-sindy on MountainCar 5000 model steps)");
   cmd->add_option("--updates-per-step", args->updates_per_step, "Gradient updates per step")
       ->capture_default_str();
   cmd->add_option("--buffer-size", args->buffer_size, "Replay capacity")->capture_default_str();
@@ -661,7 +666,7 @@ void AddTrainCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--exploration-steps", args->exploration_steps,
                   "R: steps per exploration rollout (default the paper's: Pendulum 20, "
-                  "MountainCar 50, others 30)");
+                  "MountainCar 100, others 30)");
   cmd->add_option("--model-episodes", args->model_episodes,
                   "N: model episodes between real rollouts (0: never, the paper's setting)")
       ->capture_default_str();

@@ -425,7 +425,7 @@ DynaOptions PaperDynaOptions(const envs::EnvSpec& spec) {
     options.exploration_steps = 20;
   } else if (spec.id == "MountainCarContinuous-v0") {
     options.library = "paper:mountaincar";
-    options.exploration_steps = 50;
+    options.exploration_steps = 100;
     options.region_margin = 5.0;
   } else {
     options.library = "paper:cartpole";
@@ -443,7 +443,8 @@ TrainOptions EnvTrainOptions(const envs::EnvSpec& spec, AgentKind agent) {
   options.dyna.fit_method = DynaFitMethod::kBestSubset;
   if (spec.id == "CartPole-v1") options.sac.gamma = 0.995;
   if (spec.id == "MountainCarContinuous-v0" && agent == AgentKind::kDynaSindy) {
-    options.warmup_correlation = 0.98;
+    options.warmup_correlation = 0.95;
+    options.learning_starts = 5000;
   }
   return options;
 }

@@ -224,7 +224,9 @@ struct TrainOptions {
   void Validate() const;
 };
 
-/// The defaults of the paper for an env: its library and rollout length R (Table 1), the
+/// The defaults of the paper for an env: its library and rollout length R (Table 1; MountainCar
+/// 100, the length its text gives, not Table 1's 50: 50 random steps left seed 4's fit with one
+/// spurious and one missed term, refused by the validation gate, and 100 passed), the
 /// discrete-time fit with the paper's threshold 0.0009 and a rank-deficient library allowed (20
 /// samples cannot separate 1, θ, θ² and cos θ; the gate judges the result), fit_method kStlsq.
 /// `subset` holds the settings of validation's best-subset recipe for the env, used when
@@ -232,7 +234,7 @@ struct TrainOptions {
 /// terms, threshold 0.0009; the cart-pole envs up to 4 terms, no threshold (a threshold in the
 /// control's unit would drop InvertedPendulum's 100 N-per-action force terms); rank tolerance
 /// 1e-4 (supports with κ ≳ 1e4 amplify float32 rounding past the gate's 5e-5). The region margin
-/// is 2 for Pendulum and 5 for the others: 50 random MountainCar steps span a fifth of the track,
+/// is 2 for Pendulum and 5 for the others: random MountainCar steps span a fifth of the track,
 /// and the goal must be inside the trusted box; on CartPole a margin of 2 cut 363 of 414 model
 /// episodes (real return 313 after 20,000 model steps, seed 0), 5 cut 26 (426, as with no cut).
 /// The exploration is "balance" for the cart-pole envs, "random" otherwise.
@@ -246,11 +248,14 @@ DynaOptions PaperDynaOptions(const envs::EnvSpec& spec);
 ///   up to 500 steps, and with gamma 0.99 (a ~100-step horizon) the policy on the learned model
 ///   plateaus at a real return of ~430: slow drifts that end an episode after step 300 barely
 ///   count. With 0.995 it reached 488 after 30,000 model steps on 30 real steps (seed 0).
-/// - MountainCarContinuous-v0 with dyna-sindy: warmup_correlation 0.98. With independent uniform
-///   warm-up actions the car never reaches the goal on the model and SAC settles in the no-push
-///   optimum (return ≈ 0 for seeds 0–2 over 20,000 model steps); with correlated ones it reaches
-///   91 (seed 0) and 94 (seed 1) within 20,000 model steps. SAC on the real env keeps SB3's
-///   independent warm-up (correlated pushes cost real steps there).
+/// - MountainCarContinuous-v0 with dyna-sindy: warmup_correlation 0.95 and learning_starts 5000
+///   (model steps, free of real steps). In 999-step episodes from the env's resets, independent
+///   uniform actions reach the goal in 0 of 200 episodes, correlated ones in 163 (ρ = 0.9), 165
+///   (0.95), 139 (0.98), 90 (0.99) of 200. With independent warm-up SAC on the model settled in the
+///   no-push optimum (return ≈ 0, seeds 0–2); with one correlated warm-up episode (ρ = 0.98, 1000
+///   steps) 4 of 9 seeds reached 90 and 4 stayed at ≈ 0 (one model was refused); with five
+///   episodes a warm-up without a goal visit has probability ≈ (35/200)⁵ ≈ 2e-4. SAC on the real env keeps SB3's independent
+///   warm-up and 1000 steps (correlated pushes there cost real steps).
 TrainOptions EnvTrainOptions(const envs::EnvSpec& spec, AgentKind agent);
 
 /// One point of the learning curve.
