@@ -56,6 +56,19 @@ rl::TrainOptions SmallOptions(const envs::EnvSpec& spec) {
   return options;
 }
 
+// Tiny networks and evaluations for the checkpoint tests: the point is the bookkeeping.
+rl::TrainOptions TinyOptions(const envs::EnvSpec& spec, long total_steps, long learning_starts,
+                             long eval_interval) {
+  rl::TrainOptions options = SmallOptions(spec);
+  options.total_steps = total_steps;
+  options.learning_starts = learning_starts;
+  options.eval_interval = eval_interval;
+  options.eval_episodes = 2;
+  options.sac.hidden = {16, 16};
+  options.sac.batch_size = 32;
+  return options;
+}
+
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(dyna)
@@ -202,11 +215,7 @@ BOOST_AUTO_TEST_CASE(model_step_at_an_approximated_joint_limit_ends_the_episode)
 BOOST_AUTO_TEST_CASE(real_rollouts_when_the_model_is_solved_are_capped) {
   auto env = envs::MakeEnv("pendulum");
   for (const int cap : {1, 2}) {
-    rl::TrainOptions options = SmallOptions(env->spec());
-    options.total_steps = 2000;
-    options.learning_starts = 200;
-    options.sac.hidden = {16, 16};
-    options.sac.batch_size = 32;
+    rl::TrainOptions options = TinyOptions(env->spec(), 2000, 200, 1000);
     options.return_threshold = -1e9;  // every episode "solves" the model
     options.dyna.real_when_model_solved = true;
     options.dyna.max_real_rollouts = cap;
@@ -277,13 +286,7 @@ BOOST_AUTO_TEST_CASE(trainer_refuses_an_unvalidated_model_unless_forced) {
 // curve of the uninterrupted run (wall times aside).
 BOOST_AUTO_TEST_CASE(resume_from_a_checkpoint_matches_the_uninterrupted_run) {
   auto env = envs::MakeEnv("pendulum");
-  rl::TrainOptions options = SmallOptions(env->spec());
-  options.total_steps = 1200;
-  options.learning_starts = 100;
-  options.eval_interval = 400;
-  options.eval_episodes = 2;
-  options.sac.hidden = {16, 16};
-  options.sac.batch_size = 32;
+  rl::TrainOptions options = TinyOptions(env->spec(), 1200, 100, 400);
   options.dyna.model_episodes_per_real = 2;  // real rollouts too
   rl::Trainer whole(envs::MakeEnv("pendulum"), options, 7);
   BOOST_REQUIRE(whole.Run() == rl::TrainStatus::kFinished);
@@ -323,14 +326,8 @@ BOOST_AUTO_TEST_CASE(resume_from_a_checkpoint_matches_the_uninterrupted_run) {
 // checkpoint at an episode boundary needs none of its state.
 BOOST_AUTO_TEST_CASE(resume_matches_with_balance_exploration_and_correlated_warmup) {
   auto env = envs::MakeEnv("cartpole");
-  rl::TrainOptions options = SmallOptions(env->spec());
-  options.total_steps = 900;
-  options.learning_starts = 400;
+  rl::TrainOptions options = TinyOptions(env->spec(), 900, 400, 300);
   options.warmup_correlation = 0.9;
-  options.eval_interval = 300;
-  options.eval_episodes = 2;
-  options.sac.hidden = {16, 16};
-  options.sac.batch_size = 32;
   options.dyna.force_unvalidated = true;
   rl::Trainer whole(envs::MakeEnv("cartpole"), options, 4);
   BOOST_REQUIRE(whole.Run() == rl::TrainStatus::kFinished);
