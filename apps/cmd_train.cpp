@@ -63,6 +63,7 @@ struct TrainArgs {
   std::optional<double> region_margin;
   std::optional<std::string> exploration;  // exploration policy kind; default per env
   std::optional<double> warmup_correlation;
+  std::optional<double> policy_noise_correlation;
   std::optional<std::string> library;
   double threshold = 0.0009;
   // The gate on the SINDy model: "validation" (validation::CheckModel), "free-run"
@@ -103,6 +104,7 @@ nlohmann::json ToJson(const TrainArgs& a) {
                       {"region_margin", nullptr},
                       {"exploration", nullptr},
                       {"warmup_correlation", nullptr},
+                      {"policy_noise_correlation", nullptr},
                       {"library", nullptr},
                       {"threshold", a.threshold},
                       {"gate", a.gate},
@@ -118,6 +120,7 @@ nlohmann::json ToJson(const TrainArgs& a) {
   if (a.learning_starts) j["learning_starts"] = *a.learning_starts;
   if (a.exploration) j["exploration"] = *a.exploration;
   if (a.warmup_correlation) j["warmup_correlation"] = *a.warmup_correlation;
+  if (a.policy_noise_correlation) j["policy_noise_correlation"] = *a.policy_noise_correlation;
   j["checkpoint_seconds"] = a.checkpoint_seconds;
   return j;
 }
@@ -151,6 +154,10 @@ TrainArgs FromJson(const nlohmann::json& j) {
   // up with independent draws.
   if (!j.contains("exploration")) a.exploration = "random";
   if (!j.contains("warmup_correlation")) a.warmup_correlation = 0.0;
+  if (!j.contains("policy_noise_correlation")) a.policy_noise_correlation = 0.0;
+  if (j.contains("policy_noise_correlation") && !j["policy_noise_correlation"].is_null()) {
+    a.policy_noise_correlation = j["policy_noise_correlation"].get<double>();
+  }
   if (j.contains("exploration") && !j["exploration"].is_null()) {
     a.exploration = j["exploration"].get<std::string>();
   }
@@ -167,6 +174,9 @@ TrainArgs FromJson(const nlohmann::json& j) {
     }
     if (!a.warmup_correlation && r.contains("warmup_correlation")) {
       a.warmup_correlation = r["warmup_correlation"].get<double>();
+    }
+    if (!a.policy_noise_correlation && r.contains("policy_noise_correlation")) {
+      a.policy_noise_correlation = r["policy_noise_correlation"].get<double>();
     }
     if (!a.exploration && r.contains("exploration")) {
       a.exploration = r["exploration"].get<std::string>();
@@ -221,6 +231,7 @@ rl::TrainOptions MakeOptions(const TrainArgs& a, const envs::EnvSpec& spec) {
   if (a.region_margin) options.dyna.region_margin = *a.region_margin;
   if (a.exploration) options.dyna.exploration.kind = *a.exploration;
   if (a.warmup_correlation) options.warmup_correlation = *a.warmup_correlation;
+  if (a.policy_noise_correlation) options.policy_noise_correlation = *a.policy_noise_correlation;
   if (a.library) options.dyna.library = *a.library;
   options.dyna.fit.stlsq.threshold = a.threshold;
   options.dyna.fit_method =
@@ -506,6 +517,7 @@ void RunTrain(TrainArgs args) {
     // run recomputes them from the same arguments.
     nlohmann::json resolved = {{"gamma", options.sac.gamma},
                                {"learning_starts", options.learning_starts},
+                               {"policy_noise_correlation", options.policy_noise_correlation},
                                {"warmup_correlation", options.warmup_correlation}};
     if (args.agent == "dyna-sindy") {
       resolved["library"] = options.dyna.library;
@@ -666,7 +678,7 @@ void AddTrainCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--exploration-steps", args->exploration_steps,
                   "R: steps per exploration rollout (default the paper's: Pendulum 20, "
-                  "MountainCar 100, others 30)");
+                  "MountainCar 50, others 30)");
   cmd->add_option("--model-episodes", args->model_episodes,
                   "N: model episodes between real rollouts (0: never, the paper's setting)")
       ->capture_default_str();
@@ -683,6 +695,9 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--exploration", args->exploration,
                   "Policy of the SINDy data rollouts: random, alternating, sine or balance "
                   "(default random; the cart-pole envs balance)");
+  cmd->add_option("--policy-noise-correlation", args->policy_noise_correlation,
+                  "Temporal correlation in [0, 1) of the policy's sampling noise in training "
+                  "episodes (default 0)");
   cmd->add_option("--warmup-correlation", args->warmup_correlation,
                   "Temporal correlation in [0, 1) of the random warm-up actions before "
                   "--learning-starts (default 0; dyna-sindy on MountainCar 0.98)");

@@ -104,6 +104,20 @@ void Task::CheckState(const Eigen::Ref<const Eigen::VectorXd>& state, std::strin
   }
 }
 
+bool EnvSpec::AtStateLimit(const Eigen::Ref<const Eigen::VectorXd>& state) const {
+  for (int i = 0; i < state_dim(); ++i) {
+    for (const double bound : {state_low[i], state_high[i]}) {
+      if (!std::isfinite(bound)) continue;
+      if (std::abs(state[i] - bound) <= 1e-6 * std::max(1.0, std::abs(bound))) return true;
+    }
+    if ((std::isfinite(state_low[i]) && state[i] < state_low[i]) ||
+        (std::isfinite(state_high[i]) && state[i] > state_high[i])) {
+      return true;
+    }
+  }
+  return false;
+}
+
 std::vector<TrueTerm> Task::TrueModel(const Effects& /*effects*/) const { return {}; }
 
 Eigen::VectorXd Task::Control(const Eigen::Ref<const Eigen::VectorXd>& action) const {

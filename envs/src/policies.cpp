@@ -10,11 +10,47 @@ namespace {
 constexpr double kPi = 3.141592653589793;
 }  // namespace
 
+CorrelatedUniform::CorrelatedUniform(int dim, double rho) : rho_(rho) {
+  if (dim < 1) throw std::invalid_argument("CorrelatedUniform: dim must be >= 1");
+  if (!(rho >= 0.0 && rho < 1.0)) {
+    throw std::invalid_argument("CorrelatedUniform: rho = " + std::to_string(rho) +
+                                "; must be in [0, 1)");
+  }
+  epsilon_.setZero(dim);
+  unit_.setZero(dim);
+}
+
+void CorrelatedUniform::Start(std::mt19937_64& rng) {
+  std::normal_distribution<double> normal(0.0, 1.0);
+  for (long i = 0; i < epsilon_.size(); ++i) epsilon_[i] = normal(rng);
+  fresh_ = true;
+}
+
+const Eigen::VectorXd& CorrelatedUniform::Next(std::mt19937_64& rng) {
+  if (fresh_) {
+    fresh_ = false;  // the first draw after Start is Φ(ε_0)
+  } else {
+    std::normal_distribution<double> normal(0.0, 1.0);
+    const double innovation = std::sqrt(1.0 - rho_ * rho_);
+    for (long i = 0; i < epsilon_.size(); ++i) {
+      epsilon_[i] = rho_ * epsilon_[i] + innovation * normal(rng);
+    }
+  }
+  for (long i = 0; i < epsilon_.size(); ++i) {
+    unit_[i] = 0.5 * std::erfc(-epsilon_[i] / std::sqrt(2.0));
+  }
+  return unit_;
+}
+
 void ExplorationOptions::Validate() const {
   if (kind != "random" && kind != "alternating" && kind != "zero" && kind != "sine" &&
-      kind != "balance") {
+      kind != "balance" && kind != "correlated") {
     throw std::invalid_argument("ExplorationOptions::kind = '" + kind +
-                                "'; expected random, alternating, zero, sine or balance");
+                                "'; expected random, alternating, zero, sine, balance or correlated");
+  }
+  if (!(correlation >= 0.0 && correlation < 1.0)) {
+    throw std::invalid_argument("ExplorationOptions::correlation = " +
+                                std::to_string(correlation) + "; must be in [0, 1)");
   }
   if (!(explore >= 0.0 && explore <= 1.0)) {
     throw std::invalid_argument("ExplorationOptions::explore = " + std::to_string(explore) +
@@ -49,6 +85,7 @@ ExplorationPolicy::ExplorationPolicy(const EnvSpec& spec, const ExplorationOptio
                         ? std::min(std::abs(space_.low[i]), std::abs(space_.high[i]))
                         : options_.amplitude;
   }
+  if (options_.kind == "correlated") correlated_ = CorrelatedUniform(space_.dim(), options_.correlation);
   if (options_.kind == "balance") {
     const auto& names = spec.state_names;
     const auto find = [&](const char* name) {
@@ -88,6 +125,16 @@ void ExplorationPolicy::Act(int k, const Eigen::VectorXd& state, Eigen::Ref<Eige
       action[0] = k % 2 == 0 ? space_.num_choices - 1 : 0;
     } else {
       action = k % 2 == 0 ? space_.high : space_.low;
+    }
+  } else if (kind == "correlated") {
+    if (k == 0) correlated_.Start(rng_);
+    const Eigen::VectorXd& unit = correlated_.Next(rng_);
+    if (discrete) {
+      action[0] = std::min(std::floor(unit[0] * space_.num_choices), space_.num_choices - 1.0);
+    } else {
+      for (int i = 0; i < space_.dim(); ++i) {
+        action[i] = RoundToFloat32(space_.low[i] + (space_.high[i] - space_.low[i]) * unit[i]);
+      }
     }
   } else if (kind == "zero") {
     action.setZero();

@@ -122,38 +122,6 @@ ModelRegion DataRegion(const Eigen::MatrixXd& states, const envs::Task& task, do
   return region;
 }
 
-CorrelatedUniform::CorrelatedUniform(int dim, double rho) : rho_(rho) {
-  if (dim < 1) throw std::invalid_argument("CorrelatedUniform: dim must be >= 1");
-  if (!(rho >= 0.0 && rho < 1.0)) {
-    throw std::invalid_argument("CorrelatedUniform: rho = " + std::to_string(rho) +
-                                "; must be in [0, 1)");
-  }
-  epsilon_.setZero(dim);
-  unit_.setZero(dim);
-}
-
-void CorrelatedUniform::Start(std::mt19937_64& rng) {
-  std::normal_distribution<double> normal(0.0, 1.0);
-  for (long i = 0; i < epsilon_.size(); ++i) epsilon_[i] = normal(rng);
-  fresh_ = true;
-}
-
-const Eigen::VectorXd& CorrelatedUniform::Next(std::mt19937_64& rng) {
-  if (fresh_) {
-    fresh_ = false;  // the first draw after Start is Φ(ε_0)
-  } else {
-    std::normal_distribution<double> normal(0.0, 1.0);
-    const double innovation = std::sqrt(1.0 - rho_ * rho_);
-    for (long i = 0; i < epsilon_.size(); ++i) {
-      epsilon_[i] = rho_ * epsilon_[i] + innovation * normal(rng);
-    }
-  }
-  for (long i = 0; i < epsilon_.size(); ++i) {
-    unit_[i] = 0.5 * std::erfc(-epsilon_[i] / std::sqrt(2.0));
-  }
-  return unit_;
-}
-
 const char* ToString(ModelStepStatus status) {
   switch (status) {
     case ModelStepStatus::kOk: return "ok";
@@ -400,6 +368,9 @@ void TrainOptions::Validate() const {
   if (!(warmup_correlation >= 0.0 && warmup_correlation < 1.0)) {
     fail("warmup_correlation", warmup_correlation, "in [0, 1)");
   }
+  if (!(policy_noise_correlation >= 0.0 && policy_noise_correlation < 1.0)) {
+    fail("policy_noise_correlation", policy_noise_correlation, "in [0, 1)");
+  }
   if (eval_interval < 1) fail("eval_interval", eval_interval, ">= 1");
   if (eval_episodes < 1) fail("eval_episodes", eval_episodes, ">= 1");
   if (return_threshold && !std::isfinite(*return_threshold)) {
@@ -425,7 +396,8 @@ DynaOptions PaperDynaOptions(const envs::EnvSpec& spec) {
     options.exploration_steps = 20;
   } else if (spec.id == "MountainCarContinuous-v0") {
     options.library = "paper:mountaincar";
-    options.exploration_steps = 100;
+    options.exploration_steps = 50;
+    options.exploration.kind = "correlated";
     options.region_margin = 5.0;
   } else {
     options.library = "paper:cartpole";
@@ -445,6 +417,7 @@ TrainOptions EnvTrainOptions(const envs::EnvSpec& spec, AgentKind agent) {
   if (spec.id == "MountainCarContinuous-v0" && agent == AgentKind::kDynaSindy) {
     options.warmup_correlation = 0.95;
     options.learning_starts = 5000;
+    options.policy_noise_correlation = 0.9;
   }
   return options;
 }
@@ -465,6 +438,7 @@ Trainer::Trainer(std::unique_ptr<envs::Env> env, const TrainOptions& options, st
                                    spec.action_space.high, options_.sac, rng_());
   }
   warmup_noise_ = CorrelatedUniform(spec.action_dim(), options_.warmup_correlation);
+  policy_noise_ = CorrelatedUniform(spec.action_dim(), options_.policy_noise_correlation);
   replay_ = ReplayBuffer(options_.replay_capacity, spec.observation_dim(),
                          agent_->stored_action_dim());
   sindy_data_.source = "the real rollouts of dyna-sindy";
@@ -535,7 +509,7 @@ void Trainer::RealEpisode(bool exploration, Progress& progress) {
     } else if (training_steps_ < options_.learning_starts) {
       WarmupAction(k == 0, stored, action);
     } else {
-      agent_->Act(observation, false, stored, action);
+      PolicyAction(k, observation, stored, action);
     }
     controls.push_back(task_->Control(action)[0]);
     const envs::StepResult step = env_->Step(action, next);
@@ -551,20 +525,39 @@ void Trainer::RealEpisode(bool exploration, Progress& progress) {
     if (!exploration && training_steps_ >= options_.total_steps) break;
   }
   if (options_.agent == AgentKind::kDynaSindy) {
-    sysid::Episode episode;
+    // The SINDy data: the rollout split at every transition into a clip or wall (dropped: it left
+    // the smooth dynamics, e.g. MountainCar's inelastic left wall), as validation fits it.
     const long samples = static_cast<long>(states.size());
-    episode.t.resize(samples);
-    episode.x.resize(samples, spec.state_dim());
-    episode.u.resize(samples, 1);
-    for (long k = 0; k < samples; ++k) {
-      episode.t[k] = static_cast<double>(k) * spec.dt;
-      episode.x.row(k) = states[k].transpose();
-      episode.u(k, 0) = controls[std::min<long>(k, samples - 2)];
+    long begin = 0;
+    const auto flush = [&](long end) {  // samples begin..end (inclusive) form one episode
+      if (end - begin < 1) return;
+      sysid::Episode episode;
+      const long rows = end - begin + 1;
+      episode.t.resize(rows);
+      episode.x.resize(rows, spec.state_dim());
+      episode.u.resize(rows, 1);
+      for (long r = 0; r < rows; ++r) {
+        const long k = begin + r;
+        episode.t[r] = static_cast<double>(k) * spec.dt;
+        episode.x.row(r) = states[k].transpose();
+        episode.u(r, 0) = controls[std::min<long>(k, samples - 2)];
+      }
+      episode.id = static_cast<double>(sindy_data_.episodes.size());
+      sindy_data_.episodes.push_back(std::move(episode));
+    };
+    for (long k = 0; k + 1 < samples; ++k) {
+      if (spec.AtStateLimit(states[k + 1])) {
+        flush(k);
+        begin = k + 1;
+      }
     }
-    episode.id = static_cast<double>(sindy_data_.episodes.size());
-    sindy_data_.episodes.push_back(std::move(episode));
+    flush(samples - 1);
   }
-  if (exploration) ++exploration_done_;
+  if (exploration) {
+    ++exploration_done_;
+  } else {
+    ++real_rollouts_done_;
+  }
   progress.last_episode_return = total;
   progress.last_episode_real = true;
 }
@@ -586,6 +579,18 @@ void Trainer::WarmupAction(bool episode_start, Eigen::Ref<Eigen::VectorXd> store
   agent_->StoredAction(action, stored);
 }
 
+void Trainer::PolicyAction(int k, const Eigen::VectorXd& observation,
+                           Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> action) {
+  if (options_.policy_noise_correlation == 0.0) {
+    agent_->Act(observation, false, stored, action);
+    return;
+  }
+  // Restarted at every episode, and at the run's first policy step (which may fall mid-episode).
+  if (k == 0 || training_steps_ == options_.learning_starts) policy_noise_.Start(rng_);
+  policy_noise_.Next(rng_);
+  agent_->ActWithNoise(observation, policy_noise_.epsilon(), stored, action);
+}
+
 void Trainer::ModelEpisode(Progress& progress) {
   const envs::EnvSpec& spec = task_->spec();
   const int obs_dim = spec.observation_dim();
@@ -599,7 +604,7 @@ void Trainer::ModelEpisode(Progress& progress) {
     if (training_steps_ < options_.learning_starts) {
       WarmupAction(k == 0, stored, action);
     } else {
-      agent_->Act(observation, false, stored, action);
+      PolicyAction(k, observation, stored, action);
     }
     double reward = 0.0;
     bool terminated = false;
@@ -735,8 +740,7 @@ TrainStatus Trainer::Run(const std::atomic<bool>* should_stop,
                  model_episodes_since_real_ >= options_.dyna.model_episodes_per_real) ||
                 real_pending_) &&
                (options_.dyna.max_real_rollouts < 0 ||
-                static_cast<long>(sindy_data_.episodes.size()) - exploration_done_ <
-                    options_.dyna.max_real_rollouts)) {
+                real_rollouts_done_ < options_.dyna.max_real_rollouts)) {
       RealEpisode(false, report);
       model_episodes_since_real_ = 0;
       real_pending_ = false;
@@ -783,6 +787,7 @@ void Trainer::Write(std::ostream& out) const {
     WriteMatrixD(out, model_env_->region().high);
   }
   WritePod(out, static_cast<char>(real_pending_));
+  WritePod(out, real_rollouts_done_);
   out.write(kMagic, sizeof(kMagic));
 }
 
@@ -850,9 +855,13 @@ void Trainer::Read(std::istream& in) {
     model_env_ = std::make_unique<LearnedModelEnv>(*task_, *model_, region);
   }
   real_pending_ = false;
+  // Version 1 kept one SINDy episode per real rollout.
+  real_rollouts_done_ =
+      static_cast<long>(sindy_data_.episodes.size()) - static_cast<long>(exploration_done_);
   if (!v1) {
     ReadPod(in, flag);
     real_pending_ = flag != 0;
+    ReadPod(in, real_rollouts_done_);
   }
   ReadBytes(in, magic, sizeof(magic));
   if (!std::equal(magic, magic + sizeof(magic), v1 ? kMagicV1 : kMagic)) {

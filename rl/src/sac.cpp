@@ -158,6 +158,20 @@ void Sac::Act(const Eigen::Ref<const Eigen::VectorXd>& observation, bool determi
   ToEnvAction(squashed, env_action);
 }
 
+void Sac::ActWithNoise(const Eigen::Ref<const Eigen::VectorXd>& observation,
+                       const Eigen::Ref<const Eigen::VectorXd>& noise,
+                       Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) {
+  const int a = action_dim();
+  const MatrixF input = observation.cast<float>();
+  const MatrixF& out = actor_.Forward(input);
+  for (int i = 0; i < a; ++i) {
+    const double log_std =
+        std::clamp(static_cast<double>(out(a + i, 0)), double{kLogStdMin}, double{kLogStdMax});
+    stored[i] = std::tanh(out(i, 0) + std::exp(log_std) * noise[i]);
+  }
+  ToEnvAction(stored, env_action);
+}
+
 void Sac::RandomAction(Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) {
   std::uniform_real_distribution<double> uniform(-1.0, 1.0);
   for (long i = 0; i < stored.size(); ++i) stored[i] = uniform(rng_);
@@ -372,6 +386,26 @@ void DiscreteSac::Act(const Eigen::Ref<const Eigen::VectorXd>& observation, bool
   }
   stored[0] = static_cast<double>(choice);
   env_action[0] = static_cast<double>(choice);
+}
+
+void DiscreteSac::ActWithNoise(const Eigen::Ref<const Eigen::VectorXd>& observation,
+                               const Eigen::Ref<const Eigen::VectorXd>& noise,
+                               Eigen::Ref<Eigen::VectorXd> stored,
+                               Eigen::Ref<Eigen::VectorXd> env_action) {
+  const MatrixF input = observation.cast<float>();
+  MatrixF probabilities, log_probabilities;
+  Policy(input, probabilities, log_probabilities);
+  const double u = 0.5 * std::erfc(-noise[0] / std::sqrt(2.0));  // Φ(noise)
+  double cumulative = 0.0;
+  Eigen::Index choice = probabilities.rows() - 1;
+  for (Eigen::Index a = 0; a < probabilities.rows(); ++a) {
+    cumulative += probabilities(a, 0);
+    if (u < cumulative) {
+      choice = a;
+      break;
+    }
+  }
+  stored[0] = env_action[0] = static_cast<double>(choice);
 }
 
 void DiscreteSac::RandomAction(Eigen::Ref<Eigen::VectorXd> stored,

@@ -3,6 +3,9 @@
 
 #include <boost/test/unit_test.hpp>
 
+#include <cmath>
+#include <vector>
+
 #include "test_util.hpp"
 
 using test_util::MessageContains;
@@ -79,6 +82,70 @@ BOOST_AUTO_TEST_CASE(invalid_choices_are_refused_with_the_reason) {
   bogus.kind = "wiggle";
   BOOST_CHECK_EXCEPTION(bogus.Validate(), std::invalid_argument,
                         MessageContains("ExplorationOptions::kind = 'wiggle'"));
+}
+
+// Gaussian copula of an AR(1) process: uniform marginals (mean 1/2, variance 1/12) and lag-1
+// correlation (6/π) asin(ρ/2) = 0.8915 for ρ = 0.9, which the test separates from ρ itself
+// (0.0085 apart). 1000 episodes of 200 draws. The draws are correlated: the effective sample size
+// for the mean is about n (1 − r)/(1 + r) ≈ 1.1e4, so its standard error is ~0.29/√1.1e4 ≈ 0.003
+// and that of the variance ~0.075/√1.1e4 ≈ 0.0007; the lag-1 sample autocorrelation of an AR(1)-like
+// sequence has a standard error of about √((1 − r²)/n) ≈ 0.001. Tolerances: 4 standard errors.
+BOOST_AUTO_TEST_CASE(correlated_uniform_has_uniform_marginals_and_the_copula_correlation) {
+  envs::CorrelatedUniform noise(1, 0.9);
+  std::mt19937_64 rng(11);
+  std::vector<double> u;
+  std::vector<char> first;  // the first draw of an episode has no predecessor
+  for (int episode = 0; episode < 1000; ++episode) {
+    noise.Start(rng);
+    for (int k = 0; k < 200; ++k) {
+      u.push_back(noise.Next(rng)[0]);
+      first.push_back(k == 0);
+      BOOST_REQUIRE(u.back() > 0.0);
+      BOOST_REQUIRE(u.back() < 1.0);
+    }
+  }
+  const Eigen::Map<const Eigen::VectorXd> draws(u.data(), static_cast<long>(u.size()));
+  const double mean = draws.mean();
+  const double variance = (draws.array() - mean).square().mean();
+  double products = 0.0;
+  long pairs = 0;
+  for (std::size_t k = 1; k < u.size(); ++k) {
+    if (first[k]) continue;
+    products += (u[k] - mean) * (u[k - 1] - mean);
+    ++pairs;
+  }
+  const double correlation = products / pairs / variance;
+  const double expected = 6.0 / M_PI * std::asin(0.45);
+  BOOST_TEST_MESSAGE("mean " << mean << ", variance " << variance << ", lag-1 correlation "
+                             << correlation << ", closed form " << expected);
+  BOOST_TEST(std::abs(mean - 0.5) < 0.012);
+  BOOST_TEST(std::abs(variance - 1.0 / 12.0) < 0.003);
+  BOOST_TEST(std::abs(correlation - expected) < 0.004);
+  BOOST_CHECK_EXCEPTION(envs::CorrelatedUniform(1, 1.0), std::invalid_argument,
+                        test_util::MessageContains("rho"));
+}
+
+// The correlated exploration: uniform actions in the Box, long runs on one side of the middle.
+BOOST_AUTO_TEST_CASE(correlated_exploration_pushes_one_way_for_many_steps) {
+  const envs::EnvSpec& spec = envs::GetTask("mountaincar").spec();
+  envs::ExplorationOptions options;
+  options.kind = "correlated";
+  envs::ExplorationPolicy policy(spec, options, 3, 1);
+  Eigen::VectorXd action(1), state = Eigen::VectorXd::Zero(2);
+  int sign_changes = 0;
+  double previous = 0.0;
+  for (int k = 0; k < 1000; ++k) {
+    policy.Act(k, state, action);
+    BOOST_REQUIRE(action[0] >= -1.0);
+    BOOST_REQUIRE(action[0] <= 1.0);
+    if (k > 0 && (action[0] > 0.0) != (previous > 0.0)) ++sign_changes;
+    previous = action[0];
+  }
+  // ε changes sign with probability arccos(0.95)/π ≈ 0.10 per step: ~100 changes in 1000 steps
+  // (binomial standard deviation ~10); independent draws would change sign ~500 times.
+  BOOST_TEST_MESSAGE("sign changes " << sign_changes);
+  BOOST_TEST(sign_changes > 60);
+  BOOST_TEST(sign_changes < 150);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

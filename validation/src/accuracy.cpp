@@ -92,22 +92,9 @@ Rollout RunRollout(envs::Env& env, const std::string& policy, std::uint64_t seed
   return rollout;
 }
 
-// True when a state sits on one of the env's clips or walls (the transition into it left the
-// smooth dynamics). Float32-stored states (MountainCar) sit within float32 rounding of a bound.
+// True when a state sits on one of the env's clips or walls (envs::EnvSpec::AtStateLimit).
 bool AtLimit(const envs::EnvSpec& spec, const Eigen::Ref<const Eigen::VectorXd>& state) {
-  for (int i = 0; i < spec.state_dim(); ++i) {
-    for (double bound : {spec.state_low[i], spec.state_high[i]}) {
-      if (std::isfinite(bound) &&
-          std::abs(state[i] - bound) <= 1e-6 * std::max(1.0, std::abs(bound))) {
-        return true;
-      }
-      if (std::isfinite(bound) && ((bound == spec.state_low[i] && state[i] < bound) ||
-                                   (bound == spec.state_high[i] && state[i] > bound))) {
-        return true;
-      }
-    }
-  }
-  return false;
+  return spec.AtStateLimit(state);
 }
 
 // The fitting rollout as a trajectory, split into episodes at the transitions that reached a

@@ -100,6 +100,10 @@ struct EnvSpec {
   int observation_dim() const { return static_cast<int>(observation_names.size()); }
   int action_dim() const { return action_space.dim(); }
   bool Supports(Effect effect) const;
+  /// True when `state` sits on (within 1e-6 relative, float32-stored states included) or beyond
+  /// one of the finite bounds state_low / state_high: the transition into it met a clip or wall
+  /// and left the smooth dynamics, so a fit should not use it.
+  bool AtStateLimit(const Eigen::Ref<const Eigen::VectorXd>& state) const;
 };
 
 /// What a model-based agent knows about an env (see the top of this file). Stateless and

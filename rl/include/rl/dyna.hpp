@@ -91,27 +91,8 @@ class LearnedModelEnv {
   Eigen::VectorXd state_, next_, control_, k1_, k2_, k3_, k4_, scratch_;
 };
 
-/// Temporally correlated uniform draws (a Gaussian copula of an AR(1) process): per component,
-/// ε_0 ~ N(0, 1) at Start, ε_k = ρ ε_{k−1} + √(1 − ρ²) ξ_k with ξ_k ~ N(0, 1), and the draw is
-/// u_k = Φ(ε_k) ∈ (0, 1). Every u_k is uniform on (0, 1); the lag-1 correlation of u is
-/// (6/π) asin(ρ/2), ε changes sign with probability arccos(ρ)/π per step, so u stays on one side
-/// of 1/2 for π/arccos(ρ) steps on average (16 for ρ = 0.98, 7 for 0.9), and the correlation time
-/// of ε is (1 + ρ)/(1 − ρ) steps (99 for 0.98). ρ = 0 gives independent draws.
-class CorrelatedUniform {
- public:
-  CorrelatedUniform() = default;  // no components
-  /// Throws std::invalid_argument for dim < 1 or ρ outside [0, 1).
-  CorrelatedUniform(int dim, double rho);
-  void Start(std::mt19937_64& rng);
-  /// The next draw: Φ(ε_0) right after Start, else the process advanced one step (before any
-  /// Start, ε starts at 0).
-  const Eigen::VectorXd& Next(std::mt19937_64& rng);
-
- private:
-  double rho_ = 0.0;
-  bool fresh_ = false;
-  Eigen::VectorXd epsilon_, unit_;
-};
+/// The correlated noise process of the warm-up and policy noise (envs/policies.hpp).
+using envs::CorrelatedUniform;
 
 /// The gate's verdict on a fitted model, with the reason shown to the user.
 struct GateDecision {
@@ -214,6 +195,12 @@ struct TrainOptions {
   /// enough to reach states that independent draws average away (MountainCar's goal). For
   /// Discrete actions the index is ⌊n u_k⌋.
   double warmup_correlation = 0.0;
+  /// Temporal correlation ρ ∈ [0, 1) of the policy's own sampling noise in training episodes
+  /// after the warm-up: the standard normal ε of a = tanh(μ + σ ε) (Sac) or of the index draw
+  /// (DiscreteSac) follows the AR(1) process of CorrelatedUniform, restarted at each episode
+  /// (colored-noise exploration). 0: independent draws, SAC as published. The updates do not
+  /// change: SAC is off-policy.
+  double policy_noise_correlation = 0.0;
   long replay_capacity = 1000000;
   /// Evaluate every this many training steps (and once at the end), with `eval_episodes`
   /// episodes of the deterministic policy.
@@ -224,9 +211,7 @@ struct TrainOptions {
   void Validate() const;
 };
 
-/// The defaults of the paper for an env: its library and rollout length R (Table 1; MountainCar
-/// 100, the length its text gives, not Table 1's 50: 50 random steps left seed 4's fit with one
-/// spurious and one missed term, refused by the validation gate, and 100 passed), the
+/// The defaults of the paper for an env: its library and rollout length R (Table 1), the
 /// discrete-time fit with the paper's threshold 0.0009 and a rank-deficient library allowed (20
 /// samples cannot separate 1, θ, θ² and cos θ; the gate judges the result), fit_method kStlsq.
 /// `subset` holds the settings of validation's best-subset recipe for the env, used when
@@ -237,7 +222,11 @@ struct TrainOptions {
 /// is 2 for Pendulum and 5 for the others: random MountainCar steps span a fifth of the track,
 /// and the goal must be inside the trusted box; on CartPole a margin of 2 cut 363 of 414 model
 /// episodes (real return 313 after 20,000 model steps, seed 0), 5 cut 26 (426, as with no cut).
-/// The exploration is "balance" for the cart-pole envs, "random" otherwise.
+/// The exploration is "balance" for the cart-pole envs, "correlated" (ρ = 0.95) for MountainCar
+/// and "random" for Pendulum. MountainCar with uniformly random actions: the gate refused the fit
+/// of seed 4 (R = 50) and of seed 6 (R = 100) of seeds 0–9, whose velocities stay so small that
+/// v and 1.125 sin v − 0.042 sin 3v are indistinguishable; with correlated pushes it accepted all
+/// ten at R = 50.
 DynaOptions PaperDynaOptions(const envs::EnvSpec& spec);
 
 /// The per-env defaults of `sindy train`, for either agent (what differs from TrainOptions{} and
@@ -254,8 +243,11 @@ DynaOptions PaperDynaOptions(const envs::EnvSpec& spec);
 ///   (0.95), 139 (0.98), 90 (0.99) of 200. With independent warm-up SAC on the model settled in the
 ///   no-push optimum (return ≈ 0, seeds 0–2); with one correlated warm-up episode (ρ = 0.98, 1000
 ///   steps) 4 of 9 seeds reached 90 and 4 stayed at ≈ 0 (one model was refused); with five
-///   episodes a warm-up without a goal visit has probability ≈ (35/200)⁵ ≈ 2e-4. SAC on the real env keeps SB3's independent
-///   warm-up and 1000 steps (correlated pushes there cost real steps).
+///   episodes a warm-up without a goal visit has probability ≈ (35/200)⁵ ≈ 2e-4. And
+///   policy_noise_correlation 0.9: seed 5 stayed at the no-push optimum for 30,000 model steps
+///   with independent policy noise even after such a warm-up, and reached 93 with it. SAC on the
+///   real env keeps SB3's settings (independent noise, 1000 warm-up steps: correlated pushes
+///   there cost real steps).
 TrainOptions EnvTrainOptions(const envs::EnvSpec& spec, AgentKind agent);
 
 /// One point of the learning curve.
@@ -317,7 +309,8 @@ class Trainer {
   /// Model episodes cut by leaving the data region or blowing up.
   long cut_episodes() const { return cut_episodes_; }
   long model_episodes() const { return model_episodes_; }
-  /// The SINDy data collected so far.
+  /// The SINDy data collected so far: every real rollout, split at the transitions into a clip or
+  /// wall (EnvSpec::AtStateLimit), which are left out.
   const sysid::Trajectory& sindy_data() const { return sindy_data_; }
   Agent& agent() { return *agent_; }
 
@@ -357,6 +350,7 @@ class Trainer {
   bool rejected_ = false;
   int exploration_done_ = 0;
   bool real_pending_ = false;  // a model episode reached the threshold (real_when_model_solved)
+  long real_rollouts_done_ = 0;  // real rollouts after the exploration ones
   int model_episodes_since_real_ = 0;
   // Counters.
   long real_steps_ = 0;
@@ -367,6 +361,10 @@ class Trainer {
   long evaluations_ = 0;
   std::vector<CurvePoint> curve_;
   CorrelatedUniform warmup_noise_;  // the correlated warm-up, restarted at every episode start
+  CorrelatedUniform policy_noise_;  // the policy's correlated noise (policy_noise_correlation)
+  // The policy's training action at step k of an episode (independent or correlated noise).
+  void PolicyAction(int k, const Eigen::VectorXd& observation, Eigen::Ref<Eigen::VectorXd> stored,
+                    Eigen::Ref<Eigen::VectorXd> action);
   double wall_before_ = 0.0;  // wall seconds of earlier sessions (resume)
   double session_start_ = 0.0;
 };

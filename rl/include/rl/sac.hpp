@@ -67,6 +67,14 @@ class Agent {
   /// mean action (tanh μ) or the most probable index.
   virtual void Act(const Eigen::Ref<const Eigen::VectorXd>& observation, bool deterministic,
                    Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) = 0;
+  /// The stochastic action of Act with the policy's randomness given: `noise` holds one standard
+  /// normal value per action component (Sac: a = tanh(μ + σ·noise); DiscreteSac: the index whose
+  /// cumulative probability first exceeds Φ(noise[0])). Lets the driver correlate the
+  /// exploration noise over time (TrainOptions::policy_noise_correlation).
+  virtual void ActWithNoise(const Eigen::Ref<const Eigen::VectorXd>& observation,
+                            const Eigen::Ref<const Eigen::VectorXd>& noise,
+                            Eigen::Ref<Eigen::VectorXd> stored,
+                            Eigen::Ref<Eigen::VectorXd> env_action) = 0;
   /// A uniformly random action (the warm-up before learning starts), drawn from the agent's
   /// generator.
   virtual void RandomAction(Eigen::Ref<Eigen::VectorXd> stored,
@@ -99,6 +107,10 @@ class Sac final : public Agent {
 
   void Act(const Eigen::Ref<const Eigen::VectorXd>& observation, bool deterministic,
            Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) override;
+  void ActWithNoise(const Eigen::Ref<const Eigen::VectorXd>& observation,
+                    const Eigen::Ref<const Eigen::VectorXd>& noise,
+                    Eigen::Ref<Eigen::VectorXd> stored,
+                    Eigen::Ref<Eigen::VectorXd> env_action) override;
   void RandomAction(Eigen::Ref<Eigen::VectorXd> stored,
                     Eigen::Ref<Eigen::VectorXd> env_action) override;
   /// a = 2 (clip(action) − low)/(high − low) − 1.
@@ -165,6 +177,10 @@ class DiscreteSac final : public Agent {
   double target_entropy() const { return target_entropy_; }
   void Act(const Eigen::Ref<const Eigen::VectorXd>& observation, bool deterministic,
            Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) override;
+  void ActWithNoise(const Eigen::Ref<const Eigen::VectorXd>& observation,
+                    const Eigen::Ref<const Eigen::VectorXd>& noise,
+                    Eigen::Ref<Eigen::VectorXd> stored,
+                    Eigen::Ref<Eigen::VectorXd> env_action) override;
   void RandomAction(Eigen::Ref<Eigen::VectorXd> stored,
                     Eigen::Ref<Eigen::VectorXd> env_action) override;
   /// The index itself; throws std::invalid_argument for a value that is not one of 0..n−1.
