@@ -693,14 +693,15 @@ void AddTrainCommand(CLI::App& app) {
                   "Model rollouts stop outside the data box widened by this many widths per side "
                   "(default 5; Pendulum 2)");
   cmd->add_option("--exploration", args->exploration,
-                  "Policy of the SINDy data rollouts: random, alternating, sine or balance "
-                  "(default random; the cart-pole envs balance)");
+                  "Policy of the SINDy data rollouts: random, alternating, sine, balance or "
+                  "correlated (default random; MountainCar correlated; the cart-pole envs "
+                  "balance)");
   cmd->add_option("--policy-noise-correlation", args->policy_noise_correlation,
                   "Temporal correlation in [0, 1) of the policy's sampling noise in training "
-                  "episodes (default 0)");
+                  "episodes (default 0; dyna-sindy on MountainCar 0.9)");
   cmd->add_option("--warmup-correlation", args->warmup_correlation,
                   "Temporal correlation in [0, 1) of the random warm-up actions before "
-                  "--learning-starts (default 0; dyna-sindy on MountainCar 0.98)");
+                  "--learning-starts (default 0; dyna-sindy on MountainCar 0.95)");
   cmd->add_option("--library", args->library,
                   "SINDy library SPEC (default the paper's: paper:pendulum, paper:mountaincar, "
                   "paper:cartpole)");
