@@ -220,8 +220,9 @@ struct TrainOptions {
 /// control's unit would drop InvertedPendulum's 100 N-per-action force terms); rank tolerance
 /// 1e-4 (supports with κ ≳ 1e4 amplify float32 rounding past the gate's 5e-5). The region margin
 /// is 2 for Pendulum and 5 for the others: random MountainCar steps span a fifth of the track,
-/// and the goal must be inside the trusted box; on CartPole a margin of 2 cut 363 of 414 model
-/// episodes (real return 313 after 20,000 model steps, seed 0), 5 cut 26 (426, as with no cut).
+/// and the goal must be inside the trusted box; on CartPole a margin of 2 cut 363 of 423 model
+/// episodes (real return 313 after 20,000 model steps, seed 0), 5 cut 26 of 159 (426; 437 with
+/// no cut at all).
 /// The exploration is "balance" for the cart-pole envs, "correlated" (ρ = 0.95) for MountainCar
 /// and "random" for Pendulum. MountainCar with uniformly random actions: the gate refused the fit
 /// of seed 4 (R = 50) and of seed 6 (R = 100) of seeds 0–9, whose velocities stay so small that
