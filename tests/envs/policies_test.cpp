@@ -148,4 +148,35 @@ BOOST_AUTO_TEST_CASE(correlated_exploration_pushes_one_way_for_many_steps) {
   BOOST_TEST(sign_changes < 150);
 }
 
+// The numbers behind MountainCar's correlated warm-up (README, rl::EnvTrainOptions): 999-step
+// episodes of the real env from reset seed e, actions −1 + 2u with u from CorrelatedUniform(ρ)
+// seeded 1000 + e. Independent draws (ρ = 0) never reach the goal; correlated ones mostly do. The
+// counts are exact for this generator and seeding; printed with --log_level=message.
+BOOST_AUTO_TEST_CASE(correlated_pushes_reach_the_mountain_car_goal) {
+  const std::vector<std::pair<double, int>> expected = {
+      {0.0, 0}, {0.9, 163}, {0.95, 165}, {0.98, 139}, {0.99, 90}, {0.995, 40}};
+  for (const auto& [rho, count] : expected) {
+    int reached = 0;
+    for (int e = 0; e < 200; ++e) {
+      auto env = envs::MakeEnv("MountainCarContinuous-v0");
+      env->Reset(static_cast<std::uint64_t>(e));
+      std::mt19937_64 rng(1000 + static_cast<std::uint64_t>(e));
+      envs::CorrelatedUniform noise(1, rho);
+      noise.Start(rng);
+      Eigen::VectorXd action(1), observation(2);
+      for (int k = 0; k < 999; ++k) {
+        action[0] = -1.0 + 2.0 * noise.Next(rng)[0];
+        const envs::StepResult step = env->Step(action, observation);
+        if (step.terminated) {
+          ++reached;
+          break;
+        }
+        if (step.truncated) break;
+      }
+    }
+    BOOST_TEST_MESSAGE("rho " << rho << ": " << reached << " of 200 episodes reach the goal");
+    BOOST_TEST(reached == count, "rho " << rho);
+  }
+}
+
 BOOST_AUTO_TEST_SUITE_END()
