@@ -11,7 +11,20 @@
 #include <string>
 #include <sys/wait.h>
 
+#include <boost/test/unit_test.hpp>
+
 namespace test_util {
+
+/// Whether `text` contains `needle`; on a miss the text is logged (BOOST_TEST_MESSAGE).
+inline bool Contains(const std::string& text, const std::string& needle) {
+  const bool found = text.find(needle) != std::string::npos;
+  if (!found) BOOST_TEST_MESSAGE("text was: " << text << "\n(expected: " << needle << ")");
+  return found;
+}
+
+/// A path in single quotes, for the command lines of RunSindy.
+inline std::string Quote(const std::filesystem::path& path) { return "'" + path.string() + "'"; }
+
 
 /// A predicate for BOOST_CHECK_EXCEPTION: the exception's message contains `needle`.
 struct MessageContains {

@@ -12,15 +12,10 @@
 
 namespace {
 
+using test_util::Contains;
+
 using test_util::RunSindy;
 using test_util::TempDir;
-
-bool Contains(const std::string& text, const std::string& needle) {
-  const bool found = text.find(needle) != std::string::npos;
-  if (!found)
-    BOOST_TEST_MESSAGE("text was: " << text << "\n(expected to contain: " << needle << ")");
-  return found;
-}
 
 // The column of `table` named `name`.
 Eigen::VectorXd Column(const sysid::Table& table, const std::string& name) {

@@ -11,12 +11,12 @@
 
 namespace {
 
+using test_util::Quote;
+
 using test_util::ReadText;
 using test_util::RunSindy;
 using test_util::TempDir;
 using test_util::WriteText;
-
-std::string Quote(const std::filesystem::path& path) { return "'" + path.string() + "'"; }
 
 // The number after `prefix` in `text` (NaN if absent).
 double NumberAfter(const std::string& text, const std::string& prefix) {

@@ -13,17 +13,12 @@
 
 namespace {
 
+using test_util::Contains;
+using test_util::Quote;
+
 using test_util::ReadText;
 using test_util::RunSindy;
 using test_util::TempDir;
-
-bool Contains(const std::string& text, const std::string& needle) {
-  const bool found = text.find(needle) != std::string::npos;
-  if (!found) BOOST_TEST_MESSAGE("text was: " << text << "\n(expected: " << needle << ")");
-  return found;
-}
-
-std::string Quote(const std::filesystem::path& path) { return "'" + path.string() + "'"; }
 
 std::vector<std::string> Lines(const std::string& text) {
   std::vector<std::string> lines;

@@ -9,22 +9,17 @@
 
 namespace {
 
+using test_util::Contains;
+using test_util::Quote;
+
 using test_util::ReadText;
 using test_util::RunSindy;
 using test_util::TempDir;
-
-bool Contains(const std::string& text, const std::string& needle) {
-  const bool found = text.find(needle) != std::string::npos;
-  if (!found) BOOST_TEST_MESSAGE("text was: " << text << "\n(expected: " << needle << ")");
-  return found;
-}
 
 // Tiny networks and budgets: the point is the plumbing, not the policy.
 const std::string kSmall =
     " --steps 400 --hidden 16,16 --batch-size 32 --eval-interval 200 --eval-episodes 2"
     " --learning-starts 100 --model-episodes 1";
-
-std::string Quote(const std::filesystem::path& path) { return "'" + path.string() + "'"; }
 
 }  // namespace
 
