@@ -9,7 +9,9 @@
 // and, unless --dry-run, runs the jobs here J at a time (fork/exec of this binary; each job's
 // output goes to its DIR/ENV/AGENT/seedS/train.log). A failed job is reported and the others go
 // on; runs whose summary.json says "finished" are skipped, so a sweep can be re-run after an
-// interruption (SIGINT/SIGTERM: no new job starts; running ones checkpoint and stop).
+// interruption. SIGINT or SIGTERM to the sweep: no new job starts, the signal is passed on to the
+// running jobs (which checkpoint and stop, exit 1) and the sweep exits 1 naming them; running the
+// same sweep again resumes them from their checkpoints.
 //
 // --aggregate DIR reads every summary.json under DIR (recursively) with its learning_curve.csv
 // and writes DIR/aggregate.csv, DIR/summary.md and per env DIR/ENV.gp (+ DIR/ENV.png when gnuplot
@@ -114,7 +116,11 @@ std::string JobLine(const std::string& binary, const Job& job) {
 }
 
 std::atomic<bool> g_sweep_stop{false};
-extern "C" void OnSweepSignal(int) { g_sweep_stop.store(true); }
+std::atomic<int> g_sweep_signal{0};
+extern "C" void OnSweepSignal(int signal) {
+  g_sweep_signal.store(signal);
+  g_sweep_stop.store(true);
+}
 
 bool Finished(const fs::path& dir) {
   std::ifstream in(dir / "summary.json");
@@ -133,12 +139,14 @@ std::vector<std::string> RunJobs(const std::string& binary, const std::vector<Jo
   action.sa_handler = &OnSweepSignal;
   sigemptyset(&action.sa_mask);
   g_sweep_stop.store(false);
+  g_sweep_signal.store(0);
   sigaction(SIGINT, &action, &old_int);
   sigaction(SIGTERM, &action, &old_term);
   std::map<pid_t, std::size_t> running;
   std::vector<std::string> failures;
   std::size_t next = 0;
   long done = 0, skipped = 0;
+  bool forwarded = false;
   while (next < jobs.size() || !running.empty()) {
     while (!g_sweep_stop.load() && next < jobs.size() && static_cast<int>(running.size()) < width) {
       const Job& job = jobs[next];
@@ -177,11 +185,23 @@ std::vector<std::string> RunJobs(const std::string& binary, const std::vector<Jo
       running[pid] = next++;
     }
     if (running.empty()) break;
+    // Poll rather than block in waitpid: a signal that lands between the stop check and a
+    // blocking wait would otherwise go unnoticed until a job ends on its own (hours).
     int status = 0;
-    const pid_t pid = waitpid(-1, &status, 0);
+    const pid_t pid = waitpid(-1, &status, WNOHANG);
     if (pid < 0) {
       if (errno == EINTR) continue;
       break;
+    }
+    if (pid == 0) {
+      if (g_sweep_stop.load() && !forwarded) {
+        // A Ctrl-C on a terminal reaches the jobs already (same process group); a kill of the
+        // sweep alone does not. A job told twice still checkpoints once.
+        for (const auto& [child, index] : running) kill(child, g_sweep_signal.load());
+        forwarded = true;
+      }
+      usleep(50'000);  // 50 ms: negligible next to a job, prompt for a signal
+      continue;
     }
     const auto it = running.find(pid);
     if (it == running.end()) continue;
@@ -192,11 +212,13 @@ std::vector<std::string> RunJobs(const std::string& binary, const std::vector<Jo
     if (!ok) {
       std::ostringstream what;
       what << job.dir.string() << ": ";
+      const bool interrupted = g_sweep_stop.load();
+      if (interrupted) what << "interrupted, ";
       if (WIFEXITED(status)) what << "exit " << WEXITSTATUS(status);
       else what << "killed by signal " << WTERMSIG(status);
       what << " (see " << (job.dir / "train.log").string() << ")";
       failures.push_back(what.str());
-      std::cerr << "sweep: FAILED " << what.str() << '\n';
+      std::cerr << (interrupted ? "sweep: stopped " : "sweep: FAILED ") << what.str() << '\n';
     } else {
       std::cerr << "sweep: done " << job.env << " " << job.agent << " seed " << job.seed << '\n';
     }

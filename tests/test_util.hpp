@@ -9,7 +9,10 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <fcntl.h>
 #include <sys/wait.h>
+#include <unistd.h>
+#include <vector>
 
 #include <boost/test/unit_test.hpp>
 
@@ -91,6 +94,32 @@ inline RunResult RunSindy(const std::string& args, const std::filesystem::path& 
   result.out = ReadText(out);
   result.err = ReadText(err);
   return result;
+}
+
+/// Starts build/sindy with `args` in the background, stdout and stderr to `log`, and returns its
+/// pid (the caller waits for it). PATH is `path_dir` only: an empty directory there skips the
+/// gnuplot step, whose grandchild a signal to sindy does not reach.
+inline pid_t SpawnSindy(const std::vector<std::string>& args, const std::filesystem::path& log,
+                        const std::filesystem::path& path_dir) {
+  const std::string exe = std::string(SINDY_BINARY_DIR) + "/sindy";
+  std::vector<std::string> storage{exe};
+  storage.insert(storage.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& s : storage) argv.push_back(s.data());
+  argv.push_back(nullptr);
+  std::string path_var = "PATH=" + path_dir.string();
+  char* envp[] = {path_var.data(), nullptr};
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (fd >= 0) {
+      ::dup2(fd, 1);
+      ::dup2(fd, 2);
+    }
+    ::execve(exe.c_str(), argv.data(), envp);
+    ::_exit(127);
+  }
+  return pid;
 }
 
 }  // namespace test_util

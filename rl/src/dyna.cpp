@@ -157,11 +157,8 @@ LearnedModelEnv::LearnedModelEnv(const envs::Task& task, const sysid::SparseMode
   state_.setZero(n);
   next_.setZero(n);
   control_.setZero(1);
-  k1_.setZero(n);
-  k2_.setZero(n);
-  k3_.setZero(n);
-  k4_.setZero(n);
   scratch_.setZero(n);
+  work_.Resize(n);
 }
 
 void LearnedModelEnv::Reset(std::mt19937_64& rng) { task_->SampleInitialState(rng, state_); }
@@ -171,27 +168,35 @@ void LearnedModelEnv::ResetToState(const Eigen::Ref<const Eigen::VectorXd>& stat
   state_ = state;
 }
 
-void LearnedModelEnv::Derivative(const double* x, double* dxdt) {
-  model_->Evaluate(x, control_.data(), dxdt);
+void ModelStepWork::Resize(Eigen::Index n) {
+  k1.setZero(n);
+  k2.setZero(n);
+  k3.setZero(n);
+  k4.setZero(n);
+  scratch.setZero(n);
+}
+
+void StepModel(const sysid::SparseModel& model, const Eigen::VectorXd& x, const double* u,
+               double h, ModelStepWork& work, Eigen::VectorXd& x_next) {
+  assert(&x != &x_next);
+  if (model.time() == sysid::TimeKind::kDiscrete) {
+    model.Evaluate(x.data(), u, x_next.data());
+    return;
+  }
+  model.Evaluate(x.data(), u, work.k1.data());
+  work.scratch = x + 0.5 * h * work.k1;
+  model.Evaluate(work.scratch.data(), u, work.k2.data());
+  work.scratch = x + 0.5 * h * work.k2;
+  model.Evaluate(work.scratch.data(), u, work.k3.data());
+  work.scratch = x + h * work.k3;
+  model.Evaluate(work.scratch.data(), u, work.k4.data());
+  x_next = x + (h / 6.0) * (work.k1 + 2.0 * work.k2 + 2.0 * work.k3 + work.k4);
 }
 
 ModelStepStatus LearnedModelEnv::Step(const Eigen::Ref<const Eigen::VectorXd>& env_action,
                                       double& reward, bool& terminated) {
   task_->ActionToControl(env_action, control_);
-  if (model_->time() == sysid::TimeKind::kDiscrete) {
-    model_->Evaluate(state_.data(), control_.data(), next_.data());
-  } else {
-    // Classic RK4 over one env step with the control held.
-    const double h = task_->spec().dt;
-    Derivative(state_.data(), k1_.data());
-    scratch_ = state_ + 0.5 * h * k1_;
-    Derivative(scratch_.data(), k2_.data());
-    scratch_ = state_ + 0.5 * h * k2_;
-    Derivative(scratch_.data(), k3_.data());
-    scratch_ = state_ + h * k3_;
-    Derivative(scratch_.data(), k4_.data());
-    next_ = state_ + (h / 6.0) * (k1_ + 2.0 * k2_ + 2.0 * k3_ + k4_);
-  }
+  StepModel(*model_, state_, control_.data(), task_->spec().dt, work_, next_);
   if (!next_.allFinite() || next_.cwiseAbs().maxCoeff() > kBlowUp) {
     return ModelStepStatus::kNonFinite;
   }
@@ -227,29 +232,15 @@ ModelGate FreeRunGate(const envs::Task& task, double min_fit_percent) {
       Eigen::MatrixXd predicted(samples, n);
       predicted.row(0) = episode.x.row(0);
       long diverged_at = -1;
+      ModelStepWork work;
+      work.Resize(n);
+      Eigen::VectorXd x(n), next(n);
       for (long k = 0; k + 1 < samples; ++k) {
-        // The recorded control is the env's; step the model with it directly.
-        const sysid::SparseModel& m = model;
-        assert(episode.u.cols() == 1);  // Evaluate reads u through row(k).data()
-        Eigen::VectorXd next(n);
-        if (m.time() == sysid::TimeKind::kDiscrete) {
-          m.Evaluate(predicted.row(k).transpose().eval().data(), episode.u.row(k).data(),
-                     next.data());
-        } else {
-          // The free run of a continuous model: RK4 with the control held, as LearnedModelEnv.
-          const double h = episode.t[k + 1] - episode.t[k];
-          const Eigen::VectorXd x = predicted.row(k).transpose();
-          const Eigen::VectorXd u = episode.u.row(k).transpose();
-          Eigen::VectorXd k1(n), k2(n), k3(n), k4(n);
-          m.Evaluate(x.data(), u.data(), k1.data());
-          Eigen::VectorXd s = x + 0.5 * h * k1;
-          m.Evaluate(s.data(), u.data(), k2.data());
-          s = x + 0.5 * h * k2;
-          m.Evaluate(s.data(), u.data(), k3.data());
-          s = x + h * k3;
-          m.Evaluate(s.data(), u.data(), k4.data());
-          next = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-        }
+        // The recorded control is the env's; step the model with it directly, over the recorded
+        // interval.
+        assert(episode.u.cols() == 1);  // the row's control is then contiguous
+        x = predicted.row(k).transpose();
+        StepModel(model, x, episode.u.row(k).data(), episode.t[k + 1] - episode.t[k], work, next);
         if (!next.allFinite() || next.cwiseAbs().maxCoeff() > kBlowUp) {
           diverged_at = k + 1;
           break;

@@ -1,11 +1,16 @@
-// `sindy sweep`: the job files of a dry run, a small local sweep where one job fails, and the
-// aggregation of fabricated run directories whose means and standard deviations are known.
+// `sindy sweep`: the job files of a dry run, a small local sweep where one job fails, a sweep
+// stopped by a signal to itself alone, and the aggregation of fabricated run directories whose means and standard deviations are known.
+#include <signal.h>
+#include <sys/wait.h>
+
 #include <boost/test/unit_test.hpp>
+#include <chrono>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "sysid/csv.hpp"
@@ -90,6 +95,56 @@ BOOST_AUTO_TEST_CASE(local_sweep_reports_a_failed_job_and_runs_the_others) {
   const auto sac = nlohmann::json::parse(
       ReadText(out / "Pendulum-v1" / "sac" / "seed1" / "summary.json"));
   BOOST_TEST(sac["status"] == "finished");
+}
+
+// SIGTERM to the sweep process alone (as `kill PID` sends it; a Ctrl-C reaches the whole process
+// group anyway) is passed on to the running job, which checkpoints and stops: the sweep exits 1
+// within seconds, naming the job as interrupted, and no other job starts. The job is a SAC run of
+// 2·10^7 steps with tiny networks (10^6 of them took 21 s here, so ~7 min); without the forwarding
+// the sweep would wait for it to finish, so the 60 s bound below fails in that case and holds
+// with a wide margin otherwise (the job stops at its next step, the sweep polls every 50 ms).
+BOOST_AUTO_TEST_CASE(sigterm_to_the_sweep_alone_checkpoints_the_running_jobs) {
+  using Clock = std::chrono::steady_clock;
+  TempDir dir;
+  const auto out = dir / "stopped";
+  const auto empty = dir / "empty-path";
+  std::filesystem::create_directories(empty);
+  const auto run = out / "Pendulum-v1" / "sac" / "seed1";
+  const pid_t pid = test_util::SpawnSindy(
+      {"sweep", "--env", "pendulum", "--agent", "sac", "--seeds", "1..2", "--jobs", "1", "--out",
+       out.string(), "--steps", "20000000", "--hidden", "16,16", "--batch-size", "32",
+       "--eval-interval", "500000", "--learning-starts", "100"},
+      dir / "sweep.log", empty);
+  BOOST_TEST_REQUIRE(pid > 0);
+  // Wait until the job is training (its log shows a progress line or its first checkpoint).
+  const auto started = Clock::now();
+  while (Clock::now() - started < std::chrono::seconds(60) &&
+         !std::filesystem::exists(run / "config.json")) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  ::kill(pid, SIGTERM);
+  const auto signalled = Clock::now();
+  int status = 0;
+  pid_t waited = 0;
+  while ((waited = ::waitpid(pid, &status, WNOHANG)) == 0 &&
+         Clock::now() - signalled < std::chrono::seconds(60)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  if (waited == 0) {  // still running: the signal was not passed on
+    ::kill(pid, SIGKILL);
+    ::waitpid(pid, &status, 0);
+    ::system(("pkill -KILL -f " + Quote(out)).c_str());
+  }
+  BOOST_TEST_REQUIRE(waited == pid, "the sweep did not stop within 60 s of SIGTERM");
+  BOOST_TEST(WIFEXITED(status));
+  BOOST_TEST(WEXITSTATUS(status) == 1);
+  const std::string log = ReadText(dir / "sweep.log");
+  BOOST_TEST(Contains(log, "sweep: stopped " + run.string() + ": interrupted, exit 1"));
+  BOOST_TEST(Contains(log, "1 job(s) not started"));
+  BOOST_TEST(std::filesystem::exists(run / "checkpoint.bin"));
+  BOOST_TEST(Contains(ReadText(run / "train.log"), "checkpoint written"));
+  BOOST_TEST(!std::filesystem::exists(out / "Pendulum-v1" / "sac" / "seed2"));
 }
 
 // Fabricated runs with round numbers. sac: seed 0 returns -1200, -1000, -150 and seed 1 -1400,

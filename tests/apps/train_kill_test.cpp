@@ -35,30 +35,9 @@ std::vector<std::string> TrainArgs(const fs::path& out) {
           "--model-episodes", "1", "--checkpoint-seconds", "0.001", "--out", out.string()};
 }
 
-// Starts build/sindy with `args`, stdout and stderr to `log`. PATH points at an empty directory
-// so that the gnuplot step is skipped: gnuplot runs as a grandchild that SIGKILL of sindy does not
-// reach, and its PNG is not part of what this test compares.
-pid_t Spawn(const std::vector<std::string>& args, const fs::path& log, const fs::path& empty_dir) {
-  const std::string exe = std::string(SINDY_BINARY_DIR) + "/sindy";
-  std::vector<std::string> storage{exe};
-  storage.insert(storage.end(), args.begin(), args.end());
-  std::vector<char*> argv;
-  for (std::string& s : storage) argv.push_back(s.data());
-  argv.push_back(nullptr);
-  std::string path_var = "PATH=" + empty_dir.string();
-  char* envp[] = {path_var.data(), nullptr};
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (fd >= 0) {
-      ::dup2(fd, 1);
-      ::dup2(fd, 2);
-    }
-    ::execve(exe.c_str(), argv.data(), envp);
-    ::_exit(127);
-  }
-  return pid;
-}
+// Started with test_util::SpawnSindy and an empty PATH directory (no gnuplot step: gnuplot runs
+// as a grandchild that SIGKILL of sindy does not reach, and its PNG is not compared here).
+const auto Spawn = test_util::SpawnSindy;
 
 struct Outcome {
   bool killed = false;

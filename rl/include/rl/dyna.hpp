@@ -63,6 +63,19 @@ enum class ModelStepStatus { kOk, kLeftRegion, kNonFinite, kAtLimit };
 const char* ToString(ModelStepStatus status);  // "ok", "left_region", "non_finite", "at_limit"
 std::ostream& operator<<(std::ostream& os, ModelStepStatus status);
 
+/// Scratch of one model step: the four RK4 stage derivatives and an intermediate state.
+struct ModelStepWork {
+  Eigen::VectorXd k1, k2, k3, k4, scratch;
+  void Resize(Eigen::Index n);
+};
+
+/// x_next = the model's step from x over h seconds with the control u held: SparseModel::Evaluate
+/// itself for a discrete model, classic RK4 (one step of h) for a continuous one. x and x_next
+/// must be distinct vectors sized like the model's state. LearnedModelEnv and the free-run gate
+/// both step with this, so the gate scores the rollouts the policy trains on. No allocation.
+void StepModel(const sysid::SparseModel& model, const Eigen::VectorXd& x, const double* u,
+               double h, ModelStepWork& work, Eigen::VectorXd& x_next);
+
 /// A learned model dressed as an env: x' = f(x, u) from SparseModel::Evaluate (discrete models;
 /// continuous ones are stepped by RK4 over the env's dt with the control held), then the env's
 /// state limits (Task::ApplyStateLimits), reward, termination and observation. No allocation per
@@ -84,11 +97,11 @@ class LearnedModelEnv {
   const ModelRegion& region() const { return region_; }
 
  private:
-  void Derivative(const double* x, double* dxdt);
   const envs::Task* task_;
   const sysid::SparseModel* model_;
   ModelRegion region_;
-  Eigen::VectorXd state_, next_, control_, k1_, k2_, k3_, k4_, scratch_;
+  Eigen::VectorXd state_, next_, control_, scratch_;
+  ModelStepWork work_;
 };
 
 /// The correlated noise process of the warm-up and policy noise (envs/policies.hpp).
