@@ -51,7 +51,10 @@ struct TrainArgs {
   double learning_rate = 3e-4;
   std::optional<double> gamma;  // default 0.99 (rl::EnvTrainOptions: CartPole 0.995)
   double tau = 0.005;
-  std::optional<double> target_entropy;
+  std::optional<double> target_entropy;  // default the agent's (rl::EnvTrainOptions: CartPole)
+  // Set when resuming a run from before CartPole's target-entropy default: unset then meant the
+  // agent's own default (rl::SacOptions), which the run keeps.
+  bool agent_target_entropy = false;
   std::optional<double> return_threshold;
   // Dyna-SINDy; unset values take the per-env defaults (rl::EnvTrainOptions).
   int exploration_rollouts = 1;
@@ -169,6 +172,13 @@ TrainArgs FromJson(const nlohmann::json& j) {
   if (j.contains("resolved") && j["resolved"].is_object()) {
     const nlohmann::json& r = j["resolved"];
     if (!a.gamma && r.contains("gamma")) a.gamma = r["gamma"].get<double>();
+    if (!a.target_entropy) {
+      if (r.contains("target_entropy") && !r["target_entropy"].is_null()) {
+        a.target_entropy = r["target_entropy"].get<double>();
+      } else {
+        a.agent_target_entropy = true;  // null, or a block from before the key existed
+      }
+    }
     if (!a.learning_starts && r.contains("learning_starts")) {
       a.learning_starts = r["learning_starts"].get<long>();
     }
@@ -188,6 +198,8 @@ TrainArgs FromJson(const nlohmann::json& j) {
     if (!a.exploration_steps && r.contains("exploration_steps")) {
       a.exploration_steps = r["exploration_steps"].get<int>();
     }
+  } else if (!a.target_entropy) {
+    a.agent_target_entropy = true;
   }
   if (!j.at("library").is_null()) a.library = j["library"].get<std::string>();
   a.threshold = j.at("threshold").get<double>();
@@ -221,7 +233,11 @@ rl::TrainOptions MakeOptions(const TrainArgs& a, const envs::EnvSpec& spec) {
   options.sac.learning_rate = a.learning_rate;
   if (a.gamma) options.sac.gamma = *a.gamma;
   options.sac.tau = a.tau;
-  options.sac.target_entropy = a.target_entropy;
+  if (a.target_entropy) {
+    options.sac.target_entropy = a.target_entropy;
+  } else if (a.agent_target_entropy) {
+    options.sac.target_entropy.reset();
+  }
   options.dyna.exploration_rollouts = a.exploration_rollouts;
   if (a.exploration_steps) options.dyna.exploration_steps = *a.exploration_steps;
   options.dyna.model_episodes_per_real = a.model_episodes;
@@ -516,6 +532,9 @@ void RunTrain(TrainArgs args) {
     // What the unset options resolved to (the per-env defaults, rl::EnvTrainOptions); a resumed
     // run recomputes them from the same arguments.
     nlohmann::json resolved = {{"gamma", options.sac.gamma},
+                               {"target_entropy", options.sac.target_entropy
+                                                      ? nlohmann::json(*options.sac.target_entropy)
+                                                      : nlohmann::json(nullptr)},
                                {"learning_starts", options.learning_starts},
                                {"policy_noise_correlation", options.policy_noise_correlation},
                                {"warmup_correlation", options.warmup_correlation}};
@@ -670,7 +689,8 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--gamma", args->gamma, "Discount (default 0.99; CartPole-v1 0.995)");
   cmd->add_option("--tau", args->tau, "Polyak coefficient of the target critics")
       ->capture_default_str();
-  cmd->add_option("--target-entropy", args->target_entropy, "Target entropy (default -|A|)");
+  cmd->add_option("--target-entropy", args->target_entropy, "Target entropy in nats (default -|A| for Box actions, 0.98 ln n for Discrete(n); "
+                  "CartPole-v1 0.7 ln 2)");
   cmd->add_option("--return-threshold", args->return_threshold,
                   "Return that counts as solved (default the env's reward_threshold)");
   cmd->add_option("--exploration-rollouts", args->exploration_rollouts,

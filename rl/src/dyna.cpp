@@ -404,7 +404,10 @@ TrainOptions EnvTrainOptions(const envs::EnvSpec& spec, AgentKind agent) {
   options.agent = agent;
   options.dyna = PaperDynaOptions(spec);
   options.dyna.fit_method = DynaFitMethod::kBestSubset;
-  if (spec.id == "CartPole-v1") options.sac.gamma = 0.995;
+  if (spec.id == "CartPole-v1") {
+    options.sac.gamma = 0.995;
+    options.sac.target_entropy = 0.7 * std::log(static_cast<double>(spec.action_space.num_choices));
+  }
   if (spec.id == "MountainCarContinuous-v0" && agent == AgentKind::kDynaSindy) {
     options.warmup_correlation = 0.95;
     options.learning_starts = 5000;

@@ -1,7 +1,10 @@
 // `sindy train`, run as a user runs it: the output directory of the contract, resume after an
 // interruption to the same result, the validation gate's refusal, and bad input.
 #include <boost/test/unit_test.hpp>
+#include <cmath>
+#include <iomanip>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 
 #include "sysid/csv.hpp"
@@ -90,22 +93,27 @@ BOOST_AUTO_TEST_CASE(resume_continues_to_the_uninterrupted_result) {
 }
 
 // A run directory written before --exploration and --warmup-correlation existed (its config.json
-// lacks them and the "resolved" block) resumes with the behaviour of its time, random exploration
-// and independent warm-up draws, not with today's cart-pole default (balance): with no checkpoint
-// it restarts and must end exactly as a fresh run with those settings given explicitly.
+// lacks them and the "resolved" block) resumes with the behaviour of its time, random exploration,
+// independent warm-up draws and discrete SAC's own target entropy 0.98 ln 2, not with today's
+// cart-pole defaults (balance, 0.7 ln 2): with no checkpoint it restarts and must end exactly as a
+// fresh run with those settings given explicitly (17 digits: the same double).
 BOOST_AUTO_TEST_CASE(old_config_resumes_with_the_settings_of_its_time) {
   TempDir dir;
   const auto fresh = dir / "fresh";
   const auto old = dir / "old";
   const std::string common =
       "train --env cartpole --agent dyna-sindy --seed 3 --gate none --gamma 0.99" + kSmall;
-  BOOST_TEST_REQUIRE(RunSindy(common + " --exploration random --warmup-correlation 0 --out " +
+  std::ostringstream agent_entropy;
+  agent_entropy << std::setprecision(17) << 0.98 * std::log(2.0);
+  BOOST_TEST_REQUIRE(RunSindy(common + " --exploration random --warmup-correlation 0" +
+                                  " --target-entropy " + agent_entropy.str() + " --out " +
                                   Quote(fresh), dir.path()).exit_code == 0);
   const auto stopped =
       RunSindy(common + " --out " + Quote(old) + " --stop-after-episodes 1", dir.path());
   BOOST_TEST_REQUIRE(stopped.exit_code == 1, stopped.err);
   auto config = nlohmann::json::parse(ReadText(old / "config.json"));
   BOOST_TEST(config["resolved"]["exploration"] == "balance");  // today's default for cart-poles
+  BOOST_TEST(config["resolved"]["target_entropy"].get<double>() == 0.7 * std::log(2.0));
   config.erase("exploration");
   config.erase("warmup_correlation");
   config.erase("resolved");

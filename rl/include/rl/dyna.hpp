@@ -251,6 +251,13 @@ DynaOptions PaperDynaOptions(const envs::EnvSpec& spec);
 ///   up to 500 steps, and with gamma 0.99 (a ~100-step horizon) the policy on the learned model
 ///   plateaus at a real return of ~430: slow drifts that end an episode after step 300 barely
 ///   count. With 0.995 it reached 488 after 30,000 model steps on 30 real steps (seed 0).
+///   And target_entropy 0.7 ln 2 ≈ 0.485 nats for both agents, not discrete SAC's 0.98 ln 2:
+///   with two actions 0.98 of the maximum entropy asks for a policy that takes the other action
+///   42% of the time (0.7: 19%), a target the returns keep pushing against, and the policy decays
+///   after reaching 500
+///   (dyna-sindy, 60,000 model steps, seeds 0 and 1: evaluations fell to 195 after first
+///   reaching 500, final 440.6 and 425.7). At 0.7 ln 2 every evaluation was 500 from 29,000 and
+///   21,000 model steps to the end.
 /// - MountainCarContinuous-v0 with dyna-sindy: warmup_correlation 0.95 and learning_starts 5000
 ///   (model steps, free of real steps). In 999-step episodes from the env's resets, independent
 ///   uniform actions reach the goal in 0 of 200 episodes, correlated ones in 163 (ρ = 0.9), 165
