@@ -70,11 +70,20 @@ std::optional<double> DefaultThreshold(const std::string& env) {
 
 // The paper's speedup of Dyna-SINDy over SAC in real steps (Arora, da Silva & Moss 2022).
 std::string PaperSpeedup(const std::string& env) {
-  if (env == "CartPole-v1") return "5x";
-  if (env == "Pendulum-v1") return "60x";
-  if (env == "MountainCarContinuous-v0") return "500x";
-  if (env == "InvertedPendulum-v4") return "15-375x";
+  if (env == "CartPole-v1") return "5×";
+  if (env == "Pendulum-v1") return "60×";
+  if (env == "MountainCarContinuous-v0") return "500×";
+  if (env == "InvertedPendulum-v4") return "15–375×";
   return "-";
+}
+
+// What the issue asks of dyna-sindy per env (the real-step budgets of its goals).
+std::string Goal(const std::string& env) {
+  if (env == "CartPole-v1") return "30 real steps + 2 episodes";
+  if (env == "Pendulum-v1") return "20 real steps, no fine-tuning";
+  if (env == "MountainCarContinuous-v0") return "100 real steps";
+  if (env == "InvertedPendulum-v4") return "30 real steps + 1 episode";
+  return "";
 }
 
 // "A..B" (inclusive) or "N".
@@ -384,6 +393,15 @@ std::string MeanStdText(const std::vector<double>& values) {
   return Number(mean) + " ± " + Number(std);
 }
 
+// An integer with thousands separators: 27000 -> "27,000" (rounded to the nearest).
+std::string Grouped(double value) {
+  if (!std::isfinite(value)) return "-";
+  const long long rounded = std::llround(value);
+  std::string digits = std::to_string(rounded < 0 ? -rounded : rounded);
+  for (int i = static_cast<int>(digits.size()) - 3; i > 0; i -= 3) digits.insert(i, ",");
+  return (rounded < 0 ? "-" : "") + digits;
+}
+
 struct Group {
   std::vector<Run> runs;  // finished runs, by seed
   std::vector<Run> other;  // rejected, stopped
@@ -432,7 +450,11 @@ void AggregateSweep(const fs::path& dir) {
   std::ostringstream csv;
   csv << std::setprecision(std::numeric_limits<double>::max_digits10);
   csv << "env,agent,point,seeds,real_steps,model_steps,return_mean,return_std,wall_seconds\n";
-  std::ostringstream md;
+  std::ostringstream md, overview;
+  overview << "\n## Dyna-SINDy against SAC\n\n"
+           << "| env (goal for dyna-sindy) | dyna-sindy: real steps to threshold | sac: real steps to "
+              "threshold | ratio | paper | wall s to threshold, dyna-sindy / sac | final return, "
+              "dyna-sindy / sac |\n|---|---|---|---|---|---|---|\n";
   md << "# Sweep summary\n\n"
      << "Real steps to threshold: the real-environment steps (SINDy data included) at the first "
         "evaluation whose mean return (deterministic policy) reaches the threshold; mean ± "
@@ -505,37 +527,74 @@ void AggregateSweep(const fs::path& dir) {
     }
     const auto sac = agents.find("sac");
     const auto dyna = agents.find("dyna-sindy");
-    md << "\n\nSpeedup in real steps to threshold (sac / dyna-sindy): ";
+    // The speedup: `ratio` is the number ("> N" for a lower bound, "-" when undefined), `note`
+    // what qualifies it.
+    std::string ratio = "-", note;
+    double sac_budget = std::numeric_limits<double>::infinity();  // the shortest sac run
+    if (sac != agents.end()) {
+      for (const Run& run : sac->second.runs) {
+        if (run.curve.rows() > 0) sac_budget = std::min(sac_budget, run.curve(run.curve.rows() - 1, 0));
+      }
+    }
     if (sac != agents.end() && dyna != agents.end() && !sac->second.real_to.empty() &&
         !dyna->second.real_to.empty()) {
-      md << Number(MeanStd(sac->second.real_to).first / MeanStd(dyna->second.real_to).first)
-         << "x";
+      ratio = Number(MeanStd(sac->second.real_to).first / MeanStd(dyna->second.real_to).first);
       if (sac->second.real_to.size() < sac->second.runs.size() ||
           dyna->second.real_to.size() < dyna->second.runs.size()) {
-        md << " (over the seeds that reached the threshold only)";
+        note = " (over the seeds that reached the threshold only)";
       }
     } else if (sac != agents.end() && dyna != agents.end() && !sac->second.runs.empty() &&
                !dyna->second.real_to.empty()) {
       // SAC never reached it: its budget bounds the speedup from below.
-      double budget = std::numeric_limits<double>::infinity();
-      for (const Run& run : sac->second.runs) {
-        if (run.curve.rows() > 0) budget = std::min(budget, run.curve(run.curve.rows() - 1, 0));
-      }
-      if (std::isfinite(budget)) {
-        md << "> " << Number(budget / MeanStd(dyna->second.real_to).first)
-           << "x (sac reached the threshold in none of its " << sac->second.runs.size()
-           << " runs of at least " << Number(budget) << " real steps";
+      if (std::isfinite(sac_budget)) {
+        ratio = "> " + Number(sac_budget / MeanStd(dyna->second.real_to).first);
+        note = " (sac reached the threshold in none of its " +
+               std::to_string(sac->second.runs.size()) + " runs of at least " +
+               Number(sac_budget) + " real steps";
         if (dyna->second.real_to.size() < dyna->second.runs.size()) {
-          md << "; dyna-sindy over the seeds that reached it only";
+          note += "; dyna-sindy over the seeds that reached it only";
         }
-        md << ")";
+        note += ")";
       } else {
-        md << "- (the sac runs have no evaluations)";
+        note = " (the sac runs have no evaluations)";
       }
     } else {
-      md << "- (needs both agents with at least one seed at the threshold)";
+      note = " (needs both agents with at least one seed at the threshold)";
     }
-    md << "; the paper's: " << PaperSpeedup(env) << "\n";
+    md << "\n\nSpeedup in real steps to threshold (sac / dyna-sindy): " << ratio
+       << (ratio == "-" ? "" : "×") << note << "; the paper's: " << PaperSpeedup(env) << "\n";
+    // The overview row, the README's table.
+    const auto steps_cell = [&](const char* agent) -> std::string {
+      const auto it = agents.find(agent);
+      if (it == agents.end() || it->second.runs.empty()) return "-";
+      const Group& g = it->second;
+      const std::string reached =
+          std::to_string(g.real_to.size()) + "/" + std::to_string(g.runs.size());
+      if (g.real_to.empty()) {
+        double budget = std::numeric_limits<double>::infinity();
+        for (const Run& run : g.runs) {
+          if (run.curve.rows() > 0) budget = std::min(budget, run.curve(run.curve.rows() - 1, 0));
+        }
+        return "not reached (" + reached + " in " + Grouped(budget) + " real steps)";
+      }
+      const auto [mean, std] = MeanStd(g.real_to);
+      return Grouped(mean) + " ± " + Grouped(std) + " (" + reached + ")";
+    };
+    const auto wall_cell = [&](const char* agent) -> std::string {
+      const auto it = agents.find(agent);
+      if (it == agents.end() || it->second.wall_to.empty()) return "-";
+      return Grouped(MeanStd(it->second.wall_to).first);
+    };
+    const auto final_cell = [&](const char* agent) -> std::string {
+      const auto it = agents.find(agent);
+      return it == agents.end() ? "-" : MeanStdText(it->second.final_return);
+    };
+    const std::string goal = Goal(env);
+    overview << "| " << env << (goal.empty() ? "" : " (" + goal + ")") << " | "
+             << steps_cell("dyna-sindy") << " | " << steps_cell("sac") << " | " << ratio
+             << (ratio == "-" ? "" : "×") << " | " << PaperSpeedup(env) << " | "
+             << wall_cell("dyna-sindy") << " / " << wall_cell("sac") << " | "
+             << final_cell("dyna-sindy") << " / " << final_cell("sac") << " |\n";
     // The plot: both curves against real steps (log scale) and against training steps.
     std::ostringstream gp;
     gp << "# gnuplot " << env << ".gp  (run in this directory)\n"
@@ -563,8 +622,12 @@ void AggregateSweep(const fs::path& dir) {
     }
   }
   sysid::WriteFileAtomically(dir / "aggregate.csv", csv.str());
-  sysid::WriteFileAtomically(dir / "summary.md", md.str());
-  std::cout << md.str();
+  // The overview goes first, after the definitions.
+  std::string text = md.str();
+  const std::size_t first_env = text.find("\n## ");
+  text.insert(first_env == std::string::npos ? text.size() : first_env, overview.str());
+  sysid::WriteFileAtomically(dir / "summary.md", text);
+  std::cout << text;
 }
 
 }  // namespace

@@ -200,8 +200,14 @@ BOOST_AUTO_TEST_CASE(aggregate_computes_the_documented_means) {
   BOOST_TEST(Contains(summary, "| dyna-sindy | 2 (+1 not finished) | 2/2 | 20 ± 0 | 1500 ± 500 |"));
   BOOST_TEST(Contains(summary, "| sac | 2 | 1/2 | 200 ± 0 | 0 ± 0 |"));
   BOOST_TEST(Contains(summary, "| 20 ± 10 |"));  // sac's wall seconds per run: 10 and 30
-  BOOST_TEST(Contains(summary, "(sac / dyna-sindy): 10x"));
-  BOOST_TEST(Contains(summary, "the paper's: 60x"));
+  BOOST_TEST(Contains(summary, "(sac / dyna-sindy): 10×"));
+  BOOST_TEST(Contains(summary, "the paper's: 60×"));
+  // The overview row (the README's table), before the per-env sections. Wall seconds at the
+  // threshold: the fabricated wall column is the evaluation's index, dyna-sindy 1 and 2 (mean 1.5,
+  // rounded to 2), sac 2. Final returns: dyna-sindy -150 and -180, sac -150 and -250.
+  BOOST_TEST(Contains(summary, "| Pendulum-v1 (20 real steps, no fine-tuning) | 20 ± 0 (2/2) | "
+                               "200 ± 0 (1/2) | 10× | 60× | 2 / 2 | -165 ± 15 / -200 ± 50 |"));
+  BOOST_TEST(summary.find("## Dyna-SINDy against SAC") < summary.find("## Pendulum-v1"));
   BOOST_TEST(Contains(summary, "status model_rejected"));
   BOOST_TEST(std::filesystem::exists(root / "Pendulum-v1.gp"));
 }
@@ -222,8 +228,10 @@ BOOST_AUTO_TEST_CASE(aggregate_bounds_the_speedup_when_sac_never_reaches_the_thr
   BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
   const std::string summary = ReadText(root / "summary.md");
   BOOST_TEST(Contains(summary, "| sac | 2 | 0/2 | - |"));
-  BOOST_TEST(Contains(summary, "(sac / dyna-sindy): > 6x (sac reached the threshold in none of "
+  BOOST_TEST(Contains(summary, "(sac / dyna-sindy): > 6× (sac reached the threshold in none of "
                                "its 2 runs of at least 300 real steps)"), summary);
+  BOOST_TEST(Contains(summary, "| MountainCarContinuous-v0 (100 real steps) | 50 ± 0 (1/1) | "
+                               "not reached (0/2 in 300 real steps) | > 6× | 500× | 1 / - |"));
 }
 
 BOOST_AUTO_TEST_CASE(bad_input_exits_2_naming_the_option) {
