@@ -296,10 +296,14 @@ EvaluationResult EvaluatePolicy(Agent& agent, envs::Env& env, int episodes, std:
     }
     result.returns.push_back(total);
   }
-  const Eigen::Map<const Eigen::VectorXd> returns(result.returns.data(),
-                                                  static_cast<long>(result.returns.size()));
-  result.mean = returns.mean();
-  result.std = std::sqrt((returns.array() - result.mean).square().mean());
+  // Plain sums in episode order: an Eigen reduction over the vector's heap memory would order its
+  // terms by the address's alignment, so the same run could differ in the last digit.
+  double sum = 0.0;
+  for (const double r : result.returns) sum += r;
+  result.mean = sum / static_cast<double>(result.returns.size());
+  double squares = 0.0;
+  for (const double r : result.returns) squares += (r - result.mean) * (r - result.mean);
+  result.std = std::sqrt(squares / static_cast<double>(result.returns.size()));
   return result;
 }
 

@@ -129,9 +129,12 @@ class WindowStepper {
 ErrorMetrics ScoreColumn(const std::vector<double>& y, const std::vector<double>& y_hat) {
   ErrorMetrics metrics;
   metrics.samples = static_cast<long>(y.size());
-  const Eigen::Map<const Eigen::VectorXd> measured(y.data(), static_cast<Eigen::Index>(y.size()));
-  const Eigen::Map<const Eigen::VectorXd> predicted(y_hat.data(),
-                                                    static_cast<Eigen::Index>(y_hat.size()));
+  // Copies into Eigen's aligned storage: reductions over the vectors' own heap memory would order
+  // their terms by its alignment, and the same data could score differently in the last digit.
+  const Eigen::VectorXd measured =
+      Eigen::Map<const Eigen::VectorXd>(y.data(), static_cast<Eigen::Index>(y.size()));
+  const Eigen::VectorXd predicted =
+      Eigen::Map<const Eigen::VectorXd>(y_hat.data(), static_cast<Eigen::Index>(y_hat.size()));
   metrics.fit_percent = FitPercent(measured, predicted);
   metrics.rmse = Rmse(measured, predicted);
   return metrics;

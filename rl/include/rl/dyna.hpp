@@ -254,10 +254,9 @@ DynaOptions PaperDynaOptions(const envs::EnvSpec& spec);
 ///   And target_entropy 0.7 ln 2 ≈ 0.485 nats for both agents, not discrete SAC's 0.98 ln 2:
 ///   with two actions 0.98 of the maximum entropy asks for a policy that takes the other action
 ///   42% of the time (0.7: 19%), a target the returns keep pushing against, and the policy decays
-///   after reaching 500
-///   (dyna-sindy, 60,000 model steps, seeds 0 and 1: evaluations fell to 195 after first
-///   reaching 500, final 440.6 and 425.7). At 0.7 ln 2 every evaluation was 500 from 29,000 and
-///   21,000 model steps to the end.
+///   after reaching 500. In the sweep (dyna-sindy, 60,000 model steps, 10 seeds) the final real
+///   return was 305.8 ± 117.7 at 0.98 ln 2 (commit 01dc40c, docs/results/rl_sweep.md of then) and
+///   500 ± 0 at 0.7 ln 2, every seed at 500 in each of its last 10 evaluations.
 /// - MountainCarContinuous-v0 with dyna-sindy: warmup_correlation 0.95 and learning_starts 5000
 ///   (model steps, free of real steps). In 999-step episodes from the env's resets, independent
 ///   uniform actions reach the goal in 0 of 200 episodes, correlated ones in 163 (ρ = 0.9), 165
