@@ -22,6 +22,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cerrno>
 #include <cmath>
 #include <csignal>
@@ -38,6 +39,7 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "cli_common.hpp"
 #include "envs/env.hpp"
@@ -119,15 +121,21 @@ struct Job {
 };
 
 std::string JobLine(const std::string& binary, const Job& job) {
-  std::string line = "mkdir -p " + ShellQuote(job.dir.string()) + " && " + ShellQuote(binary);
+  // A rerun of the line (a requeued Slurm task, parallel --retries) continues an interrupted run.
+  const std::string dir = ShellQuote(job.dir.string());
+  const std::string config = ShellQuote((job.dir / "config.json").string());
+  std::string line = "mkdir -p " + dir + " && if [ -e " + config + " ]; then " +
+                     ShellQuote(binary) + " train --resume " + dir + "; else " + ShellQuote(binary);
   for (const std::string& arg : job.argv) line += " " + ShellQuote(arg);
-  return line + " > " + ShellQuote((job.dir / "train.log").string()) + " 2>&1";
+  return line + "; fi >> " + ShellQuote((job.dir / "train.log").string()) + " 2>&1";
 }
 
 std::atomic<bool> g_sweep_stop{false};
-std::atomic<int> g_sweep_signal{0};
+std::atomic<int> g_sweep_signal{0};   // the last SIGINT/SIGTERM received
+std::atomic<int> g_sweep_signals{0};  // how many were received
 extern "C" void OnSweepSignal(int signal) {
   g_sweep_signal.store(signal);
+  g_sweep_signals.fetch_add(1);
   g_sweep_stop.store(true);
 }
 
@@ -141,7 +149,9 @@ bool Finished(const fs::path& dir) {
   }
 }
 
-// Runs the jobs `width` at a time; returns the failed ones' descriptions.
+// Runs the jobs `width` at a time; returns the failed ones' descriptions. A job whose directory
+// holds a config.json but no finished summary was interrupted: it continues with
+// `train --resume DIR` (and the options of its config.json).
 std::vector<std::string> RunJobs(const std::string& binary, const std::vector<Job>& jobs,
                                  int width) {
   struct sigaction action {}, old_int {}, old_term {};
@@ -149,13 +159,19 @@ std::vector<std::string> RunJobs(const std::string& binary, const std::vector<Jo
   sigemptyset(&action.sa_mask);
   g_sweep_stop.store(false);
   g_sweep_signal.store(0);
+  g_sweep_signals.store(0);
   sigaction(SIGINT, &action, &old_int);
   sigaction(SIGTERM, &action, &old_term);
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGTERM);
   std::map<pid_t, std::size_t> running;
+  std::set<pid_t> signalled;  // jobs the sweep passed a signal on to
   std::vector<std::string> failures;
   std::size_t next = 0;
   long done = 0, skipped = 0;
-  bool forwarded = false;
+  int forwarded = 0;  // signals passed on so far
   while (next < jobs.size() || !running.empty()) {
     while (!g_sweep_stop.load() && next < jobs.size() && static_cast<int>(running.size()) < width) {
       const Job& job = jobs[next];
@@ -165,20 +181,24 @@ std::vector<std::string> RunJobs(const std::string& binary, const std::vector<Jo
         continue;
       }
       fs::create_directories(job.dir);
+      const bool resume = fs::exists(job.dir / "config.json");
       const std::string log = (job.dir / "train.log").string();
-      std::vector<std::string> args = job.argv;
+      std::vector<std::string> args =
+          resume ? std::vector<std::string>{"train", "--resume", job.dir.string()} : job.argv;
       args.insert(args.begin(), binary);
       std::vector<char*> argv;
       for (std::string& a : args) argv.push_back(a.data());
       argv.push_back(nullptr);
+      // The job starts with SIGINT/SIGTERM blocked and its own handlers unblock them (see
+      // cmd_train.cpp), so a signal passed on before then waits instead of being lost or killing
+      // it without a checkpoint.
+      sigset_t previous;
+      sigprocmask(SIG_BLOCK, &stop_signals, &previous);
       const pid_t pid = fork();
-      if (pid < 0) {
-        failures.push_back(job.dir.string() + ": fork failed: " + std::strerror(errno));
-        ++next;
-        continue;
-      }
       if (pid == 0) {
-        const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        sigaction(SIGINT, &old_int, nullptr);
+        sigaction(SIGTERM, &old_term, nullptr);
+        const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
         if (fd >= 0) {
           dup2(fd, STDOUT_FILENO);
           dup2(fd, STDERR_FILENO);
@@ -189,8 +209,17 @@ std::vector<std::string> RunJobs(const std::string& binary, const std::vector<Jo
                      std::strerror(errno));
         _exit(127);
       }
-      std::cerr << "sweep: started " << job.env << " " << job.agent << " seed " << job.seed
-                << " (" << next + 1 << "/" << jobs.size() << ")\n";
+      const int fork_errno = errno;
+      sigprocmask(SIG_SETMASK, &previous, nullptr);
+      if (pid < 0) {
+        failures.push_back(job.dir.string() + ": fork failed: " + std::strerror(fork_errno));
+        ++next;
+        continue;
+      }
+      std::cerr << "sweep: " << (resume ? "resumed " : "started ") << job.env << " " << job.agent
+                << " seed " << job.seed << " (" << next + 1 << "/" << jobs.size() << ")";
+      if (resume) std::cerr << " from its checkpoint, with the options of its config.json";
+      std::cerr << '\n';
       running[pid] = next++;
     }
     if (running.empty()) break;
@@ -203,13 +232,18 @@ std::vector<std::string> RunJobs(const std::string& binary, const std::vector<Jo
       break;
     }
     if (pid == 0) {
-      if (g_sweep_stop.load() && !forwarded) {
+      const int received = g_sweep_signals.load();
+      if (received > forwarded) {
         // A Ctrl-C on a terminal reaches the jobs already (same process group); a kill of the
-        // sweep alone does not. A job told twice still checkpoints once.
-        for (const auto& [child, index] : running) kill(child, g_sweep_signal.load());
-        forwarded = true;
+        // sweep alone does not. Each signal is passed on (a second Ctrl-C too); a job told twice
+        // still checkpoints once.
+        for (const auto& [child, index] : running) {
+          kill(child, g_sweep_signal.load());
+          signalled.insert(child);
+        }
+        forwarded = received;
       }
-      usleep(50'000);  // 50 ms: negligible next to a job, prompt for a signal
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));  // prompt, and no load
       continue;
     }
     const auto it = running.find(pid);
@@ -221,7 +255,7 @@ std::vector<std::string> RunJobs(const std::string& binary, const std::vector<Jo
     if (!ok) {
       std::ostringstream what;
       what << job.dir.string() << ": ";
-      const bool interrupted = g_sweep_stop.load();
+      const bool interrupted = signalled.count(pid) > 0;
       if (interrupted) what << "interrupted, ";
       if (WIFEXITED(status)) what << "exit " << WEXITSTATUS(status);
       else what << "killed by signal " << WTERMSIG(status);
@@ -231,6 +265,7 @@ std::vector<std::string> RunJobs(const std::string& binary, const std::vector<Jo
     } else {
       std::cerr << "sweep: done " << job.env << " " << job.agent << " seed " << job.seed << '\n';
     }
+    signalled.erase(pid);
   }
   sigaction(SIGINT, &old_int, nullptr);
   sigaction(SIGTERM, &old_term, nullptr);
@@ -402,6 +437,13 @@ std::string Grouped(double value) {
   return (rounded < 0 ? "-" : "") + digits;
 }
 
+// Mean ± std of step counts, rounded, with thousands separators ("-" for none).
+std::string StepsText(const std::vector<double>& values) {
+  if (values.empty()) return "-";
+  const auto [mean, std] = MeanStd(values);
+  return Grouped(mean) + " ± " + Grouped(std);
+}
+
 struct Group {
   std::vector<Run> runs;  // finished runs, by seed
   std::vector<Run> other;  // rejected, stopped
@@ -452,9 +494,9 @@ void AggregateSweep(const fs::path& dir) {
   csv << "env,agent,point,seeds,real_steps,model_steps,return_mean,return_std,wall_seconds\n";
   std::ostringstream md, overview;
   overview << "\n## Dyna-SINDy against SAC\n\n"
-           << "| env (goal for dyna-sindy) | dyna-sindy: real steps to threshold | sac: real steps to "
-              "threshold | ratio | paper | wall s to threshold, dyna-sindy / sac | final return, "
-              "dyna-sindy / sac |\n|---|---|---|---|---|---|---|\n";
+           << "| env (goal for dyna-sindy) | dyna-sindy: real steps to threshold | sac: real "
+              "steps to threshold | ratio | paper | wall s to threshold, dyna-sindy / sac | "
+              "final return, dyna-sindy / sac |\n|---|---|---|---|---|---|---|\n";
   md << "# Sweep summary\n\n"
      << "Real steps to threshold: the real-environment steps (SINDy data included) at the first "
         "evaluation whose mean return (deterministic policy) reaches the threshold; mean ± "
@@ -515,7 +557,7 @@ void AggregateSweep(const fs::path& dir) {
       md << "| " << agent << " | " << group.runs.size();
       if (!group.other.empty()) md << " (+" << group.other.size() << " not finished)";
       md << " | " << group.real_to.size() << "/" << group.runs.size() << " | "
-         << MeanStdText(group.real_to) << " | " << MeanStdText(group.model_to) << " | "
+         << StepsText(group.real_to) << " | " << StepsText(group.model_to) << " | "
          << MeanStdText(group.wall_to) << " | " << MeanStdText(group.wall) << " | "
          << MeanStdText(group.final_return) << " |\n";
     }
@@ -533,7 +575,9 @@ void AggregateSweep(const fs::path& dir) {
     double sac_budget = std::numeric_limits<double>::infinity();  // the shortest sac run
     if (sac != agents.end()) {
       for (const Run& run : sac->second.runs) {
-        if (run.curve.rows() > 0) sac_budget = std::min(sac_budget, run.curve(run.curve.rows() - 1, 0));
+        if (run.curve.rows() > 0) {
+          sac_budget = std::min(sac_budget, run.curve(run.curve.rows() - 1, 0));
+        }
       }
     }
     if (sac != agents.end() && dyna != agents.end() && !sac->second.real_to.empty() &&
@@ -550,7 +594,7 @@ void AggregateSweep(const fs::path& dir) {
         ratio = "> " + Number(sac_budget / MeanStd(dyna->second.real_to).first);
         note = " (sac reached the threshold in none of its " +
                std::to_string(sac->second.runs.size()) + " runs of at least " +
-               Number(sac_budget) + " real steps";
+               Grouped(sac_budget) + " real steps";
         if (dyna->second.real_to.size() < dyna->second.runs.size()) {
           note += "; dyna-sindy over the seeds that reached it only";
         }
@@ -577,8 +621,7 @@ void AggregateSweep(const fs::path& dir) {
         }
         return "not reached (" + reached + " in " + Grouped(budget) + " real steps)";
       }
-      const auto [mean, std] = MeanStd(g.real_to);
-      return Grouped(mean) + " ± " + Grouped(std) + " (" + reached + ")";
+      return StepsText(g.real_to) + " (" + reached + ")";
     };
     const auto wall_cell = [&](const char* agent) -> std::string {
       const auto it = agents.find(agent);

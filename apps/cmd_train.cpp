@@ -365,7 +365,9 @@ rl::ModelGate MakeGate(const TrainArgs& args, const envs::EnvSpec& spec,
 std::atomic<bool> g_stop{false};
 extern "C" void OnSignal(int) { g_stop.store(true); }
 
-// Installs SIGINT/SIGTERM handlers for the lifetime of the object.
+// Installs SIGINT/SIGTERM handlers for the lifetime of the object, then unblocks the two signals:
+// `sindy sweep` starts its jobs with them blocked, so that one sent before the handlers exist
+// waits (pending) instead of killing the job without a checkpoint.
 class SignalGuard {
  public:
   SignalGuard() {
@@ -374,6 +376,11 @@ class SignalGuard {
     sigemptyset(&action.sa_mask);
     sigaction(SIGINT, &action, &old_int_);
     sigaction(SIGTERM, &action, &old_term_);
+    sigset_t signals;
+    sigemptyset(&signals);
+    sigaddset(&signals, SIGINT);
+    sigaddset(&signals, SIGTERM);
+    sigprocmask(SIG_UNBLOCK, &signals, nullptr);
   }
   ~SignalGuard() {
     sigaction(SIGINT, &old_int_, nullptr);
@@ -421,7 +428,9 @@ void WriteResults(const std::filesystem::path& dir, const TrainArgs& args,
                             {"evaluation_episodes", args.eval_episodes},
                             {"model_episodes", trainer.model_episodes()},
                             {"cut_model_episodes", trainer.cut_episodes()},
-                            {"model_forced", trainer.model_forced()}};
+                            {"model_forced", trainer.model_forced()},
+                            {"final_alpha", trainer.agent().alpha()},
+                            {"target_entropy", trainer.agent().target_entropy()}};
   if (trainer.threshold()) summary["threshold"] = *trainer.threshold();
   if (const auto steps = trainer.RealStepsToThreshold()) summary["real_steps_to_threshold"] = *steps;
   if (!curve.empty()) {
@@ -475,6 +484,10 @@ void WriteCheckpoint(const std::filesystem::path& dir, const rl::Trainer& traine
 }
 
 void RunTrain(TrainArgs args) {
+  // Before anything is written: from here on SIGINT/SIGTERM only set the flag, which the training
+  // loop reads at its first episode boundary (checkpoint, exit 1).
+  g_stop.store(false);
+  SignalGuard guard;
   rl::KeepFreedMemoryForTraining();  // see rl/mlp.hpp: 3-4x faster network updates
   std::filesystem::path dir;
   const bool resuming = !args.resume.empty();
@@ -566,8 +579,6 @@ void RunTrain(TrainArgs args) {
 
   // Progress: a live line on a terminal, a log line every 10 s otherwise.
   const bool terminal = isatty(STDERR_FILENO) != 0;
-  g_stop.store(false);
-  SignalGuard guard;
   long episodes = 0;
   double last_log = trainer.wall_seconds(), last_checkpoint = last_log;
   long last_steps = trainer.real_steps() + trainer.model_steps();
@@ -689,8 +700,9 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--gamma", args->gamma, "Discount (default 0.99; CartPole-v1 0.995)");
   cmd->add_option("--tau", args->tau, "Polyak coefficient of the target critics")
       ->capture_default_str();
-  cmd->add_option("--target-entropy", args->target_entropy, "Target entropy in nats (default -|A| for Box actions, 0.98 ln n for Discrete(n); "
-                  "CartPole-v1 0.7 ln 2)");
+  cmd->add_option("--target-entropy", args->target_entropy,
+                  "Target entropy in nats (default -|A| for Box actions, 0.98 ln n for "
+                  "Discrete(n); CartPole-v1 0.7 ln 2)");
   cmd->add_option("--return-threshold", args->return_threshold,
                   "Return that counts as solved (default the env's reward_threshold)");
   cmd->add_option("--exploration-rollouts", args->exploration_rollouts,
@@ -750,7 +762,21 @@ void AddTrainCommand(CLI::App& app) {
                   "Stop as if interrupted after this many episodes (for testing --resume)")
       ->group("");
   cmd->add_flag("--json", args->json, "Print summary.json on stdout instead of the report");
-  cmd->callback([args] { RunTrain(*args); });
+  cmd->callback([args, cmd] {
+    if (!args->resume.empty()) {
+      // A resumed run keeps the options it started with (its config.json): changing one would
+      // silently break the promise of the uninterrupted result.
+      for (const CLI::Option* option : cmd->get_options()) {
+        if (option->count() == 0 || option->get_lnames().empty()) continue;
+        const std::string name = "--" + option->get_lnames().front();
+        if (name == "--resume" || name == "--stop-after-episodes" || name == "--json") continue;
+        throw UsageError(name + " cannot be given with --resume: the run continues with the " +
+                         "options in " +
+                         (std::filesystem::path(args->resume) / "config.json").string());
+      }
+    }
+    RunTrain(*args);
+  });
 }
 
 }  // namespace app

@@ -1,6 +1,10 @@
 #pragma once
 // Small helpers shared by the test executables (header-only, test code only).
 
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <array>
 #include <cstdio>
 #include <filesystem>
@@ -9,9 +13,6 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
-#include <fcntl.h>
-#include <sys/wait.h>
-#include <unistd.h>
 #include <vector>
 
 #include <boost/test/unit_test.hpp>
@@ -115,6 +116,7 @@ inline pid_t SpawnSindy(const std::vector<std::string>& args, const std::filesys
     if (fd >= 0) {
       ::dup2(fd, 1);
       ::dup2(fd, 2);
+      ::close(fd);
     }
     ::execve(exe.c_str(), argv.data(), envp);
     ::_exit(127);

@@ -179,6 +179,7 @@ void ModelStepWork::Resize(Eigen::Index n) {
 void StepModel(const sysid::SparseModel& model, const Eigen::VectorXd& x, const double* u,
                double h, ModelStepWork& work, Eigen::VectorXd& x_next) {
   assert(&x != &x_next);
+  assert(work.k1.size() == x.size() && x_next.size() == x.size());
   if (model.time() == sysid::TimeKind::kDiscrete) {
     model.Evaluate(x.data(), u, x_next.data());
     return;

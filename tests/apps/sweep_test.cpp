@@ -1,5 +1,6 @@
 // `sindy sweep`: the job files of a dry run, a small local sweep where one job fails, a sweep
-// stopped by a signal to itself alone, and the aggregation of fabricated run directories whose means and standard deviations are known.
+// stopped by a signal to itself alone, a rerun that resumes, and the aggregation of fabricated
+// run directories whose means and standard deviations are known.
 #include <signal.h>
 #include <sys/wait.h>
 
@@ -102,7 +103,9 @@ BOOST_AUTO_TEST_CASE(local_sweep_reports_a_failed_job_and_runs_the_others) {
 // within seconds, naming the job as interrupted, and no other job starts. The job is a SAC run of
 // 2·10^7 steps with tiny networks (10^6 of them took 21 s here, so ~7 min); without the forwarding
 // the sweep would wait for it to finish, so the 60 s bound below fails in that case and holds
-// with a wide margin otherwise (the job stops at its next step, the sweep polls every 50 ms).
+// with a wide margin otherwise (the job stops at its next episode boundary, 200 steps, and the
+// sweep polls every 50 ms). The signal is sent once the job's config.json exists, which sindy
+// train writes after installing its handlers.
 BOOST_AUTO_TEST_CASE(sigterm_to_the_sweep_alone_checkpoints_the_running_jobs) {
   using Clock = std::chrono::steady_clock;
   TempDir dir;
@@ -116,13 +119,11 @@ BOOST_AUTO_TEST_CASE(sigterm_to_the_sweep_alone_checkpoints_the_running_jobs) {
        "--eval-interval", "500000", "--learning-starts", "100"},
       dir / "sweep.log", empty);
   BOOST_TEST_REQUIRE(pid > 0);
-  // Wait until the job is training (its log shows a progress line or its first checkpoint).
   const auto started = Clock::now();
   while (Clock::now() - started < std::chrono::seconds(60) &&
          !std::filesystem::exists(run / "config.json")) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));
   ::kill(pid, SIGTERM);
   const auto signalled = Clock::now();
   int status = 0;
@@ -145,6 +146,38 @@ BOOST_AUTO_TEST_CASE(sigterm_to_the_sweep_alone_checkpoints_the_running_jobs) {
   BOOST_TEST(std::filesystem::exists(run / "checkpoint.bin"));
   BOOST_TEST(Contains(ReadText(run / "train.log"), "checkpoint written"));
   BOOST_TEST(!std::filesystem::exists(out / "Pendulum-v1" / "sac" / "seed2"));
+}
+
+// Running the same sweep again continues an interrupted run from its checkpoint (train --resume)
+// to the learning curve of an uninterrupted one. The interruption is train's
+// --stop-after-episodes, passed through by the first sweep (exit 1, "stopped" in summary.json).
+BOOST_AUTO_TEST_CASE(running_the_sweep_again_resumes_interrupted_runs) {
+  TempDir dir;
+  const std::string grid = " --env pendulum --agent dyna-sindy --seeds 4 --jobs 1"
+                           " --steps 600 --hidden 16,16 --batch-size 32 --eval-interval 200"
+                           " --eval-episodes 1 --learning-starts 100";
+  const auto whole = dir / "whole";
+  const auto parts = dir / "parts";
+  BOOST_TEST_REQUIRE(RunSindy("sweep --out " + Quote(whole) + grid, dir.path()).exit_code == 0);
+  const auto stopped =
+      RunSindy("sweep --out " + Quote(parts) + grid + " --stop-after-episodes 1", dir.path());
+  BOOST_TEST_REQUIRE(stopped.exit_code == 1, stopped.err);
+  const auto run = [](const std::filesystem::path& root) {
+    return root / "Pendulum-v1" / "dyna-sindy" / "seed4";
+  };
+  BOOST_TEST(nlohmann::json::parse(ReadText(run(parts) / "summary.json"))["status"] == "stopped");
+  const auto again = RunSindy("sweep --out " + Quote(parts) + grid, dir.path());
+  BOOST_TEST_REQUIRE(again.exit_code == 0, again.err);
+  BOOST_TEST(Contains(again.err, "sweep: resumed Pendulum-v1 dyna-sindy seed 4"));
+  BOOST_TEST(nlohmann::json::parse(ReadText(run(parts) / "summary.json"))["status"] == "finished");
+  const sysid::Table a = sysid::ReadCsv(run(whole) / "learning_curve.csv");
+  const sysid::Table b = sysid::ReadCsv(run(parts) / "learning_curve.csv");
+  BOOST_TEST_REQUIRE(a.values.rows() == b.values.rows());
+  BOOST_TEST((a.values.leftCols(4) - b.values.leftCols(4)).cwiseAbs().maxCoeff() == 0.0);
+  // The job list reruns a line the same way.
+  const std::string jobs = ReadText(parts / "jobs.txt");
+  BOOST_TEST(Contains(jobs, "/config.json' ]; then "));
+  BOOST_TEST(Contains(jobs, " train --resume '" + run(parts).string() + "'; else "));
 }
 
 // Fabricated runs with round numbers. sac: seed 0 returns -1200, -1000, -150 and seed 1 -1400,
@@ -197,7 +230,7 @@ BOOST_AUTO_TEST_CASE(aggregate_computes_the_documented_means) {
 
   const std::string summary = ReadText(root / "summary.md");
   BOOST_TEST(Contains(summary, "## Pendulum-v1 (threshold -200)"));
-  BOOST_TEST(Contains(summary, "| dyna-sindy | 2 (+1 not finished) | 2/2 | 20 ± 0 | 1500 ± 500 |"));
+  BOOST_TEST(Contains(summary, "| dyna-sindy | 2 (+1 not finished) | 2/2 | 20 ± 0 | 1,500 ± 500 |"));
   BOOST_TEST(Contains(summary, "| sac | 2 | 1/2 | 200 ± 0 | 0 ± 0 |"));
   BOOST_TEST(Contains(summary, "| 20 ± 10 |"));  // sac's wall seconds per run: 10 and 30
   BOOST_TEST(Contains(summary, "(sac / dyna-sindy): 10×"));
@@ -212,15 +245,15 @@ BOOST_AUTO_TEST_CASE(aggregate_computes_the_documented_means) {
   BOOST_TEST(std::filesystem::exists(root / "Pendulum-v1.gp"));
 }
 
-// sac never reaches MountainCar's 90 within 300 and 400 real steps; dyna-sindy reaches it at 50
-// real steps: the speedup is bounded below by the shorter sac budget, 300 / 50 = 6.
+// sac never reaches MountainCar's 90 within 3,000 and 4,000 real steps; dyna-sindy reaches it at
+// 50 real steps: the speedup is bounded below by the shorter sac budget, 3000 / 50 = 60.
 BOOST_AUTO_TEST_CASE(aggregate_bounds_the_speedup_when_sac_never_reaches_the_threshold) {
   TempDir dir;
   const auto root = dir / "sweep";
   const std::string env = "MountainCarContinuous-v0";
-  FakeRun(root / env / "sac" / "seed0", "sac", 0, "finished", 10.0, {0, 150, 300}, {0, 0, 0},
+  FakeRun(root / env / "sac" / "seed0", "sac", 0, "finished", 10.0, {0, 1500, 3000}, {0, 0, 0},
           {-30, -1, 0}, env);
-  FakeRun(root / env / "sac" / "seed1", "sac", 1, "finished", 10.0, {0, 200, 400}, {0, 0, 0},
+  FakeRun(root / env / "sac" / "seed1", "sac", 1, "finished", 10.0, {0, 2000, 4000}, {0, 0, 0},
           {-30, -2, -1}, env);
   FakeRun(root / env / "dyna-sindy" / "seed0", "dyna-sindy", 0, "finished", 5.0, {50, 50},
           {0, 1000}, {-1, 93}, env);
@@ -228,10 +261,10 @@ BOOST_AUTO_TEST_CASE(aggregate_bounds_the_speedup_when_sac_never_reaches_the_thr
   BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
   const std::string summary = ReadText(root / "summary.md");
   BOOST_TEST(Contains(summary, "| sac | 2 | 0/2 | - |"));
-  BOOST_TEST(Contains(summary, "(sac / dyna-sindy): > 6× (sac reached the threshold in none of "
-                               "its 2 runs of at least 300 real steps)"), summary);
+  BOOST_TEST(Contains(summary, "(sac / dyna-sindy): > 60× (sac reached the threshold in none of "
+                               "its 2 runs of at least 3,000 real steps)"), summary);
   BOOST_TEST(Contains(summary, "| MountainCarContinuous-v0 (100 real steps) | 50 ± 0 (1/1) | "
-                               "not reached (0/2 in 300 real steps) | > 6× | 500× | 1 / - |"));
+                               "not reached (0/2 in 3,000 real steps) | > 60× | 500× | 1 / - |"));
 }
 
 BOOST_AUTO_TEST_CASE(bad_input_exits_2_naming_the_option) {

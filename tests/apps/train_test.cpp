@@ -127,6 +127,58 @@ BOOST_AUTO_TEST_CASE(old_config_resumes_with_the_settings_of_its_time) {
   BOOST_TEST((a.values.leftCols(4) - b.values.leftCols(4)).cwiseAbs().maxCoeff() == 0.0);
   BOOST_TEST(nlohmann::json::parse(ReadText(fresh / "summary.json"))["real_steps"] ==
              nlohmann::json::parse(ReadText(old / "summary.json"))["real_steps"]);
+
+  // The entropy temperature at the end tells the target entropies apart (the learning curves of
+  // runs this short may not): the resumed run's is the fresh one's, today's default gives another.
+  const auto today = dir / "today";
+  BOOST_TEST_REQUIRE(RunSindy(common + " --exploration random --warmup-correlation 0 --out " +
+                                  Quote(today), dir.path()).exit_code == 0);
+  const auto alpha = [](const std::filesystem::path& run) {
+    return nlohmann::json::parse(ReadText(run / "summary.json"))["final_alpha"].get<double>();
+  };
+  BOOST_TEST(alpha(old) == alpha(fresh));
+  BOOST_TEST(alpha(today) != alpha(fresh));
+  BOOST_TEST(nlohmann::json::parse(ReadText(old / "summary.json"))["target_entropy"].get<double>()
+             == 0.98 * std::log(2.0));
+
+  // A "resolved" block from before the target entropy was recorded (runs of commit 01dc40c):
+  // the other resolved settings hold, the target entropy is the agent's own.
+  const auto fresh2 = dir / "fresh2";
+  const auto old2 = dir / "old2";
+  BOOST_TEST_REQUIRE(RunSindy(common + " --target-entropy " + agent_entropy.str() + " --out " +
+                                  Quote(fresh2), dir.path()).exit_code == 0);
+  BOOST_TEST_REQUIRE(RunSindy(common + " --out " + Quote(old2) + " --stop-after-episodes 1",
+                              dir.path()).exit_code == 1);
+  config = nlohmann::json::parse(ReadText(old2 / "config.json"));
+  config["resolved"].erase("target_entropy");
+  sysid::WriteFileAtomically(old2 / "config.json", config.dump(2));
+  std::filesystem::remove(old2 / "checkpoint.bin");
+  const auto resumed2 = RunSindy("train --resume " + Quote(old2), dir.path());
+  BOOST_TEST_REQUIRE(resumed2.exit_code == 0, resumed2.err);
+  const sysid::Table d = sysid::ReadCsv((fresh2 / "learning_curve.csv").string());
+  const sysid::Table e = sysid::ReadCsv((old2 / "learning_curve.csv").string());
+  BOOST_TEST_REQUIRE(d.values.rows() == e.values.rows());
+  BOOST_TEST((d.values.leftCols(4) - e.values.leftCols(4)).cwiseAbs().maxCoeff() == 0.0);
+  BOOST_TEST(alpha(old2) == alpha(fresh2));
+}
+
+// --resume continues with the options of the run's config.json; another option next to it is an
+// error naming it, before anything is written (exit 2). --stop-after-episodes and --json may go
+// with it.
+BOOST_AUTO_TEST_CASE(resume_refuses_other_options) {
+  TempDir dir;
+  const auto out = dir / "run";
+  BOOST_TEST_REQUIRE(RunSindy("train --env pendulum --agent sac --seed 1 --out " + Quote(out) +
+                                  kSmall + " --stop-after-episodes 1",
+                              dir.path()).exit_code == 1);
+  const std::string config = ReadText(out / "config.json");
+  const auto refused = RunSindy("train --resume " + Quote(out) + " --target-entropy 0.5", dir.path());
+  BOOST_TEST(refused.exit_code == 2);
+  BOOST_TEST(Contains(refused.err, "--target-entropy cannot be given with --resume"));
+  BOOST_TEST(ReadText(out / "config.json") == config);
+  const auto resumed = RunSindy("train --resume " + Quote(out) + " --json", dir.path());
+  BOOST_TEST_REQUIRE(resumed.exit_code == 0, resumed.err);
+  BOOST_TEST(nlohmann::json::parse(resumed.out)["status"] == "finished");
 }
 
 BOOST_AUTO_TEST_CASE(sac_agent_trains_on_the_real_env_only) {

@@ -484,11 +484,13 @@ BOOST_AUTO_TEST_CASE(rejects_bad_options) {
 // for both agents (one setting for the comparison); other envs keep the agent's own.
 BOOST_AUTO_TEST_CASE(env_train_options_set_cartpole_for_both_agents) {
   for (const rl::AgentKind agent : {rl::AgentKind::kDynaSindy, rl::AgentKind::kSac}) {
-    const rl::TrainOptions cartpole = rl::EnvTrainOptions(envs::MakeEnv("cartpole")->task().spec(), agent);
+    const rl::TrainOptions cartpole =
+        rl::EnvTrainOptions(envs::MakeEnv("cartpole")->task().spec(), agent);
     BOOST_TEST(cartpole.sac.gamma == 0.995);
     BOOST_TEST_REQUIRE(cartpole.sac.target_entropy.has_value());
     BOOST_TEST(*cartpole.sac.target_entropy == 0.7 * std::log(2.0));
-    const rl::TrainOptions pendulum = rl::EnvTrainOptions(envs::MakeEnv("pendulum")->task().spec(), agent);
+    const rl::TrainOptions pendulum =
+        rl::EnvTrainOptions(envs::MakeEnv("pendulum")->task().spec(), agent);
     BOOST_TEST(pendulum.sac.gamma == rl::SacOptions{}.gamma);
     BOOST_TEST(!pendulum.sac.target_entropy.has_value());
   }

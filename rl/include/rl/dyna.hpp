@@ -71,8 +71,9 @@ struct ModelStepWork {
 
 /// x_next = the model's step from x over h seconds with the control u held: SparseModel::Evaluate
 /// itself for a discrete model, classic RK4 (one step of h) for a continuous one. x and x_next
-/// must be distinct vectors sized like the model's state. LearnedModelEnv and the free-run gate
-/// both step with this, so the gate scores the rollouts the policy trains on. No allocation.
+/// must be distinct vectors sized like the model's state, `work` resized to it. LearnedModelEnv
+/// and the free-run gate both step with this, so the gate's free run advances exactly as the
+/// policy's model rollouts do (without their region cut). No allocation.
 void StepModel(const sysid::SparseModel& model, const Eigen::VectorXd& x, const double* u,
                double h, ModelStepWork& work, Eigen::VectorXd& x_next);
 
@@ -333,6 +334,7 @@ class Trainer {
   /// wall (EnvSpec::AtStateLimit), which are left out.
   const sysid::Trajectory& sindy_data() const { return sindy_data_; }
   Agent& agent() { return *agent_; }
+  const Agent& agent() const { return *agent_; }
 
   /// The whole state (binary). Read requires a Trainer built with the same env, options and seed;
   /// throws std::runtime_error for a truncated or foreign checkpoint.

@@ -85,6 +85,9 @@ class Agent {
                             Eigen::Ref<Eigen::VectorXd> stored) const = 0;
   /// One gradient step of every network on `batch`.
   virtual UpdateStats Update(const Batch& batch) = 0;
+  /// The entropy temperature α now and the entropy H̄ that its tuning aims at [nats].
+  virtual double alpha() const = 0;
+  virtual double target_entropy() const = 0;
   virtual void Write(std::ostream& out) const = 0;
   virtual void Read(std::istream& in) = 0;
 };
@@ -102,8 +105,8 @@ class Sac final : public Agent {
   int action_dim() const { return static_cast<int>(action_low_.size()); }
   int stored_action_dim() const override { return action_dim(); }
   const SacOptions& options() const { return options_; }
-  double alpha() const;
-  double target_entropy() const { return target_entropy_; }
+  double alpha() const override;
+  double target_entropy() const override { return target_entropy_; }
 
   void Act(const Eigen::Ref<const Eigen::VectorXd>& observation, bool deterministic,
            Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) override;
@@ -173,8 +176,8 @@ class DiscreteSac final : public Agent {
 
   int stored_action_dim() const override { return 1; }
   int num_actions() const { return actor_.output_dim(); }
-  double alpha() const;
-  double target_entropy() const { return target_entropy_; }
+  double alpha() const override;
+  double target_entropy() const override { return target_entropy_; }
   void Act(const Eigen::Ref<const Eigen::VectorXd>& observation, bool deterministic,
            Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) override;
   void ActWithNoise(const Eigen::Ref<const Eigen::VectorXd>& observation,
