@@ -540,14 +540,16 @@ void RunTrain(TrainArgs args) {
                        ": holds a training run already; continue it with --resume or choose "
                        "another directory");
     }
+  }
+  auto gate_reason = std::make_shared<std::string>();
+  rl::Trainer trainer(std::move(env), options, args.seed, MakeGate(args, spec, gate_reason));
+  if (!resuming) {
     nlohmann::json config = ToJson(args);
     config["command"] = CommandLine();
-    // What the unset options resolved to (the per-env defaults, rl::EnvTrainOptions); a resumed
-    // run recomputes them from the same arguments.
+    // What the unset options resolved to (the per-env defaults, rl::EnvTrainOptions, and the
+    // agent's own target entropy); a resumed run takes them from here.
     nlohmann::json resolved = {{"gamma", options.sac.gamma},
-                               {"target_entropy", options.sac.target_entropy
-                                                      ? nlohmann::json(*options.sac.target_entropy)
-                                                      : nlohmann::json(nullptr)},
+                               {"target_entropy", trainer.agent().target_entropy()},
                                {"learning_starts", options.learning_starts},
                                {"policy_noise_correlation", options.policy_noise_correlation},
                                {"warmup_correlation", options.warmup_correlation}};
@@ -560,8 +562,6 @@ void RunTrain(TrainArgs args) {
     config["resolved"] = resolved;
     sysid::WriteFileAtomically(dir / "config.json", config.dump(2) + "\n");
   }
-  auto gate_reason = std::make_shared<std::string>();
-  rl::Trainer trainer(std::move(env), options, args.seed, MakeGate(args, spec, gate_reason));
   const auto checkpoint_path = dir / "checkpoint.bin";
   if (resuming && !std::filesystem::exists(checkpoint_path)) {
     // Killed before the first checkpoint: nothing was done that a fresh start would not redo.

@@ -172,6 +172,8 @@ BOOST_AUTO_TEST_CASE(resume_refuses_other_options) {
                                   kSmall + " --stop-after-episodes 1",
                               dir.path()).exit_code == 1);
   const std::string config = ReadText(out / "config.json");
+  // The agent's own default target entropy is recorded by value: −|A| for Pendulum's one action.
+  BOOST_TEST(nlohmann::json::parse(config)["resolved"]["target_entropy"].get<double>() == -1.0);
   const auto refused = RunSindy("train --resume " + Quote(out) + " --target-entropy 0.5", dir.path());
   BOOST_TEST(refused.exit_code == 2);
   BOOST_TEST(Contains(refused.err, "--target-entropy cannot be given with --resume"));
