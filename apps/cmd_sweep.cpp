@@ -61,31 +61,38 @@ struct SweepArgs {
   std::string aggregate;
 };
 
-// The issue's thresholds, used for runs that recorded none (Pendulum has no reward_threshold).
+// Per env, what the comparison is measured against: the issue's threshold (used for runs that
+// recorded none; Pendulum has no reward_threshold), its goal for dyna-sindy (real-step budgets)
+// and the paper's speedup of Dyna-SINDy over SAC in real steps (Arora, da Silva & Moss 2022).
+struct EnvReference {
+  const char* env;
+  double threshold;
+  const char* goal;
+  const char* paper_speedup;
+};
+constexpr EnvReference kReferences[] = {
+    {"CartPole-v1", 475.0, "30 real steps + 2 episodes", "5×"},
+    {"Pendulum-v1", -200.0, "20 real steps, no fine-tuning", "60×"},
+    {"MountainCarContinuous-v0", 90.0, "100 real steps", "500×"},
+    {"InvertedPendulum-v4", 950.0, "30 real steps + 1 episode", "15–375×"},
+};
+const EnvReference* Reference(const std::string& env) {
+  for (const EnvReference& reference : kReferences) {
+    if (env == reference.env) return &reference;
+  }
+  return nullptr;
+}
 std::optional<double> DefaultThreshold(const std::string& env) {
-  if (env == "CartPole-v1") return 475.0;
-  if (env == "Pendulum-v1") return -200.0;
-  if (env == "MountainCarContinuous-v0") return 90.0;
-  if (env == "InvertedPendulum-v4") return 950.0;
-  return std::nullopt;
+  const EnvReference* reference = Reference(env);
+  return reference ? std::optional<double>(reference->threshold) : std::nullopt;
 }
-
-// The paper's speedup of Dyna-SINDy over SAC in real steps (Arora, da Silva & Moss 2022).
 std::string PaperSpeedup(const std::string& env) {
-  if (env == "CartPole-v1") return "5×";
-  if (env == "Pendulum-v1") return "60×";
-  if (env == "MountainCarContinuous-v0") return "500×";
-  if (env == "InvertedPendulum-v4") return "15–375×";
-  return "-";
+  const EnvReference* reference = Reference(env);
+  return reference ? reference->paper_speedup : "-";
 }
-
-// What the issue asks of dyna-sindy per env (the real-step budgets of its goals).
 std::string Goal(const std::string& env) {
-  if (env == "CartPole-v1") return "30 real steps + 2 episodes";
-  if (env == "Pendulum-v1") return "20 real steps, no fine-tuning";
-  if (env == "MountainCarContinuous-v0") return "100 real steps";
-  if (env == "InvertedPendulum-v4") return "30 real steps + 1 episode";
-  return "";
+  const EnvReference* reference = Reference(env);
+  return reference ? reference->goal : "";
 }
 
 // "A..B" (inclusive) or "N".

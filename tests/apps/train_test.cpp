@@ -24,6 +24,14 @@ const std::string kSmall =
     " --steps 400 --hidden 16,16 --batch-size 32 --eval-interval 200 --eval-episodes 2"
     " --learning-starts 100 --model-episodes 1";
 
+// The learning curves of two run directories agree exactly but for the wall-clock column.
+void CheckSameCurve(const std::filesystem::path& a_dir, const std::filesystem::path& b_dir) {
+  const sysid::Table a = sysid::ReadCsv((a_dir / "learning_curve.csv").string());
+  const sysid::Table b = sysid::ReadCsv((b_dir / "learning_curve.csv").string());
+  BOOST_TEST_REQUIRE(a.values.rows() == b.values.rows());
+  BOOST_TEST((a.values.leftCols(4) - b.values.leftCols(4)).cwiseAbs().maxCoeff() == 0.0);
+}
+
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(train)
@@ -81,10 +89,7 @@ BOOST_AUTO_TEST_CASE(resume_continues_to_the_uninterrupted_result) {
   const auto resumed = RunSindy("train --resume " + Quote(parts), dir.path());
   BOOST_TEST_REQUIRE(resumed.exit_code == 0, resumed.err);
 
-  const sysid::Table a = sysid::ReadCsv((whole / "learning_curve.csv").string());
-  const sysid::Table b = sysid::ReadCsv((parts / "learning_curve.csv").string());
-  BOOST_TEST_REQUIRE(a.values.rows() == b.values.rows());
-  BOOST_TEST((a.values.leftCols(4) - b.values.leftCols(4)).cwiseAbs().maxCoeff() == 0.0);
+  CheckSameCurve(whole, parts);
   const auto sa = nlohmann::json::parse(ReadText(whole / "summary.json"));
   const auto sb = nlohmann::json::parse(ReadText(parts / "summary.json"));
   BOOST_TEST(sa["real_steps"] == sb["real_steps"]);
@@ -121,10 +126,7 @@ BOOST_AUTO_TEST_CASE(old_config_resumes_with_the_settings_of_its_time) {
   std::filesystem::remove(old / "checkpoint.bin");
   const auto resumed = RunSindy("train --resume " + Quote(old), dir.path());
   BOOST_TEST_REQUIRE(resumed.exit_code == 0, resumed.err);
-  const sysid::Table a = sysid::ReadCsv((fresh / "learning_curve.csv").string());
-  const sysid::Table b = sysid::ReadCsv((old / "learning_curve.csv").string());
-  BOOST_TEST_REQUIRE(a.values.rows() == b.values.rows());
-  BOOST_TEST((a.values.leftCols(4) - b.values.leftCols(4)).cwiseAbs().maxCoeff() == 0.0);
+  CheckSameCurve(fresh, old);
   BOOST_TEST(nlohmann::json::parse(ReadText(fresh / "summary.json"))["real_steps"] ==
              nlohmann::json::parse(ReadText(old / "summary.json"))["real_steps"]);
 
@@ -155,10 +157,7 @@ BOOST_AUTO_TEST_CASE(old_config_resumes_with_the_settings_of_its_time) {
   std::filesystem::remove(old2 / "checkpoint.bin");
   const auto resumed2 = RunSindy("train --resume " + Quote(old2), dir.path());
   BOOST_TEST_REQUIRE(resumed2.exit_code == 0, resumed2.err);
-  const sysid::Table d = sysid::ReadCsv((fresh2 / "learning_curve.csv").string());
-  const sysid::Table e = sysid::ReadCsv((old2 / "learning_curve.csv").string());
-  BOOST_TEST_REQUIRE(d.values.rows() == e.values.rows());
-  BOOST_TEST((d.values.leftCols(4) - e.values.leftCols(4)).cwiseAbs().maxCoeff() == 0.0);
+  CheckSameCurve(fresh2, old2);
   BOOST_TEST(alpha(old2) == alpha(fresh2));
 }
 
