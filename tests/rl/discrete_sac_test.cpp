@@ -125,4 +125,30 @@ BOOST_AUTO_TEST_CASE(rejects_a_single_action) {
                         test_util::MessageContains("num_actions 1"));
 }
 
+// What a target entropy asks of a two-action policy (README, rl::EnvTrainOptions): the smaller
+// action probability p with H(p) = −p ln p − (1 − p) ln(1 − p) = c ln 2, found by bisection on
+// (0, 1/2] where H increases. 0.98 ln 2 (discrete SAC's default) asks for the other action 41.7%
+// of the time, 0.7 ln 2 (CartPole's) for 18.9%; printed with --log_level=message. Tolerance: the
+// bisection's interval after 60 halvings, far below the three digits quoted.
+BOOST_AUTO_TEST_CASE(target_entropy_as_a_two_action_probability) {
+  const auto minority_probability = [](double fraction) {
+    const auto entropy = [](double p) { return -p * std::log(p) - (1 - p) * std::log(1 - p); };
+    double low = 1e-12, high = 0.5;
+    for (int i = 0; i < 60; ++i) {
+      const double mid = 0.5 * (low + high);
+      (entropy(mid) < fraction * std::log(2.0) ? low : high) = mid;
+    }
+    return 0.5 * (low + high);
+  };
+  const double p98 = minority_probability(0.98), p70 = minority_probability(0.7);
+  BOOST_TEST_MESSAGE("target 0.98 ln 2: p = " << p98 << "; 0.7 ln 2: p = " << p70);
+  BOOST_TEST(std::abs(p98 - 0.4169) < 1e-4);
+  BOOST_TEST(std::abs(p70 - 0.1893) < 1e-4);
+  // The default of DiscreteSac for two actions is the first of them.
+  rl::SacOptions options;
+  options.hidden = {8};
+  const rl::DiscreteSac agent(3, 2, options, 1);
+  BOOST_TEST(agent.target_entropy() == 0.98 * std::log(2.0));
+}
+
 BOOST_AUTO_TEST_SUITE_END()
