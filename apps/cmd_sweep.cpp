@@ -473,6 +473,16 @@ struct Group {
 ///    wall seconds per run and the final return; then the speedup = mean real steps to threshold
 ///    of sac / of dyna-sindy, next to the paper's. When no sac seed reached the threshold, the
 ///    speedup is bounded below by the smallest sac budget in real steps over dyna-sindy's mean.
+// The real steps of the group's shortest finished run (its last evaluation); infinity if none
+// has an evaluation.
+double ShortestBudget(const Group& group) {
+  double budget = std::numeric_limits<double>::infinity();
+  for (const Run& run : group.runs) {
+    if (run.curve.rows() > 0) budget = std::min(budget, run.curve(run.curve.rows() - 1, 0));
+  }
+  return budget;
+}
+
 void AggregateSweep(const fs::path& dir) {
   if (!fs::is_directory(dir)) throw UsageError("--aggregate " + dir.string() + ": not a directory");
   std::vector<fs::path> summaries;
@@ -579,14 +589,8 @@ void AggregateSweep(const fs::path& dir) {
     // The speedup: `ratio` is the number ("> N" for a lower bound, "-" when undefined), `note`
     // what qualifies it.
     std::string ratio = "-", note;
-    double sac_budget = std::numeric_limits<double>::infinity();  // the shortest sac run
-    if (sac != agents.end()) {
-      for (const Run& run : sac->second.runs) {
-        if (run.curve.rows() > 0) {
-          sac_budget = std::min(sac_budget, run.curve(run.curve.rows() - 1, 0));
-        }
-      }
-    }
+    const double sac_budget =
+        sac != agents.end() ? ShortestBudget(sac->second) : std::numeric_limits<double>::infinity();
     if (sac != agents.end() && dyna != agents.end() && !sac->second.real_to.empty() &&
         !dyna->second.real_to.empty()) {
       ratio = Number(MeanStd(sac->second.real_to).first / MeanStd(dyna->second.real_to).first);
@@ -622,11 +626,7 @@ void AggregateSweep(const fs::path& dir) {
       const std::string reached =
           std::to_string(g.real_to.size()) + "/" + std::to_string(g.runs.size());
       if (g.real_to.empty()) {
-        double budget = std::numeric_limits<double>::infinity();
-        for (const Run& run : g.runs) {
-          if (run.curve.rows() > 0) budget = std::min(budget, run.curve(run.curve.rows() - 1, 0));
-        }
-        return "not reached (" + reached + " in " + Grouped(budget) + " real steps)";
+        return "not reached (" + reached + " in " + Grouped(ShortestBudget(g)) + " real steps)";
       }
       return StepsText(g.real_to) + " (" + reached + ")";
     };
