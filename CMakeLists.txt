@@ -16,12 +16,16 @@ option(SINDY_FUZZ "Build only the libFuzzer targets in tests/fuzz (needs clang++
 
 add_compile_options(-Wall -Wextra -Wpedantic -Wno-unused-parameter)
 # GCC 12 reports hundreds of false "may be used uninitialized" in Eigen's AVX kernels.
-add_compile_options(-Wno-maybe-uninitialized)
+# (GCC only: clang has no such warning and would report the option itself as unknown.)
+add_compile_options($<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
 # No fused multiply-add contraction in our own arithmetic: the environments must reproduce
 # Gymnasium's double-precision results bit for bit, and results must not depend on the compiler's
 # choice. (Eigen's matrix kernels still use FMA instructions explicitly where the CPU has them.)
 add_compile_options(-ffp-contract=off)
 option(SINDY_NATIVE "Optimise for this machine's CPU (-march=native): AVX2/FMA for Eigen's kernels" ON)
+# The flag is PUBLIC on every library (cmake/SindyInstall.cmake), so that a program built on the
+# installed package compiles Eigen with the same vector width: Eigen's heap alignment (and so
+# its malloc/free pairing) follows it, and a mismatch frees memory the other side allocated.
 if(SINDY_NATIVE)
   add_compile_options(-march=native)
 endif()
@@ -44,10 +48,16 @@ find_package(mujoco 2.2 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(ZLIB REQUIRED)  # crc32 of the training checkpoints
 
 # Where run-time assets (the MJCF models) live in the source tree; the build copies them next to
 # the executables too, so a binary finds them without depending on the working directory.
+# `cmake --install` puts them in <prefix>/share/sindy/models (see cmake/SindyInstall.cmake).
+include(GNUInstallDirs)
 set(SINDY_SOURCE_ASSETS "${CMAKE_SOURCE_DIR}/envs/models")
+set(SINDY_INSTALL_MODEL_DIR "${CMAKE_INSTALL_DATADIR}/sindy/models")
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_SOURCE_DIR}/cmake")
+include(SindyInstall)
 
 add_subdirectory(integrators)
 add_subdirectory(sysid)
@@ -66,6 +76,7 @@ foreach(optional validation rl)
   endif()
 endforeach()
 add_subdirectory(apps)
+sindy_install_package()
 if(SINDY_BUILD_TESTS)
   find_package(Boost 1.74 REQUIRED COMPONENTS unit_test_framework)
   enable_testing()

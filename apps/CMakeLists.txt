@@ -4,3 +4,4 @@ target_include_directories(sindy PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(sindy PRIVATE ${SINDY_LIBRARIES} CLI11::CLI11 nlohmann_json::nlohmann_json)
 # The tool lives at build/sindy.
 set_target_properties(sindy PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+install(TARGETS sindy RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,6 +1,7 @@
 #include "cli_common.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cstdlib>
 #include <fstream>
@@ -19,9 +20,9 @@ std::vector<std::pair<int, CommandAdder>>& Registry() {
   static std::vector<std::pair<int, CommandAdder>> registry;
   return registry;
 }
-std::string& StoredCommandLine() {
-  static std::string line;
-  return line;
+std::vector<std::string>& StoredArguments() {
+  static std::vector<std::string> arguments;
+  return arguments;
 }
 }  // namespace
 
@@ -129,14 +130,63 @@ std::string TimeColumnFor(const std::string& given, const std::string& metadata_
 }
 
 void SetCommandLine(int argc, char** argv) {
-  std::string line;
-  for (int i = 0; i < argc; ++i) {
-    if (i) line += ' ';
-    line += argv[i];
-  }
-  StoredCommandLine() = line;
+  StoredArguments().assign(argv, argv + argc);
 }
-std::string CommandLine() { return StoredCommandLine(); }
+const std::vector<std::string>& CommandArguments() { return StoredArguments(); }
+std::string CommandLine() {
+  std::string line;
+  for (const std::string& argument : StoredArguments()) {
+    if (!line.empty()) line += ' ';
+    line += ShellWord(argument);
+  }
+  return line;
+}
+std::string ProgramName() {
+  const auto& arguments = StoredArguments();
+  return arguments.empty() || arguments[0].empty() ? "sindy" : ShellWord(arguments[0]);
+}
+
+std::string ShellWord(const std::string& token) {
+  for (const char c : token) {
+    const bool safe = std::isalnum(static_cast<unsigned char>(c)) ||
+                      std::string_view("-_./=:,+@%").find(c) != std::string_view::npos;
+    if (!safe) return ShellQuote(token);
+  }
+  return token.empty() ? "''" : token;
+}
+
+std::vector<std::string> SplitShellWords(const std::string& line) {
+  std::vector<std::string> words;
+  std::string word;
+  bool in_word = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (c == ' ' || c == '\t' || c == '\n') {
+      if (in_word) words.push_back(word);
+      word.clear();
+      in_word = false;
+    } else if (c == '\'') {
+      in_word = true;
+      const std::size_t end = line.find('\'', i + 1);
+      word += line.substr(i + 1, end == std::string::npos ? std::string::npos : end - i - 1);
+      i = end == std::string::npos ? line.size() : end;
+    } else if (c == '"') {
+      in_word = true;
+      for (++i; i < line.size() && line[i] != '"'; ++i) {
+        if (line[i] == '\\' && i + 1 < line.size() && (line[i + 1] == '"' || line[i + 1] == '\\')) ++i;
+        word += line[i];
+      }
+    } else if (c == '\\' && i + 1 < line.size()) {
+      in_word = true;
+      word += line[++i];
+    } else {
+      in_word = true;
+      word += c;
+    }
+  }
+  if (in_word) words.push_back(word);
+  return words;
+}
 
 std::string ShellQuote(const std::string& text) {
   std::string quoted = "'";

@@ -1,5 +1,5 @@
 #pragma once
-// Conventions shared by every `sindy` subcommand (../shared/specs/CLI.md): exit 0 on success, 2 on
+// Conventions shared by every `sindy` subcommand (docs/CLI.md): exit 0 on success, 2 on
 // bad usage or bad input (message names the file, line, column or option), 1 when the method
 // itself fails; output files are written atomically; --json prints one JSON object on stdout.
 
@@ -59,14 +59,27 @@ void ApplyModelDerivations(sysid::Table& table, const std::string& metadata_json
 std::string TimeColumnFor(const std::string& given, const std::string& metadata_json);
 /// `text` in single quotes for a POSIX shell (a ' inside becomes '\'').
 std::string ShellQuote(const std::string& text);
+/// `token` as a POSIX shell reads it back: bare when it holds only safe characters
+/// (letters, digits, -_./=:,+@%), else ShellQuote(token).
+std::string ShellWord(const std::string& token);
+/// Splits a command line the way a POSIX shell splits words: blanks separate words, single quotes
+/// keep everything literally, double quotes keep all but \" and \\, a backslash escapes the next
+/// character. (For the commands this tool writes into its files with ShellWord.)
+std::vector<std::string> SplitShellWords(const std::string& line);
+/// The program as the user invoked it (argv[0], e.g. "build/sindy" or "sindy"), ready to paste
+/// into a shell: every command the tool prints for the user to run starts with it.
+std::string ProgramName();
 /// Runs the gnuplot script `script` in `dir`, whose `set output '<png>'` line names the plot, with
 /// the output sent to a hidden temporary file that is renamed over dir/png only when gnuplot
 /// succeeds: a failed or killed plot never leaves a half-written PNG. Returns false (and writes
 /// nothing) when gnuplot is not installed or fails.
 bool RunGnuplotAtomically(const std::filesystem::path& dir, const std::string& script,
                           const std::string& png);
-/// The command line as one string, for provenance in output files.
+/// The command line as one string, each argument ShellWord-quoted (it runs as printed), for
+/// provenance in output files.
 std::string CommandLine();
+/// The command line's arguments as given (argv), for provenance in output files.
+const std::vector<std::string>& CommandArguments();
 void SetCommandLine(int argc, char** argv);
 
 }  // namespace app

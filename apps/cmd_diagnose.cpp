@@ -47,15 +47,6 @@ struct DiagnoseArgs {
   std::string hold = "zoh";
 };
 
-// A token as a shell reads it back: bare when it holds only safe characters.
-std::string ShellWord(const std::string& token) {
-  for (char c : token) {
-    const bool safe = std::isalnum(static_cast<unsigned char>(c)) ||
-                      std::string_view("-_./=:,+@%").find(c) != std::string_view::npos;
-    if (!safe) return ShellQuote(token);
-  }
-  return token.empty() ? "''" : token;
-}
 
 std::string Short(double value, int digits = 3) {
   if (!std::isfinite(value)) return "-";
@@ -71,21 +62,29 @@ std::string DefaultRefitOutput(const std::string& model_path, const std::string&
       .string();
 }
 
-// The model's own fit command (provenance.command: argv joined by spaces) with `term` added and
-// the output replaced; nullopt when the file does not record it.
+// The model's own fit command with `term` added and the output replaced, starting with this
+// program as the user invoked it; nullopt when the file does not record it. The arguments come
+// from provenance.argv (exact), else from provenance.command split as a shell would (files
+// written before argv was recorded joined argv by spaces: right unless an argument had a blank).
 std::optional<std::string> RefitCommand(const sysid::SparseModel& model, const std::string& term,
                                         const std::string& output) {
   const nlohmann::json meta = nlohmann::json::parse(model.metadata_json(), nullptr, false);
-  if (meta.is_discarded() || !meta.contains("provenance") || !meta["provenance"].is_object() ||
-      !meta["provenance"].contains("command") || !meta["provenance"]["command"].is_string()) {
+  if (meta.is_discarded() || !meta.contains("provenance") || !meta["provenance"].is_object()) {
     return std::nullopt;
   }
-  std::istringstream words(meta["provenance"]["command"].get<std::string>());
+  const nlohmann::json& provenance = meta["provenance"];
   std::vector<std::string> tokens;
-  for (std::string word; words >> word;) tokens.push_back(word);
+  if (provenance.contains("argv") && provenance["argv"].is_array()) {
+    for (const nlohmann::json& word : provenance["argv"]) {
+      if (!word.is_string()) return std::nullopt;
+      tokens.push_back(word.get<std::string>());
+    }
+  } else if (provenance.contains("command") && provenance["command"].is_string()) {
+    tokens = SplitShellWords(provenance["command"].get<std::string>());
+  }
   if (tokens.size() < 2 || tokens[1] != "fit") return std::nullopt;
   std::ostringstream out;
-  out << "sindy";
+  out << ProgramName();
   bool has_output = false;
   for (std::size_t k = 1; k < tokens.size(); ++k) {
     const std::string& t = tokens[k];
@@ -380,7 +379,7 @@ void RunDiagnose(const DiagnoseArgs& args) {
            << w.lag << " sample(s) later (" << w.term << ") and fit with it as the control.\n";
     }
     if (command) {
-      text << "Refit with it:\n  " << *command << "\nthen check the error falls:\n  sindy compare "
+      text << "Refit with it:\n  " << *command << "\nthen check the error falls:\n  " << ProgramName() << " compare "
            << ShellWord(refit_output) << ' ' << ShellWord(args.data) << " --baseline "
            << ShellWord(args.model) << '\n';
     } else if (term_winner) {

@@ -213,6 +213,7 @@ void RunFit(const FitArgs& args) {
 
   nlohmann::json provenance = {
       {"command", CommandLine()},
+      {"argv", CommandArguments()},
       {"data", args.data},
       {"samples", fit.num_samples},
       {"episodes", trajectory.episodes.size()},

@@ -360,7 +360,8 @@ void RunSweep(const SweepArgs& args, const std::vector<std::string>& extras) {
     for (const std::string& f : failures) message += "\n  " + f;
     throw MethodFailure(message);
   }
-  std::cout << "all runs finished; merge them with sindy sweep --aggregate " << out.string()
+  std::cout << "all runs finished; merge them with " << ProgramName() << " sweep --aggregate "
+            << ShellWord(out.string())
             << '\n';
 }
 

@@ -1,7 +1,7 @@
 // sindy train --env ENV --agent dyna-sindy|sac [--seed S] [--out DIR] [options]
 // sindy train --resume DIR
 //
-// RL training with a learning curve against real-environment steps (../shared/specs/CLI.md).
+// RL training with a learning curve against real-environment steps (docs/CLI.md).
 // DIR receives config.json, learning_curve.csv, summary.json, learning_curve.gp (+ .png when
 // gnuplot is installed), for dyna-sindy model.json and model_validation.txt, and checkpoint.bin.
 // SIGINT/SIGTERM stop the run at the next episode boundary and write a checkpoint; --resume
@@ -630,8 +630,8 @@ void RunTrain(TrainArgs args) {
     throw MethodFailure("interrupted after " + std::to_string(trainer.real_steps()) +
                         " real and " + std::to_string(trainer.model_steps()) +
                         " model steps; checkpoint written to " +
-                        (dir / "checkpoint.bin").string() + "; continue with sindy train --resume " +
-                        dir.string());
+                        (dir / "checkpoint.bin").string() + "; continue with " + ProgramName() + " train --resume " +
+                        ShellWord(dir.string()));
   }
   if (args.json) {
     std::ifstream in(dir / "summary.json");

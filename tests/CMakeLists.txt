@@ -6,7 +6,7 @@ function(sindy_add_tests module)
   target_include_directories(${module}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${module}_tests PRIVATE BOOST_TEST_DYN_LINK
     SINDY_SOURCE_DIR="${CMAKE_SOURCE_DIR}" SINDY_BINARY_DIR="${CMAKE_BINARY_DIR}"
-    SINDY_SHARED_DIR="${CMAKE_SOURCE_DIR}/docs")
+    SINDY_DOCS_DIR="${CMAKE_SOURCE_DIR}/docs")
   # One CTest entry per top-level Boost.Test suite (every test file opens one or more at top
   # level), so that `ctest -j` spreads a long executable over the cores.
   foreach(source ${sources})
@@ -42,3 +42,12 @@ endif()
 # The command-line tests run build/sindy as a user would.
 sindy_add_tests(apps ${SINDY_LIBRARIES})
 add_dependencies(apps_tests sindy)
+
+# The installed package, used by a separate project (examples/) through find_package(sindy).
+# Not in sanitizer builds: the examples would have to link the sanitizer runtimes too.
+if(NOT SINDY_SANITIZE)
+  add_test(NAME install.examples COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR}
+    -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -DWORK_DIR=${CMAKE_BINARY_DIR}/install-check
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.cmake)
+  set_tests_properties(install.examples PROPERTIES TIMEOUT 900)
+endif()

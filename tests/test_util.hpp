@@ -26,8 +26,21 @@ inline bool Contains(const std::string& text, const std::string& needle) {
   return found;
 }
 
-/// A path in single quotes, for the command lines of RunSindy.
-inline std::string Quote(const std::filesystem::path& path) { return "'" + path.string() + "'"; }
+/// A path in single quotes for a POSIX shell (a ' inside becomes '\''), for the command lines of
+/// RunSindy. (Built by appending: GCC 12 reports a false -Wrestrict overlap for
+/// "'" + std::string&&.)
+inline std::string Quote(const std::filesystem::path& path) {
+  std::string quoted(1, '\'');
+  for (const char c : path.string()) {
+    if (c == '\'') {
+      quoted.append("'\\''");
+    } else {
+      quoted.push_back(c);
+    }
+  }
+  quoted.push_back('\'');
+  return quoted;
+}
 
 
 /// A predicate for BOOST_CHECK_EXCEPTION: the exception's message contains `needle`.
@@ -81,20 +94,27 @@ struct RunResult {
   std::string err;  // stderr
 };
 
-/// Runs build/sindy with `args` (a shell-quoted string) and captures stdout, stderr and the exit
-/// code. `dir` holds the captured streams.
-inline RunResult RunSindy(const std::string& args, const std::filesystem::path& dir) {
-  const std::string exe = std::string(SINDY_BINARY_DIR) + "/sindy";
+/// build/sindy, as the tests invoke it (so the commands it prints start with this).
+inline std::string SindyExe() { return std::string(SINDY_BINARY_DIR) + "/sindy"; }
+
+/// Runs `command_line` with /bin/sh exactly as written (e.g. a command the tool printed for the
+/// user) and captures stdout, stderr and the exit code. `dir` holds the captured streams.
+inline RunResult RunCommand(const std::string& command_line, const std::filesystem::path& dir) {
   const auto out = dir / "stdout.txt";
   const auto err = dir / "stderr.txt";
   const std::string command =
-      exe + " " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
+      command_line + " >" + Quote(out) + " 2>" + Quote(err);
   const int status = std::system(command.c_str());
   RunResult result;
   result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   result.out = ReadText(out);
   result.err = ReadText(err);
   return result;
+}
+
+/// Runs build/sindy with `args` (a shell-quoted string); see RunCommand.
+inline RunResult RunSindy(const std::string& args, const std::filesystem::path& dir) {
+  return RunCommand(SindyExe() + " " + args, dir);
 }
 
 /// Starts build/sindy with `args` in the background, stdout and stderr to `log`, and returns its

@@ -1,6 +1,6 @@
 <!--
   InvertedPendulum-v4: a cart on a rail carrying a hinged pole, written for the sindy toolkit from
-  the model facts in shared/specs/ENVS.md (compiled by MuJoCo 2.2.2).
+  the model facts in docs/ENVS.md (compiled by MuJoCo 2.2.2).
 
   DOF 0 "slider": the cart slides along x on [-1, 1] m.
   DOF 1 "hinge":  the pole turns about y on [-90, 90] deg; positive angles tip it toward +x.

@@ -72,15 +72,18 @@ std::filesystem::path FindModelFile(std::string_view file_name) {
     message << path.string() << ": no such model file (SINDY_MODEL_DIR=" << dir << ")";
     throw std::runtime_error(message.str());
   }
-  // Next to the running executable (the build copies the models to <build>/envs/models), then
-  // the source tree.
+  // Next to the running executable (the build copies the models to <build>/envs/models; an
+  // installed tool has them in <prefix>/share/sindy/models beside <prefix>/bin), then the
+  // install prefix the library was configured for, then the source tree it was built from.
   std::vector<std::filesystem::path> candidates;
   std::error_code error;
   const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", error);
   if (!error) {
     candidates.push_back(exe.parent_path() / "envs" / "models" / file_name);
     candidates.push_back(exe.parent_path() / ".." / "envs" / "models" / file_name);
+    candidates.push_back(exe.parent_path() / ".." / SINDY_ENVS_RELATIVE_MODEL_DIR / file_name);
   }
+  candidates.push_back(std::filesystem::path(SINDY_ENVS_INSTALLED_MODEL_DIR) / file_name);
   candidates.push_back(std::filesystem::path(SINDY_ENVS_MODEL_DIR) / file_name);
   for (const auto& candidate : candidates) {
     if (IsRegularFile(candidate)) return candidate.lexically_normal();

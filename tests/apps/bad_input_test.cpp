@@ -7,6 +7,7 @@
 
 #include "test_util.hpp"
 
+using test_util::Quote;
 using test_util::ReadText;
 using test_util::RunSindy;
 using test_util::TempDir;
@@ -43,9 +44,9 @@ void RunCase(const BadCase& c, bool output_exists) {
   WriteText(dir / "model.json", kGoodModel);
   const auto out = dir / "out.file";
   if (output_exists) WriteText(out, "OLD CONTENTS\n");
-  std::string command = Replace(c.command, is_model ? "IN.json" : "IN", "'" + in.string() + "'");
-  command = Replace(command, "MODEL", "'" + (dir / "model.json").string() + "'");
-  command = Replace(command, "OUT", "'" + out.string() + "'");
+  std::string command = Replace(c.command, is_model ? "IN.json" : "IN", Quote(in));
+  command = Replace(command, "MODEL", Quote(dir / "model.json"));
+  command = Replace(command, "OUT", Quote(out));
   const auto result = RunSindy(command, dir.path());
   BOOST_TEST(result.exit_code == 2, c.name << ": exit " << result.exit_code << "\n" << result.err);
   for (const std::string& needle : c.expected) {

@@ -1,4 +1,4 @@
-// End-to-end tests of `sindy compare` (../shared/specs/CLI.md): exit codes, the --json keys of the
+// End-to-end tests of `sindy compare` (docs/CLI.md): exit codes, the --json keys of the
 // contract, the report directory, and errors that name the place.
 #include <boost/test/unit_test.hpp>
 #include <cmath>
@@ -10,6 +10,7 @@
 #include "sysid/model.hpp"
 #include "test_util.hpp"
 
+using test_util::Quote;
 using test_util::RunSindy;
 using test_util::TempDir;
 using test_util::WriteText;
@@ -38,13 +39,6 @@ void SaveOscillator(const std::filesystem::path& path, double stiffness, double 
   const sysid::SparseModel model(sysid::TimeKind::kContinuous, 0.05, {"x", "v"}, {},
                                  sysid::Library::FromStrings({"x", "v"}), xi);
   model.Save(path, extra);
-}
-
-std::string Quote(const std::filesystem::path& path) {
-  std::string quoted(1, '\'');
-  quoted += path.string();
-  quoted += '\'';
-  return quoted;
 }
 
 std::set<std::string> Keys(const nlohmann::json& object) {

@@ -14,18 +14,15 @@
 #include "sysid/model.hpp"
 #include "test_util.hpp"
 
+using test_util::Contains;
+using test_util::Quote;
+using test_util::RunCommand;
 using test_util::RunSindy;
+using test_util::SindyExe;
 using test_util::TempDir;
 using test_util::WriteText;
 
 namespace {
-
-std::string Quote(const std::filesystem::path& path) {
-  std::string quoted(1, '\'');
-  quoted += path.string();
-  quoted += '\'';
-  return quoted;
-}
 
 // Recorded samples: one row per sample, `names` columns after the episode and time.
 struct Recording {
@@ -188,12 +185,13 @@ LoopResult RunLoop(const TempDir& dir, const Recording& rec, const std::string& 
   if (!refit) return result;
   BOOST_TEST_REQUIRE(result.diagnosis.at("fit_command").is_string());
   const std::string command = result.diagnosis["fit_command"].get<std::string>();
-  BOOST_TEST_REQUIRE(command.rfind("sindy fit ", 0) == 0u, command);
-  const auto refitted = RunSindy(command.substr(6), dir.path());
+  // The printed command names the program as it was invoked and runs as printed.
+  BOOST_TEST_REQUIRE(command.rfind(SindyExe() + " fit ", 0) == 0u, command);
+  const auto refitted = RunCommand(command, dir.path());
   BOOST_TEST_REQUIRE(refitted.exit_code == 0, refitted.err);
   const std::string new_model = result.diagnosis.at("refit_output").get<std::string>();
   const auto compare =
-      RunSindy("compare '" + new_model + "' " + Quote(dir / "data.csv") + " --baseline " +
+      RunSindy("compare " + Quote(new_model) + " " + Quote(dir / "data.csv") + " --baseline " +
                    Quote(dir / "old.json") + " --json " + compare_options,
                dir.path());
   BOOST_TEST_REQUIRE(compare.exit_code == 0, compare.err);
@@ -226,6 +224,19 @@ const std::string kPendulumEnvFit =
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(diagnose_cli)
+
+// The printed refit command runs as printed when the paths need quoting (a blank, a quote and a
+// dollar sign in the directory name): RunLoop runs it through /bin/sh exactly as printed.
+BOOST_AUTO_TEST_CASE(the_printed_refit_command_runs_as_printed_from_an_awkward_directory) {
+  const TempDir dir("diagnose dir's $HOME");
+  envs::Effects effects;
+  effects.coulomb = 0.3;
+  const LoopResult loop = RunLoop(dir, PendulumEnv(effects, 8, 100, 2), kPendulumEnvFit, "theta_dot");
+  BOOST_TEST(loop.first.at("term") == "sign(theta_dot)");
+  BOOST_TEST(loop.new_rmse < loop.old_rmse);
+  const std::string command = loop.diagnosis.at("fit_command").get<std::string>();
+  BOOST_TEST(Contains(command, "diagnose dir'\\''s $HOME"), command);
+}
 
 // The env's pendulum with Coulomb friction 0.3 N·m; its exact discrete model (envs TrueModel)
 // gives the coefficient of sign(theta_dot) in the velocity equation: −dt·3·0.3 = −0.045.
@@ -388,7 +399,7 @@ BOOST_AUTO_TEST_CASE(text_report_directory_and_bad_input) {
 // point to the cubic stiffness of the spring, and the free-run test RMSE must fall (7.0 mV ->
 // 0.92 mV when measured; the bar is 5x).
 BOOST_AUTO_TEST_CASE(points_to_the_cubic_stiffness_of_the_silverbox) {
-  const std::string shared = SINDY_SHARED_DIR;
+  const std::string shared = SINDY_DOCS_DIR;
   const std::string train = shared + "/data/Silverbox_train_multisine.csv";
   const std::string test = shared + "/data/Silverbox_test_multisine.csv";
   const TempDir dir("diagnose_silverbox");
@@ -412,7 +423,7 @@ BOOST_AUTO_TEST_CASE(points_to_the_cubic_stiffness_of_the_silverbox) {
   BOOST_TEST(first.at("term") == "V2_V^3");
   BOOST_TEST(first.at("significant").get<bool>());
   const std::string command = doc.at("fit_command").get<std::string>();
-  const auto refit = RunSindy(command.substr(6), dir.path());
+  const auto refit = RunCommand(command, dir.path());
   BOOST_TEST_REQUIRE(refit.exit_code == 0, refit.err);
   const auto compare =
       RunSindy("compare '" + doc.at("refit_output").get<std::string>() + "' '" + test +

@@ -1,4 +1,4 @@
-// End-to-end tests of `sindy fit`, `sindy predict` and `sindy simulate` (../shared/specs/CLI.md):
+// End-to-end tests of `sindy fit`, `sindy predict` and `sindy simulate` (docs/CLI.md):
 // exit codes, messages that name the place, atomic outputs, and model files that reproduce the fit.
 #include <boost/test/unit_test.hpp>
 #include <cmath>

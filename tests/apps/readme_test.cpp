@@ -1,4 +1,4 @@
-// The README's walk-through on the Silverbox measurements (../shared/data), run as written, so its
+// The README's walk-through on the Silverbox measurements (docs/data), run as written, so its
 // numbers cannot go stale: the fit keeps the cubic spring, and refinement brings the free-run test
 // RMSE below 1 mV.
 #include <boost/test/unit_test.hpp>
@@ -13,7 +13,7 @@ BOOST_AUTO_TEST_SUITE(readme)
 
 BOOST_AUTO_TEST_CASE(silverbox_walk_through) {
   test_util::TempDir dir;
-  const std::string data = std::string(SINDY_SHARED_DIR) + "/data/";
+  const std::string data = std::string(SINDY_DOCS_DIR) + "/data/";
   const std::string common = "fit '" + data + "Silverbox_train_multisine.csv' --time t_s --state V2_V,ydot "
                              "--control V1_V --derive 'ydot=d(V2_V)' --derivative fd4 --library poly:3 "
                              "--normalize --threshold 0.01";

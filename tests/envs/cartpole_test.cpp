@@ -1,4 +1,4 @@
-// CartPole-v1 against values computed by hand from the equations of shared/specs/ENVS.md.
+// CartPole-v1 against values computed by hand from the equations of docs/ENVS.md.
 //
 // The expected numbers were evaluated with Python 3 floats (IEEE double, the same C library's sin
 // and cos), writing Gymnasium's expressions in Gymnasium's order; they are printed with 17

@@ -1,4 +1,4 @@
-// InvertedPendulum-v4 on MuJoCo 2.2: the shipped model against the facts of shared/specs/ENVS.md,
+// InvertedPendulum-v4 on MuJoCo 2.2: the shipped model against the facts of docs/ENVS.md,
 // the env logic, the slider limit, divergence, and the hidden effects.
 
 #include "envs/inverted_pendulum.hpp"

@@ -1,5 +1,5 @@
 // MountainCarContinuous-v0 against values computed by hand from the equations of
-// shared/specs/ENVS.md.
+// docs/ENVS.md.
 //
 // The expected numbers were evaluated with Python 3 floats (IEEE double, the same C library's
 // cos) writing Gymnasium's expressions in Gymnasium's order, the action rounded to float32 first

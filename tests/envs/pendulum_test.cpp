@@ -1,4 +1,4 @@
-// Pendulum-v1 against values computed by hand from the equations of shared/specs/ENVS.md.
+// Pendulum-v1 against values computed by hand from the equations of docs/ENVS.md.
 //
 // The expected numbers were evaluated with Python 3 floats (IEEE double, the same C library's sin
 // and cos) writing Gymnasium's expressions in Gymnasium's order, the action rounded to float32

@@ -79,7 +79,10 @@ BOOST_AUTO_TEST_CASE(policy_is_a_normalised_softmax) {
   agent.Policy(observations, p, log_p);
   for (int b = 0; b < 3; ++b) {
     BOOST_TEST(std::abs(p.col(b).sum() - 1.0f) < 1e-6);
-    BOOST_TEST((p.col(b).array().log() - log_p.col(b).array()).abs().maxCoeff() < 1e-5);
+    // A scalar loop: Eigen's AVX-512 float log draws a false -Wuninitialized from GCC 12.
+    for (Eigen::Index a = 0; a < p.rows(); ++a) {
+      BOOST_TEST(std::abs(std::log(p(a, b)) - log_p(a, b)) < 1e-5f);
+    }
   }
 }
 

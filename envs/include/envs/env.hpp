@@ -1,6 +1,6 @@
 #pragma once
 // The environment interface: the four tasks of the paper (Section 4) with the dynamics, rewards,
-// terminations, resets and observations of Gymnasium 1.0.0 (shared/specs/ENVS.md is the source of
+// terminations, resets and observations of Gymnasium 1.0.0 (docs/ENVS.md is the source of
 // truth), plus the hidden-effect variants of effects.hpp.
 //
 // Two layers:

@@ -1,5 +1,5 @@
 #pragma once
-// CSV input and output with the rules of the command-line contract (docs: ../shared/specs/CLI.md):
+// CSV input and output with the rules of the command-line contract (docs: docs/CLI.md):
 // a header row, one numeric column per signal, blank lines, '#' comment lines and CRLF accepted;
 // anything else malformed is an error "path:line:column: what, the value, what was expected".
 

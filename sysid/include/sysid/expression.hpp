@@ -1,7 +1,7 @@
 #pragma once
 // Symbolic expressions over named signals: the candidate terms of a SINDy library.
 //
-// Grammar (../shared/specs/CLI.md): numbers, names, + - * / ^, parentheses, and the functions
+// Grammar (docs/CLI.md): numbers, names, + - * / ^, parentheses, and the functions
 // sin cos tan exp log sqrt abs sign tanh. Precedence, lowest first: + -, * /, unary -, ^ (right
 // associative, so -x^2 = -(x^2) and x^y^z = x^(y^z)). An expression prints to text that parses
 // back to the same tree, so model files read back exactly as they were written.

@@ -1,6 +1,6 @@
 #pragma once
 // Sparse models dx/dt = Θ(x;u)Ξ (continuous) and x[k+1] = Θ(x[k];u[k])Ξ (discrete), their
-// equations, JSON model files (../shared/specs/CLI.md) and simulation through `integrators`.
+// equations, JSON model files (docs/CLI.md) and simulation through `integrators`.
 
 #include <Eigen/Core>
 #include <filesystem>

@@ -1,0 +1,55 @@
+// Fit dx/dt = Θ(x)Ξ from a CSV file, print the equations, then simulate the model with CVODE
+// from the first sample and report the free-run error against the data.
+//
+//   fit_csv_and_simulate DATA.csv x,y,z [THRESHOLD]
+//
+// DATA.csv has a time column `t` and one column per state (e.g. from
+// `sindy simulate docs/examples/lorenz_true.json --x0 -8,8,27 --t-end 10 --dt 0.002 -o lorenz.csv`).
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <sysid/sysid.hpp>
+
+int main(int argc, char** argv) {
+  if (argc < 3) {
+    std::cerr << "usage: " << argv[0] << " DATA.csv STATE[,STATE...] [THRESHOLD]\n";
+    return 2;
+  }
+  try {
+    sysid::TrajectoryColumns columns;
+    std::stringstream names(argv[2]);
+    for (std::string name; std::getline(names, name, ',');) columns.state.push_back(name);
+    const sysid::Trajectory data = sysid::MakeTrajectory(sysid::ReadCsv(argv[1]), columns);
+
+    // Degree-2 polynomials, fourth-order central differences, STLSQ.
+    sysid::FitOptions options;
+    options.derivative = sysid::ParseDerivativeSpec("fd4");
+    options.stlsq.threshold = argc > 3 ? std::stod(argv[3]) : 0.1;
+    const sysid::Library library = sysid::LibraryFromSpec("poly:2", columns.state, {});
+    const sysid::FitResult fit = sysid::FitModel(data, library, options);
+    std::cout << fit.model.Equations() << '\n';
+
+    // Free run of the first episode with CVODE (BDF, the model's exact Jacobian).
+    const sysid::Episode& episode = data.episodes.front();
+    const Eigen::VectorXd x0 = episode.x.row(0).transpose();
+    const integrators::SimulationResult run =
+        fit.model.Simulate(x0, episode.t, Eigen::MatrixXd(episode.num_samples(), 0));
+    if (!run.ok()) {
+      std::cerr << "simulation stopped at t = " << run.time_reached << ": " << run.message << '\n';
+      return 1;
+    }
+    const long k = run.states.rows();
+    const double rmse =
+        std::sqrt((run.states - episode.x.topRows(k)).squaredNorm() / (k * episode.x.cols()));
+    std::printf("free run over %ld samples: RMSE %.3g (state units)\n", k, rmse);
+  } catch (const std::exception& e) {
+    std::cerr << "error: " << e.what() << '\n';
+    return 2;
+  }
+  return 0;
+}

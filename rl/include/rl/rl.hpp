@@ -1,0 +1,7 @@
+#pragma once
+// Every public header of the rl library, for programs that want all of it:
+//   #include <rl/rl.hpp>
+#include "rl/dyna.hpp"
+#include "rl/mlp.hpp"
+#include "rl/replay_buffer.hpp"
+#include "rl/sac.hpp"
