@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "sysid/derivative.hpp"
+#include "sysid/files.hpp"
 #include "sysid/fit.hpp"
 
 namespace app {
@@ -92,6 +93,27 @@ void WriteOutput(const std::string& path, std::string_view contents) {
     return;
   }
   sysid::WriteFileAtomically(path, contents);
+}
+
+void RefuseOutputOverInputs(const std::string& output, const std::vector<std::string>& inputs,
+                            std::string_view option) {
+  std::vector<std::filesystem::path> paths(inputs.begin(), inputs.end());
+  try {
+    sysid::RefuseOutputOverInput(output, paths, option);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+}
+
+std::string WritePartialOutput(const std::string& path, std::string_view contents) {
+  if (path.empty() || path == "-") {
+    WriteOutput(path, contents);
+    return "";
+  }
+  const std::filesystem::path partial = sysid::PartialOutputPath(path);
+  sysid::WriteFileAtomically(partial, contents);
+  return "the samples computed before the failure are in " + partial.string() + " (" + path +
+         " was not written)";
 }
 
 std::pair<std::string, std::string> ParseDerive(const std::string& text) {

@@ -47,6 +47,15 @@ std::vector<std::string> SplitNames(const std::vector<std::string>& values, std:
 std::vector<double> ParseNumbers(std::string_view text, std::string_view option);
 /// Writes to `path` atomically, or to stdout when path is empty or "-".
 void WriteOutput(const std::string& path, std::string_view contents);
+/// A UsageError (exit 2, before anything is read or written) when `output` is one of `inputs`
+/// (the same file by device and inode: another spelling, a symbolic or a hard link).
+void RefuseOutputOverInputs(const std::string& output, const std::vector<std::string>& inputs,
+                            std::string_view option);
+/// Writes the partial result of a run that failed: never over an existing `path` (the user's
+/// earlier result stays); to PartialOutputPath(path) ("run.csv" -> "run.partial.csv") instead.
+/// Returns a sentence saying where it went, for the failure message. Stdout ("" or "-") is
+/// written as usual.
+std::string WritePartialOutput(const std::string& path, std::string_view contents);
 /// "--derive v=d(q)" → {"v", "q"}; anything else is a UsageError naming the option.
 std::pair<std::string, std::string> ParseDerive(const std::string& text);
 /// Adds the columns a model was fitted with but that `table` lacks: each entry of the model

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "cli_common.hpp"
+#include "sysid/files.hpp"
 #include "sysid/model.hpp"
 #include "validation/compare.hpp"
 
@@ -187,6 +188,8 @@ void RunCompare(const CompareArgs& args) {
                        std::to_string(args.skip) + " leaves none to score");
     }
   }
+  // The report directory is refused (if it is not ours) before the work, nothing written.
+  if (!args.report.empty()) sysid::ReportDirectory::Check(args.report);
   const validation::Comparison result = validation::Compare(model, data, options);
 
   std::optional<validation::Comparison> baseline;

@@ -16,6 +16,7 @@
 #include <sstream>
 
 #include "cli_common.hpp"
+#include "sysid/files.hpp"
 #include "sysid/csv.hpp"
 #include "sysid/model.hpp"
 #include "validation/effects.hpp"
@@ -153,13 +154,8 @@ std::string WriteReportDir(const DiagnoseArgs& args, const sysid::SparseModel& m
                            const std::vector<validation::EquationResiduals>& analysis,
                            const validation::EffectRanking& ranking, const std::string& summary,
                            const std::optional<std::string>& command) {
-  const fs::path dir(args.report);
-  if (fs::exists(dir) && !fs::is_directory(dir)) {
-    throw std::runtime_error(dir.string() + ": exists and is not a directory");
-  }
-  std::random_device device;
-  const fs::path staging = dir.string() + ".tmp-" + std::to_string(device());
-  fs::create_directories(staging);
+  sysid::ReportDirectory report(args.report, "diagnose");
+  const fs::path& staging = report.staging();
   std::ostringstream md;
   md << "# Diagnosis of " << args.model << " on " << args.data << "\n\n```\n" << summary << "```\n";
   bool plots = false;
@@ -221,9 +217,7 @@ std::string WriteReportDir(const DiagnoseArgs& args, const sysid::SparseModel& m
     }
   }
   sysid::WriteFileAtomically(staging / "report.md", md.str());
-  std::error_code ignored;
-  fs::remove_all(dir, ignored);
-  fs::rename(staging, dir);
+  report.Commit();  // replaces only the files of an earlier report of ours
   return "report written to " + args.report + (plots ? " (plot included)" : "");
 }
 
@@ -275,6 +269,8 @@ void RunDiagnose(const DiagnoseArgs& args) {
   if (args.residual != "auto" && args.residual != "derivative" && args.residual != "one-step") {
     throw UsageError("--residual '" + args.residual + "': expected auto, derivative or one-step");
   }
+  // The report directory is refused (if it is not ours) before the work, nothing written.
+  if (!args.report.empty()) sysid::ReportDirectory::Check(args.report);
   // auto (continuous models): both residuals, and the one in which the model's error is smaller
   // (Σ_i RMS r_i / RMS dx_i/dt). Noisy data favour the smoothing differentiator; fast sampling of
   // a band-limited input, whose derivative targets are biased, favours the one-step residual.

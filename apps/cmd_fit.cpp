@@ -91,6 +91,7 @@ nlohmann::json CoefficientRows(const sysid::SparseModel& model) {
 }
 
 void RunFit(const FitArgs& args) {
+  RefuseOutputOverInputs(args.output, {args.data}, "-o");
   sysid::FitOptions options;
   options.time = args.discrete ? sysid::TimeKind::kDiscrete : sysid::TimeKind::kContinuous;
   options.stlsq.threshold = args.threshold;
@@ -110,6 +111,10 @@ void RunFit(const FitArgs& args) {
   sysid::TrajectoryColumns layout;
   layout.state = SplitNames(args.state, "--state");
   layout.control = SplitNames(args.control, "--control");
+  // Checked before the data are read: a name the grammar reads as a number or an expression
+  // would give a model whose terms mean something else.
+  for (const std::string& name : layout.state) sysid::RequireValidVariableName(name, "--state");
+  for (const std::string& name : layout.control) sysid::RequireValidVariableName(name, "--control");
   layout.time = args.time;
   if (!args.episode.empty()) layout.episode = args.episode;
   layout.Validate();

@@ -18,6 +18,7 @@ struct PredictArgs {
 };
 
 void RunPredict(const PredictArgs& args) {
+  RefuseOutputOverInputs(args.output, {args.model, args.points}, "-o");
   const sysid::SparseModel model = sysid::SparseModel::Load(args.model);
   const sysid::Table table = sysid::ReadCsv(args.points);
   std::vector<int> state_columns;

@@ -173,6 +173,7 @@ struct EpisodeSummary {
 };
 
 void RunRecord(const RecordOptions& options) {
+  RefuseOutputOverInputs(options.output, {options.actions_file}, "-o");
   const envs::Task& task = envs::GetTask(options.env);
   const envs::EnvSpec& spec = task.spec();
   const envs::Effects effects = ParseEffects(options.effects, spec);

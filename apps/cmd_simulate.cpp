@@ -55,6 +55,7 @@ sysid::Trajectory ReadColumns(const std::string& path, const std::vector<std::st
 }
 
 void RunSimulate(const SimulateArgs& args) {
+  RefuseOutputOverInputs(args.output, {args.model, args.from, args.controls}, "-o");
   const sysid::SparseModel model = sysid::SparseModel::Load(args.model);
   const int n = model.state_dim();
   const int m = model.control_dim();
@@ -245,12 +246,22 @@ void RunSimulate(const SimulateArgs& args) {
     }
     doc["rows"] = rows;
     std::cout << doc.dump() << '\n';
-    if (!args.output.empty()) WriteOutput(args.output, sysid::FormatCsv(columns, table));
-  } else {
+  }
+  // A failed run never replaces an earlier result with its partial one.
+  std::string partial_note;
+  if (!failure.empty()) {
+    if (!args.json || !args.output.empty()) {
+      partial_note = WritePartialOutput(args.output, sysid::FormatCsv(columns, table));
+    }
+  } else if (!args.json || !args.output.empty()) {
     WriteOutput(args.output, sysid::FormatCsv(columns, table));
+  }
+  if (!args.json) {
     (args.output.empty() || args.output == "-" ? std::cerr : std::cout) << summary.str();
   }
-  if (!failure.empty()) throw MethodFailure(failure);
+  if (!failure.empty()) {
+    throw MethodFailure(failure + (partial_note.empty() ? "" : "; " + partial_note));
+  }
 }
 
 }  // namespace

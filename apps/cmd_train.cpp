@@ -478,9 +478,7 @@ void WriteResults(const std::filesystem::path& dir, const TrainArgs& args,
 }
 
 void WriteCheckpoint(const std::filesystem::path& dir, const rl::Trainer& trainer) {
-  std::ostringstream buffer(std::ios::binary);
-  trainer.Write(buffer);
-  sysid::WriteFileAtomically(dir / "checkpoint.bin", buffer.str());
+  trainer.WriteCheckpoint(dir / "checkpoint.bin");  // with its crc32
 }
 
 void RunTrain(TrainArgs args) {
@@ -533,6 +531,18 @@ void RunTrain(TrainArgs args) {
       throw UsageError(e.what());
     }
   }
+  // A run that fails before it writes anything leaves no empty directory behind (only one this
+  // run created, and only while empty: never a file of the user's).
+  struct RemoveIfCreatedAndEmpty {
+    std::filesystem::path dir;
+    bool created = false;
+    ~RemoveIfCreatedAndEmpty() {
+      std::error_code error;
+      if (created && std::filesystem::is_empty(dir, error) && !error) {
+        std::filesystem::remove(dir, error);
+      }
+    }
+  } cleanup{dir, !std::filesystem::exists(dir)};
   std::filesystem::create_directories(dir);
   if (!resuming) {
     if (std::filesystem::exists(dir / "checkpoint.bin")) {
@@ -568,12 +578,10 @@ void RunTrain(TrainArgs args) {
     std::cerr << "sindy train: " << dir.string()
               << " has no checkpoint yet; starting the run from the beginning\n";
   } else if (resuming) {
-    std::ifstream in(checkpoint_path, std::ios::binary);
-    if (!in) throw UsageError("--resume: cannot open " + checkpoint_path.string());
     try {
-      trainer.Read(in);
+      trainer.ReadCheckpoint(checkpoint_path);  // refuses a corrupted one (crc32)
     } catch (const std::runtime_error& e) {
-      throw UsageError(checkpoint_path.string() + ": " + e.what());
+      throw UsageError(std::string("--resume: ") + e.what());
     }
   }
 

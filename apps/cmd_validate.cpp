@@ -8,6 +8,7 @@
 #include <iomanip>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -16,6 +17,7 @@
 #include "cli_common.hpp"
 #include "envs/env.hpp"
 #include "sysid/csv.hpp"
+#include "sysid/files.hpp"
 #include "validation/accuracy.hpp"
 
 namespace app {
@@ -251,8 +253,9 @@ nlohmann::json EnvJson(const validation::EnvValidation& v) {
 }
 
 // DIR/report.md with one plot per env (multi-step error against the horizon, both recipes).
-void WriteReport(const std::string& dir, const std::vector<validation::EnvValidation>& results) {
-  std::filesystem::create_directories(dir);
+void WriteReport(sysid::ReportDirectory& report,
+                 const std::vector<validation::EnvValidation>& results) {
+  const std::filesystem::path& dir = report.staging();
   std::ostringstream md;
   md << "# sindy validate\n\nThe paper's protocol (Section 4, Table 1) per env: one real rollout, "
         "discrete-time SINDy, STLSQ threshold 0.0009. Errors are RMS over fresh rollouts (other "
@@ -291,28 +294,30 @@ void WriteReport(const std::string& dir, const std::vector<validation::EnvValida
       data << h + 1 << ' ' << (h < paper.rows() ? paper.row(h).maxCoeff() : NAN) << ' '
            << (h < gated.rows() ? gated.row(h).maxCoeff() : NAN) << "\n";
     }
-    const std::filesystem::path dat = std::filesystem::path(dir) / (alias + "_error.dat");
-    const std::filesystem::path png = std::filesystem::path(dir) / (alias + "_error.png");
-    sysid::WriteFileAtomically(dat, data.str());
+    // File names relative to the report directory: gnuplot runs there.
+    const std::filesystem::path dat = alias + "_error.dat";
+    const std::filesystem::path png = alias + "_error.png";
+    report.Write(dat.string(), data.str());
     std::ostringstream script;
-    script << "set terminal pngcairo size 800,480\nset output '" << png.string() << ".tmp'\n"
+    script << "set terminal pngcairo size 800,480\nset output '" << png.string() << "'\n"
            << "set logscale y\nset format y '10^{%L}'\nset yrange [*:2e3]\nset xlabel 'horizon [steps]'\nset ylabel 'RMS error / state range'\n"
            << "set title '" << v.env_id << ": multi-step prediction error (worst state)'\n"
            << "set key left top\nplot '" << dat.string()
            << "' using 1:2 with lines title 'paper', '" << dat.string()
            << "' using 1:3 with lines title '" << v.gated.name
            << "', 0.05 with lines dashtype 2 title '5% of range'\n";
-    const std::filesystem::path gp = std::filesystem::path(dir) / (alias + "_error.gp");
-    sysid::WriteFileAtomically(gp, script.str());
-    const std::string command = "gnuplot '" + gp.string() + "' 2>/dev/null";
-    if (std::system(command.c_str()) == 0 && std::filesystem::exists(png.string() + ".tmp")) {
-      std::filesystem::rename(png.string() + ".tmp", png);
+    const std::string gp = alias + "_error.gp";
+    report.Write(gp, script.str());
+    const std::string command =
+        "cd " + ShellQuote(dir.string()) + " && gnuplot " + ShellQuote(gp) + " 2>/dev/null";
+    if (std::system(command.c_str()) == 0 && std::filesystem::exists(dir / png)) {
       md << "\n![" << v.env_id << " error](" << png.filename().string() << ")\n\n";
     } else {
       md << "\n(gnuplot failed; the curves are in " << dat.filename().string() << ")\n\n";
     }
   }
-  sysid::WriteFileAtomically(std::filesystem::path(dir) / "report.md", md.str());
+  report.Write("report.md", md.str());
+  report.Commit();  // replaces only the files of an earlier report of ours
 }
 
 void RunValidate(const ValidateCliOptions& options) {
@@ -334,13 +339,14 @@ void RunValidate(const ValidateCliOptions& options) {
     throw UsageError("--tolerance " + sysid::FormatDouble(options.tolerance) +
                      ": expected a finite number > 0");
   }
-  // The report directory before the minutes of work, so that an unwritable one fails at once.
+  // The report directory before the minutes of work, so that a refused or unwritable one fails
+  // at once (its staging directory is made now).
+  std::optional<sysid::ReportDirectory> report;
   if (!options.report_dir.empty()) {
-    std::error_code error;
-    std::filesystem::create_directories(options.report_dir, error);
-    if (error || !std::filesystem::is_directory(options.report_dir)) {
-      throw UsageError("--report " + options.report_dir + ": cannot create the directory" +
-                       (error ? " (" + error.message() + ")" : std::string(" (not a directory)")));
+    try {
+      report.emplace(options.report_dir, "validate");
+    } catch (const std::exception& e) {
+      throw UsageError(e.what());
     }
   }
   validation::ValidationOptions validation_options;
@@ -352,7 +358,7 @@ void RunValidate(const ValidateCliOptions& options) {
     results.push_back(validation::ValidateEnv(id, validation_options));
     passed = passed && results.back().passed();
   }
-  if (!options.report_dir.empty()) WriteReport(options.report_dir, results);
+  if (report) WriteReport(*report, results);
   if (options.json) {
     nlohmann::json report;
     report["passed"] = passed;

@@ -1,6 +1,10 @@
 #include "rl/dyna.hpp"
 
+#include <zlib.h>
+
+#include <algorithm>
 #include <cassert>
+#include <cstring>
 #include <chrono>
 #include <cmath>
 #include <istream>
@@ -8,6 +12,9 @@
 #include <ostream>
 #include <sstream>
 #include <stdexcept>
+#include <string_view>
+
+#include "sysid/files.hpp"
 
 namespace rl {
 
@@ -788,6 +795,69 @@ void Trainer::Write(std::ostream& out) const {
   WritePod(out, static_cast<char>(real_pending_));
   WritePod(out, real_rollouts_done_);
   out.write(kMagic, sizeof(kMagic));
+}
+
+namespace {
+constexpr char kCheckpointMagic[8] = {'S', 'I', 'N', 'D', 'Y', 'C', 'K', '1'};
+constexpr std::size_t kCheckpointHeader = sizeof(kCheckpointMagic) + 8 + 4;
+
+std::uint32_t Crc32(std::string_view bytes) {
+  uLong crc = crc32(0L, Z_NULL, 0);
+  // zlib takes at most uInt bytes at a time.
+  for (std::size_t at = 0; at < bytes.size();) {
+    const std::size_t count = std::min<std::size_t>(bytes.size() - at, 1u << 30);
+    crc = crc32(crc, reinterpret_cast<const Bytef*>(bytes.data() + at), static_cast<uInt>(count));
+    at += count;
+  }
+  return static_cast<std::uint32_t>(crc);
+}
+}  // namespace
+
+void Trainer::WriteCheckpoint(const std::filesystem::path& path) const {
+  std::ostringstream body(std::ios::binary);
+  Write(body);
+  const std::string bytes = body.str();
+  std::string file(kCheckpointMagic, sizeof(kCheckpointMagic));
+  const std::uint64_t length = bytes.size();
+  const std::uint32_t crc = Crc32(bytes);
+  file.append(reinterpret_cast<const char*>(&length), sizeof(length));
+  file.append(reinterpret_cast<const char*>(&crc), sizeof(crc));
+  file.append(bytes);
+  sysid::WriteFileAtomically(path, file);
+}
+
+void Trainer::ReadCheckpoint(const std::filesystem::path& path) {
+  const std::string file = sysid::ReadFileBounded(path);
+  std::string_view body = file;
+  if (file.size() >= sizeof(kCheckpointMagic) &&
+      std::equal(kCheckpointMagic, kCheckpointMagic + sizeof(kCheckpointMagic), file.data())) {
+    if (file.size() < kCheckpointHeader) {
+      throw std::runtime_error(path.string() + ": corrupt checkpoint (truncated header)");
+    }
+    std::uint64_t length = 0;
+    std::uint32_t stored = 0;
+    std::memcpy(&length, file.data() + sizeof(kCheckpointMagic), sizeof(length));
+    std::memcpy(&stored, file.data() + sizeof(kCheckpointMagic) + sizeof(length), sizeof(stored));
+    body = std::string_view(file).substr(kCheckpointHeader);
+    if (body.size() != length) {
+      throw std::runtime_error(path.string() + ": corrupt checkpoint (" +
+                               std::to_string(body.size()) + " bytes of body, the header says " +
+                               std::to_string(length) + "); not resumed");
+    }
+    const std::uint32_t computed = Crc32(body);
+    if (computed != stored) {
+      std::ostringstream message;
+      message << path.string() << ": corrupt checkpoint (crc32 " << std::hex << computed
+              << ", stored " << stored << "); not resumed";
+      throw std::runtime_error(message.str());
+    }
+  }
+  std::istringstream in(std::string(body), std::ios::binary);
+  try {
+    Read(in);
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(path.string() + ": " + e.what());
+  }
 }
 
 void Trainer::Read(std::istream& in) {

@@ -1,4 +1,5 @@
 #include "sysid/csv.hpp"
+#include "sysid/files.hpp"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -116,8 +117,57 @@ std::size_t CountFields(std::string_view line) {
   ThrowAt(source, line_number, 1, what.str());
 }
 
-// Parses the header line into table.names; throws for an empty or repeated name.
+// The line and column (1-based) of byte `offset` of `text`.
+std::pair<long, long> Position(std::string_view text, std::size_t offset) {
+  const std::string_view before = text.substr(0, offset);
+  const long line = 1 + static_cast<long>(std::count(before.begin(), before.end(), '\n'));
+  const std::size_t last_newline = before.rfind('\n');
+  const long column =
+      static_cast<long>(offset - (last_newline == std::string_view::npos ? 0 : last_newline + 1)) + 1;
+  return {line, column};
+}
+
+// Text that is not ASCII/UTF-8 with LF or CRLF line ends gets a message that says what it is,
+// instead of a confusing one later (a NUL would cut a field; CR-only line ends make one line).
+void CheckTextEncoding(std::string_view text, std::string_view source) {
+  if (text.size() >= 2 && ((static_cast<unsigned char>(text[0]) == 0xFF &&
+                            static_cast<unsigned char>(text[1]) == 0xFE) ||
+                           (static_cast<unsigned char>(text[0]) == 0xFE &&
+                            static_cast<unsigned char>(text[1]) == 0xFF))) {
+    ThrowAt(source, 1, 1,
+            "the file starts with a UTF-16 byte-order mark; expected ASCII or UTF-8 text (save "
+            "it as UTF-8)");
+  }
+  if (const void* nul = std::memchr(text.data(), '\0', text.size())) {
+    const auto [line, column] =
+        Position(text, static_cast<std::size_t>(static_cast<const char*>(nul) - text.data()));
+    ThrowAt(source, line, column,
+            "a NUL byte: the file is binary or UTF-16 text; expected ASCII or UTF-8 text (save "
+            "it as UTF-8)");
+  }
+  for (std::size_t at = text.find('\r'); at != std::string_view::npos; at = text.find('\r', at + 1)) {
+    if (at + 1 < text.size() && text[at + 1] == '\n') continue;
+    if (at + 1 == text.size()) break;  // a final CR: the last line's CRLF without its LF
+    const auto [line, column] = Position(text, at);
+    ThrowAt(source, line, column,
+            "a carriage return (CR) that does not end a CRLF line: the file has CR-only (old "
+            "Mac) line ends; expected LF or CRLF line ends");
+  }
+}
+
+// Parses the header line into table.names; throws for an empty or repeated name, a quoted name
+// and a header that uses another separator.
 void ParseHeader(std::string_view line, long line_number, Table& table) {
+  if (line.find(',') == std::string_view::npos) {
+    for (const char separator : {';', '\t', '|'}) {
+      const std::size_t at = line.find(separator);
+      if (at == std::string_view::npos) continue;
+      const std::string name = separator == '\t' ? "tabs" : std::string("'") + separator + "'";
+      ThrowAt(table.source, line_number, static_cast<long>(at) + 1,
+              "the header's fields are separated by " + name +
+                  "; expected comma-separated values (e.g. t,x,u)");
+    }
+  }
   std::unordered_map<std::string_view, std::size_t> seen;  // name -> 0-based column
   std::size_t field_begin = 0;
   while (true) {
@@ -130,6 +180,12 @@ void ParseHeader(std::string_view line, long line_number, Table& table) {
     while (leading_blanks < raw.size() && IsBlank(raw[leading_blanks])) ++leading_blanks;
     // 1-based; an empty name is reported where its field begins.
     const std::size_t position = field_begin + (name.empty() ? 0 : leading_blanks) + 1;
+    if (!name.empty() && (name.front() == '"' || name.front() == '\'')) {
+      ThrowAt(table.source, line_number, static_cast<long>(position),
+              "column name " + Quoted(name) +
+                  " is quoted; quoted fields are not supported: write the names without quotes "
+                  "(a name cannot hold a comma)");
+    }
     if (name.empty()) {
       std::ostringstream what;
       what << "column " << index + 1 << " of the header has an empty name; expected a name for "
@@ -208,6 +264,7 @@ Table ParseCsv(std::string_view text, std::string_view source) {
             "the file starts with a UTF-8 byte-order mark (bytes EF BB BF); expected plain text "
             "(save it without a BOM, or it would become part of the first column name)");
   }
+  CheckTextEncoding(text, source);
 
   // The header: the first line that is neither blank nor a comment.
   std::size_t offset = 0;
@@ -373,27 +430,13 @@ class FileDescriptor {
 }  // namespace
 
 Table ReadCsv(const std::filesystem::path& path) {
-  FileDescriptor file(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
-  if (file.get() < 0) ThrowFileError(path, "cannot open the file", errno);
-  struct stat status {};
-  if (::fstat(file.get(), &status) != 0) ThrowFileError(path, "cannot read the file", errno);
-
-  // Read it whole: one allocation of the file's size for a regular file; doubling for a pipe.
-  std::string text;
-  std::size_t size = 0;
-  text.resize(status.st_size > 0 ? static_cast<std::size_t>(status.st_size) + 1 : 1 << 16);
-  while (true) {
-    if (size == text.size()) text.resize(2 * text.size());
-    const ssize_t count = ::read(file.get(), text.data() + size, text.size() - size);
-    if (count < 0) {
-      if (errno == EINTR) continue;
-      ThrowFileError(path, "cannot read the file", errno);
-    }
-    if (count == 0) break;
-    size += static_cast<std::size_t>(count);
+  const std::string text = ReadFileBounded(path);
+  try {
+    return ParseCsv(text, path.string());
+  } catch (const std::bad_alloc&) {
+    throw std::runtime_error(path.string() + ": not enough memory for the table of its " +
+                             std::to_string(text.size()) + " bytes");
   }
-  text.resize(size);
-  return ParseCsv(text, path.string());
 }
 
 std::string FormatDouble(double value) {
@@ -402,12 +445,34 @@ std::string FormatDouble(double value) {
   return std::string(buffer, result.ptr);
 }
 
-void WriteFileAtomically(const std::filesystem::path& path, std::string_view contents) {
+namespace {
+
+// `path` with every symbolic link of its last component followed (relative targets are relative
+// to the link's directory), so that writing "through" a link replaces the file it points to and
+// leaves the link in place. At most 40 links, as the kernel allows.
+std::filesystem::path FollowLinks(std::filesystem::path path) {
+  namespace fs = std::filesystem;
+  for (int depth = 0; depth < 40; ++depth) {
+    std::error_code error;
+    if (!fs::is_symlink(fs::symlink_status(path, error))) return path;
+    const fs::path target = fs::read_symlink(path, error);
+    if (error) return path;
+    path = target.is_absolute() ? target : path.parent_path() / target;
+  }
+  throw std::runtime_error(path.string() + ": cannot write the file: too many levels of symbolic links");
+}
+
+}  // namespace
+
+void WriteFileAtomically(const std::filesystem::path& requested, std::string_view contents) {
+  const std::filesystem::path path = FollowLinks(requested);
   const std::string file_name = path.filename().string();
   if (file_name.empty() || file_name == "." || file_name == "..") {
     throw std::runtime_error(path.string() + ": cannot write the file: not a file name");
   }
   const std::filesystem::path directory = path.has_parent_path() ? path.parent_path() : ".";
+  // Temporaries of an earlier writer of this file that was killed mid-write.
+  RemoveStaleTemporaries(path);
 
   // A fresh hidden temporary beside the target (O_EXCL: never someone else's file). Mode 0666
   // lets the umask decide the permissions, as for any new file.
@@ -429,6 +494,11 @@ void WriteFileAtomically(const std::filesystem::path& path, std::string_view con
   const auto fail = [&](std::string_view action) {
     RemoveTemporaryAndThrow(file, temporary, path, action);
   };
+  // Replacing a file keeps its permissions (a user's read-only or executable bits).
+  struct stat existing {};
+  if (::stat(path.c_str(), &existing) == 0 && S_ISREG(existing.st_mode)) {
+    ::fchmod(file.get(), existing.st_mode & 07777);
+  }
 
   const char* data = contents.data();
   std::size_t remaining = contents.size();

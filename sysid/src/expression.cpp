@@ -20,6 +20,7 @@ struct Expression::Node {
   ExprFunction function = ExprFunction::kSin;
   std::shared_ptr<const Node> a;
   std::shared_ptr<const Node> b;
+  int depth = 1;  // levels of the tree below and including this node
 };
 
 namespace {
@@ -135,6 +136,7 @@ NodePtr MakeUnary(ExprKind kind, NodePtr a, ExprFunction function = ExprFunction
   auto node = std::make_shared<Expression::Node>();
   node->kind = kind;
   node->function = function;
+  node->depth = a->depth + 1;
   node->a = std::move(a);
   return node;
 }
@@ -142,6 +144,7 @@ NodePtr MakeUnary(ExprKind kind, NodePtr a, ExprFunction function = ExprFunction
 NodePtr MakeBinary(ExprKind kind, NodePtr a, NodePtr b) {
   auto node = std::make_shared<Expression::Node>();
   node->kind = kind;
+  node->depth = std::max(a->depth, b->depth) + 1;
   node->a = std::move(a);
   node->b = std::move(b);
   return node;
@@ -288,12 +291,22 @@ void CollectVariables(const Expression::Node& n, std::vector<std::string>& names
   if (n.b) CollectVariables(*n.b, names);
 }
 
-// Recursive-descent parser over the grammar in the header.
+// Recursive-descent parser over the grammar in the header. The recursion and the tree are bounded
+// (kMaxExpressionDepth levels, kMaxExpressionLength characters), so that every function that
+// walks a tree recursively (printing, compiling, differentiating, freeing) stays far from the
+// stack's limit whatever the input.
 class Parser {
  public:
   explicit Parser(std::string_view text) : text_(text) {}
 
   NodePtr ParseAll() {
+    if (text_.size() > kMaxExpressionLength) {
+      std::ostringstream message;
+      message << "cannot parse term '" << text_.substr(0, 40) << "...': it has " << text_.size()
+              << " characters, more than the " << kMaxExpressionLength
+              << " a term may have";
+      throw std::invalid_argument(message.str());
+    }
     SkipSpace();
     if (pos_ == text_.size()) Fail("the term is empty; expected an expression");
     NodePtr result = ParseSum();
@@ -307,9 +320,35 @@ class Parser {
  private:
   [[noreturn]] void Fail(const std::string& what) const {
     std::ostringstream message;
-    message << "cannot parse term '" << text_ << "': at character " << pos_ + 1 << ": " << what;
+    message << "cannot parse term '";
+    if (text_.size() > 200) {
+      message << text_.substr(0, 200) << "...";
+    } else {
+      message << text_;
+    }
+    message << "': at character " << pos_ + 1 << ": " << what;
     throw std::invalid_argument(message.str());
   }
+  // `node` if its tree is within the depth bound.
+  NodePtr Bounded(NodePtr node) const {
+    if (node->depth > kMaxExpressionDepth) {
+      Fail("the expression nests more than " + std::to_string(kMaxExpressionDepth) +
+           " levels deep (parentheses, operators and functions inside one another, or a sum or "
+           "product of that many terms); expected a smaller term");
+    }
+    return node;
+  }
+  // Counts the recursion of ParseUnary, through which every nested construct passes.
+  struct NestingGuard {
+    NestingGuard(Parser& parser) : parser_(parser) {
+      if (++parser_.nesting_ > kMaxExpressionDepth) {
+        parser_.Fail("the expression nests more than " + std::to_string(kMaxExpressionDepth) +
+                     " levels deep; expected a smaller term");
+      }
+    }
+    ~NestingGuard() { --parser_.nesting_; }
+    Parser& parser_;
+  };
   void SkipSpace() {
     while (pos_ < text_.size() && (text_[pos_] == ' ' || text_[pos_] == '\t')) ++pos_;
   }
@@ -326,9 +365,9 @@ class Parser {
     NodePtr left = ParseProduct();
     for (;;) {
       if (Accept('+')) {
-        left = MakeBinary(ExprKind::kAdd, left, ParseProduct());
+        left = Bounded(MakeBinary(ExprKind::kAdd, left, ParseProduct()));
       } else if (Accept('-')) {
-        left = MakeBinary(ExprKind::kSubtract, left, ParseProduct());
+        left = Bounded(MakeBinary(ExprKind::kSubtract, left, ParseProduct()));
       } else {
         return left;
       }
@@ -338,26 +377,27 @@ class Parser {
     NodePtr left = ParseUnary();
     for (;;) {
       if (Accept('*')) {
-        left = MakeBinary(ExprKind::kMultiply, left, ParseUnary());
+        left = Bounded(MakeBinary(ExprKind::kMultiply, left, ParseUnary()));
       } else if (Accept('/')) {
-        left = MakeBinary(ExprKind::kDivide, left, ParseUnary());
+        left = Bounded(MakeBinary(ExprKind::kDivide, left, ParseUnary()));
       } else {
         return left;
       }
     }
   }
   NodePtr ParseUnary() {
+    const NestingGuard guard(*this);
     if (Accept('-')) {
       NodePtr operand = ParseUnary();
       if (operand->kind == ExprKind::kNumber) return MakeNumber(-operand->value);
-      return MakeUnary(ExprKind::kNegate, operand);
+      return Bounded(MakeUnary(ExprKind::kNegate, operand));
     }
     if (Accept('+')) return ParseUnary();
     return ParsePower();
   }
   NodePtr ParsePower() {
     NodePtr base = ParsePrimary();
-    if (Accept('^')) return MakeBinary(ExprKind::kPower, base, ParseUnary());
+    if (Accept('^')) return Bounded(MakeBinary(ExprKind::kPower, base, ParseUnary()));
     return base;
   }
   NodePtr ParsePrimary() {
@@ -389,7 +429,7 @@ class Parser {
         }
         NodePtr argument = ParseSum();
         if (!Accept(')')) Fail("expected ')' to close " + std::string(name) + "(");
-        return Func(it->second, argument);
+        return Bounded(Func(it->second, argument));
       }
       pos_ = after_name;
       auto node = std::make_shared<Expression::Node>();
@@ -429,6 +469,7 @@ class Parser {
 
   std::string_view text_;
   std::size_t pos_ = 0;
+  int nesting_ = 0;
 };
 
 using Instruction = CompiledExpressions::Instruction;
@@ -517,6 +558,23 @@ Expression::Expression() : node_(MakeNumber(0.0)) {}
 Expression::Expression(std::shared_ptr<const Node> node) : node_(std::move(node)) {}
 
 Expression Expression::Parse(std::string_view text) { return Expression(Parser(text).ParseAll()); }
+
+bool IsValidVariableName(std::string_view name) {
+  if (name.empty()) return false;
+  if (!(std::isalpha(static_cast<unsigned char>(name[0])) || name[0] == '_')) return false;
+  return std::all_of(name.begin(), name.end(), [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
+  });
+}
+
+void RequireValidVariableName(std::string_view name, std::string_view role) {
+  if (IsValidVariableName(name)) return;
+  throw std::invalid_argument(
+      std::string(role) + " '" + std::string(name) +
+      "': not a valid variable name; a name is a letter or '_' followed by letters, digits and "
+      "'_' (e.g. theta_dot), since model terms are expressions over the names (rename the "
+      "column)");
+}
 Expression Expression::Number(double value) { return Expression(MakeNumber(value)); }
 Expression Expression::Variable(std::string name) {
   auto node = std::make_shared<Node>();

@@ -119,6 +119,10 @@ NormalEquations AssembleNormalEquations(const Library& library,
 
 FitResult FitModel(const Trajectory& trajectory, const Library& library, const FitOptions& options,
                    const std::vector<Eigen::MatrixXd>* derivatives) {
+  for (const std::string& name : trajectory.state_names) RequireValidVariableName(name, "state");
+  for (const std::string& name : trajectory.control_names) {
+    RequireValidVariableName(name, "control");
+  }
   const RegressionData data = BuildRegression(trajectory, options, derivatives);
   const std::vector<std::string> variables = Variables(trajectory);
   const NormalEquations normal =

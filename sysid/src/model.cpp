@@ -1,4 +1,5 @@
 #include "sysid/model.hpp"
+#include "sysid/files.hpp"
 
 #include <cmath>
 #include <fstream>
@@ -117,6 +118,10 @@ SparseModel::SparseModel(TimeKind time, double dt, std::vector<std::string> stat
       library_(std::move(library)),
       coefficients_(std::move(coefficients)) {
   if (state_names_.empty()) throw std::invalid_argument("SparseModel: no state variables");
+  for (const std::string& name : state_names_) RequireValidVariableName(name, "SparseModel: state");
+  for (const std::string& name : control_names_) {
+    RequireValidVariableName(name, "SparseModel: control");
+  }
   if (coefficients_.rows() != library_.size() ||
       coefficients_.cols() != static_cast<Eigen::Index>(state_names_.size())) {
     throw std::invalid_argument(
@@ -419,11 +424,7 @@ void SparseModel::Save(const std::filesystem::path& path, std::string_view extra
 }
 
 SparseModel SparseModel::Load(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path.string() + ": cannot open the model file");
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  return FromJson(buffer.str(), path.string());
+  return FromJson(ReadFileBounded(path), path.string());
 }
 
 }  // namespace sysid

@@ -143,7 +143,8 @@ BOOST_AUTO_TEST_CASE(simulate_reports_a_blow_up_with_the_time_and_keeps_the_samp
                             dir.path());
   BOOST_TEST(sim.exit_code == 1);
   BOOST_TEST(sim.err.find("stopped at t = ") != std::string::npos, sim.err);
-  const sysid::Table partial = sysid::ReadCsv(dir / "sim.csv");
+  // A failed run writes its partial result beside the output, named so.
+  const sysid::Table partial = sysid::ReadCsv(dir / "sim.partial.csv");
   // Samples up to (not past) the singularity were computed: t < 1 for all, and most of them.
   BOOST_TEST(partial.num_rows() > 90);
   BOOST_TEST(partial.values(partial.num_rows() - 1, 0) < 1.0);

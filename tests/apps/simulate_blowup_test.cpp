@@ -46,7 +46,10 @@ BOOST_AUTO_TEST_CASE(a_discrete_model_that_overflows_stops_with_the_time_and_the
   BOOST_TEST(result.err.find("x=1e+300") != std::string::npos, result.err);  // the last state
   BOOST_TEST(result.err.find("11 samples") != std::string::npos, result.err);
 
-  const sysid::Table table = sysid::ReadCsv(out);
+  // The partial result goes beside the output, named so; the output itself is not written.
+  BOOST_TEST(!std::filesystem::exists(out));
+  BOOST_TEST(result.err.find("sim.partial.csv") != std::string::npos, result.err);
+  const sysid::Table table = sysid::ReadCsv(dir / "sim.partial.csv");
   BOOST_TEST_REQUIRE(table.values.rows() == 11);  // k = 0..10, all finite
   for (Eigen::Index k = 0; k < 11; ++k) {
     const double kd = static_cast<double>(k);
@@ -74,7 +77,8 @@ BOOST_AUTO_TEST_CASE(a_continuous_model_with_a_finite_escape_time_stops_there) {
   BOOST_TEST(stopped <= 1.0, result.err);
   BOOST_TEST(result.err.find("x=") != std::string::npos, result.err);
 
-  const sysid::Table table = sysid::ReadCsv(out);
+  BOOST_TEST(!std::filesystem::exists(out));
+  const sysid::Table table = sysid::ReadCsv(dir / "sim.partial.csv");
   BOOST_TEST_REQUIRE(table.values.rows() == 10);  // t = 0, 0.1, ..., 0.9
   for (Eigen::Index k = 0; k < 10; ++k) {
     const double t = table.values(k, 0);
@@ -83,6 +87,28 @@ BOOST_AUTO_TEST_CASE(a_continuous_model_with_a_finite_escape_time_stops_there) {
     // t = 0.9 when this was written); 1e-3 is far below the 10x change over the last samples.
     BOOST_TEST(table.values(k, 1) == 1.0 / (1.0 - t), boost::test_tools::tolerance(1e-3));
   }
+}
+
+// A failed run keeps the user's earlier result: the existing output is byte-identical after it.
+BOOST_AUTO_TEST_CASE(a_failed_run_never_replaces_an_existing_output) {
+  TempDir dir;
+  WriteText(dir / "model.json",
+            R"({"format": "sindy-model", "version": 1, "time": "continuous",
+ "state": ["x"], "control": [], "terms": ["x^2"], "coefficients": [[1]]})");
+  const auto out = dir / "earlier run.csv";
+  WriteText(out, "t,x\n0,1\n");
+  const auto result = RunSindy("simulate " + Quote(dir / "model.json") +
+                                   " --x0 1 --t-end 2 --dt 0.1 -o " + Quote(out),
+                               dir.path());
+  BOOST_TEST(result.exit_code == 1, result.err);
+  BOOST_TEST(ReadText(out) == "t,x\n0,1\n");
+  BOOST_TEST(std::filesystem::exists(dir / "earlier run.partial.csv"));
+  // A successful run replaces it as usual.
+  const auto ok = RunSindy("simulate " + Quote(dir / "model.json") +
+                               " --x0 1 --t-end 0.5 --dt 0.1 -o " + Quote(out),
+                           dir.path());
+  BOOST_TEST(ok.exit_code == 0, ok.err);
+  BOOST_TEST(sysid::ReadCsv(out).values.rows() == 6);
 }
 
 // x[k+1] = 1.5 x[k] + 0.1 against data x[k] = k / 10 (k = 0..10): the free run from x = 0 leaves

@@ -223,8 +223,7 @@ BOOST_AUTO_TEST_CASE(read_csv_reports_missing_and_unreadable_files) {
                         MessageContains(missing.string() + ": cannot open the file: No such file "
                                                            "or directory"));
   BOOST_CHECK_EXCEPTION(sysid::ReadCsv(dir.path()), std::runtime_error,
-                        MessageContains(dir.path().string() + ": cannot read the file: Is a "
-                                                              "directory"));
+                        MessageContains(dir.path().string() + ": is a directory; expected a file"));
 }
 
 BOOST_AUTO_TEST_CASE(read_csv_reads_a_file_and_names_it_in_messages) {

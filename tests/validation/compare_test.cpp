@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "sysid/csv.hpp"
+#include "sysid/files.hpp"
 #include "test_util.hpp"
 
 using test_util::MessageContains;
@@ -110,12 +111,11 @@ BOOST_AUTO_TEST_CASE(report_directory_holds_csv_scripts_and_replaces_an_old_one)
   const sysid::Trajectory data = OscillatorData();
   const validation::Comparison result = validation::Compare(Oscillator(1.0), data, Fd4Options());
   const std::filesystem::path report = dir / "report";
-  std::filesystem::create_directories(report / "stale");
   const validation::ReportOutcome outcome = validation::WriteReport(result, data, report);
-  for (const char* name : {"metrics.csv", "series.csv", "series.dat", "plot_x.gp", "plot_v.gp"}) {
+  for (const char* name : {"metrics.csv", "series.csv", "series.dat", "plot_x.gp", "plot_v.gp",
+                           sysid::ReportDirectory::kMarker}) {
     BOOST_TEST(std::filesystem::exists(report / name), name);
   }
-  BOOST_TEST(!std::filesystem::exists(report / "stale"));
   if (outcome.plots_made) {
     BOOST_TEST(std::filesystem::exists(report / "x.png"));
   } else {
@@ -132,6 +132,34 @@ BOOST_AUTO_TEST_CASE(report_directory_holds_csv_scripts_and_replaces_an_old_one)
   BOOST_REQUIRE(measured >= 0);
   BOOST_TEST(table.values(17, measured) == data.episodes[0].x(17, 0));
   BOOST_TEST(table.ColumnIndex("v_residual") >= 0);
+
+  // A second report into it: our files are replaced, a file of ours that the new report does
+  // not write is removed, and a file the user put there is left alone.
+  test_util::WriteText(report / "my notes.txt", "mine\n");
+  test_util::WriteText(report / "metrics.csv", "old\n");
+  test_util::WriteText(report / "plot_old.gp", "old\n");
+  std::string marker = test_util::ReadText(report / sysid::ReportDirectory::kMarker);
+  test_util::WriteText(report / sysid::ReportDirectory::kMarker, marker + "plot_old.gp\n");
+  validation::WriteReport(result, data, report);
+  BOOST_TEST(test_util::ReadText(report / "my notes.txt") == "mine\n");
+  BOOST_TEST(test_util::ReadText(report / "metrics.csv") != "old\n");
+  BOOST_TEST(!std::filesystem::exists(report / "plot_old.gp"));
+}
+
+// A directory that holds files of the user's but no marker is refused, and nothing in it changes.
+BOOST_AUTO_TEST_CASE(report_into_a_directory_of_other_files_is_refused_untouched) {
+  const TempDir dir("compare_report_foreign");
+  test_util::WriteText(dir / "data.csv", "t,x\n0,1\n");
+  std::filesystem::create_directories(dir / "results");
+  const sysid::Trajectory data = OscillatorData();
+  const validation::Comparison result = validation::Compare(Oscillator(1.0), data, Fd4Options());
+  BOOST_CHECK_EXCEPTION(validation::WriteReport(result, data, dir.path()), std::invalid_argument,
+                        MessageContains("not a sindy report"));
+  BOOST_TEST(test_util::ReadText(dir / "data.csv") == "t,x\n0,1\n");
+  BOOST_TEST(std::filesystem::is_directory(dir / "results"));
+  int entries = 0;
+  for ([[maybe_unused]] const auto& entry : std::filesystem::directory_iterator(dir.path())) ++entries;
+  BOOST_TEST(entries == 2);  // no staging directory left either
 }
 
 BOOST_AUTO_TEST_CASE(report_into_a_file_path_is_an_error_naming_it) {
@@ -139,8 +167,9 @@ BOOST_AUTO_TEST_CASE(report_into_a_file_path_is_an_error_naming_it) {
   test_util::WriteText(dir / "taken", "x");
   const sysid::Trajectory data = OscillatorData();
   const validation::Comparison result = validation::Compare(Oscillator(1.0), data, Fd4Options());
-  BOOST_CHECK_EXCEPTION(validation::WriteReport(result, data, dir / "taken"), std::runtime_error,
+  BOOST_CHECK_EXCEPTION(validation::WriteReport(result, data, dir / "taken"), std::invalid_argument,
                         MessageContains("taken: exists and is not a directory"));
+  BOOST_TEST(test_util::ReadText(dir / "taken") == "x");
 }
 
 BOOST_AUTO_TEST_CASE(options_reject_bad_horizons) {

@@ -1,4 +1,5 @@
 #include "validation/compare.hpp"
+#include "sysid/files.hpp"
 
 #include <unistd.h>
 
@@ -245,27 +246,10 @@ ReportOutcome WriteReport(const Comparison& comparison, const sysid::Trajectory&
                                 std::to_string(comparison.free_runs.size()) + " runs for " +
                                 std::to_string(data.episodes.size()) + " episodes)");
   }
+  // Refuses a directory that holds files not of ours before anything is written.
+  sysid::ReportDirectory report(dir, "compare");
+  const fs::path& staging = report.staging();
   std::error_code error;
-  if (fs::exists(dir, error) && !fs::is_directory(dir, error)) {
-    throw std::runtime_error(dir.string() + ": exists and is not a directory; the report needs a directory");
-  }
-  // A fresh sibling directory, renamed to `dir` once complete.
-  const fs::path parent = dir.parent_path().empty() ? fs::path(".") : dir.parent_path();
-  const std::string base = dir.filename().string();
-  std::random_device device;
-  fs::path staging;
-  for (int attempt = 0; attempt < 100; ++attempt) {
-    std::ostringstream suffix;
-    suffix << ".tmp-" << std::hex << (device() & 0xffffffu);
-    staging = parent / (base + suffix.str());
-    if (fs::create_directory(staging, error)) break;
-    if (error) {
-      throw std::runtime_error(staging.string() + ": cannot create the report directory: " +
-                               error.message());
-    }
-    staging.clear();
-  }
-  if (staging.empty()) throw std::runtime_error(dir.string() + ": no free temporary name for the report");
 
   ReportOutcome outcome;
   try {
@@ -382,21 +366,10 @@ ReportOutcome WriteReport(const Comparison& comparison, const sysid::Trajectory&
       if (outcome.plots_made) fs::remove(staging / "gnuplot.log", error);
     }
 
-    // Swap the finished directory in: an old report is moved aside first, removed last.
-    fs::path old;
-    if (fs::exists(dir, error)) {
-      old = staging;
-      old += ".old";
-      fs::rename(dir, old);
-    }
-    fs::rename(staging, dir);
-    if (!old.empty()) fs::remove_all(old, error);
+    // Only our own files are replaced; anything else in the directory stays.
+    report.Commit();
   } catch (const fs::filesystem_error& e) {
-    fs::remove_all(staging, error);
     throw std::runtime_error(dir.string() + ": cannot write the report: " + e.what());
-  } catch (...) {
-    fs::remove_all(staging, error);
-    throw;
   }
   return outcome;
 }

@@ -14,6 +14,7 @@
 #include <Eigen/Core>
 #include <atomic>
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <iosfwd>
 #include <memory>
@@ -341,6 +342,13 @@ class Trainer {
   /// throws std::runtime_error for a truncated or foreign checkpoint.
   void Write(std::ostream& out) const;
   void Read(std::istream& in);
+  /// The checkpoint file: "SINDYCK1", the body's length (uint64) and zlib crc32 (uint32), then
+  /// Write's body; written atomically. ReadCheckpoint verifies length and checksum before it
+  /// reads: a truncated or corrupted file is refused (std::runtime_error naming the path, the
+  /// stored and computed crc32), never resumed with different results. A file in the format of
+  /// earlier versions (Write's body alone, which has no checksum) is still read.
+  void WriteCheckpoint(const std::filesystem::path& path) const;
+  void ReadCheckpoint(const std::filesystem::path& path);
 
  private:
   void RealEpisode(bool exploration, Progress& progress);

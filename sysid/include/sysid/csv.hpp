@@ -82,7 +82,9 @@ std::string FormatDouble(double value);
 
 /// Writes `contents` to `path` atomically: to a temporary file in the same directory, flushed,
 /// then renamed over `path`. On any failure the temporary is removed, `path` is untouched, and a
-/// std::runtime_error names the path and the reason.
+/// std::runtime_error names the path and the reason. A symbolic link is followed: its target is
+/// replaced, the link stays. A replaced file keeps its permission bits. Temporaries that a killed
+/// earlier writer of the same file left behind are removed first (RemoveStaleTemporaries).
 void WriteFileAtomically(const std::filesystem::path& path, std::string_view contents);
 
 /// Formats a header and rows (every double with FormatDouble; NaN written as an empty field), '\n'

@@ -7,12 +7,28 @@
 // back to the same tree, so model files read back exactly as they were written.
 
 #include <Eigen/Core>
+#include <cstddef>
 #include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
 
 namespace sysid {
+
+/// Bounds on a parsed term: its tree at most this many levels deep (a sum or product of N
+/// terms nests N − 1 levels, each parenthesis, function or sign one more) ...
+inline constexpr int kMaxExpressionDepth = 256;
+/// ... and at most this many characters long. Parse refuses a longer or deeper term with a
+/// message, so that no input can exhaust the stack of the recursive tree walks.
+inline constexpr std::size_t kMaxExpressionLength = 65536;
+
+/// Whether `name` can name a variable of the grammar: a letter or '_' followed by letters, digits
+/// and '_' (so "theta_dot" yes; "1e3", "2", "x*y", "theta dot", "0x10" no: they would parse as
+/// a number or an expression, and a model using them would mean something else).
+bool IsValidVariableName(std::string_view name);
+/// Throws std::invalid_argument "<role> '<name>': not a valid variable name; ..." (with the rule)
+/// unless IsValidVariableName(name).
+void RequireValidVariableName(std::string_view name, std::string_view role);
 
 /// The kinds of node in an expression tree.
 enum class ExprKind { kNumber, kVariable, kNegate, kAdd, kSubtract, kMultiply, kDivide, kPower,
@@ -25,7 +41,8 @@ class Expression {
  public:
   Expression();
   /// Parses `text`. Throws std::invalid_argument "cannot parse term 'x+': at character 3:
-  /// expected a number, a name or '('" (the position is 1-based).
+  /// expected a number, a name or '('" (the position is 1-based), also for a term beyond
+  /// kMaxExpressionDepth or kMaxExpressionLength.
   static Expression Parse(std::string_view text);
   static Expression Number(double value);
   static Expression Variable(std::string name);
