@@ -38,6 +38,39 @@ void AddRegisteredCommands(CLI::App& app) {
   for (const auto& [order, adder] : commands) adder(app);
 }
 
+void CheckArguments(const CLI::App& app, int argc, char** argv) {
+  if (argc >= 2 && argv[1][0] != '-') {
+    const std::string name = argv[1];
+    bool known = false;
+    std::string names;
+    for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) {
+      known = known || sub->get_name() == name;
+      names += (names.empty() ? "" : ", ") + sub->get_name();
+    }
+    if (!known) {
+      throw UsageError("unknown subcommand '" + name + "'; the subcommands are " + names +
+                       " (sindy --help)");
+    }
+  }
+  for (int i = 2; i < argc; ++i) {
+    std::string option = argv[i - 1];
+    std::string value = argv[i];
+    const std::size_t eq = value.find('=');
+    if (value.rfind("--", 0) == 0 && eq != std::string::npos) {
+      option = value.substr(0, eq);
+      value = value.substr(eq + 1);
+    } else if (option.rfind("-", 0) != 0) {
+      continue;  // a positional argument, not an option's value
+    }
+    std::string lower;
+    for (const char c : value) lower += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    if (!lower.empty() && (lower[0] == '+' || lower[0] == '-')) lower.erase(0, 1);
+    if (lower == "nan" || lower == "inf" || lower == "infinity") {
+      throw UsageError(option + " '" + value + "': not a finite number; expected a finite value");
+    }
+  }
+}
+
 std::vector<std::string> SplitNames(const std::vector<std::string>& values, std::string_view option) {
   std::vector<std::string> names;
   for (const std::string& value : values) {

@@ -28,6 +28,11 @@ struct CommandRegistration {
 };
 /// Adds every registered subcommand to `app`, in order.
 void AddRegisteredCommands(CLI::App& app);
+/// Checks before CLI11 parses: the first argument that is not an option must be a subcommand
+/// ("unknown subcommand 'frobnicate'; the subcommands are fit, predict, ..."), and no option
+/// value may be NaN or an infinity (CLI11 would take "nan" as a number, and most options read
+/// NaN as "not given"). Throws UsageError.
+void CheckArguments(const CLI::App& app, int argc, char** argv);
 
 }  // namespace app
 

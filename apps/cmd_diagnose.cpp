@@ -18,6 +18,7 @@
 #include "cli_common.hpp"
 #include "sysid/files.hpp"
 #include "sysid/csv.hpp"
+#include "sysid/fit.hpp"
 #include "sysid/model.hpp"
 #include "validation/effects.hpp"
 #include "validation/prediction.hpp"
@@ -258,6 +259,37 @@ void RunDiagnose(const DiagnoseArgs& args) {
   const bool recorded = validation::RecordedDerivative(model).has_value();
   if (recorded) derivative = *validation::RecordedDerivative(model);
   const sysid::Trajectory data = ReadData(args, model);
+  sysid::CheckSamplingMatches(model, data);  // a discrete model at another interval
+  // Each --term must be finite on the data, as `fit --term` requires: a term that cannot be
+  // evaluated (log of a negative value) is refused, not scored as "not significant".
+  if (!args.terms.empty()) {
+    std::vector<std::string> variables = model.state_names();
+    variables.insert(variables.end(), model.control_names().begin(), model.control_names().end());
+    Eigen::MatrixXd inputs(data.num_samples(), static_cast<Eigen::Index>(variables.size()));
+    inputs << data.StackedStates(), data.StackedControls();
+    for (const std::string& term : args.terms) {
+      Eigen::MatrixXd values;
+      try {
+        values = sysid::EvaluateLibrary(sysid::Library::FromStrings({term}), variables, inputs);
+      } catch (const std::invalid_argument& e) {
+        throw UsageError("--term '" + term + "': " + e.what());
+      }
+      for (Eigen::Index i = 0; i < values.rows(); ++i) {
+        if (std::isfinite(values(i, 0))) continue;
+        long row = i, line = 0;
+        for (const sysid::Episode& e : data.episodes) {
+          if (row < e.num_samples()) {
+            line = row < static_cast<long>(e.lines.size()) ? e.lines[row] : 0;
+            break;
+          }
+          row -= e.num_samples();
+        }
+        throw UsageError(args.data + ":" + std::to_string(line) + ": --term '" + term + "' is " +
+                         sysid::FormatDouble(values(i, 0)) +
+                         " on this row; every term must be finite on the data");
+      }
+    }
+  }
   validation::PredictionOptions prediction;
   if (args.hold == "zoh") {
     prediction.control_hold = integrators::ControlHold::kZeroOrder;

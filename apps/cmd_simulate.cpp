@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "cli_common.hpp"
+#include "sysid/fit.hpp"
 #include "sysid/model.hpp"
 
 namespace app {
@@ -22,7 +23,7 @@ struct SimulateArgs {
   long steps = -1;
   long skip = 0;
   double t_end = NAN;
-  double dt = 0.0;
+  double dt = NAN;  // NaN: not given (CheckArguments refuses a NaN typed by the user)
   std::string time;
   std::string episode;
   std::string method = "bdf";
@@ -69,7 +70,9 @@ void RunSimulate(const SimulateArgs& args) {
   if (args.steps == 0 || args.steps < -1) {
     throw UsageError("--steps " + std::to_string(args.steps) + ": must be >= 1");
   }
-  if (!(args.dt >= 0.0)) throw UsageError("--dt " + sysid::FormatDouble(args.dt) + ": must be > 0");
+  if (!std::isnan(args.dt) && !(args.dt > 0.0 && std::isfinite(args.dt))) {
+    throw UsageError("--dt " + sysid::FormatDouble(args.dt) + ": must be a finite number > 0");
+  }
 
   std::vector<Run> runs;
   std::optional<sysid::Trajectory> measured;
@@ -79,6 +82,7 @@ void RunSimulate(const SimulateArgs& args) {
         args.from, model.state_names(), args.controls.empty() ? model.control_names()
                                                               : std::vector<std::string>{},
         args, model);
+    sysid::CheckSamplingMatches(model, data);  // a discrete model at another interval
     measured = data;
     for (const sysid::Episode& e : data.episodes) {
       runs.push_back({e.id, e.x.row(0).transpose(), e.t, e.u});
@@ -107,7 +111,7 @@ void RunSimulate(const SimulateArgs& args) {
     throw UsageError("the model has control inputs; give --controls DATA.csv or --from DATA.csv");
   }
 
-  const double dt = args.dt > 0.0 ? args.dt : model.dt();
+  const double dt = !std::isnan(args.dt) ? args.dt : model.dt();
   for (Run& run : runs) {
     if (run.times.size() == 0) {
       // No time grid from a file: t_k = k·dt up to --steps or --t-end.
@@ -188,7 +192,7 @@ void RunSimulate(const SimulateArgs& args) {
           message << ' ' << model.state_names()[k] << '=' << r.states(r.states.rows() - 1, k);
         }
       }
-      message << "; the output holds the " << r.times.size() << " samples computed before";
+      message << "; " << r.times.size() << " samples were computed before";
       failure = message.str();
     }
   }
@@ -216,7 +220,7 @@ void RunSimulate(const SimulateArgs& args) {
       for (std::size_t i = 0; i < runs.size(); ++i) {
         const auto& e = measured->episodes[i];
         const auto& r = results[i];
-        for (Eigen::Index k = args.skip; k < r.states.rows(); ++k) {
+        for (Eigen::Index k = std::max<long>(args.skip, 1); k < r.states.rows(); ++k) {  // 0: the initial state
           const double y = e.x(k, s);
           const double d = r.states(k, s) - y;
           sum_sq += d * d;

@@ -1,5 +1,6 @@
 // The `sindy` command line: subcommands registered from apps/cmd_*.cpp.
 #include <exception>
+#include <new>
 #include <iostream>
 
 #include "cli_common.hpp"
@@ -12,6 +13,7 @@ int main(int argc, char** argv) {
   app.set_help_all_flag("--help-all", "Every subcommand's help");
   app::AddRegisteredCommands(app);
   try {
+    app::CheckArguments(app, argc, argv);
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     // CLI11 names the option at fault; --help is a "success" parse error with exit code 0.
@@ -20,6 +22,9 @@ int main(int argc, char** argv) {
   } catch (const app::MethodFailure& e) {
     std::cerr << "sindy: failed: " << e.what() << '\n';
     return 1;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "sindy: error: out of memory (an input too large for this machine?)\n";
+    return 2;
   } catch (const std::exception& e) {
     std::cerr << "sindy: error: " << e.what() << '\n';
     return 2;

@@ -6,7 +6,9 @@
 #include <sunlinsol/sunlinsol_dense.h>
 #include <sunmatrix/sunmatrix_dense.h>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <cstdlib>
 #include <exception>
 #include <iomanip>
@@ -238,6 +240,10 @@ void CvodeOptions::Validate() const {
     internal::ThrowBadOption("CvodeOptions::max_step_size", max_step_size,
                              "must be >= 0 (0 means no limit)");
   }
+  if (!(min_step_relative >= 0.0 && min_step_relative < 1.0)) {
+    internal::ThrowBadOption("CvodeOptions::min_step_relative", min_step_relative,
+                             "must be in [0, 1) (0 means no bound)");
+  }
 }
 
 CvodeIntegrator::CvodeIntegrator(const CvodeOptions& options) : options_(options) {
@@ -268,6 +274,13 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
   data.controls = &controls;
   const bool use_jacobian = options_.use_jacobian && system.has_jacobian();
   CvodeSession session(options_, use_jacobian, data, times[0], x0);
+  double min_step = 0.0;
+  if (options_.min_step_relative > 0.0 && num_times > 1) {
+    double shortest = std::numeric_limits<double>::infinity();
+    for (Eigen::Index i = 1; i < num_times; ++i) shortest = std::min(shortest, times[i] - times[i - 1]);
+    min_step = options_.min_step_relative * shortest;
+    CheckSetup(CVodeSetMinStep(session.memory(), min_step), "CVodeSetMinStep");
+  }
   const Eigen::Map<const Eigen::VectorXd> y(NV_DATA_S(session.y()), n);
   long steps_before_reinit = 0;  // CVodeReInit resets CVODE's step counter
 
@@ -321,6 +334,14 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
           message << std::setprecision(10) << " [non-finite: the right-hand side or its Jacobian "
                   << "returned NaN or Inf " << data.non_finite_evaluations
                   << " times in this interval, the last at t = " << data.non_finite_time << "]";
+        } else if (min_step > 0.0 && (flag == CV_ERR_FAILURE || flag == CV_CONV_FAILURE)) {
+          sunrealtype last_step = 0.0;
+          CVodeGetCurrentStep(session.memory(), &last_step);
+          if (std::abs(last_step) <= 1.0001 * min_step) {
+            message << std::setprecision(6) << " [the step size fell to its lower bound "
+                    << min_step << " s (CvodeOptions::min_step_relative): a finite-time "
+                    << "singularity, or a discontinuity the solver cannot step across]";
+          }
         }
         return fail(not_finite ? SimulationStatus::kNonFinite : SimulationStatus::kSolverFailure,
                     t_returned, i, message.str());

@@ -135,14 +135,19 @@ std::string ReadFileBounded(const fs::path& path, const InputLimits& limits) {
         ThrowFile(path, std::string("cannot read the file: ") + std::strerror(errno));
       }
       if (count == 0) break;
-      const char* chunk = text.data() + size;
+      std::size_t at = size;
       size += static_cast<std::size_t>(count);
-      const void* last_newline = ::memrchr(chunk, '\n', static_cast<std::size_t>(count));
-      if (last_newline != nullptr) {
-        line_start = static_cast<std::size_t>(static_cast<const char*>(last_newline) -
-                                              text.data()) + 1;
+      const auto line_too_long = [&](std::size_t end) { return end - line_start > limits.max_line_bytes; };
+      bool too_long = false;
+      while (const void* newline = std::memchr(text.data() + at, '\n', size - at)) {
+        const std::size_t end = static_cast<std::size_t>(static_cast<const char*>(newline) - text.data());
+        if (line_too_long(end)) {
+          too_long = true;
+          break;
+        }
+        line_start = at = end + 1;
       }
-      if (size - line_start > limits.max_line_bytes) {
+      if (too_long || line_too_long(size)) {
         const long line = 1 + static_cast<long>(std::count(text.data(), text.data() + line_start, '\n'));
         ThrowFile(path, "line " + std::to_string(line) + " is longer than " +
                             Bytes(limits.max_line_bytes) +

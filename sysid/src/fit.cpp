@@ -1,5 +1,7 @@
 #include "sysid/fit.hpp"
 
+#include <cmath>
+
 #include <algorithm>
 #include <sstream>
 #include <stdexcept>
@@ -115,6 +117,22 @@ NormalEquations AssembleNormalEquations(const Library& library,
     normal.Accumulate(block.topRows(rows), targets.middleRows(begin, rows));
   }
   return normal;
+}
+
+void CheckSamplingMatches(const SparseModel& model, const Trajectory& data) {
+  if (model.time() != TimeKind::kDiscrete) return;
+  const bool has_step = std::any_of(data.episodes.begin(), data.episodes.end(),
+                                    [](const Episode& e) { return e.num_samples() >= 2; });
+  if (!has_step) return;
+  const double step = UniformTimeStep(data, 1e-6);
+  if (std::abs(step - model.dt()) > 1e-6 * model.dt()) {
+    std::ostringstream message;
+    message << data.source << ": sampled every " << FormatDouble(step)
+            << " s, but the discrete model steps " << FormatDouble(model.dt())
+            << " s; its one-step map cannot be scored on transitions of another length "
+               "(resample the data, or fit a model at this interval)";
+    throw std::runtime_error(message.str());
+  }
 }
 
 FitResult FitModel(const Trajectory& trajectory, const Library& library, const FitOptions& options,

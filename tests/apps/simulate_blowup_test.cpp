@@ -1,5 +1,5 @@
 // Numerical failures are reported, not hidden: a learned model that blows up in `sindy simulate`
-// ends with exit 1 and a message naming the time and the state, and the output holds the samples
+// ends with exit 1 and a message naming the time and the state, and the samples before the failure go to NAME.partial.EXT
 // computed before; `sindy compare` names the time at which the free run diverges.
 #include <boost/test/unit_test.hpp>
 #include <cmath>

@@ -414,4 +414,25 @@ BOOST_AUTO_TEST_CASE(atomic_write_that_fails_midway_leaves_the_existing_file_unc
   BOOST_TEST((DirectoryEntries(dir.path()) == std::vector<std::string>{"model.json"}));
 }
 
+// Text that is not comma-separated ASCII/UTF-8 with LF or CRLF line ends is named for what it
+// is, with the line and column, instead of a misleading message further on.
+BOOST_AUTO_TEST_CASE(encodings_and_separators_that_are_not_ours_are_named) {
+  using namespace std::string_literals;
+  BOOST_CHECK_EXCEPTION(sysid::ParseCsv("t,x\n0,1\n0.1,\0" "2\n"s, "d.csv"), std::runtime_error,
+                        MessageContains("d.csv:3:5: a NUL byte"));
+  BOOST_CHECK_EXCEPTION(sysid::ParseCsv("\xFF\xFEt\0,\0x\0"s, "u16.csv"), std::runtime_error,
+                        MessageContains("u16.csv:1:1: the file starts with a UTF-16 byte-order mark"));
+  BOOST_CHECK_EXCEPTION(sysid::ParseCsv("t,x\r0,1\r0.1,2\r", "mac.csv"), std::runtime_error,
+                        MessageContains("mac.csv:1:4: a carriage return (CR) that does not end"));
+  BOOST_CHECK_EXCEPTION(sysid::ParseCsv("t;x\n0;1\n", "semi.csv"), std::runtime_error,
+                        MessageContains("semi.csv:1:2: the header's fields are separated by ';'"));
+  BOOST_CHECK_EXCEPTION(sysid::ParseCsv("t\tx\n0\t1\n", "tab.csv"), std::runtime_error,
+                        MessageContains("separated by tabs"));
+  BOOST_CHECK_EXCEPTION(sysid::ParseCsv("\"t\",\"x\"\n0,1\n", "q.csv"), std::runtime_error,
+                        MessageContains("q.csv:1:1: column name '\"t\"' is quoted"));
+  // CRLF stays accepted, and a single column with no separator at all too.
+  BOOST_TEST(sysid::ParseCsv("t,x\r\n0,1\r\n", "crlf.csv").num_rows() == 1);
+  BOOST_TEST(sysid::ParseCsv("t\n0\n1\n", "one.csv").num_rows() == 2);
+}
+
 BOOST_AUTO_TEST_SUITE_END()

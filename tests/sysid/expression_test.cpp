@@ -149,4 +149,46 @@ BOOST_AUTO_TEST_CASE(variables_are_listed_once_in_order) {
   BOOST_TEST(names == (std::vector<std::string>{"y", "x", "z"}), boost::test_tools::per_element());
 }
 
+// Hostile terms never crash: deep nesting and long flat sums are refused with a message (they
+// would overflow the stack of the recursive tree walks), terms within the bounds still work.
+BOOST_AUTO_TEST_CASE(deep_or_huge_terms_are_refused_with_a_message_not_a_crash) {
+  const std::string nested = std::string(20000, '(') + "x" + std::string(20000, ')');
+  BOOST_CHECK_EXCEPTION(Expression::Parse(nested), std::invalid_argument,
+                        MessageContains("nests more than 256 levels"));
+  std::string sum = "x";
+  for (int k = 1; k < 50000; ++k) sum += "+x";
+  BOOST_CHECK_EXCEPTION(Expression::Parse(sum), std::invalid_argument,
+                        MessageContains("characters, more than the 65536"));
+  std::string flat = "x";
+  for (int k = 1; k < 5000; ++k) flat += "+x";
+  BOOST_CHECK_EXCEPTION(Expression::Parse(flat), std::invalid_argument,
+                        MessageContains("nests more than 256 levels"));
+  BOOST_CHECK_EXCEPTION(Expression::Parse(std::string(10000, '-') + "x"), std::invalid_argument,
+                        MessageContains("nests more than 256 levels"));
+  std::string powers = "x";
+  for (int k = 0; k < 1000; ++k) powers += "^x";
+  BOOST_CHECK_EXCEPTION(Expression::Parse(powers), std::invalid_argument,
+                        MessageContains("nests more than 256 levels"));
+  // Within the bounds: a 200-term sum and 100 nested functions parse, print back and compile.
+  std::string ok = "x";
+  for (int k = 1; k < 200; ++k) ok += "+x";
+  BOOST_TEST(Expression::Parse(Expression::Parse(ok).ToString()).ToString() ==
+             Expression::Parse(ok).ToString());
+  std::string functions = "x";
+  for (int k = 0; k < 100; ++k) functions = "sin(" + functions + ")";
+  BOOST_CHECK_NO_THROW(Expression::Parse(functions));
+}
+
+BOOST_AUTO_TEST_CASE(variable_names_must_be_identifiers_of_the_grammar) {
+  for (const char* good : {"x", "theta_dot", "_v", "V2_V", "x1"}) {
+    BOOST_TEST(sysid::IsValidVariableName(good), good);
+  }
+  // Each of these would read back as something else: a number, an expression, two names.
+  for (const char* bad : {"1e3", "2", "x*y", "theta dot", "0x10", "", "x-1", "a.b", "(x)"}) {
+    BOOST_TEST(!sysid::IsValidVariableName(bad), bad);
+  }
+  BOOST_CHECK_EXCEPTION(sysid::RequireValidVariableName("1e3", "--state"), std::invalid_argument,
+                        MessageContains("--state '1e3': not a valid variable name"));
+}
+
 BOOST_AUTO_TEST_SUITE_END()

@@ -122,7 +122,7 @@ BOOST_AUTO_TEST_CASE(perfect_discrete_model_scores_100_percent) {
       // evaluation order of the two terms (a few ulps of |x| <= 10).
       BOOST_TEST(m.rmse < 1e-13);
       BOOST_TEST(m.fit_percent == 100.0, boost::test_tools::tolerance(1e-10));
-      BOOST_TEST(m.samples == 300);
+      BOOST_TEST(m.samples == 299);  // 300 samples; sample 0 is the initial condition, not scored
     }
   }
   const std::vector<validation::FreeRun> runs = validation::SimulateEpisodes(model, data);

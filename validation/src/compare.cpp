@@ -1,5 +1,6 @@
 #include "validation/compare.hpp"
 #include "sysid/files.hpp"
+#include "sysid/fit.hpp"
 
 #include <unistd.h>
 
@@ -120,6 +121,7 @@ bool Comparison::any_diverged() const {
 Comparison Compare(const sysid::SparseModel& model, const sysid::Trajectory& data,
                    const CompareOptions& options) {
   options.Validate();
+  sysid::CheckSamplingMatches(model, data);
   Comparison result;
   result.time = model.time();
   result.horizons = options.horizons;

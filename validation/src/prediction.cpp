@@ -330,12 +330,15 @@ std::vector<ErrorMetrics> ScorePredictions(const sysid::Trajectory& data,
   }
   std::vector<ErrorMetrics> metrics;
   std::vector<double> y, y_hat;
+  // Sample 0 of an episode is every prediction's initial condition, copied from the data: it is
+  // never scored (counting it would add a zero error per episode).
+  const long first = std::max<long>(skip, 1);
   for (int s = 0; s < n; ++s) {
     y.clear();
     y_hat.clear();
     for (std::size_t e = 0; e < predicted.size(); ++e) {
       const sysid::Episode& episode = data.episodes[e];
-      for (long k = skip; k < episode.num_samples(); ++k) {
+      for (long k = first; k < episode.num_samples(); ++k) {
         const double p = predicted[e](k, s);
         if (!std::isfinite(p)) continue;
         y.push_back(episode.x(k, s));

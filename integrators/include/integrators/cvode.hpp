@@ -19,6 +19,13 @@ struct CvodeOptions {
   long max_steps_per_interval = 10000;
   /// Maximum internal step size [s]; 0 means no limit.
   double max_step_size = 0.0;
+  /// Smallest internal step, as a fraction of the shortest output interval (CVodeSetMinStep);
+  /// in [0, 1), 0 means no bound. A solution through a finite-time singularity (x' = −1/x from
+  /// x = 1 reaches x = 0 at t = 0.5 with |x'| → ∞) drives the step toward zero; without a bound
+  /// CVODE steps across it and reports success with a meaningless state. With it the run fails
+  /// there (status kSolverFailure, the time and state in the message). 1e-10 of the interval is
+  /// far below any step an accurate solution of a smooth or stiff model needs.
+  double min_step_relative = 1e-10;
   /// Use the system's analytic Jacobian when it has one; otherwise CVODE's difference quotients.
   bool use_jacobian = true;
   /// The control between samples: held (default) or linearly interpolated (no restarts).

@@ -70,6 +70,13 @@ struct FitResult {
 FitResult FitModel(const Trajectory& trajectory, const Library& library, const FitOptions& options,
                    const std::vector<Eigen::MatrixXd>* derivatives = nullptr);
 
+/// For a discrete model about to be scored or simulated on `data`: throws std::runtime_error
+/// "<source>: sampled every 0.1 s, but the discrete model MODEL steps 0.05 s ..." when the data's
+/// uniform sampling interval (UniformTimeStep, which also refuses non-uniform sampling) differs
+/// from model.dt() by more than 1e-6 relative: its one-step map would be compared with
+/// transitions of another length. Continuous models and data without two samples pass.
+void CheckSamplingMatches(const SparseModel& model, const Trajectory& data);
+
 /// Appends a column `name` holding the time derivative of column `source_column`, computed per
 /// episode with `derivative` (CLI `--derive NEW=d(COLUMN)`). Throws std::runtime_error for a
 /// name that exists already or a missing column.

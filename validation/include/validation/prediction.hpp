@@ -112,7 +112,8 @@ std::vector<FreeRun> SimulateEpisodes(const sysid::SparseModel& model,
                                       const PredictionOptions& options = {});
 
 /// Metrics per state of predictions (one N_e × n matrix per episode, in episode order) against
-/// the measured states, over the samples k >= skip of each episode whose prediction is finite.
+/// the measured states, over the samples k >= max(skip, 1) of each episode whose prediction is
+/// finite (sample 0 is the predictions' initial condition, not a prediction).
 /// Returns n entries. Throws std::invalid_argument on mismatched shapes.
 std::vector<ErrorMetrics> ScorePredictions(const sysid::Trajectory& data,
                                            const std::vector<Eigen::MatrixXd>& predicted,
