@@ -188,6 +188,51 @@ const std::vector<BadCase>& Cases() {
        "train --env cartpole --exploration wild --out OUT", {"--exploration", "wild"}},
       {"train with a warm-up correlation of 1", "",
        "train --env mountaincar --warmup-correlation 1 --out OUT", {"warmup_correlation", "[0, 1)"}},
+      // Column names that the expression grammar would read as something else.
+      {"a column named like a number", "t,1e3\n0,1\n1,2\n2,3\n", "fit IN --state 1e3 -o OUT",
+       {"--state '1e3'", "not a valid variable name"}},
+      {"a column name with a blank", "t,theta dot\n0,1\n1,2\n2,3\n",
+       "fit IN --state 'theta dot' -o OUT", {"'theta dot'", "not a valid variable name"}},
+      {"a control named like an expression", "t,x,a*b\n0,1,0\n1,2,0\n2,3,0\n",
+       "fit IN --state x --control 'a*b' -o OUT", {"--control 'a*b'"}},
+      // Text that is not ours, named for what it is.
+      {"a NUL byte", std::string("t,x\n0,1\n1,\0" "2\n2,3\n", 16), "fit IN --state x -o OUT",
+       {"in.csv:3:3:", "NUL byte"}},
+      {"CR-only line ends", "t,x\r0,1\r1,2\r2,3\r", "fit IN --state x -o OUT",
+       {"in.csv:1:4:", "CR-only"}},
+      {"semicolon separators", "t;x\n0;1\n1;2\n", "fit IN --state x -o OUT",
+       {"in.csv:1:2:", "separated by ';'"}},
+      {"a quoted header", "\"t\",\"x\"\n0,1\n1,2\n", "fit IN --state x -o OUT", {"in.csv:1:1:", "quoted"}},
+      {"an endless device as data", "", "fit /dev/zero --state x -o OUT", {"/dev/zero", "longer than"}},
+      // Terms that would exhaust the stack.
+      {"a model term nested 20,000 deep",
+       R"({"format": "sindy-model", "version": 1, "time": "discrete", "dt": 0.05, "state": ["x"],
+ "control": [], "terms": [")" + std::string(20000, '(') + "x" + std::string(20000, ')') +
+           R"("], "coefficients": [[1]]})",
+       "simulate IN.json --x0 1 --steps 3 -o OUT", {"in.json", "nests more than 256"}},
+      {"a --term of 50,000 terms", "t,x\n0,1\n1,2\n2,3\n",
+       [] {
+         std::string sum = "x";
+         for (int k = 1; k < 50000; ++k) sum += "+x";
+         return "fit IN --state x --term '" + sum + "' -o OUT";
+       }(),
+       {"--term", "more than the 65536"}},
+      // An output that is one of the inputs, under any spelling.
+      {"fit -o onto its data", "t,x\n0,1\n1,2\n2,3\n", "fit IN --state x -o IN", {"-o", "is the input"}},
+      {"predict -o onto its points", "t,x,v,u\n0,1,0,0\n", "predict MODEL IN -o IN", {"is the input"}},
+      {"simulate -o onto --from", kGoodData, "simulate MODEL --from IN -o IN", {"is the input"}},
+      {"simulate -o onto its model", "", "simulate MODEL --x0 1,1 --steps 3 -o MODEL", {"is the input"}},
+      // Options that were read as "not given".
+      {"simulate --dt 0", "", "simulate MODEL --x0 1,1 --steps 3 --dt 0 -o OUT", {"--dt 0", "> 0"}},
+      {"a NaN option value", "", "simulate MODEL --x0 1,1 --t-end nan -o OUT", {"--t-end 'nan'", "finite"}},
+      {"an infinite option value", "", "fit IN --state x --threshold=-inf -o OUT", {"--threshold '-inf'"}},
+      {"an unknown subcommand", "", "frobnicate IN", {"unknown subcommand 'frobnicate'", "fit, predict"}},
+      // Results that would be silently wrong.
+      {"a discrete model on data at another interval", "t,x,v,u\n0,1,0,0\n0.1,1,0,0\n0.2,1,0,0\n",
+       "compare MODEL IN", {"in.csv", "sampled every 0.1", "steps 0.05"}},
+      {"diagnose --term that is not finite on the data",
+       "t,x,v,u\n0,-1,0,0\n0.05,-1,0.1,0\n0.1,-1,0.2,0\n0.15,-1,0.1,0\n0.2,-1,0,0\n",
+       "diagnose MODEL IN --term 'log(x)'", {"--term 'log(x)'", "finite on the data"}},
   };
   return cases;
 }

@@ -16,6 +16,7 @@
 
 using test_util::Contains;
 using test_util::Quote;
+using test_util::ReadText;
 using test_util::RunCommand;
 using test_util::RunSindy;
 using test_util::SindyExe;
@@ -224,6 +225,41 @@ const std::string kPendulumEnvFit =
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(diagnose_cli)
+
+// `--report .` in a user's working directory (inputs and other files in it) is refused before
+// anything is written, for diagnose and compare alike; nothing in the directory changes.
+BOOST_AUTO_TEST_CASE(a_report_into_the_working_directory_is_refused_and_nothing_is_touched) {
+  const TempDir dir("diagnose_report_dot");
+  envs::Effects effects;
+  WriteText(dir / "data.csv", PendulumEnv(effects, 8, 30, 1).Csv());
+  const auto fit = RunSindy("fit " + Quote(dir / "data.csv") + " " + kPendulumEnvFit + " -o " +
+                                Quote(dir / "model.json"),
+                            dir.path());
+  BOOST_TEST_REQUIRE(fit.exit_code == 0, fit.err);
+  WriteText(dir / "notes.txt", "mine\n");
+  const std::string data = ReadText(dir / "data.csv");
+  for (const std::string command : {"diagnose", "compare"}) {
+    const auto result = RunCommand("cd " + Quote(dir.path()) + " && " + SindyExe() + " " +
+                                       command + " model.json data.csv --report .",
+                                   dir.path());
+    BOOST_TEST(result.exit_code == 2, command << ": " << result.err);
+    BOOST_TEST(Contains(result.err, "not a sindy report"));
+    BOOST_TEST(ReadText(dir / "data.csv") == data);
+    BOOST_TEST(ReadText(dir / "notes.txt") == "mine\n");
+  }
+  // Into a new directory, twice: the second run replaces the first's files only.
+  const auto first = RunSindy("diagnose " + Quote(dir / "model.json") + " " +
+                                  Quote(dir / "data.csv") + " --report " + Quote(dir / "rep"),
+                              dir.path());
+  BOOST_TEST_REQUIRE(first.exit_code == 0, first.err);
+  WriteText(dir / "rep" / "keep.txt", "mine\n");
+  const auto second = RunSindy("diagnose " + Quote(dir / "model.json") + " " +
+                                   Quote(dir / "data.csv") + " --report " + Quote(dir / "rep"),
+                               dir.path());
+  BOOST_TEST_REQUIRE(second.exit_code == 0, second.err);
+  BOOST_TEST(ReadText(dir / "rep" / "keep.txt") == "mine\n");
+  BOOST_TEST(std::filesystem::exists(dir / "rep" / "report.md"));
+}
 
 // The printed refit command runs as printed when the paths need quoting (a blank, a quote and a
 // dollar sign in the directory name): RunLoop runs it through /bin/sh exactly as printed.

@@ -18,6 +18,7 @@ using test_util::Quote;
 using test_util::ReadText;
 using test_util::RunSindy;
 using test_util::TempDir;
+using test_util::WriteText;
 
 // Tiny networks and budgets: the point is the plumbing, not the policy.
 const std::string kSmall =
@@ -95,6 +96,31 @@ BOOST_AUTO_TEST_CASE(resume_continues_to_the_uninterrupted_result) {
   BOOST_TEST(sa["real_steps"] == sb["real_steps"]);
   BOOST_TEST(sa["model_steps"] == sb["model_steps"]);
   BOOST_TEST(sa["final_return_mean"] == sb["final_return_mean"]);
+}
+
+// A checkpoint carries a crc32 over its body: one flipped byte, or a truncation, is refused with
+// exit 2 naming the file, and the run directory is left as it was (the user can rerun).
+BOOST_AUTO_TEST_CASE(a_corrupted_checkpoint_is_refused_not_resumed) {
+  TempDir dir;
+  const auto run = dir / "run";
+  const auto stopped = RunSindy("train --env pendulum --agent dyna-sindy --seed 5" + kSmall +
+                                    " --out " + Quote(run) + " --stop-after-episodes 2",
+                                dir.path());
+  BOOST_TEST_REQUIRE(stopped.exit_code == 1, stopped.err);
+  const std::string good = ReadText(run / "checkpoint.bin");
+  BOOST_TEST_REQUIRE(good.size() > 100u);
+  std::string flipped = good;
+  flipped[flipped.size() / 2] = static_cast<char>(flipped[flipped.size() / 2] ^ 0x10);
+  for (const std::string& bad : {flipped, good.substr(0, good.size() - 7)}) {
+    WriteText(run / "checkpoint.bin", bad);
+    const auto resumed = RunSindy("train --resume " + Quote(run), dir.path());
+    BOOST_TEST(resumed.exit_code == 2, resumed.err);
+    BOOST_TEST(Contains(resumed.err, "checkpoint.bin: corrupt checkpoint"));
+    BOOST_TEST(ReadText(run / "checkpoint.bin") == bad);  // not replaced by a fresh start
+  }
+  // The intact checkpoint resumes.
+  WriteText(run / "checkpoint.bin", good);
+  BOOST_TEST(RunSindy("train --resume " + Quote(run), dir.path()).exit_code == 0);
 }
 
 // A run directory written before --exploration and --warmup-correlation existed (its config.json

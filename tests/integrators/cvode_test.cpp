@@ -308,6 +308,42 @@ BOOST_AUTO_TEST_CASE(blow_up_returns_a_failure_with_the_cvode_flag) {
   }
 }
 
+// x' = −1/x from x(0) = 1: x(t) = √(1 − 2t) reaches 0 at t = 0.5, where |x'| → ∞. Without a
+// lower bound on the step CVODE crossed the singularity and reported success with x ≈ 5.6e3 at
+// t = 0.5 and 9.4e9 at t = 1. With CvodeOptions::min_step_relative it stops there as a failure,
+// with the time; the samples before are the closed form's.
+BOOST_AUTO_TEST_CASE(a_finite_time_singularity_is_a_failure_not_a_success) {
+  const FunctionOde system(1, 0, [](double, const ConstRef& x, const ConstRef&, VectorRef dxdt) {
+    dxdt[0] = -1.0 / x[0];
+  });
+  const Vector times = Vector::LinSpaced(11, 0.0, 1.0);
+  for (const auto method : kMethods) {
+    BOOST_TEST_CONTEXT("method " << Name(method)) {
+      CvodeOptions options;
+      options.method = method;
+      const SimulationResult result = CvodeIntegrator(options).Integrate(
+          system, Vector::Ones(1), times, Matrix(times.size(), 0));
+      BOOST_TEST_MESSAGE(Name(method) << ": " << result.status << " at t = "
+                                      << result.time_reached << ": " << result.message);
+      BOOST_TEST(!result.ok());
+      BOOST_TEST(result.time_reached > 0.49);
+      BOOST_TEST(result.time_reached <= 0.5 + 1e-9);
+      BOOST_TEST(result.message.find("lower bound") != std::string::npos, result.message);
+      BOOST_TEST_REQUIRE(result.times.size() == 5);  // t = 0 .. 0.4
+      const Vector exact = (1.0 - 2.0 * result.times.array()).sqrt();
+      // rtol 1e-8 per step; the error grows as x → 0 (|x'| = 1/x): 1e-5 bounds it at x = 0.45.
+      BOOST_TEST((result.states.col(0) - exact).cwiseAbs().maxCoeff() < 1e-5);
+    }
+  }
+  // Without the bound the old behaviour comes back (the option is what makes the difference).
+  CvodeOptions unbounded;
+  unbounded.min_step_relative = 0.0;
+  const SimulationResult crossed = CvodeIntegrator(unbounded).Integrate(
+      system, Vector::Ones(1), times, Matrix(times.size(), 0));
+  BOOST_TEST_MESSAGE("unbounded: " << crossed.status << ", x(1) = " << crossed.states(crossed.states.rows() - 1, 0));
+  BOOST_TEST((!crossed.ok() || std::abs(crossed.states(crossed.states.rows() - 1, 0)) > 1.0));
+}
+
 // A right-hand side that becomes NaN at t = 0.5 (as a learned model leaving its domain does) is
 // reported as a failure near t = 0.5 with CVODE's flag, never as success or a crash.
 BOOST_AUTO_TEST_CASE(nan_right_hand_side_is_reported_as_a_failure) {
