@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "cli_common.hpp"
+#include "sysid/files.hpp"
 #include "envs/env.hpp"
 #include "envs/policies.hpp"
 #include "sysid/csv.hpp"
@@ -70,8 +71,7 @@ struct RecordOptions {
 // --actions FILE: one action per line, components separated by commas; blank lines, '#' comment
 // lines and CRLF accepted. Errors name file:line:column.
 std::vector<Eigen::VectorXd> ReadActions(const std::string& path, const envs::Task& task) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path + ": cannot open the actions file");
+  std::istringstream in(sysid::ReadFileBounded(path));  // bounded: never an endless device
   const envs::EnvSpec& spec = task.spec();
   const int dim = spec.action_dim();
   std::vector<Eigen::VectorXd> actions;

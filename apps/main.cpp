@@ -1,6 +1,7 @@
 // The `sindy` command line: subcommands registered from apps/cmd_*.cpp.
 #include <exception>
 #include <new>
+#include <stdexcept>
 #include <iostream>
 
 #include "cli_common.hpp"
@@ -24,6 +25,10 @@ int main(int argc, char** argv) {
     return 1;
   } catch (const std::bad_alloc&) {
     std::cerr << "sindy: error: out of memory (an input too large for this machine?)\n";
+    return 2;
+  } catch (const std::length_error& e) {
+    std::cerr << "sindy: error: a size beyond what this machine can hold (" << e.what()
+              << "): an input or an option too large?\n";
     return 2;
   } catch (const std::exception& e) {
     std::cerr << "sindy: error: " << e.what() << '\n';

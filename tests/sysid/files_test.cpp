@@ -56,6 +56,9 @@ BOOST_AUTO_TEST_CASE(bounded_reading_refuses_endless_and_oversized_inputs) {
                         MessageContains("is a directory"));
   limits.max_bytes = 0;
   BOOST_CHECK_THROW(limits.Validate(), std::invalid_argument);
+  // The documented defaults (README, docs/CLI.md).
+  BOOST_TEST(sysid::InputLimits{}.max_bytes == std::size_t{2} << 30);
+  BOOST_TEST(sysid::InputLimits{}.max_line_bytes == std::size_t{64} << 20);
 }
 
 BOOST_AUTO_TEST_CASE(an_output_that_is_an_input_is_refused_by_device_and_inode) {
