@@ -71,7 +71,12 @@ struct RecordOptions {
 // --actions FILE: one action per line, components separated by commas; blank lines, '#' comment
 // lines and CRLF accepted. Errors name file:line:column.
 std::vector<Eigen::VectorXd> ReadActions(const std::string& path, const envs::Task& task) {
-  std::istringstream in(sysid::ReadFileBounded(path));  // bounded: never an endless device
+  std::istringstream in;
+  try {
+    in.str(sysid::ReadFileBounded(path));  // bounded: never an endless device
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(std::string("--actions: ") + e.what());
+  }
   const envs::EnvSpec& spec = task.spec();
   const int dim = spec.action_dim();
   std::vector<Eigen::VectorXd> actions;

@@ -237,7 +237,7 @@ BOOST_AUTO_TEST_CASE(bad_usage_exits_with_2_and_names_the_fault) {
       {"record --env pendulum --actions '" + (dir / "word.txt").string() + "'" + out,
        "word.txt:2:3: cannot parse 'abc' as a finite number"},
       {"record --env pendulum --actions '" + (dir / "missing.txt").string() + "'" + out,
-       "missing.txt: cannot open the actions file"},
+       "--actions: " + (dir / "missing.txt").string() + ": cannot open the file"},
       {"record --env pendulum --steps 9 --actions '" + (dir / "word.txt").string() + "'" + out,
        "word.txt:2:3"},
       {"record --env cartpole --policy zero" + out, "--policy zero needs a continuous action"},
