@@ -31,6 +31,13 @@ if(SINDY_NATIVE)
 endif()
 if(SINDY_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  # GCC 12's own avx512fintrin.h initialises its "undefined" vectors as `__m512d __Y = __Y;`; with
+  # the sanitizers' instrumentation every Eigen AVX-512 kernel inlined from it reports a false
+  # "__Y is used uninitialized" (a false positive: the value is never read). The Release build
+  # keeps the warning (it does not fire there).
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    add_compile_options(-Wno-uninitialized)
+  endif()
   add_link_options(-fsanitize=address,undefined)
 endif()
 
