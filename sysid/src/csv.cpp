@@ -1,5 +1,6 @@
 #include "sysid/csv.hpp"
 #include "sysid/files.hpp"
+#include "file_descriptor.hpp"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -388,26 +389,7 @@ Table ParseCsv(std::string_view text, std::string_view source) {
 
 namespace {
 
-// Closes a POSIX file descriptor when it goes out of scope.
-class FileDescriptor {
- public:
-  explicit FileDescriptor(int fd) : fd_(fd) {}
-  ~FileDescriptor() {
-    if (fd_ >= 0) ::close(fd_);
-  }
-  FileDescriptor(const FileDescriptor&) = delete;
-  FileDescriptor& operator=(const FileDescriptor&) = delete;
-  int get() const { return fd_; }
-  // Closes now and returns close()'s result (0 or -1 with errno).
-  int Close() {
-    const int result = ::close(fd_);
-    fd_ = -1;
-    return result;
-  }
-
- private:
-  int fd_;
-};
+using internal::FileDescriptor;
 
 [[noreturn]] void ThrowFileError(const std::filesystem::path& path, std::string_view action,
                                  int error) {

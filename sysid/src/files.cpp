@@ -17,6 +17,7 @@
 #include <stdexcept>
 #include <system_error>
 
+#include "file_descriptor.hpp"
 #include "sysid/csv.hpp"
 
 namespace sysid {
@@ -53,19 +54,7 @@ std::size_t LimitFromEnvironment(const char* name, std::size_t fallback) {
   throw std::runtime_error(path.string() + ": " + what);
 }
 
-class Descriptor {
- public:
-  explicit Descriptor(int fd) : fd_(fd) {}
-  ~Descriptor() {
-    if (fd_ >= 0) ::close(fd_);
-  }
-  Descriptor(const Descriptor&) = delete;
-  Descriptor& operator=(const Descriptor&) = delete;
-  int get() const { return fd_; }
-
- private:
-  int fd_;
-};
+using Descriptor = internal::FileDescriptor;
 
 bool ProcessRuns(long pid) {
   if (pid <= 0) return true;  // not ours to judge
