@@ -27,6 +27,28 @@ std::vector<std::string>& StoredArguments() {
 }
 }  // namespace
 
+namespace {
+
+// A FLOAT option given a value that strtold reads as NaN or beyond a double's range (CLI11 would
+// pass it on; "nan" or "1e400" would then mean "not given" or +inf).
+void CheckFiniteOptions(const CLI::App& command) {
+  for (const CLI::Option* option : command.get_options()) {
+    if (option->count() == 0 || option->get_type_name().find("FLOAT") == std::string::npos) continue;
+    for (const std::string& value : option->results()) {
+      const char* begin = value.c_str();
+      char* end = nullptr;
+      const long double number = std::strtold(begin, &end);
+      if (end == begin) continue;  // not a number at all: CLI11 reports it
+      if (!std::isfinite(static_cast<double>(number))) {
+        throw UsageError(option->get_name() + " '" + value +
+                         "': not a finite number; expected a finite value");
+      }
+    }
+  }
+}
+
+}  // namespace
+
 CommandRegistration::CommandRegistration(int order, CommandAdder adder) {
   Registry().emplace_back(order, adder);
 }
@@ -36,6 +58,9 @@ void AddRegisteredCommands(CLI::App& app) {
   std::stable_sort(commands.begin(), commands.end(),
                    [](const auto& a, const auto& b) { return a.first < b.first; });
   for (const auto& [order, adder] : commands) adder(app);
+  for (CLI::App* command : app.get_subcommands([](CLI::App*) { return true; })) {
+    command->parse_complete_callback([command] { CheckFiniteOptions(*command); });
+  }
 }
 
 void CheckArguments(const CLI::App& app, int argc, char** argv) {
@@ -50,23 +75,6 @@ void CheckArguments(const CLI::App& app, int argc, char** argv) {
     if (!known) {
       throw UsageError("unknown subcommand '" + name + "'; the subcommands are " + names +
                        " (sindy --help)");
-    }
-  }
-  for (int i = 2; i < argc; ++i) {
-    std::string option = argv[i - 1];
-    std::string value = argv[i];
-    const std::size_t eq = value.find('=');
-    if (value.rfind("--", 0) == 0 && eq != std::string::npos) {
-      option = value.substr(0, eq);
-      value = value.substr(eq + 1);
-    } else if (option.rfind("-", 0) != 0) {
-      continue;  // a positional argument, not an option's value
-    }
-    std::string lower;
-    for (const char c : value) lower += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    if (!lower.empty() && (lower[0] == '+' || lower[0] == '-')) lower.erase(0, 1);
-    if (lower == "nan" || lower == "inf" || lower == "infinity") {
-      throw UsageError(option + " '" + value + "': not a finite number; expected a finite value");
     }
   }
 }
@@ -133,6 +141,11 @@ void RefuseOutputOverInputs(const std::string& output, const std::vector<std::st
   std::vector<std::filesystem::path> paths(inputs.begin(), inputs.end());
   try {
     sysid::RefuseOutputOverInput(output, paths, option);
+    // A failed run writes NAME.partial.EXT instead: that must not be an input either.
+    if (!output.empty() && output != "-") {
+      sysid::RefuseOutputOverInput(sysid::PartialOutputPath(output), paths,
+                                   std::string(option) + " (its partial result)");
+    }
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }
@@ -216,21 +229,23 @@ std::vector<std::string> SplitShellWords(const std::string& line) {
   bool in_word = false;
   for (std::size_t i = 0; i < line.size(); ++i) {
     const char c = line[i];
-    if (c == ' ' || c == '\t' || c == '\n') {
+    if (c == ' ' || c == '\t' || c == '\n' || c == '\r') {
       if (in_word) words.push_back(word);
       word.clear();
       in_word = false;
     } else if (c == '\'') {
       in_word = true;
       const std::size_t end = line.find('\'', i + 1);
-      word += line.substr(i + 1, end == std::string::npos ? std::string::npos : end - i - 1);
-      i = end == std::string::npos ? line.size() : end;
+      if (end == std::string::npos) return {};  // unterminated: not a command we wrote
+      word += line.substr(i + 1, end - i - 1);
+      i = end;
     } else if (c == '"') {
       in_word = true;
       for (++i; i < line.size() && line[i] != '"'; ++i) {
         if (line[i] == '\\' && i + 1 < line.size() && (line[i + 1] == '"' || line[i + 1] == '\\')) ++i;
         word += line[i];
       }
+      if (i >= line.size()) return {};  // unterminated
     } else if (c == '\\' && i + 1 < line.size()) {
       in_word = true;
       word += line[++i];

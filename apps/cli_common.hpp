@@ -29,9 +29,10 @@ struct CommandRegistration {
 /// Adds every registered subcommand to `app`, in order.
 void AddRegisteredCommands(CLI::App& app);
 /// Checks before CLI11 parses: the first argument that is not an option must be a subcommand
-/// ("unknown subcommand 'frobnicate'; the subcommands are fit, predict, ..."), and no option
-/// value may be NaN or an infinity (CLI11 would take "nan" as a number, and most options read
-/// NaN as "not given"). Throws UsageError.
+/// ("unknown subcommand 'frobnicate'; the subcommands are fit, predict, ..."). Throws UsageError.
+/// (AddRegisteredCommands also makes every subcommand refuse a FLOAT option whose value is NaN or
+/// beyond a double's range, "nan", "inf", "1e400": CLI11 would pass them on, and most options
+/// read NaN as "not given".)
 void CheckArguments(const CLI::App& app, int argc, char** argv);
 
 }  // namespace app
@@ -78,7 +79,8 @@ std::string ShellQuote(const std::string& text);
 std::string ShellWord(const std::string& token);
 /// Splits a command line the way a POSIX shell splits words: blanks separate words, single quotes
 /// keep everything literally, double quotes keep all but \" and \\, a backslash escapes the next
-/// character. (For the commands this tool writes into its files with ShellWord.)
+/// character. (For the commands this tool writes into its files with ShellWord.) An unterminated
+/// quote gives no words at all.
 std::vector<std::string> SplitShellWords(const std::string& line);
 /// The program as the user invoked it (argv[0], e.g. "build/sindy" or "sindy"), ready to paste
 /// into a shell: every command the tool prints for the user to run starts with it.

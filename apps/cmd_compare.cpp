@@ -74,8 +74,9 @@ std::string HumanReport(const CompareArgs& args, const sysid::SparseModel& model
   std::ostringstream out;
   out << (model.time() == sysid::TimeKind::kContinuous ? "Continuous" : "Discrete") << " model "
       << args.model << " against " << args.data << ": " << data.num_samples() << " samples in "
-      << data.episodes.size() << " episode(s); the first " << result.prediction.skip
-      << " samples of each episode are not scored; control hold "
+      << data.episodes.size() << " episode(s); the first " << std::max<long>(result.prediction.skip, 1)
+      << " sample(s) of each episode are not scored (sample 0 is every prediction's initial "
+         "condition); control hold "
       << integrators::ToString(result.prediction.control_hold);
   if (model.time() == sysid::TimeKind::kContinuous) {
     out << "; k-step windows by " << validation::ToString(result.prediction.window_integrator);
@@ -180,7 +181,8 @@ void RunCompare(const CompareArgs& args) {
   const sysid::SparseModel model = sysid::SparseModel::Load(args.model);
   const sysid::Trajectory data = ReadData(args.data, model, args);
   for (const sysid::Episode& episode : data.episodes) {
-    if (episode.num_samples() <= args.skip) {
+    // Sample 0 is the initial condition of every prediction and never scored.
+    if (episode.num_samples() <= std::max<long>(args.skip, 1)) {
       const long line = episode.lines.empty() ? 0 : episode.lines.front();
       throw UsageError(args.data + ":" + std::to_string(line) + ": episode " +
                        sysid::FormatDouble(episode.id) + " has " +

@@ -276,15 +276,19 @@ void RunDiagnose(const DiagnoseArgs& args) {
       }
       for (Eigen::Index i = 0; i < values.rows(); ++i) {
         if (std::isfinite(values(i, 0))) continue;
-        long row = i, line = 0;
+        long row = i;
+        std::string where = args.data;
         for (const sysid::Episode& e : data.episodes) {
           if (row < e.num_samples()) {
-            line = row < static_cast<long>(e.lines.size()) ? e.lines[row] : 0;
+            where += row < static_cast<long>(e.lines.size())
+                         ? ":" + std::to_string(e.lines[row])
+                         : " (episode " + sysid::FormatDouble(e.id) + ", sample " +
+                               std::to_string(row + 1) + ")";
             break;
           }
           row -= e.num_samples();
         }
-        throw UsageError(args.data + ":" + std::to_string(line) + ": --term '" + term + "' is " +
+        throw UsageError(where + ": --term '" + term + "' is " +
                          sysid::FormatDouble(values(i, 0)) +
                          " on this row; every term must be finite on the data");
       }

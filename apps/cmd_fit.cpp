@@ -47,6 +47,10 @@ struct FitArgs {
   std::string refine_hold = "zoh";
   int ensemble = 0;
   std::uint64_t ensemble_seed = 0;
+  std::string method = "stlsq";
+  int max_terms = 5;
+  std::string criterion = "bic";
+  double rank_tolerance = 1e-10;
 };
 
 // --refine-loss none | huber:SCALE | cauchy:SCALE
@@ -101,18 +105,37 @@ void RunFit(const FitArgs& args) {
   options.stlsq.unbias = !args.no_unbias;
   options.allow_rank_deficient = args.allow_rank_deficient;
   try {
+    options.method = sysid::ParseFitMethod(args.method);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  options.subset.max_terms = args.max_terms;
+  options.subset.threshold = args.threshold;
+  options.subset.rank_tolerance = args.rank_tolerance;
+  if (args.criterion == "bic") {
+    options.subset.criterion = sysid::SubsetCriterion::kBic;
+  } else if (args.criterion == "aicc") {
+    options.subset.criterion = sysid::SubsetCriterion::kAicc;
+  } else {
+    throw UsageError("--criterion '" + args.criterion + "': expected bic or aicc");
+  }
+  if (options.method == sysid::FitMethod::kBestSubset && args.ensemble != 0) {
+    throw UsageError("--ensemble bags STLSQ fits; it cannot be combined with --method best-subset");
+  }
+  try {
     options.derivative = sysid::ParseDerivativeSpec(args.derivative);
     options.Validate();
   } catch (const std::invalid_argument& e) {
-    throw UsageError(std::string("--threshold/--alpha/--derivative: ") + e.what());
+    throw UsageError(std::string("--threshold/--alpha/--derivative/--max-terms/--rank-tolerance: ") +
+                     e.what());
   }
 
   sysid::Table table = sysid::ReadCsv(args.data);
   sysid::TrajectoryColumns layout;
   layout.state = SplitNames(args.state, "--state");
   layout.control = SplitNames(args.control, "--control");
-  // Checked before the data are read: a name the grammar reads as a number or an expression
-  // would give a model whose terms mean something else.
+  // A name the grammar reads as a number or an expression would give a model whose terms mean
+  // something else.
   for (const std::string& name : layout.state) sysid::RequireValidVariableName(name, "--state");
   for (const std::string& name : layout.control) sysid::RequireValidVariableName(name, "--control");
   layout.time = args.time;
@@ -225,6 +248,9 @@ void RunFit(const FitArgs& args) {
       {"library", specs},
       {"extra_terms", args.terms},
       {"threshold", args.threshold},
+      {"method", args.method},
+      {"max_terms", args.max_terms},
+      {"criterion", args.criterion},
       {"alpha", args.alpha},
       {"normalize_columns", args.normalize},
       {"unbias", !args.no_unbias},
@@ -307,8 +333,14 @@ void RunFit(const FitArgs& args) {
     report << ' ' << fit.model.state_names()[k] << ' ' << fit.r_squared[k];
   }
   report << "\ncondition number of the normalised library: "
-         << fit.stlsq.conditioning.condition_number << "; STLSQ "
-         << sysid::ToString(fit.stlsq.status) << " in " << fit.stlsq.iterations << " passes\n";
+         << fit.stlsq.conditioning.condition_number;
+  if (options.method == sysid::FitMethod::kBestSubset) {
+    report << "; best-subset selection by " << args.criterion << ", supports of up to "
+           << args.max_terms << " terms\n";
+  } else {
+    report << "; STLSQ " << sysid::ToString(fit.stlsq.status) << " in " << fit.stlsq.iterations
+           << " passes\n";
+  }
   for (const std::string& w : fit.warnings) report << "warning: " << w << '\n';
   if (ensemble) {
     report << "\nEnsemble of " << ensemble_options.num_models
@@ -370,6 +402,20 @@ void AddFitCommand(CLI::App& app) {
                   "STLSQ threshold: |xi| below it is set to 0 (the paper: 0.0009)")
       ->capture_default_str();
   cmd->add_option("--alpha", args->alpha, "Ridge weight alpha")->capture_default_str();
+  cmd->add_option("--method", args->method,
+                  "stlsq (sequentially thresholded least squares) or best-subset (every support "
+                  "of up to --max-terms terms per equation by least squares, the best by "
+                  "--criterion, then --threshold; fits rank-deficient libraries)")
+      ->capture_default_str();
+  cmd->add_option("--max-terms", args->max_terms,
+                  "best-subset: the largest support tried per equation (1..8)")
+      ->capture_default_str();
+  cmd->add_option("--criterion", args->criterion, "best-subset: bic or aicc")
+      ->capture_default_str();
+  cmd->add_option("--rank-tolerance", args->rank_tolerance,
+                  "best-subset: supports whose unit-norm columns have a pivoted-QR diagonal ratio "
+                  "below this are numerically dependent and skipped")
+      ->capture_default_str();
   cmd->add_option("--max-iterations", args->max_iterations, "STLSQ passes at most")
       ->capture_default_str();
   cmd->add_flag("--normalize", args->normalize,

@@ -299,7 +299,9 @@ void WriteReport(sysid::ReportDirectory& report,
     const std::filesystem::path png = alias + "_error.png";
     report.Write(dat.string(), data.str());
     std::ostringstream script;
-    script << "set terminal pngcairo size 800,480\nset output '" << png.string() << "'\n"
+    // gnuplot writes a hidden temporary (Commit never moves hidden files), renamed when it succeeds.
+    const std::string staged_png = "." + png.string() + ".tmp";
+    script << "set terminal pngcairo size 800,480\nset output '" << staged_png << "'\n"
            << "set logscale y\nset format y '10^{%L}'\nset yrange [*:2e3]\nset xlabel 'horizon [steps]'\nset ylabel 'RMS error / state range'\n"
            << "set title '" << v.env_id << ": multi-step prediction error (worst state)'\n"
            << "set key left top\nplot '" << dat.string()
@@ -310,7 +312,9 @@ void WriteReport(sysid::ReportDirectory& report,
     report.Write(gp, script.str());
     const std::string command =
         "cd " + ShellQuote(dir.string()) + " && gnuplot " + ShellQuote(gp) + " 2>/dev/null";
-    if (std::system(command.c_str()) == 0 && std::filesystem::exists(dir / png)) {
+    std::error_code renamed;
+    if (std::system(command.c_str()) == 0 && std::filesystem::exists(dir / staged_png) &&
+        (std::filesystem::rename(dir / staged_png, dir / png, renamed), !renamed)) {
       md << "\n![" << v.env_id << " error](" << png.filename().string() << ")\n\n";
     } else {
       md << "\n(gnuplot failed; the curves are in " << dat.filename().string() << ")\n\n";

@@ -827,7 +827,11 @@ void Trainer::WriteCheckpoint(const std::filesystem::path& path) const {
 }
 
 void Trainer::ReadCheckpoint(const std::filesystem::path& path) {
-  const std::string file = sysid::ReadFileBounded(path);
+  // A binary file of the tool's own: no line limit, and as large as a replay buffer gets.
+  sysid::InputLimits limits;
+  limits.max_bytes = std::size_t{64} << 30;
+  limits.max_line_bytes = limits.max_bytes;
+  const std::string file = sysid::ReadFileBounded(path, limits);
   std::string_view body = file;
   if (file.size() >= sizeof(kCheckpointMagic) &&
       std::equal(kCheckpointMagic, kCheckpointMagic + sizeof(kCheckpointMagic), file.data())) {

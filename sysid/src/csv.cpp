@@ -160,8 +160,12 @@ void CheckTextEncoding(std::string_view text, std::string_view source) {
 // and a header that uses another separator.
 void ParseHeader(std::string_view line, long line_number, Table& table) {
   if (line.find(',') == std::string_view::npos) {
+    const std::string_view trimmed = Trim(line);  // a trailing tab is a blank, not a separator
     for (const char separator : {';', '\t', '|'}) {
-      const std::size_t at = line.find(separator);
+      const std::size_t found = trimmed.find(separator);
+      const std::size_t at = found == std::string_view::npos
+                                 ? found
+                                 : found + static_cast<std::size_t>(trimmed.data() - line.data());
       if (at == std::string_view::npos) continue;
       const std::string name = separator == '\t' ? "tabs" : std::string("'") + separator + "'";
       ThrowAt(table.source, line_number, static_cast<long>(at) + 1,

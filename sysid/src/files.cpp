@@ -243,6 +243,34 @@ fs::path ReportPath(const fs::path& dir) {
 
 }  // namespace
 
+namespace {
+
+constexpr const char* kStagingPrefix = ".sindy-report-tmp.";
+
+// Whether `dir` holds nothing but staging directories of ours (of this or an earlier run).
+bool OnlyStaging(const fs::path& dir) {
+  for (const fs::directory_entry& entry : fs::directory_iterator(dir)) {
+    if (entry.path().filename().string().rfind(kStagingPrefix, 0) != 0) return false;
+  }
+  return true;
+}
+
+// Removes the staging directories in `parent` named `prefix`PID.N whose PID no longer runs.
+void RemoveStaleStaging(const fs::path& parent, const std::string& prefix) {
+  std::error_code error;
+  if (DIR* listing = ::opendir(parent.c_str())) {
+    std::vector<std::string> stale;
+    while (const dirent* entry = ::readdir(listing)) {
+      const long pid = TemporaryPid(entry->d_name, prefix);
+      if (pid > 0 && !ProcessRuns(pid)) stale.push_back(entry->d_name);
+    }
+    ::closedir(listing);
+    for (const std::string& name : stale) fs::remove_all(parent / name, error);
+  }
+}
+
+}  // namespace
+
 void ReportDirectory::Check(const fs::path& requested) {
   const fs::path dir = ReportPath(requested);
   std::error_code error;
@@ -252,8 +280,22 @@ void ReportDirectory::Check(const fs::path& requested) {
     throw std::invalid_argument("--report " + dir.string() +
                                 ": exists and is not a directory; the report needs a directory");
   }
-  if (fs::exists(dir / kMarker, error)) return;
-  if (!fs::is_empty(dir, error) || error) {
+  const fs::file_status marker = fs::symlink_status(dir / kMarker, error);
+  if (fs::exists(marker)) {
+    if (!fs::is_regular_file(marker)) {
+      throw std::invalid_argument("--report " + dir.string() + ": its " + kMarker +
+                                  " is not a regular file; refusing to trust it");
+    }
+    return;
+  }
+  bool only_ours = false;
+  try {
+    only_ours = OnlyStaging(dir);
+  } catch (const fs::filesystem_error& e) {
+    throw std::invalid_argument("--report " + dir.string() + ": cannot list the directory: " +
+                                e.code().message());
+  }
+  if (!only_ours) {
     throw std::invalid_argument(
         "--report " + dir.string() + ": the directory holds files that are not a sindy report (no " +
         kMarker +
@@ -266,29 +308,24 @@ ReportDirectory::ReportDirectory(fs::path dir, std::string kind) : kind_(std::mo
   Check(dir);
   dir_ = ReportPath(dir);
   std::error_code error;
-  if (fs::exists(dir_ / kMarker, error)) previous_ = ReadMarker(dir_ / kMarker);
-  // A hidden sibling: on the same file system, so that every move in is a rename.
-  const fs::path parent = dir_.has_parent_path() ? dir_.parent_path() : fs::path(".");
-  fs::create_directories(parent, error);
-  // Staging directories of earlier runs that were killed (their PID no longer runs).
+  if (fs::exists(fs::symlink_status(dir_ / kMarker, error))) previous_ = ReadMarker(dir_ / kMarker);
+  // The staging directory is on the report's own file system, so that every move in is a
+  // rename: inside DIR when it exists (DIR may be a mount point), else beside it.
+  const bool exists = fs::is_directory(dir_, error);
+  const fs::path parent =
+      exists ? dir_ : (dir_.has_parent_path() ? dir_.parent_path() : fs::path("."));
   // (Appended: GCC 12 reports a false -Wrestrict overlap for "." + std::string&&.)
-  std::string prefix(1, '.');
-  prefix += dir_.filename().string();
-  prefix += ".report-tmp.";
-  if (DIR* listing = ::opendir(parent.c_str())) {
-    std::vector<std::string> stale;
-    while (const dirent* entry = ::readdir(listing)) {
-      const long pid = TemporaryPid(entry->d_name, prefix);
-      if (pid > 0 && !ProcessRuns(pid)) stale.push_back(entry->d_name);
-    }
-    ::closedir(listing);
-    for (const std::string& name : stale) fs::remove_all(parent / name, error);
+  std::string prefix = kStagingPrefix;
+  if (!exists) {
+    prefix.append(dir_.filename().string());
+    prefix.push_back('.');
+    fs::create_directories(parent, error);
   }
+  RemoveStaleStaging(parent, prefix);  // of earlier runs that were killed
   std::random_device device;
   for (int attempt = 0; attempt < 100 && staging_.empty(); ++attempt) {
     std::ostringstream name;
-    name << '.' << dir_.filename().string() << ".report-tmp." << ::getpid() << '.'
-         << (device() & 0xffffffu);
+    name << prefix << ::getpid() << '.' << (device() & 0xffffffu);
     const fs::path candidate = parent / name.str();
     if (fs::create_directory(candidate, error)) staging_ = candidate;
     if (error) {
@@ -300,7 +337,7 @@ ReportDirectory::ReportDirectory(fs::path dir, std::string kind) : kind_(std::mo
 }
 
 ReportDirectory::~ReportDirectory() {
-  if (!staging_.empty()) {
+  if (!staging_.empty() && !keep_staging_) {
     std::error_code ignored;
     fs::remove_all(staging_, ignored);  // only files this object made
   }
@@ -324,25 +361,54 @@ std::vector<std::string> ReportDirectory::Commit() {
   }
   std::sort(names.begin(), names.end());
   const std::set<std::string> now(names.begin(), names.end());
+  // On any failure from here on the staging directory is kept, and the message says where: the
+  // report is never half lost.
+  const auto kept = [this](const std::string& what) {
+    keep_staging_ = true;
+    return "--report " + dir_.string() + ": " + what + "; the new report is kept in " +
+           staging_.string();
+  };
   std::error_code error;
-  if (!fs::exists(dir_, error)) {
+  if (!fs::exists(fs::symlink_status(dir_, error))) {
     // A new directory: the whole report appears at once.
     WriteFileAtomically(staging_ / kMarker, MarkerText(kind_, now));
     for (const fs::directory_entry& entry : fs::directory_iterator(staging_)) {
       const std::string name = entry.path().filename().string();
-      if (name != kMarker && now.count(name) == 0) fs::remove(entry.path(), error);
+      if (name != kMarker && now.count(name) == 0) fs::remove_all(entry.path(), error);
     }
-    fs::rename(staging_, dir_);
+    fs::rename(staging_, dir_, error);
+    if (error) throw std::runtime_error(kept("cannot move the report in (" + error.message() + ")"));
     staging_.clear();
     committed_ = true;
     return names;
   }
-  // An existing report of ours (or an empty directory): list every name first, then move.
-  std::set<std::string> all = previous_;
+  // The directory again, as it is now (minutes may have passed since the constructor).
+  try {
+    Check(dir_);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(kept(e.what()));
+  }
+  std::set<std::string> listed;
+  if (fs::exists(fs::symlink_status(dir_ / kMarker, error))) listed = ReadMarker(dir_ / kMarker);
+  // A name of the new report that exists there but is not ours (the user saved a file of that
+  // name meanwhile), or any name that is not a regular file, is never replaced.
+  for (const std::string& name : names) {
+    const fs::file_status target = fs::symlink_status(dir_ / name, error);
+    if (!fs::exists(target)) continue;
+    if (listed.count(name) == 0 || !fs::is_regular_file(target)) {
+      throw std::invalid_argument(kept((dir_ / name).string() +
+                                       " exists and is not a file of an earlier report of ours"));
+    }
+  }
+  // List every name first (an interruption leaves all of ours listed), then move.
+  std::set<std::string> all = listed;
   all.insert(now.begin(), now.end());
   WriteFileAtomically(dir_ / kMarker, MarkerText(kind_, all));
-  for (const std::string& name : names) fs::rename(staging_ / name, dir_ / name);
-  for (const std::string& name : previous_) {
+  for (const std::string& name : names) {
+    fs::rename(staging_ / name, dir_ / name, error);
+    if (error) throw std::runtime_error(kept("cannot move " + name + " in (" + error.message() + ")"));
+  }
+  for (const std::string& name : listed) {
     if (now.count(name) == 0) {
       const fs::path old = dir_ / name;
       if (fs::is_regular_file(fs::symlink_status(old, error))) fs::remove(old, error);

@@ -30,8 +30,19 @@ double MedianStep(const Trajectory& trajectory) {
 
 }  // namespace
 
+const char* ToString(FitMethod method) {
+  return method == FitMethod::kStlsq ? "stlsq" : "best-subset";
+}
+
+FitMethod ParseFitMethod(std::string_view text) {
+  if (text == "stlsq") return FitMethod::kStlsq;
+  if (text == "best-subset") return FitMethod::kBestSubset;
+  throw std::invalid_argument("--method '" + std::string(text) + "': expected stlsq or best-subset");
+}
+
 void FitOptions::Validate() const {
   stlsq.Validate();
+  if (method == FitMethod::kBestSubset) subset.Validate();
   if (time == TimeKind::kContinuous) derivative.Validate();
 }
 
@@ -166,7 +177,26 @@ FitResult FitModel(const Trajectory& trajectory, const Library& library, const F
   StlsqResult stlsq = FitStlsq(normal, options.stlsq);
   const std::vector<std::string> names = library.names();
   std::vector<std::string> warnings;
-  if (stlsq.status == StlsqStatus::kRankDeficient) {
+  const bool subset = options.method == FitMethod::kBestSubset;
+  if (subset) {
+    // The conditioning report stays STLSQ's (of the whole library); the coefficients and the
+    // residuals are the selection's.
+    const SubsetSelectionResult selection =
+        SelectBestSubsets(EvaluateLibrary(library, variables, data.inputs), data.targets,
+                          options.subset);
+    stlsq.coefficients = selection.coefficients;
+    stlsq.residual_sum_of_squares = selection.residual_sum_of_squares;
+    stlsq.iterations = 0;
+    if (stlsq.status == StlsqStatus::kRankDeficient) {
+      warnings.push_back("the library (" + std::to_string(library.size()) +
+                         " terms) is rank-deficient on " + trajectory.source + " (rank " +
+                         std::to_string(stlsq.conditioning.rank) + "): " +
+                         DescribeCollinearity(stlsq.conditioning, names) +
+                         "; best-subset selection fitted only full-rank supports");
+    }
+    stlsq.status = StlsqStatus::kConverged;
+  }
+  if (!subset && stlsq.status == StlsqStatus::kRankDeficient) {
     const std::string description = DescribeCollinearity(stlsq.conditioning, names);
     std::ostringstream message;
     message << "the library (" << library.size() << " terms) is rank-deficient on "
@@ -178,7 +208,7 @@ FitResult FitModel(const Trajectory& trajectory, const Library& library, const F
                                "--allow-rank-deficient to fit anyway");
     }
     warnings.push_back(message.str());
-  } else if (stlsq.conditioning.condition_number > 1e5) {
+  } else if (!subset && stlsq.conditioning.condition_number > 1e5) {
     std::ostringstream message;
     message.precision(3);
     message << "the library is badly conditioned on this data (condition number "

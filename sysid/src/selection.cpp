@@ -40,6 +40,10 @@ bool SolveSupport(const Eigen::MatrixXd& unit_theta, const Eigen::VectorXd& y,
 
 }  // namespace
 
+const char* ToString(SubsetCriterion criterion) {
+  return criterion == SubsetCriterion::kBic ? "bic" : "aicc";
+}
+
 void SubsetSelectionOptions::Validate() const {
   if (!(max_terms >= 1 && max_terms <= 8)) BadField("max_terms", max_terms, "in 1..8");
   if (!(threshold >= 0.0) || !std::isfinite(threshold)) BadField("threshold", threshold, ">= 0");
@@ -60,7 +64,8 @@ SubsetSelectionResult SelectBestSubsets(const Eigen::MatrixXd& theta, const Eige
             << "; both need one row per sample";
     throw std::invalid_argument(message.str());
   }
-  if (theta.rows() <= options.max_terms) {
+  const bool aicc = options.criterion == SubsetCriterion::kAicc;
+  if (theta.rows() <= options.max_terms + (aicc ? 1 : 0)) {
     std::ostringstream message;
     message << "SelectBestSubsets: " << theta.rows() << " samples for supports of up to "
             << options.max_terms << " terms; the criterion needs more samples than terms";
@@ -94,8 +99,11 @@ SubsetSelectionResult SelectBestSubsets(const Eigen::MatrixXd& theta, const Eige
     const Eigen::VectorXd column = y.col(target);
     const double floor = std::pow(options.relative_floor * column.norm(), 2);
     auto criterion = [&](double rss, int size) {
-      return num_samples * std::log(std::max(rss, floor) / num_samples) +
-             size * std::log(num_samples);
+      const double fit = num_samples * std::log(std::max(rss, floor) / num_samples);
+      if (aicc) {
+        return fit + 2.0 * size + 2.0 * size * (size + 1) / (num_samples - size - 1);
+      }
+      return fit + size * std::log(num_samples);
     };
     // The empty support is the baseline.
     std::vector<int> best_support;

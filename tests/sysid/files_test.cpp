@@ -164,4 +164,29 @@ BOOST_AUTO_TEST_CASE(a_report_directory_never_touches_files_it_did_not_write) {
   BOOST_TEST(ReadText(dir / "empty" / "metrics.csv") == "m\n");
 }
 
+// A file the user saved meanwhile under a name the new report also writes is never replaced:
+// Commit refuses, names the file and keeps the new report in its staging directory.
+BOOST_AUTO_TEST_CASE(a_report_never_replaces_a_file_the_user_saved_under_its_name) {
+  const TempDir dir;
+  {
+    sysid::ReportDirectory report(dir / "out", "compare");
+    report.Write("metrics.csv", "m\n");
+    report.Commit();
+  }
+  WriteText(dir / "out" / "residuals.csv", "the user's\n");  // not listed by the marker
+  sysid::ReportDirectory report(dir / "out", "diagnose");
+  report.Write("residuals.csv", "new\n");
+  BOOST_CHECK_EXCEPTION(report.Commit(), std::invalid_argument,
+                        MessageContains("residuals.csv exists and is not a file of an earlier "
+                                        "report of ours; the new report is kept in"));
+  BOOST_TEST(ReadText(dir / "out" / "residuals.csv") == "the user's\n");
+  BOOST_TEST(ReadText(report.staging() / "residuals.csv") == "new\n");
+  // A marker that is a symbolic link is not trusted.
+  const TempDir other;
+  fs::create_directories(other / "rep");
+  fs::create_symlink(dir / "out" / "metrics.csv", other / "rep" / sysid::ReportDirectory::kMarker);
+  BOOST_CHECK_EXCEPTION(sysid::ReportDirectory(other / "rep", "compare"), std::invalid_argument,
+                        MessageContains("is not a regular file"));
+}
+
 BOOST_AUTO_TEST_SUITE_END()

@@ -61,9 +61,13 @@ int RemoveStaleTemporaries(const std::filesystem::path& path);
 ///   (the previous report's) are replaced or removed, any other file is left alone;
 /// - a DIR with files but no marker, or a path that is not a directory, is refused
 ///   (std::invalid_argument naming DIR) before anything is written.
-/// Files are staged in a hidden sibling directory and moved in on Commit(), each by an atomic
-/// rename; the marker is rewritten first with the union of the old and new names, so that an
-/// interruption leaves every file of ours listed. Without Commit() the staging is removed.
+/// Files are staged in a hidden directory on the report's file system (inside DIR when it exists,
+/// beside it otherwise) and moved in on Commit(), each by an atomic rename. Commit checks DIR
+/// again: a name of the new report that exists there but is not listed by the marker (a file the
+/// user saved meanwhile) is refused, never replaced. The marker is rewritten first with the union
+/// of the old and new names, so that an interruption leaves every file of ours listed. A failed
+/// Commit keeps the staging directory and names it in its exception; without Commit() the staging
+/// is removed. The marker must be a regular file (a symbolic link is refused).
 class ReportDirectory {
  public:
   /// `kind` names the report in the marker ("compare", "diagnose", "validate").
@@ -95,6 +99,7 @@ class ReportDirectory {
   std::filesystem::path staging_;
   std::set<std::string> previous_;  // files listed by an existing marker
   bool committed_ = false;
+  bool keep_staging_ = false;  // a failed Commit keeps the new report there, and says so
 };
 
 }  // namespace sysid

@@ -5,16 +5,32 @@
 #include <Eigen/Core>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "sysid/csv.hpp"
 #include "sysid/derivative.hpp"
 #include "sysid/library.hpp"
 #include "sysid/model.hpp"
+#include "sysid/selection.hpp"
 #include "sysid/stlsq.hpp"
 #include "sysid/trajectory.hpp"
 
 namespace sysid {
+
+/// How the sparse coefficients are found.
+enum class FitMethod {
+  /// Sequentially thresholded least squares (options.stlsq), the paper's method.
+  kStlsq,
+  /// Best-subset selection by an information criterion (options.subset, sysid/selection.hpp):
+  /// every support of up to max_terms terms per equation by least squares, only full-rank ones,
+  /// so a library that is rank-deficient on few samples (100 MountainCar steps cannot separate
+  /// 1, x² and cos x) is no obstacle.
+  kBestSubset,
+};
+const char* ToString(FitMethod method);  // "stlsq", "best-subset"
+/// "stlsq" or "best-subset"; throws std::invalid_argument "--method 'x': expected ...".
+FitMethod ParseFitMethod(std::string_view text);
 
 struct FitOptions {
   /// Continuous: targets are dx/dt from `derivative`. Discrete: targets are x[k+1] for the
@@ -23,6 +39,10 @@ struct FitOptions {
   TimeKind time = TimeKind::kContinuous;
   DerivativeOptions derivative;
   StlsqOptions stlsq;
+  FitMethod method = FitMethod::kStlsq;
+  /// kBestSubset: the supports, criterion and final threshold (stlsq is then used only for the
+  /// conditioning report).
+  SubsetSelectionOptions subset;
   /// Fit even when the library is rank-deficient on the data (the support is then not unique;
   /// the report still names the collinear terms).
   bool allow_rank_deficient = false;
@@ -64,8 +84,9 @@ struct FitResult {
   std::vector<std::string> warnings;
 };
 
-/// The whole fit. Throws std::runtime_error when the library is rank-deficient on the data and
-/// !options.allow_rank_deficient ("the library is rank-deficient on <source>: terms ... are
+/// The whole fit. With FitMethod::kBestSubset a rank-deficient library is fitted (with a warning):
+/// the selection never solves a singular problem. Throws std::runtime_error when the library is
+/// rank-deficient on the data and options.method is kStlsq and !options.allow_rank_deficient ("the library is rank-deficient on <source>: terms ... are
 /// collinear"), so that a singular problem is never silently solved.
 FitResult FitModel(const Trajectory& trajectory, const Library& library, const FitOptions& options,
                    const std::vector<Eigen::MatrixXd>* derivatives = nullptr);

@@ -17,7 +17,13 @@ namespace sysid {
 ///   BIC(S) = N · ln(max(RSS_S, floor) / N) + |S| · ln N,   floor = (relative_floor · ‖y_j‖)²
 /// is kept (ties go to the smaller support, then the smaller RSS). Then, as in STLSQ, every
 /// coefficient with |ξ| < threshold is zeroed and the rest refitted until the support settles.
+/// With criterion kAicc the corrected Akaike criterion (Hurvich and Tsai, Biometrika 76:297,
+/// 1989) replaces the BIC:
+///   AICc(S) = N · ln(max(RSS_S, floor) / N) + 2|S| + 2|S|(|S| + 1) / (N − |S| − 1).
 /// Cost: Σ_{k ≤ max_terms} C(F, k) QR factorisations of N × k matrices per target.
+enum class SubsetCriterion { kBic, kAicc };
+const char* ToString(SubsetCriterion criterion);  // "bic", "aicc"
+
 struct SubsetSelectionOptions {
   /// The largest support tried per target column; 1 ≤ max_terms ≤ 8 (C(F, 8) grows fast).
   int max_terms = 5;
@@ -30,6 +36,8 @@ struct SubsetSelectionOptions {
   /// terms that only fit round-off must not win the criterion. Double round-off of the data is
   /// ~1e-16 relative; 1e-13 leaves room for the accumulation in Θ. (0, 1).
   double relative_floor = 1e-13;
+  /// The information criterion that ranks the supports.
+  SubsetCriterion criterion = SubsetCriterion::kBic;
   /// Throws std::invalid_argument naming the first field that is out of range.
   void Validate() const;
 };
@@ -43,7 +51,8 @@ struct SubsetSelectionResult {
 };
 
 /// Θ is N × F, y is N × n. Throws std::invalid_argument for invalid options, mismatched rows,
-/// N ≤ max_terms (the criterion needs more samples than terms), or a non-finite entry.
+/// N ≤ max_terms (N ≤ max_terms + 1 for AICc: the criterion needs more samples than terms), or a
+/// non-finite entry.
 SubsetSelectionResult SelectBestSubsets(const Eigen::MatrixXd& theta, const Eigen::MatrixXd& y,
                                         const SubsetSelectionOptions& options = {});
 
