@@ -2,6 +2,7 @@
 // exit codes, messages that name the place, atomic outputs, and model files that reproduce the fit.
 #include <boost/test/unit_test.hpp>
 #include <cmath>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -58,6 +59,52 @@ std::string OscillatorCsv(int rows, double dt, bool hold = false) {
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(fit_cli)
+
+// 100 steps of MountainCarContinuous-v0 with random actions: the paper's 18-term library is
+// rank-deficient on them (numerical rank 10), so STLSQ is refused; best-subset selection fits
+// only full-rank supports and recovers the exact map x' = x + v', v' = v + 0.0015 u − 0.0025
+// cos 3x (docs/ENVS.md) to the paper's 4 decimals. The rank tolerance 1e-4 is the one
+// `sindy validate` uses: supports with κ ≳ 1e4 amplify the float32 rounding of the actions.
+BOOST_AUTO_TEST_CASE(best_subset_fits_the_mountaincar_map_from_100_steps_where_stlsq_cannot) {
+  TempDir dir;
+  const auto data = dir / "mc.csv";
+  BOOST_TEST_REQUIRE(RunSindy("record --env mountaincar --steps 100 --seed 0 --policy random -o " +
+                                  test_util::Quote(data),
+                              dir.path())
+                         .exit_code == 0);
+  const std::string fit = "fit " + test_util::Quote(data) +
+                          " --state position,velocity --control force --discrete "
+                          "--library paper:mountaincar --threshold 0.0009";
+  const auto stlsq = RunSindy(fit, dir.path());
+  BOOST_TEST(stlsq.exit_code == 2);
+  BOOST_TEST(test_util::Contains(stlsq.err, "rank-deficient"));
+  const auto model_path = dir / "model.json";
+  const auto subset = RunSindy(fit + " --method best-subset --rank-tolerance 1e-4 -o " +
+                                   test_util::Quote(model_path),
+                               dir.path());
+  BOOST_TEST_REQUIRE(subset.exit_code == 0, subset.err);
+  const sysid::SparseModel model = sysid::SparseModel::Load(model_path);
+  const std::map<std::pair<std::string, std::string>, double> truth = {
+      {{"position", "position"}, 1.0}, {{"position", "velocity"}, 1.0},
+      {{"position", "cos(3*position)"}, -0.0025}, {{"position", "force"}, 0.0015},
+      {{"velocity", "velocity"}, 1.0}, {{"velocity", "cos(3*position)"}, -0.0025},
+      {{"velocity", "force"}, 0.0015}};
+  const std::vector<std::string> terms = model.library().names();
+  for (int k = 0; k < model.state_dim(); ++k) {
+    for (std::size_t j = 0; j < terms.size(); ++j) {
+      const auto it = truth.find({model.state_names()[k], terms[j]});
+      const double expected = it == truth.end() ? 0.0 : it->second;
+      const double got = model.coefficients()(static_cast<Eigen::Index>(j), k);
+      BOOST_TEST(std::abs(got - expected) < 5e-5, model.state_names()[k] << ": " << terms[j]);
+      BOOST_TEST((got == 0.0) == (expected == 0.0), "support: " << terms[j]);
+    }
+  }
+  // The method is in the model file; the ensemble cannot bag it.
+  const auto file = nlohmann::json::parse(test_util::ReadText(model_path));
+  BOOST_TEST(file.at("provenance").at("method") == "best-subset");
+  BOOST_TEST(RunSindy(fit + " --method best-subset --ensemble 5", dir.path()).exit_code == 2);
+  BOOST_TEST(RunSindy(fit + " --method lasso", dir.path()).exit_code == 2);
+}
 
 BOOST_AUTO_TEST_CASE(fit_prints_equations_and_writes_a_model_that_predicts_identically) {
   TempDir dir;
