@@ -1,8 +1,10 @@
 #include "sysid/selection.hpp"
 
+#include <Eigen/QR>
 #include <boost/test/unit_test.hpp>
 #include <cmath>
 #include <random>
+#include <string>
 
 #include "test_util.hpp"
 
@@ -60,6 +62,49 @@ BOOST_AUTO_TEST_CASE(criterion_rejects_terms_that_only_fit_noise) {
   for (int j = 0; j < 6; ++j) BOOST_TEST(((result.coefficients(j, 0) != 0.0) == (xi(j) != 0.0)));
   // 0.01 noise on 200 samples: the coefficients' standard errors are ~1e-3; 5e-3 is 5 sigma.
   BOOST_TEST((result.coefficients.col(0) - xi).cwiseAbs().maxCoeff() < 5e-3);
+}
+
+// AICc ranks the supports by its own formula: the reported criterion is the formula at the chosen
+// support, and no smaller than the formula at the true support, fitted here by hand (AICc
+// penalises a term by about 2 where BIC takes ln 200 = 5.3, so it may keep one more term). AICc
+// needs two samples more than terms.
+BOOST_AUTO_TEST_CASE(aicc_ranks_supports_by_its_formula) {
+  const Eigen::MatrixXd theta = Library(200, 11);
+  Eigen::VectorXd xi = Eigen::VectorXd::Zero(6);
+  xi(1) = 2.0;
+  xi(4) = -1.0;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0.0, 0.01);
+  Eigen::MatrixXd y = theta * xi;
+  for (int i = 0; i < y.rows(); ++i) y(i, 0) += noise(rng);
+  sysid::SubsetSelectionOptions options;
+  options.threshold = 0.0;
+  options.criterion = sysid::SubsetCriterion::kAicc;
+  const sysid::SubsetSelectionResult result = sysid::SelectBestSubsets(theta, y, options);
+  const auto aicc = [](double rss, double n, double k) {
+    return n * std::log(rss / n) + 2.0 * k + 2.0 * k * (k + 1.0) / (n - k - 1.0);
+  };
+  const double k = static_cast<double>((result.coefficients.col(0).array() != 0.0).count());
+  BOOST_TEST(result.criterion[0] == aicc(result.residual_sum_of_squares[0], 200.0, k),
+             boost::test_tools::tolerance(1e-12));
+  Eigen::MatrixXd true_columns(200, 2);
+  true_columns << theta.col(1), theta.col(4);
+  const Eigen::VectorXd fitted = true_columns.colPivHouseholderQr().solve(y.col(0));
+  const double true_rss = (y.col(0) - true_columns * fitted).squaredNorm();
+  BOOST_TEST(result.criterion[0] <= aicc(true_rss, 200.0, 2.0) + 1e-9);
+  // Every true term is kept.
+  BOOST_TEST(result.coefficients(1, 0) != 0.0);
+  BOOST_TEST(result.coefficients(4, 0) != 0.0);
+  BOOST_TEST(std::string(sysid::ToString(sysid::SubsetCriterion::kAicc)) == "aicc");
+  // max_terms 5: BIC needs 6 samples, AICc 7.
+  options.max_terms = 5;
+  BOOST_CHECK_NO_THROW(sysid::SelectBestSubsets(theta.topRows(6), y.topRows(6), [&] {
+    sysid::SubsetSelectionOptions bic = options;
+    bic.criterion = sysid::SubsetCriterion::kBic;
+    return bic;
+  }()));
+  BOOST_CHECK_EXCEPTION(sysid::SelectBestSubsets(theta.topRows(6), y.topRows(6), options),
+                        std::invalid_argument, MessageContains("more samples than terms"));
 }
 
 // Duplicated columns never enter a support together.
