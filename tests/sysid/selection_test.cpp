@@ -24,6 +24,23 @@ Eigen::MatrixXd Library(int rows, unsigned seed) {
   return theta;
 }
 
+// ξ with 2 x − y: two of the six terms.
+Eigen::VectorXd TwoTerms() {
+  Eigen::VectorXd xi = Eigen::VectorXd::Zero(6);
+  xi(1) = 2.0;
+  xi(4) = -1.0;
+  return xi;
+}
+
+// Θξ with Gaussian noise of σ = 0.01 (seeded).
+Eigen::MatrixXd NoisyTargets(const Eigen::MatrixXd& theta, const Eigen::VectorXd& xi) {
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0.0, 0.01);
+  Eigen::MatrixXd y = theta * xi;
+  for (int i = 0; i < y.rows(); ++i) y(i, 0) += noise(rng);
+  return y;
+}
+
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(selection)
@@ -49,13 +66,8 @@ BOOST_AUTO_TEST_CASE(recovers_the_sparse_support_from_exact_data) {
 // With noise the criterion still prefers the true support over one more term that fits noise.
 BOOST_AUTO_TEST_CASE(criterion_rejects_terms_that_only_fit_noise) {
   const Eigen::MatrixXd theta = Library(200, 11);
-  Eigen::VectorXd xi = Eigen::VectorXd::Zero(6);
-  xi(1) = 2.0;
-  xi(4) = -1.0;
-  std::mt19937 rng(5);
-  std::normal_distribution<double> noise(0.0, 0.01);
-  Eigen::MatrixXd y = theta * xi;
-  for (int i = 0; i < y.rows(); ++i) y(i, 0) += noise(rng);
+  const Eigen::VectorXd xi = TwoTerms();
+  const Eigen::MatrixXd y = NoisyTargets(theta, xi);
   sysid::SubsetSelectionOptions options;
   options.threshold = 0.0;
   const sysid::SubsetSelectionResult result = sysid::SelectBestSubsets(theta, y, options);
@@ -70,13 +82,8 @@ BOOST_AUTO_TEST_CASE(criterion_rejects_terms_that_only_fit_noise) {
 // needs two samples more than terms.
 BOOST_AUTO_TEST_CASE(aicc_ranks_supports_by_its_formula) {
   const Eigen::MatrixXd theta = Library(200, 11);
-  Eigen::VectorXd xi = Eigen::VectorXd::Zero(6);
-  xi(1) = 2.0;
-  xi(4) = -1.0;
-  std::mt19937 rng(5);
-  std::normal_distribution<double> noise(0.0, 0.01);
-  Eigen::MatrixXd y = theta * xi;
-  for (int i = 0; i < y.rows(); ++i) y(i, 0) += noise(rng);
+  const Eigen::VectorXd xi = TwoTerms();
+  const Eigen::MatrixXd y = NoisyTargets(theta, xi);
   sysid::SubsetSelectionOptions options;
   options.threshold = 0.0;
   options.criterion = sysid::SubsetCriterion::kAicc;
