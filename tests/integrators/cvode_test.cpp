@@ -341,7 +341,10 @@ BOOST_AUTO_TEST_CASE(a_finite_time_singularity_is_a_failure_not_a_success) {
   const SimulationResult crossed = CvodeIntegrator(unbounded).Integrate(
       system, Vector::Ones(1), times, Matrix(times.size(), 0));
   BOOST_TEST_MESSAGE("unbounded: " << crossed.status << ", x(1) = " << crossed.states(crossed.states.rows() - 1, 0));
-  BOOST_TEST((!crossed.ok() || std::abs(crossed.states(crossed.states.rows() - 1, 0)) > 1.0));
+  // The README quotes this run (success, x(1) ≈ 5.5e9 when measured): the bound of 1e9 holds it to
+  // the order of magnitude stated there.
+  BOOST_TEST((!crossed.ok() || std::abs(crossed.states(crossed.states.rows() - 1, 0)) > 1e9));
+  BOOST_TEST(CvodeOptions{}.min_step_relative == 1e-10);  // the default the README states
 }
 
 // A right-hand side that becomes NaN at t = 0.5 (as a learned model leaving its domain does) is
