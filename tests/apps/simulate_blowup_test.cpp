@@ -27,6 +27,10 @@ double NumberAfter(const std::string& text, const std::string& prefix) {
 
 }  // namespace
 
+// dx/dt = x^2: from x(0) = 1, x(t) = 1 / (1 - t) escapes to infinity at t = 1.
+const char* const kEscapeModel = R"({"format": "sindy-model", "version": 1, "time": "continuous",
+ "state": ["x"], "control": [], "terms": ["x^2"], "coefficients": [[1]]})";
+
 BOOST_AUTO_TEST_SUITE(simulate_blowup)
 
 // x[k+1] = 1e30 x[k], v[k+1] = v[k] / 2 from (1, 1): x[k] = 1e30^k is finite up to k = 10
@@ -63,9 +67,7 @@ BOOST_AUTO_TEST_CASE(a_discrete_model_that_overflows_stops_with_the_time_and_the
 // dx/dt = x^2 from x(0) = 1: x(t) = 1 / (1 - t), which blows up at t = 1.
 BOOST_AUTO_TEST_CASE(a_continuous_model_with_a_finite_escape_time_stops_there) {
   TempDir dir;
-  WriteText(dir / "model.json",
-            R"({"format": "sindy-model", "version": 1, "time": "continuous",
- "state": ["x"], "control": [], "terms": ["x^2"], "coefficients": [[1]]})");
+  WriteText(dir / "model.json", kEscapeModel);
   const auto out = dir / "sim.csv";
   const auto result = RunSindy("simulate " + Quote(dir / "model.json") +
                                    " --x0 1 --t-end 2 --dt 0.1 -o " + Quote(out),
@@ -92,9 +94,7 @@ BOOST_AUTO_TEST_CASE(a_continuous_model_with_a_finite_escape_time_stops_there) {
 // A failed run keeps the user's earlier result: the existing output is byte-identical after it.
 BOOST_AUTO_TEST_CASE(a_failed_run_never_replaces_an_existing_output) {
   TempDir dir;
-  WriteText(dir / "model.json",
-            R"({"format": "sindy-model", "version": 1, "time": "continuous",
- "state": ["x"], "control": [], "terms": ["x^2"], "coefficients": [[1]]})");
+  WriteText(dir / "model.json", kEscapeModel);
   const auto out = dir / "earlier run.csv";
   WriteText(out, "t,x\n0,1\n");
   const auto result = RunSindy("simulate " + Quote(dir / "model.json") +

@@ -37,6 +37,15 @@ CvodeOptions TightOptions(CvodeOptions::Method method) {
   return options;
 }
 
+// One state from x(0) = 1, no control, default options but the method.
+SimulationResult IntegrateFromOne(const integrators::OdeSystem& system,
+                                  CvodeOptions::Method method, const Vector& times) {
+  CvodeOptions options;
+  options.method = method;
+  return CvodeIntegrator(options).Integrate(system, Vector::Ones(1), times,
+                                            Matrix(times.size(), 0));
+}
+
 const std::vector<CvodeOptions::Method> kMethods = {CvodeOptions::Method::kBdf,
                                                     CvodeOptions::Method::kAdams};
 
@@ -319,10 +328,7 @@ BOOST_AUTO_TEST_CASE(a_finite_time_singularity_is_a_failure_not_a_success) {
   const Vector times = Vector::LinSpaced(11, 0.0, 1.0);
   for (const auto method : kMethods) {
     BOOST_TEST_CONTEXT("method " << Name(method)) {
-      CvodeOptions options;
-      options.method = method;
-      const SimulationResult result = CvodeIntegrator(options).Integrate(
-          system, Vector::Ones(1), times, Matrix(times.size(), 0));
+      const SimulationResult result = IntegrateFromOne(system, method, times);
       BOOST_TEST_MESSAGE(Name(method) << ": " << result.status << " at t = "
                                       << result.time_reached << ": " << result.message);
       BOOST_TEST(!result.ok());
@@ -356,10 +362,7 @@ BOOST_AUTO_TEST_CASE(nan_right_hand_side_is_reported_as_a_failure) {
   const Vector times = Vector::LinSpaced(11, 0.0, 1.0);
   for (const auto method : kMethods) {
     BOOST_TEST_CONTEXT("method " << Name(method)) {
-      CvodeOptions options;
-      options.method = method;
-      const SimulationResult result = CvodeIntegrator(options).Integrate(
-          system, Vector::Ones(1), times, Matrix(times.size(), 0));
+      const SimulationResult result = IntegrateFromOne(system, method, times);
       BOOST_TEST_MESSAGE(Name(method) << " NaN: " << result.status << " at t = "
                                       << result.time_reached << ": " << result.message);
       BOOST_TEST(result.status == SimulationStatus::kNonFinite);
