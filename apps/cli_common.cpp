@@ -13,6 +13,7 @@
 #include "sysid/derivative.hpp"
 #include "sysid/files.hpp"
 #include "sysid/fit.hpp"
+#include "sysid/pipeline.hpp"
 
 namespace app {
 
@@ -170,31 +171,21 @@ std::pair<std::string, std::string> ParseDerive(const std::string& text) {
   return {text.substr(0, eq), text.substr(eq + 3, text.size() - eq - 4)};
 }
 
-void ApplyModelDerivations(sysid::Table& table, const std::string& metadata_json,
+void ApplyModelDerivations(sysid::Table& table, const sysid::SparseModel& model,
                            const sysid::TrajectoryColumns& layout) {
-  const nlohmann::json meta = nlohmann::json::parse(metadata_json, nullptr, false);
-  if (meta.is_discarded() || !meta.contains("provenance")) return;
-  const nlohmann::json& prov = meta["provenance"];
-  if (!prov.is_object() || !prov.contains("derived_columns")) return;
-  for (const nlohmann::json& d : prov["derived_columns"]) {
-    if (!d.is_object() || !d.contains("name") || !d.contains("source") || !d.contains("derivative")) {
-      continue;
-    }
-    const std::string name = d["name"].get<std::string>();
-    if (table.ColumnIndex(name) >= 0) continue;
-    sysid::AddDerivedColumn(table, name, d["source"].get<std::string>(), layout,
-                            sysid::ParseDerivativeSpec(d["derivative"].get<std::string>()));
-  }
+  sysid::AddDerivedColumns(table, model.provenance().derived_columns, layout);
 }
 
-std::string TimeColumnFor(const std::string& given, const std::string& metadata_json) {
+std::string TimeColumnFor(const std::string& given, const sysid::SparseModel& model) {
   if (!given.empty()) return given;
-  const nlohmann::json meta = nlohmann::json::parse(metadata_json, nullptr, false);
-  if (!meta.is_discarded() && meta.contains("provenance") && meta["provenance"].is_object() &&
-      meta["provenance"].contains("time_column") && meta["provenance"]["time_column"].is_string()) {
-    return meta["provenance"]["time_column"].get<std::string>();
-  }
-  return "t";
+  const std::string& recorded = model.provenance().time_column;
+  return recorded.empty() ? "t" : recorded;
+}
+
+integrators::ControlHold ParseHoldOption(const std::string& text, const std::string& option) {
+  if (text == "zoh") return integrators::ControlHold::kZeroOrder;
+  if (text == "linear") return integrators::ControlHold::kLinear;
+  throw UsageError(option + " '" + text + "': expected zoh or linear");
 }
 
 void SetCommandLine(int argc, char** argv) {
@@ -272,36 +263,7 @@ std::string ShellQuote(const std::string& text) {
 
 bool RunGnuplotAtomically(const std::filesystem::path& dir, const std::string& script,
                           const std::string& png) {
-  namespace fs = std::filesystem;
-  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0) return false;
-  std::ifstream in(dir / script);
-  std::stringstream text;
-  text << in.rdbuf();
-  std::string body = text.str();
-  const std::string line = "set output '" + png + "'";
-  const std::size_t at = body.find(line);
-  if (!in || at == std::string::npos) return false;
-  const std::string staged_png = "." + png + ".tmp";
-  const std::string staged_script = "." + script + ".tmp";
-  body.replace(at, line.size(), "set output '" + staged_png + "'");
-  {
-    std::ofstream out(dir / staged_script);
-    out << body;
-    if (!out) return false;
-  }
-  const std::string command =
-      "cd " + ShellQuote(dir.string()) + " && gnuplot " + ShellQuote(staged_script) +
-      " >/dev/null 2>&1";
-  std::error_code error;
-  const bool ok = std::system(command.c_str()) == 0 && fs::exists(dir / staged_png, error);
-  std::error_code ignored;
-  fs::remove(dir / staged_script, ignored);
-  if (ok) fs::rename(dir / staged_png, dir / png, error);
-  if (!ok || error) {
-    fs::remove(dir / staged_png, ignored);
-    return false;
-  }
-  return true;
+  return sysid::RunGnuplot(dir, script, png);
 }
 
 }  // namespace app

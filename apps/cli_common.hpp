@@ -42,6 +42,7 @@ void CheckArguments(const CLI::App& app, int argc, char** argv);
 #include <vector>
 
 #include "sysid/csv.hpp"
+#include "sysid/model.hpp"
 #include "sysid/trajectory.hpp"
 
 namespace app {
@@ -64,14 +65,16 @@ void RefuseOutputOverInputs(const std::string& output, const std::vector<std::st
 std::string WritePartialOutput(const std::string& path, std::string_view contents);
 /// "--derive v=d(q)" → {"v", "q"}; anything else is a UsageError naming the option.
 std::pair<std::string, std::string> ParseDerive(const std::string& text);
-/// Adds the columns a model was fitted with but that `table` lacks: each entry of the model
-/// metadata's provenance.derived_columns ({"name", "source", "derivative"}) is recomputed from its
-/// source column, per episode, with the same derivative method as in the fit.
-void ApplyModelDerivations(sysid::Table& table, const std::string& metadata_json,
+/// Adds the columns a model was fitted with but that `table` lacks: each of its
+/// provenance().derived_columns is recomputed from its source column, per episode, with the same
+/// derivative method as in the fit (sysid::AddDerivedColumns).
+void ApplyModelDerivations(sysid::Table& table, const sysid::SparseModel& model,
                            const sysid::TrajectoryColumns& layout);
-/// `given` if non-empty; else the time column the model was fitted with (its metadata's
-/// provenance.time_column); else "t".
-std::string TimeColumnFor(const std::string& given, const std::string& metadata_json);
+/// `given` if non-empty; else the time column the model was fitted with (its
+/// provenance().time_column); else "t".
+std::string TimeColumnFor(const std::string& given, const sysid::SparseModel& model);
+/// "zoh" or "linear" for the option `option` (e.g. "--hold"); anything else is a UsageError.
+integrators::ControlHold ParseHoldOption(const std::string& text, const std::string& option);
 /// `text` in single quotes for a POSIX shell (a ' inside becomes '\'').
 std::string ShellQuote(const std::string& text);
 /// `token` as a POSIX shell reads it back: bare when it holds only safe characters

@@ -42,17 +42,11 @@ sysid::Trajectory ReadData(const std::string& path, const sysid::SparseModel& mo
   sysid::TrajectoryColumns layout;
   layout.state = model.state_names();
   layout.control = model.control_names();
-  layout.time = "t";
-  const nlohmann::json meta = nlohmann::json::parse(model.metadata_json(), nullptr, false);
-  if (meta.is_object() && meta.contains("provenance") && meta["provenance"].is_object() &&
-      meta["provenance"].contains("time_column") && meta["provenance"]["time_column"].is_string()) {
-    layout.time = meta["provenance"]["time_column"].get<std::string>();
-  }
-  if (!args.time.empty()) layout.time = args.time;
+  layout.time = TimeColumnFor(args.time, model);
   if (!args.episode.empty()) layout.episode = args.episode;
   layout.Validate();
   sysid::Table table = sysid::ReadCsv(path);
-  ApplyModelDerivations(table, model.metadata_json(), layout);
+  ApplyModelDerivations(table, model, layout);
   return sysid::MakeTrajectory(table, layout);
 }
 
@@ -150,13 +144,7 @@ void RunCompare(const CompareArgs& args) {
       throw UsageError("--horizon " + std::to_string(horizon) + ": must be >= 1 (samples)");
     }
   }
-  if (args.hold == "zoh") {
-    options.prediction.control_hold = integrators::ControlHold::kZeroOrder;
-  } else if (args.hold == "linear") {
-    options.prediction.control_hold = integrators::ControlHold::kLinear;
-  } else {
-    throw UsageError("--hold '" + args.hold + "': expected zoh or linear");
-  }
+  options.prediction.control_hold = ParseHoldOption(args.hold, "--hold");
   if (args.skip < 0) throw UsageError("--skip " + std::to_string(args.skip) + ": must be >= 0");
   options.prediction.skip = args.skip;
   if (!(args.divergence_factor >= 0.0) || !std::isfinite(args.divergence_factor)) {

@@ -12,9 +12,7 @@
 #include <sstream>
 
 #include "cli_common.hpp"
-#include "sysid/ensemble.hpp"
-#include "sysid/fit.hpp"
-#include "sysid/refine.hpp"
+#include "sysid/pipeline.hpp"
 
 namespace app {
 
@@ -84,19 +82,11 @@ void ParseRefineLoss(const std::string& text, sysid::RefineOptions& options) {
   options.loss_scale = value;
 }
 
-nlohmann::json CoefficientRows(const sysid::SparseModel& model) {
-  nlohmann::json rows = nlohmann::json::array();
-  for (int k = 0; k < model.state_dim(); ++k) {
-    nlohmann::json row = nlohmann::json::array();
-    for (int j = 0; j < model.library().size(); ++j) row.push_back(model.coefficients()(j, k));
-    rows.push_back(row);
-  }
-  return rows;
-}
-
-void RunFit(const FitArgs& args) {
-  RefuseOutputOverInputs(args.output, {args.data}, "-o");
-  sysid::FitOptions options;
+// The pipeline's options from the command line; every bad value is a usage error naming its
+// option, found before any data is read.
+sysid::FitPipelineOptions PipelineOptions(const FitArgs& args) {
+  sysid::FitPipelineOptions p;
+  sysid::FitOptions& options = p.fit;
   options.time = args.discrete ? sysid::TimeKind::kDiscrete : sysid::TimeKind::kContinuous;
   options.stlsq.threshold = args.threshold;
   options.stlsq.alpha = args.alpha;
@@ -106,19 +96,13 @@ void RunFit(const FitArgs& args) {
   options.allow_rank_deficient = args.allow_rank_deficient;
   try {
     options.method = sysid::ParseFitMethod(args.method);
+    options.subset.criterion = sysid::ParseSubsetCriterion(args.criterion);
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }
   options.subset.max_terms = args.max_terms;
   options.subset.threshold = args.threshold;
   options.subset.rank_tolerance = args.rank_tolerance;
-  if (args.criterion == "bic") {
-    options.subset.criterion = sysid::SubsetCriterion::kBic;
-  } else if (args.criterion == "aicc") {
-    options.subset.criterion = sysid::SubsetCriterion::kAicc;
-  } else {
-    throw UsageError("--criterion '" + args.criterion + "': expected bic or aicc");
-  }
   if (options.method == sysid::FitMethod::kBestSubset && args.ensemble != 0) {
     throw UsageError("--ensemble bags STLSQ fits; it cannot be combined with --method best-subset");
   }
@@ -129,7 +113,44 @@ void RunFit(const FitArgs& args) {
     throw UsageError(std::string("--threshold/--alpha/--derivative/--max-terms/--rank-tolerance: ") +
                      e.what());
   }
+  p.libraries = args.libraries;
+  p.terms = args.terms;
+  for (const std::string& term : args.terms) {
+    try {
+      sysid::Library::FromStrings({term});
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--term: ") + e.what());
+    }
+  }
+  p.use_ensemble = args.ensemble != 0;
+  p.ensemble.num_models = args.ensemble;
+  p.ensemble.seed = args.ensemble_seed;
+  if (p.use_ensemble) {
+    try {
+      p.ensemble.Validate();
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--ensemble ") + std::to_string(args.ensemble) + ": " +
+                       e.what());
+    }
+  }
+  p.refine = args.refine;
+  p.refinement.segment_length = args.refine_segment;
+  p.refinement.max_iterations = args.refine_iterations;
+  ParseRefineLoss(args.refine_loss, p.refinement);
+  p.refinement.control_hold = ParseHoldOption(args.refine_hold, "--refine-hold");
+  try {
+    p.refinement.Validate();
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--refine-segment/--refine-iterations: ") + e.what());
+  }
+  return p;
+}
 
+// The data: the CSV, the --derive columns (recorded in `provenance`), the trajectory and the
+// user's derivative columns.
+sysid::Trajectory ReadFitData(const FitArgs& args, const sysid::FitPipelineOptions& options,
+                              sysid::Provenance& provenance,
+                              std::vector<Eigen::MatrixXd>& supplied) {
   sysid::Table table = sysid::ReadCsv(args.data);
   sysid::TrajectoryColumns layout;
   layout.state = SplitNames(args.state, "--state");
@@ -141,17 +162,11 @@ void RunFit(const FitArgs& args) {
   layout.time = args.time;
   if (!args.episode.empty()) layout.episode = args.episode;
   layout.Validate();
-  nlohmann::json derived = nlohmann::json::array();
   for (const std::string& spec : args.derive) {
     const auto [name, source] = ParseDerive(spec);
-    sysid::AddDerivedColumn(table, name, source, layout, options.derivative);
-    derived.push_back({{"name", name}, {"source", source},
-                       {"derivative", sysid::ToString(options.derivative)}});
+    sysid::AddDerivedColumn(table, name, source, layout, options.fit.derivative);
+    provenance.derived_columns.push_back({name, source, sysid::ToString(options.fit.derivative)});
   }
-  const sysid::Trajectory trajectory = sysid::MakeTrajectory(table, layout);
-
-  // User-supplied derivative columns replace numerical differentiation.
-  std::vector<Eigen::MatrixXd> supplied;
   const std::vector<std::string> derivative_names =
       SplitNames(args.derivative_columns, "--derivative-columns");
   if (!derivative_names.empty()) {
@@ -168,163 +183,40 @@ void RunFit(const FitArgs& args) {
       supplied.push_back(e.x);
     }
   }
+  return sysid::MakeTrajectory(table, layout);
+}
 
-  // The library: every --library and --term, concatenated in order; poly:2 by default.
-  sysid::Library library;
-  std::vector<std::string> specs = args.libraries;
-  if (specs.empty() && args.terms.empty()) specs.push_back("poly:2");
-  for (const std::string& spec : specs) {
-    library = library.Concatenate(
-        sysid::LibraryFromSpec(spec, trajectory.state_names, trajectory.control_names));
-  }
-  if (!args.terms.empty()) {
-    try {
-      library = library.Concatenate(sysid::Library::FromStrings(args.terms));
-    } catch (const std::invalid_argument& e) {
-      throw UsageError(std::string("--term: ") + e.what());
+void PrintEnsemble(std::ostream& report, const sysid::FitPipelineResult& result,
+                   const sysid::EnsembleOptions& options) {
+  const sysid::EnsembleResult& ensemble = *result.ensemble;
+  const sysid::SparseModel& model = ensemble.model;
+  report << "\nEnsemble of " << options.num_models << " bootstrap fits (seed " << options.seed
+         << "): inclusion probability, coefficient mean +- std\n";
+  for (int k = 0; k < model.state_dim(); ++k) {
+    for (int j = 0; j < result.library.size(); ++j) {
+      if (ensemble.inclusion(j, k) == 0.0) continue;
+      std::ostringstream line;
+      line << "  " << model.state_names()[k] << "': " << std::left << std::setw(12)
+           << result.library.names()[j] << std::right << " P = " << std::fixed
+           << std::setprecision(2) << ensemble.inclusion(j, k) << "  " << std::defaultfloat
+           << std::setprecision(6) << ensemble.mean(j, k) << " +- " << std::setprecision(3)
+           << ensemble.std(j, k);
+      report << line.str() << '\n';
     }
   }
+  report << "ensemble model (median coefficient where P >= " << options.inclusion_threshold
+         << "):\n"
+         << model.Equations();
+}
 
-  // --ensemble and --refine options, checked before any work.
-  sysid::EnsembleOptions ensemble_options;
-  ensemble_options.num_models = args.ensemble;
-  ensemble_options.seed = args.ensemble_seed;
-  if (args.ensemble != 0) {
-    try {
-      ensemble_options.Validate();
-    } catch (const std::invalid_argument& e) {
-      throw UsageError(std::string("--ensemble ") + std::to_string(args.ensemble) + ": " +
-                       e.what());
-    }
-  }
-  sysid::RefineOptions refine_options;
-  refine_options.segment_length = args.refine_segment;
-  refine_options.max_iterations = args.refine_iterations;
-  ParseRefineLoss(args.refine_loss, refine_options);
-  if (args.refine_hold == "zoh") {
-    refine_options.control_hold = integrators::ControlHold::kZeroOrder;
-  } else if (args.refine_hold == "linear") {
-    refine_options.control_hold = integrators::ControlHold::kLinear;
-  } else {
-    throw UsageError("--refine-hold '" + args.refine_hold + "': expected zoh or linear");
-  }
-  try {
-    refine_options.Validate();
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(std::string("--refine-segment/--refine-iterations: ") + e.what());
-  }
-
-  const std::vector<Eigen::MatrixXd>* supplied_derivatives =
-      supplied.empty() ? nullptr : &supplied;
-  std::optional<sysid::EnsembleResult> ensemble;
-  if (args.ensemble != 0) {
-    ensemble = sysid::FitEnsemble(trajectory, library, options, ensemble_options,
-                                  supplied_derivatives);
-  }
-  const sysid::FitResult fit =
-      ensemble ? ensemble->full
-               : sysid::FitModel(trajectory, library, options, supplied_derivatives);
-  // The model written out: STLSQ's, or the ensemble's, then refined.
-  sysid::SparseModel model = ensemble ? ensemble->model : fit.model;
-  std::optional<sysid::RefineResult> refined;
-  if (args.refine) {
-    if (model.num_nonzero() == 0) {
-      throw MethodFailure("--refine: the fitted model has no non-zero coefficient to refine");
-    }
-    refined = sysid::RefineModel(model, trajectory, refine_options);
-    if (!std::isfinite(refined->initial_cost)) {
-      throw MethodFailure("--refine: " + refined->termination +
-                          "; the fitted model diverges on the data (try a shorter "
-                          "--refine-segment)");
-    }
-  }
-
-  nlohmann::json provenance = {
-      {"command", CommandLine()},
-      {"argv", CommandArguments()},
-      {"data", args.data},
-      {"samples", fit.num_samples},
-      {"episodes", trajectory.episodes.size()},
-      {"library", specs},
-      {"extra_terms", args.terms},
-      {"threshold", args.threshold},
-      {"method", args.method},
-      {"max_terms", args.max_terms},
-      {"criterion", args.criterion},
-      {"alpha", args.alpha},
-      {"normalize_columns", args.normalize},
-      {"unbias", !args.no_unbias},
-      {"derivative", args.discrete ? "none" : sysid::ToString(options.derivative)},
-      {"derived_columns", derived},
-      {"time_column", args.time},
-  };
-  nlohmann::json metrics = {{"condition_number", fit.stlsq.conditioning.condition_number},
-                            {"rank", fit.stlsq.conditioning.rank},
-                            {"iterations", fit.stlsq.iterations},
-                            {"status", sysid::ToString(fit.stlsq.status)}};
-  for (int k = 0; k < fit.model.state_dim(); ++k) {
-    metrics["r_squared"][fit.model.state_names()[k]] = fit.r_squared[k];
-  }
-  if (!std::isfinite(fit.stlsq.conditioning.condition_number)) metrics["condition_number"] = nullptr;
-  nlohmann::json extra = {{"provenance", provenance}, {"fit", metrics},
-                          {"warnings", fit.warnings}};
-  if (ensemble) {
-    nlohmann::json terms = nlohmann::json::array();
-    for (int k = 0; k < model.state_dim(); ++k) {
-      for (int j = 0; j < library.size(); ++j) {
-        terms.push_back({{"state", model.state_names()[k]},
-                         {"term", library.names()[j]},
-                         {"inclusion", ensemble->inclusion(j, k)},
-                         {"mean", ensemble->mean(j, k)},
-                         {"std", ensemble->std(j, k)},
-                         {"median", ensemble->median(j, k)}});
-      }
-    }
-    extra["ensemble"] = {{"models", ensemble_options.num_models},
-                         {"seed", ensemble_options.seed},
-                         {"sample_fraction", ensemble_options.sample_fraction},
-                         {"term_fraction", ensemble_options.term_fraction},
-                         {"inclusion_threshold", ensemble_options.inclusion_threshold},
-                         {"aggregate", "median"},
-                         {"terms", terms}};
-  }
-  if (refined) {
-    extra["refine"] = {{"initial_cost", refined->initial_cost},
-                       {"final_cost", refined->final_cost},
-                       {"iterations", refined->iterations},
-                       {"converged", refined->converged},
-                       {"termination", refined->termination},
-                       {"parameters", refined->num_parameters},
-                       {"segments", refined->num_segments},
-                       {"segment_length", refine_options.segment_length},
-                       {"loss", sysid::ToString(refine_options.loss)},
-                       {"loss_scale", refine_options.loss_scale},
-                       {"substeps", refine_options.substeps},
-                       {"control_hold", integrators::ToString(refine_options.control_hold)},
-                       {"initial_coefficients", CoefficientRows(model)}};
-    if (!refined->converged) {
-      extra["warnings"].push_back("refinement stopped without converging: " +
-                                  refined->termination);
-    }
-    model = refined->model;
-  }
-  if (ensemble || refined) extra["stlsq_coefficients"] = CoefficientRows(fit.model);
-  if (!args.output.empty()) model.Save(args.output, extra.dump());
-
-  if (args.json) {
-    nlohmann::json out = nlohmann::json::parse(model.ToJson(extra.dump()));
-    std::vector<std::string> lines;
-    std::istringstream equations(model.Equations());
-    for (std::string line; std::getline(equations, line);) lines.push_back(line);
-    out["equations"] = lines;
-    std::cout << out.dump(2) << '\n';
-    return;
-  }
+std::string FitReport(const FitArgs& args, const sysid::FitPipelineOptions& options,
+                      const sysid::FitPipelineResult& result) {
+  const sysid::FitResult& fit = result.fit;
   std::ostringstream report;
   report << (args.discrete ? "Discrete" : "Continuous") << " model from " << fit.num_samples
-         << " samples in " << trajectory.episodes.size() << " episode(s); library of "
-         << library.size() << " terms, " << fit.model.num_nonzero() << " of "
-         << library.size() * fit.model.state_dim() << " coefficients non-zero";
+         << " samples in " << result.num_episodes << " episode(s); library of "
+         << result.library.size() << " terms, " << fit.model.num_nonzero() << " of "
+         << result.library.size() * fit.model.state_dim() << " coefficients non-zero";
   if (args.discrete) report << "; dt = " << sysid::FormatDouble(fit.model.dt()) << " s";
   report << "\n"
          << (args.discrete ? "(x[k+1] is the next sample)\n" : "(x' is dx/dt)\n")
@@ -334,7 +226,7 @@ void RunFit(const FitArgs& args) {
   }
   report << "\ncondition number of the normalised library: "
          << fit.stlsq.conditioning.condition_number;
-  if (options.method == sysid::FitMethod::kBestSubset) {
+  if (options.fit.method == sysid::FitMethod::kBestSubset) {
     report << "; best-subset selection by " << args.criterion << ", supports of up to "
            << args.max_terms << " terms\n";
   } else {
@@ -342,38 +234,50 @@ void RunFit(const FitArgs& args) {
            << " passes\n";
   }
   for (const std::string& w : fit.warnings) report << "warning: " << w << '\n';
-  if (ensemble) {
-    report << "\nEnsemble of " << ensemble_options.num_models
-           << " bootstrap fits (seed " << ensemble_options.seed
-           << "): inclusion probability, coefficient mean +- std\n";
-    for (int k = 0; k < model.state_dim(); ++k) {
-      for (int j = 0; j < library.size(); ++j) {
-        if (ensemble->inclusion(j, k) == 0.0) continue;
-        std::ostringstream line;
-        line << "  " << model.state_names()[k] << "': " << std::left << std::setw(12)
-             << library.names()[j] << std::right << " P = " << std::fixed
-             << std::setprecision(2) << ensemble->inclusion(j, k) << "  "
-             << std::defaultfloat << std::setprecision(6) << ensemble->mean(j, k) << " +- "
-             << std::setprecision(3) << ensemble->std(j, k);
-        report << line.str() << '\n';
-      }
-    }
-    report << "ensemble model (median coefficient where P >= "
-           << ensemble_options.inclusion_threshold << "):\n"
-           << ensemble->model.Equations();
-  }
-  if (refined) {
+  if (result.ensemble) PrintEnsemble(report, result, options.ensemble);
+  if (const auto& refined = result.refined) {
     report << "\nRefinement by multi-step prediction error (" << refined->num_segments
-           << " segments of " << refine_options.segment_length << " intervals, "
+           << " segments of " << options.refinement.segment_length << " intervals, "
            << refined->num_parameters << " coefficients, loss "
-           << sysid::ToString(refine_options.loss) << "): cost " << refined->initial_cost
+           << sysid::ToString(options.refinement.loss) << "): cost " << refined->initial_cost
            << " -> " << refined->final_cost << " in " << refined->iterations << " iterations ("
            << refined->termination << ")\nrefined equations:\n"
-           << model.Equations();
+           << result.model.Equations();
     if (!refined->converged) report << "warning: refinement stopped without converging\n";
   }
   if (!args.output.empty()) report << "model written to " << args.output << '\n';
-  std::cout << report.str();
+  return report.str();
+}
+
+void RunFit(const FitArgs& args) {
+  RefuseOutputOverInputs(args.output, {args.data}, "-o");
+  const sysid::FitPipelineOptions options = PipelineOptions(args);
+  sysid::Provenance provenance;
+  provenance.command = CommandLine();
+  provenance.argv = CommandArguments();
+  provenance.data = args.data;
+  provenance.time_column = args.time;
+  std::vector<Eigen::MatrixXd> supplied;
+  const sysid::Trajectory trajectory = ReadFitData(args, options, provenance, supplied);
+  const sysid::FitPipelineResult result = [&] {
+    try {
+      return sysid::RunFitPipeline(trajectory, options, provenance,
+                                   supplied.empty() ? nullptr : &supplied);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());  // a library spec or term that does not fit the data's names
+    }
+  }();
+  if (!args.output.empty()) result.model.Save(args.output);
+  if (args.json) {
+    nlohmann::json out = nlohmann::json::parse(result.model.ToJson());
+    std::vector<std::string> lines;
+    std::istringstream equations(result.model.Equations());
+    for (std::string line; std::getline(equations, line);) lines.push_back(line);
+    out["equations"] = lines;
+    std::cout << out.dump(2) << '\n';
+    return;
+  }
+  std::cout << FitReport(args, options, result);
 }
 
 }  // namespace

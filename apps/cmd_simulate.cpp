@@ -1,15 +1,21 @@
 // sindy simulate MODEL.json (--x0 VALUES | --from DATA.csv) [--controls DATA.csv]
 //   [--steps N | --t-end T] [--dt DT] [-o OUT.csv]: free-run simulation of a model.
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "cli_common.hpp"
+#include "integrators/ode.hpp"
 #include "sysid/fit.hpp"
 #include "sysid/model.hpp"
+#include "validation/prediction.hpp"
 
 namespace app {
 
@@ -47,11 +53,11 @@ sysid::Trajectory ReadColumns(const std::string& path, const std::vector<std::st
   sysid::TrajectoryColumns layout;
   layout.state = state;
   layout.control = control;
-  layout.time = TimeColumnFor(args.time, model.metadata_json());
+  layout.time = TimeColumnFor(args.time, model);
   if (!args.episode.empty()) layout.episode = args.episode;
   sysid::Table table = sysid::ReadCsv(path);
   // Columns the model was fitted with that were derived (--derive) are recomputed the same way.
-  ApplyModelDerivations(table, model.metadata_json(), layout);
+  ApplyModelDerivations(table, model, layout);
   return sysid::MakeTrajectory(table, layout);
 }
 
@@ -153,12 +159,10 @@ void RunSimulate(const SimulateArgs& args) {
   } else {
     throw UsageError("--method '" + args.method + "': expected bdf or adams");
   }
-  if (args.hold == "zoh") {
-    cvode.control_hold = integrators::ControlHold::kZeroOrder;
-  } else if (args.hold == "linear") {
-    cvode.control_hold = integrators::ControlHold::kLinear;
-  } else {
-    throw UsageError("--hold '" + args.hold + "': expected zoh or linear");
+  try {
+    cvode.control_hold = integrators::ParseControlHold(args.hold);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--hold ") + e.what());
   }
   cvode.relative_tolerance = args.rtol;
   cvode.absolute_tolerance = args.atol;
@@ -207,35 +211,33 @@ void RunSimulate(const SimulateArgs& args) {
       for (int s = 0; s < n; ++s) table(row, c++) = r.states(k, s);
     }
   }
-  // Against the measurements of --from: the free-run RMSE and NRMSE fit per state, after the
-  // first --skip samples of each episode (a start-up window, as benchmark practice requires).
+  // Against the measurements of --from: the free-run RMSE and NRMSE fit per state
+  // (validation::ScorePredictions: sysid::FitPercent and validation::Rmse over the scored
+  // samples), after the first --skip samples of each episode (a start-up window, as benchmark
+  // practice requires). Sample 0, the initial state, is never scored; samples the run did not
+  // reach are not either.
   nlohmann::json errors = nlohmann::json::object();
   std::ostringstream summary;
   if (measured && args.skip >= 0) {
     summary << "free run against " << args.from << " (samples after the first " << args.skip
             << " of each episode):\n";
+    std::vector<Eigen::MatrixXd> predicted;
+    for (std::size_t i = 0; i < runs.size(); ++i) {
+      const sysid::Episode& e = measured->episodes[i];
+      const Eigen::MatrixXd& states = results[i].states;
+      predicted.push_back(Eigen::MatrixXd::Constant(e.num_samples(), n, NAN));
+      const long rows = std::min<long>(states.rows(), e.num_samples());
+      predicted.back().topRows(rows) = states.topRows(rows);
+    }
+    const std::vector<validation::ErrorMetrics> metrics =
+        validation::ScorePredictions(*measured, predicted, args.skip);
     for (int s = 0; s < n; ++s) {
-      double sum_sq = 0.0, sum = 0.0, sum_y2 = 0.0;
-      long count = 0;
-      for (std::size_t i = 0; i < runs.size(); ++i) {
-        const auto& e = measured->episodes[i];
-        const auto& r = results[i];
-        for (Eigen::Index k = std::max<long>(args.skip, 1); k < r.states.rows(); ++k) {  // 0: the initial state
-          const double y = e.x(k, s);
-          const double d = r.states(k, s) - y;
-          sum_sq += d * d;
-          sum += y;
-          sum_y2 += y * y;
-          ++count;
-        }
-      }
-      if (count == 0) continue;
-      const double rmse = std::sqrt(sum_sq / count);
-      const double mean = sum / count;
-      const double spread = std::sqrt(std::max(sum_y2 / count - mean * mean, 0.0));
-      const double fit = spread > 0.0 ? 100.0 * (1.0 - rmse / spread) : NAN;
-      errors[model.state_names()[s]] = {{"rmse", rmse}, {"fit_percent", fit}, {"samples", count}};
-      summary << "  " << model.state_names()[s] << ": RMSE " << rmse << ", fit " << fit << " %\n";
+      const validation::ErrorMetrics& m = metrics[s];
+      if (m.samples == 0) continue;
+      errors[model.state_names()[s]] = {
+          {"rmse", m.rmse}, {"fit_percent", m.fit_percent}, {"samples", m.samples}};
+      summary << "  " << model.state_names()[s] << ": RMSE " << m.rmse << ", fit "
+              << m.fit_percent << " %\n";
     }
   }
   if (args.json) {

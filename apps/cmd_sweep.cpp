@@ -43,6 +43,7 @@
 
 #include "cli_common.hpp"
 #include "envs/env.hpp"
+#include "envs/protocol.hpp"
 #include "sysid/csv.hpp"
 
 namespace app {
@@ -61,38 +62,22 @@ struct SweepArgs {
   std::string aggregate;
 };
 
-// Per env, what the comparison is measured against: the threshold (used for runs that
-// recorded none; Pendulum has no reward_threshold), its goal for dyna-sindy (real-step budgets)
-// and the paper's speedup of Dyna-SINDy over SAC in real steps (Arora, da Silva & Moss 2022).
-struct EnvReference {
-  const char* env;
-  double threshold;
-  const char* goal;
-  const char* paper_speedup;
-};
-constexpr EnvReference kReferences[] = {
-    {"CartPole-v1", 475.0, "30 real steps + 2 episodes", "5×"},
-    {"Pendulum-v1", -200.0, "20 real steps, no fine-tuning", "60×"},
-    {"MountainCarContinuous-v0", 90.0, "100 real steps", "500×"},
-    {"InvertedPendulum-v4", 950.0, "30 real steps + 1 episode", "15–375×"},
-};
-const EnvReference* Reference(const std::string& env) {
-  for (const EnvReference& reference : kReferences) {
-    if (env == reference.env) return &reference;
-  }
-  return nullptr;
-}
+// Per env, what the comparison is measured against, from the protocol table (envs/protocol.hpp,
+// the one validate and train read): the threshold for runs that recorded none (the issue's;
+// Pendulum has no reward_threshold), the goal for dyna-sindy (real-step budgets) and the
+// paper's speedup of Dyna-SINDy over SAC in real steps (Arora, da Silva & Moss 2022). Envs
+// without a protocol (names read from summary files) have none of them.
 std::optional<double> DefaultThreshold(const std::string& env) {
-  const EnvReference* reference = Reference(env);
-  return reference ? std::optional<double>(reference->threshold) : std::nullopt;
+  const envs::EnvProtocol* protocol = envs::FindProtocol(env);
+  return protocol ? std::optional<double>(protocol->comparison_threshold) : std::nullopt;
 }
 std::string PaperSpeedup(const std::string& env) {
-  const EnvReference* reference = Reference(env);
-  return reference ? reference->paper_speedup : "-";
+  const envs::EnvProtocol* protocol = envs::FindProtocol(env);
+  return protocol ? protocol->paper_speedup : "-";
 }
 std::string Goal(const std::string& env) {
-  const EnvReference* reference = Reference(env);
-  return reference ? reference->goal : "";
+  const envs::EnvProtocol* protocol = envs::FindProtocol(env);
+  return protocol ? protocol->Goal() : "";
 }
 
 // "A..B" (inclusive) or "N".

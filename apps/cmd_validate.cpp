@@ -1,5 +1,6 @@
 // `sindy validate [--env NAME|all] [--seed S] [--json] [--report DIR]`: the paper's identification
-// protocol per env and the validation gate (validation/accuracy.hpp). Exit 1 when a gate fails.
+// protocol per env (envs::Protocol, envs/protocol.hpp) and the validation gate
+// (validation/accuracy.hpp). Exit 1 when a gate fails.
 
 #include <CLI/CLI.hpp>
 #include <cmath>
@@ -156,7 +157,7 @@ void PrintRecipeSummary(std::ostream& out, const validation::RecipeResult& r, bo
 void PrintHuman(std::ostream& out, const validation::EnvValidation& v) {
   out << v.env_id << ": " << (v.passed() ? "PASSED" : "FAILED") << "\n"
       << "  protocol: one rollout of R = " << v.rollout_steps << " steps, policy " << v.policy
-      << ", library " << v.library_spec << ", STLSQ threshold 0.0009\n"
+      << ", library " << v.library_spec << ", STLSQ threshold " << v.fit_threshold << "\n"
       << "  paper's Table 1: P = " << v.paper_parameters << ", P' = " << v.paper_nonzero << "\n"
       << "  fitting data of the gated recipe (" << v.gated.name << ") covers:";
   for (int i = 0; i < v.gated.coverage.low.size(); ++i) {

@@ -1,10 +1,11 @@
-#include <algorithm>
 #include "integrators/ode.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <ostream>
 #include <sstream>
 #include <stdexcept>
+#include <string>
 #include <utility>
 
 #include "simulation_inputs.hpp"
@@ -165,6 +166,12 @@ void CheckSimulationInputs(const char* caller, const OdeSystem& system, const Ei
 }  // namespace internal
 const char* ToString(ControlHold hold) {
   return hold == ControlHold::kZeroOrder ? "zoh" : "linear";
+}
+
+ControlHold ParseControlHold(std::string_view text) {
+  if (text == ToString(ControlHold::kZeroOrder)) return ControlHold::kZeroOrder;
+  if (text == ToString(ControlHold::kLinear)) return ControlHold::kLinear;
+  throw std::invalid_argument("'" + std::string(text) + "': expected zoh or linear");
 }
 
 void InterpolateControl(ControlHold hold, const Eigen::VectorXd& times,

@@ -52,10 +52,10 @@ SimulationResult Rk4Integrator::Integrate(const OdeSystem& system, const Eigen::
   result.states.row(0) = x0.transpose();
   result.time_reached = times[0];
 
-  // Scratch: the state, the four stages, the stage argument and the held control. Nothing is
-  // allocated inside the loops.
+  // Scratch: the state, Rk4Step's stages and the held control. Nothing is allocated inside the
+  // loops.
   Eigen::VectorXd x = x0;
-  Eigen::VectorXd k1(n), k2(n), k3(n), k4(n), stage_x(n);
+  Eigen::VectorXd work(5 * n);
   Eigen::VectorXd u(system.control_dim());
 
   // Reports kNonFinite in the step from t, keeping the samples 0..reached-1. stage is 1..4 for a
@@ -79,10 +79,6 @@ SimulationResult Rk4Integrator::Integrate(const OdeSystem& system, const Eigen::
 
   const bool linear = options_.control_hold == ControlHold::kLinear && system.control_dim() > 0;
   Eigen::Index cursor = 0;
-  // The control at time t: the held row, or the linear interpolant at each stage time.
-  const auto control_at = [&](double t) {
-    if (linear) InterpolateControl(ControlHold::kLinear, times, controls, t, cursor, u);
-  };
   for (Eigen::Index k = 0; k + 1 < num_times; ++k) {
     internal::CopyControlRow(controls, k, u);
     const double t_start = times[k];
@@ -92,25 +88,19 @@ SimulationResult Rk4Integrator::Integrate(const OdeSystem& system, const Eigen::
     for (long j = 0; j < num_steps; ++j) {
       // t from the interval start, not accumulated, so roundoff does not drift across steps.
       const double t = t_start + static_cast<double>(j) * h;
-      control_at(t);
-      system.Rhs(t, x, u, k1);
-      ++result.rhs_evaluations;
-      if (!k1.allFinite()) return fail(k + 1, t, 1);
-      stage_x = x + (0.5 * h) * k1;
-      control_at(t + 0.5 * h);
-      system.Rhs(t + 0.5 * h, stage_x, u, k2);
-      ++result.rhs_evaluations;
-      if (!k2.allFinite()) return fail(k + 1, t, 2);
-      stage_x = x + (0.5 * h) * k2;
-      system.Rhs(t + 0.5 * h, stage_x, u, k3);
-      ++result.rhs_evaluations;
-      if (!k3.allFinite()) return fail(k + 1, t, 3);
-      stage_x = x + h * k3;
-      control_at(t + h);
-      system.Rhs(t + h, stage_x, u, k4);
-      ++result.rhs_evaluations;
-      if (!k4.allFinite()) return fail(k + 1, t, 4);
-      x += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+      // f at the stage's time, with the held row or the linear interpolant at that time.
+      const auto rhs = [&](Rk4Stage stage, const double* state, double* dxdt) {
+        const double stage_time = stage == Rk4Stage::kStart    ? t
+                                  : stage == Rk4Stage::kMiddle ? t + 0.5 * h
+                                                               : t + h;
+        if (linear) InterpolateControl(ControlHold::kLinear, times, controls, stage_time, cursor, u);
+        Eigen::Map<Eigen::VectorXd> derivative(dxdt, n);
+        system.Rhs(stage_time, Eigen::Map<const Eigen::VectorXd>(state, n), u, derivative);
+        ++result.rhs_evaluations;
+        return derivative.allFinite();
+      };
+      const int failed_stage = Rk4Step(n, h, x.data(), work.data(), rhs);
+      if (failed_stage != 0) return fail(k + 1, t, failed_stage);
       if (!x.allFinite()) return fail(k + 1, t, 0);
       ++result.steps;
       result.time_reached = (j + 1 == num_steps) ? times[k + 1] : t + h;

@@ -14,7 +14,10 @@
 #include <stdexcept>
 #include <string_view>
 
+#include "envs/protocol.hpp"
+#include "integrators/rk4.hpp"
 #include "sysid/files.hpp"
+#include "sysid/metrics.hpp"
 
 namespace rl {
 
@@ -56,12 +59,6 @@ void ReadMatrixD(std::istream& in, Eigen::MatrixXd& m) {
   }
   m.resize(rows, cols);
   ReadBytes(in, reinterpret_cast<char*>(m.data()), sizeof(double) * m.size());
-}
-
-// 100·(1 − ‖y − ŷ‖/‖y − ȳ‖).
-double FitPercent(const Eigen::VectorXd& measured, const Eigen::VectorXd& predicted) {
-  const double denominator = (measured.array() - measured.mean()).matrix().norm();
-  return 100.0 * (1.0 - (measured - predicted).norm() / denominator);
 }
 
 }  // namespace
@@ -175,30 +172,23 @@ void LearnedModelEnv::ResetToState(const Eigen::Ref<const Eigen::VectorXd>& stat
   state_ = state;
 }
 
-void ModelStepWork::Resize(Eigen::Index n) {
-  k1.setZero(n);
-  k2.setZero(n);
-  k3.setZero(n);
-  k4.setZero(n);
-  scratch.setZero(n);
-}
+void ModelStepWork::Resize(Eigen::Index n) { stages.setZero(5 * n); }
 
 void StepModel(const sysid::SparseModel& model, const Eigen::VectorXd& x, const double* u,
                double h, ModelStepWork& work, Eigen::VectorXd& x_next) {
   assert(&x != &x_next);
-  assert(work.k1.size() == x.size() && x_next.size() == x.size());
+  assert(work.stages.size() == 5 * x.size() && x_next.size() == x.size());
   if (model.time() == sysid::TimeKind::kDiscrete) {
     model.Evaluate(x.data(), u, x_next.data());
     return;
   }
-  model.Evaluate(x.data(), u, work.k1.data());
-  work.scratch = x + 0.5 * h * work.k1;
-  model.Evaluate(work.scratch.data(), u, work.k2.data());
-  work.scratch = x + 0.5 * h * work.k2;
-  model.Evaluate(work.scratch.data(), u, work.k3.data());
-  work.scratch = x + h * work.k3;
-  model.Evaluate(work.scratch.data(), u, work.k4.data());
-  x_next = x + (h / 6.0) * (work.k1 + 2.0 * work.k2 + 2.0 * work.k3 + work.k4);
+  // The control is held over the step: every stage sees u.
+  x_next = x;
+  integrators::Rk4Step(static_cast<int>(x.size()), h, x_next.data(), work.stages.data(),
+                       [&model, u](integrators::Rk4Stage, const double* state, double* dxdt) {
+                         model.Evaluate(state, u, dxdt);
+                         return true;
+                       });
 }
 
 ModelStepStatus LearnedModelEnv::Step(const Eigen::Ref<const Eigen::VectorXd>& env_action,
@@ -274,7 +264,7 @@ ModelGate FreeRunGate(const envs::Task& task, double min_fit_percent) {
           }
           continue;
         }
-        const double fit = FitPercent(measured, free_run);
+        const double fit = sysid::FitPercent(measured, free_run);
         report << "episode " << e << " " << task.spec().state_names[i] << " free-run fit " << fit
                << "%; ";
         if (!(fit >= min_fit_percent)) accepted = false;
@@ -352,8 +342,14 @@ void DynaOptions::Validate() const {
     fail("region_margin", region_margin, ">= 0");
   }
   exploration.Validate();
-  fit.Validate();
-  subset.Validate();
+  fit_options().Validate();
+  fit.subset.Validate();
+}
+
+sysid::FitOptions DynaOptions::fit_options() const {
+  sysid::FitOptions options = fit;
+  options.method = fit_method;
+  return options;
 }
 
 void TrainOptions::Validate() const {
@@ -381,33 +377,20 @@ void TrainOptions::Validate() const {
   }
 }
 
-const char* ToString(DynaFitMethod method) {
-  return method == DynaFitMethod::kBestSubset ? "best-subset" : "stlsq";
-}
-
 DynaOptions PaperDynaOptions(const envs::EnvSpec& spec) {
+  const envs::EnvProtocol& protocol = envs::Protocol(spec.id);
   DynaOptions options;
+  options.library = protocol.library_spec;
+  options.exploration_steps = protocol.training_rollout_steps;
+  options.exploration.kind = protocol.training_exploration;
+  options.region_margin = protocol.region_margin;
   options.fit.time = sysid::TimeKind::kDiscrete;
-  options.fit.stlsq.threshold = 0.0009;
+  options.fit.stlsq.threshold = protocol.fit_threshold;
+  options.fit.stlsq.alpha = protocol.fit_ridge;
   options.fit.allow_rank_deficient = true;
-  const bool exact = spec.id == "Pendulum-v1" || spec.id == "MountainCarContinuous-v0";
-  options.subset.max_terms = exact ? 5 : 4;
-  options.subset.threshold = exact ? 0.0009 : 0.0;
-  options.subset.rank_tolerance = 1e-4;
-  if (spec.id == "Pendulum-v1") {
-    options.library = "paper:pendulum";
-    options.exploration_steps = 20;
-  } else if (spec.id == "MountainCarContinuous-v0") {
-    options.library = "paper:mountaincar";
-    options.exploration_steps = 50;
-    options.exploration.kind = "correlated";
-    options.region_margin = 5.0;
-  } else {
-    options.library = "paper:cartpole";
-    options.exploration_steps = 30;
-    options.exploration.kind = "balance";
-    options.region_margin = 5.0;
-  }
+  options.fit.subset.max_terms = protocol.subset_max_terms;
+  options.fit.subset.threshold = protocol.subset_threshold;
+  options.fit.subset.rank_tolerance = protocol.subset_rank_tolerance;
   return options;
 }
 
@@ -416,6 +399,7 @@ TrainOptions EnvTrainOptions(const envs::EnvSpec& spec, AgentKind agent) {
   options.agent = agent;
   options.dyna = PaperDynaOptions(spec);
   options.dyna.fit_method = DynaFitMethod::kBestSubset;
+  options.return_threshold = envs::Protocol(spec.id).return_threshold;
   if (spec.id == "CartPole-v1") {
     options.sac.gamma = 0.995;
     options.sac.target_entropy = 0.7 * std::log(static_cast<double>(spec.action_space.num_choices));
@@ -435,7 +419,8 @@ Trainer::Trainer(std::unique_ptr<envs::Env> env, const TrainOptions& options, st
   task_ = &env_->task();
   const envs::EnvSpec& spec = task_->spec();
   eval_env_ = envs::MakeEnv(spec.id, env_->effects());
-  threshold_ = options_.return_threshold ? options_.return_threshold : spec.reward_threshold;
+  threshold_ = options_.return_threshold ? options_.return_threshold
+                                         : envs::Protocol(spec.id).return_threshold;
   if (spec.action_space.type == envs::ActionType::kDiscrete) {
     agent_ = std::make_unique<DiscreteSac>(spec.observation_dim(), spec.action_space.num_choices,
                                            options_.sac, rng_());
@@ -643,32 +628,16 @@ void Trainer::Fit() {
   const envs::EnvSpec& spec = task_->spec();
   const sysid::Library library =
       sysid::LibraryFromSpec(options_.dyna.library, spec.state_names, {spec.control_name});
-  sysid::FitResult fit = sysid::FitModel(sindy_data_, library, options_.dyna.fit);
+  // STLSQ or best-subset selection (sysid::FitMethod), R² from the chosen method's residuals.
+  const sysid::FitResult fit = sysid::FitModel(sindy_data_, library, options_.dyna.fit_options());
   const bool subset = options_.dyna.fit_method == DynaFitMethod::kBestSubset;
-  if (subset) {
-    // Best-subset selection on the same regression; R² recomputed from its residuals.
-    const sysid::RegressionData regression = sysid::BuildRegression(sindy_data_, options_.dyna.fit);
-    std::vector<std::string> variables = spec.state_names;
-    variables.push_back(spec.control_name);
-    const Eigen::MatrixXd theta = sysid::EvaluateLibrary(library, variables, regression.inputs);
-    const sysid::SubsetSelectionResult selected =
-        sysid::SelectBestSubsets(theta, regression.targets, options_.dyna.subset);
-    fit.model = sysid::SparseModel(fit.model.time(), regression.dt, spec.state_names,
-                                   {spec.control_name}, library, selected.coefficients);
-    for (int i = 0; i < fit.r_squared.size(); ++i) {
-      const Eigen::VectorXd y = regression.targets.col(i);
-      const double total = (y.array() - y.mean()).square().sum();
-      fit.r_squared[i] =
-          total > 0.0 ? 1.0 - selected.residual_sum_of_squares[i] / total : 1.0;
-    }
-  }
   const GateDecision decision = gate_(fit.model, sindy_data_);
   std::ostringstream report;
   report << "SINDy fit (" << sysid::ToString(fit.model.time()) << " time, library "
          << options_.dyna.library << ", " << library.size() << " terms, ";
   if (subset) {
-    report << "best-subset selection, supports of up to " << options_.dyna.subset.max_terms
-           << " terms, BIC, threshold " << options_.dyna.subset.threshold;
+    report << "best-subset selection, supports of up to " << options_.dyna.fit.subset.max_terms
+           << " terms, BIC, threshold " << options_.dyna.fit.subset.threshold;
   } else {
     report << "STLSQ threshold " << options_.dyna.fit.stlsq.threshold;
   }

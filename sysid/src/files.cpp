@@ -11,6 +11,7 @@
 #include <charconv>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <new>
 #include <random>
 #include <sstream>
@@ -419,6 +420,49 @@ std::vector<std::string> ReportDirectory::Commit() {
   staging_.clear();
   committed_ = true;
   return names;
+}
+
+namespace {
+// `text` in single quotes for a POSIX shell (a ' inside becomes '\'').
+std::string GnuplotShellQuote(const std::string& text) {
+  std::string out = "'";
+  for (char c : text) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return out + "'";
+}
+}  // namespace
+
+bool RunGnuplot(const std::filesystem::path& dir, const std::string& script,
+                const std::string& png) {
+  namespace fs = std::filesystem;
+  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0) return false;
+  std::ifstream in(dir / script);
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string body = text.str();
+  const std::string line = "set output '" + png + "'";
+  const std::size_t at = body.find(line);
+  if (!in || at == std::string::npos) return false;
+  const std::string staged_png = "." + png + ".tmp";
+  const std::string staged_script = "." + script + ".tmp";
+  body.replace(at, line.size(), "set output '" + staged_png + "'");
+  {
+    std::ofstream out(dir / staged_script);
+    out << body;
+    if (!out) return false;
+  }
+  const std::string command =
+      "cd " + GnuplotShellQuote(dir.string()) + " && gnuplot " + GnuplotShellQuote(staged_script) +
+      " >/dev/null 2>&1";
+  std::error_code error;
+  const bool ok = std::system(command.c_str()) == 0 && fs::exists(dir / staged_png, error);
+  std::error_code ignored;
+  fs::remove(dir / staged_script, ignored);
+  if (ok) fs::rename(dir / staged_png, dir / png, error);
+  if (!ok || error) {
+    fs::remove(dir / staged_png, ignored);
+    return false;
+  }
+  return true;
 }
 
 }  // namespace sysid

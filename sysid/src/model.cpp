@@ -21,6 +21,21 @@ constexpr int kVersion = 1;
 const char* const kReservedKeys[] = {"format", "version", "time", "dt", "state", "control",
                                      "terms", "coefficients"};
 
+// A metadata object text: parsed, checked to be an object without a reserved key.
+json CheckedMetadata(std::string_view text, const char* who) {
+  json extra = json::parse(text.begin(), text.end(), nullptr, false);
+  if (extra.is_discarded() || !extra.is_object()) {
+    throw std::invalid_argument(std::string(who) + ": the metadata is not a JSON object");
+  }
+  for (const char* key : kReservedKeys) {
+    if (extra.contains(key)) {
+      throw std::invalid_argument(std::string(who) + ": metadata key \"" + key +
+                                  "\" is reserved for the model itself");
+    }
+  }
+  return extra;
+}
+
 std::vector<std::string> Concat(const std::vector<std::string>& a,
                                 const std::vector<std::string>& b) {
   std::vector<std::string> out = a;
@@ -304,16 +319,16 @@ std::string SparseModel::ToJson(std::string_view extra_json) const {
     rows.push_back(row);
   }
   doc["coefficients"] = rows;
-  json extra = json::parse(extra_json.begin(), extra_json.end());
-  if (!extra.is_object()) throw std::invalid_argument("SparseModel::ToJson: extra is not an object");
-  for (const char* key : kReservedKeys) {
-    if (extra.contains(key)) {
-      throw std::invalid_argument(std::string("SparseModel::ToJson: extra key \"") + key +
-                                  "\" is reserved");
-    }
+  for (std::string_view text : {std::string_view(metadata_json_), extra_json}) {
+    const json extra = CheckedMetadata(text, "SparseModel::ToJson");
+    for (auto it = extra.begin(); it != extra.end(); ++it) doc[it.key()] = it.value();
   }
-  for (auto it = extra.begin(); it != extra.end(); ++it) doc[it.key()] = it.value();
   return doc.dump(2) + "\n";
+}
+
+void SparseModel::SetMetadataJson(std::string_view metadata_json) {
+  metadata_json_ = CheckedMetadata(metadata_json, "SparseModel::SetMetadataJson").dump();
+  provenance_ = ParseProvenance(metadata_json_);
 }
 
 SparseModel SparseModel::FromJson(std::string_view text, std::string_view source) {
@@ -413,6 +428,7 @@ SparseModel SparseModel::FromJson(std::string_view text, std::string_view source
   try {
     SparseModel model(time, dt, states, controls, Library(std::move(terms)), xi);
     model.metadata_json_ = extra.dump();
+    model.provenance_ = ParseProvenance(model.metadata_json_);
     return model;
   } catch (const std::invalid_argument& e) {
     FileError(source, e.what());

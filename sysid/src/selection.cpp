@@ -1,5 +1,7 @@
 #include "sysid/selection.hpp"
 
+#include <string>
+
 #include <Eigen/QR>
 #include <algorithm>
 #include <cassert>
@@ -42,6 +44,12 @@ bool SolveSupport(const Eigen::MatrixXd& unit_theta, const Eigen::VectorXd& y,
 
 const char* ToString(SubsetCriterion criterion) {
   return criterion == SubsetCriterion::kBic ? "bic" : "aicc";
+}
+
+SubsetCriterion ParseSubsetCriterion(std::string_view text) {
+  if (text == "bic") return SubsetCriterion::kBic;
+  if (text == "aicc") return SubsetCriterion::kAicc;
+  throw std::invalid_argument("--criterion '" + std::string(text) + "': expected bic or aicc");
 }
 
 void SubsetSelectionOptions::Validate() const {

@@ -1,6 +1,7 @@
 // `sindy sweep`: the job files of a dry run, a small local sweep where one job fails, a sweep
-// stopped by a signal to itself alone, a rerun that resumes, and the aggregation of fabricated
-// run directories whose means and standard deviations are known.
+// stopped by a signal to itself alone, a rerun that resumes, the aggregation of fabricated
+// run directories whose means and standard deviations are known, and the per-env thresholds and
+// goals of the aggregate read from the protocol table (envs/protocol.hpp).
 #include <signal.h>
 #include <sys/wait.h>
 
@@ -14,6 +15,7 @@
 #include <thread>
 #include <vector>
 
+#include "envs/protocol.hpp"
 #include "sysid/csv.hpp"
 #include "test_util.hpp"
 
@@ -265,6 +267,35 @@ BOOST_AUTO_TEST_CASE(aggregate_bounds_the_speedup_when_sac_never_reaches_the_thr
                                "its 2 runs of at least 3,000 real steps)"), summary);
   BOOST_TEST(Contains(summary, "| MountainCarContinuous-v0 (100 real steps) | 50 ± 0 (1/1) | "
                                "not reached (0/2 in 3,000 real steps) | > 60× | 500× | 1 / - |"));
+}
+
+// The aggregate's per-env threshold (for runs that recorded none), goal and paper speedup are the
+// protocol table's, the one validate and train read (envs::Protocol): one fabricated run per env
+// and agent, none of them recording a threshold.
+BOOST_AUTO_TEST_CASE(aggregate_reads_thresholds_and_goals_from_the_protocol_table) {
+  TempDir dir;
+  const auto root = dir / "sweep";
+  for (const envs::EnvProtocol& protocol : envs::Protocols()) {
+    const std::string& env = protocol.env_id;
+    FakeRun(root / env / "sac" / "seed0", "sac", 0, "finished", 10.0, {0, 1000}, {0, 0},
+            {-1e4, -1e4}, env);
+    FakeRun(root / env / "dyna-sindy" / "seed0", "dyna-sindy", 0, "finished", 5.0, {20, 20},
+            {0, 1000}, {-1e4, 1e4}, env);
+  }
+  const auto result = RunSindy("sweep --aggregate " + Quote(root), dir.path());
+  BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
+  const std::string summary = ReadText(root / "summary.md");
+  for (const envs::EnvProtocol& protocol : envs::Protocols()) {
+    std::ostringstream threshold;
+    threshold << protocol.comparison_threshold;
+    BOOST_TEST(Contains(summary, "## " + protocol.env_id + " (threshold " + threshold.str() + ")"),
+               protocol.env_id);
+    BOOST_TEST(Contains(summary, "| " + protocol.env_id + " (" + protocol.Goal() + ") | 20 ± 0 (1/1)"),
+               protocol.env_id);
+    BOOST_TEST(Contains(summary, "| " + protocol.paper_speedup + " |"), protocol.env_id);
+  }
+  BOOST_TEST(Contains(summary, "## Pendulum-v1 (threshold -200)"));
+  BOOST_TEST(Contains(summary, "| MountainCarContinuous-v0 (100 real steps) |"));
 }
 
 BOOST_AUTO_TEST_CASE(bad_input_exits_2_naming_the_option) {

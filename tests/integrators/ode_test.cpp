@@ -131,6 +131,23 @@ BOOST_AUTO_TEST_CASE(status_names_print) {
   BOOST_TEST(!result.ok());
 }
 
+// The hold's names parse back to the hold (the command lines' --hold), and nothing else does.
+BOOST_AUTO_TEST_CASE(control_hold_names_parse_back) {
+  using integrators::ControlHold;
+  using integrators::ParseControlHold;
+  for (const ControlHold hold : {ControlHold::kZeroOrder, ControlHold::kLinear}) {
+    BOOST_TEST((ParseControlHold(integrators::ToString(hold)) == hold));
+  }
+  BOOST_TEST((ParseControlHold("zoh") == ControlHold::kZeroOrder));
+  BOOST_TEST((ParseControlHold("linear") == ControlHold::kLinear));
+  BOOST_CHECK_EXCEPTION(ParseControlHold("cubic"), std::invalid_argument,
+                        MessageContains("'cubic': expected zoh or linear"));
+  BOOST_CHECK_EXCEPTION(ParseControlHold("ZOH"), std::invalid_argument,
+                        MessageContains("'ZOH': expected zoh or linear"));
+  BOOST_CHECK_EXCEPTION(ParseControlHold(""), std::invalid_argument,
+                        MessageContains("'': expected zoh or linear"));
+}
+
 // x[k+1] = a x[k] + u[k] with constant u: x[k] = a^k x0 + u (1 − a^k) / (1 − a).
 BOOST_AUTO_TEST_CASE(iterate_map_matches_the_closed_form_of_an_affine_map) {
   const double a = 0.9;

@@ -1,5 +1,6 @@
 // Tests of integrators/rk4.hpp: closed forms, fourth-order convergence, substep counts, the
-// zero-order hold, and non-finite outcomes.
+// zero-order hold, and non-finite outcomes of Rk4Integrator; the step Rk4Step itself (its
+// factor, stage order, refusal, a non-double scalar, and that the integrator takes it).
 
 #include "integrators/rk4.hpp"
 
@@ -7,6 +8,7 @@
 #include <boost/test/unit_test.hpp>
 #include <cmath>
 #include <stdexcept>
+#include <vector>
 
 #include "test_util.hpp"
 
@@ -210,6 +212,127 @@ BOOST_AUTO_TEST_CASE(rejects_an_interval_needing_an_absurd_number_of_steps) {
   BOOST_CHECK_EXCEPTION(WithStep(1e-6).Integrate(Decay(1.0), Vector::Ones(1), times, Matrix(2, 0)),
                         std::invalid_argument,
                         MessageContains("sample interval 0 (1e+10 s) needs"));
+}
+
+BOOST_AUTO_TEST_SUITE_END()
+
+namespace {
+
+// A forward-mode dual number v + d·ε (ε² = 0): the smallest scalar other than double that
+// Rk4Step must accept (ceres::Jet is one with N directions).
+struct Dual {
+  double v = 0.0;
+  double d = 0.0;
+};
+Dual operator+(Dual a, Dual b) { return {a.v + b.v, a.d + b.d}; }
+Dual operator*(double s, Dual a) { return {s * a.v, s * a.d}; }
+
+// RK4's growth factor for x' = λx over one step: 1 + z + z²/2 + z³/6 + z⁴/24 with z = hλ (the
+// Taylor polynomial of e^z to fourth order).
+double Rk4Factor(double z) { return 1.0 + z + z * z / 2.0 + z * z * z / 6.0 + z * z * z * z / 24.0; }
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(rk4_step)
+
+// x' = −2x, h = 0.1: z = −0.2 and x(h) = (1 − 0.2 + 0.02 − 0.008/6 + 0.0016/24) x(0)
+// = 0.8187333… · x(0), against e^−0.2 = 0.8187307…: the fourth-order polynomial, not the
+// exponential.
+BOOST_AUTO_TEST_CASE(one_step_of_a_linear_system_is_the_fourth_order_taylor_factor) {
+  double x = 3.0;
+  double work[5];
+  const int failed = integrators::Rk4Step(1, 0.1, &x, work,
+                                          [](integrators::Rk4Stage, const double* s, double* d) {
+                                            d[0] = -2.0 * s[0];
+                                            return true;
+                                          });
+  BOOST_TEST(failed == 0);
+  BOOST_TEST(std::abs(x - 3.0 * 0.81873333333333333) < 1e-15);
+  BOOST_TEST(std::abs(x - 3.0 * Rk4Factor(-0.2)) < 1e-15);
+  BOOST_TEST(std::abs(x - 3.0 * std::exp(-0.2)) > 1e-6);
+}
+
+// The stages are evaluated in the order k1..k4 at the start, middle, middle and end of the step,
+// at x, x + (h/2) k1, x + (h/2) k2 and x + h k3. With f = (1, 2t) written as a function of the
+// stage, k = (1, 0), (1, h), (1, h), (1, 2h): x(h) = x + h (1, h), the exact integral.
+BOOST_AUTO_TEST_CASE(stages_come_in_order_at_the_start_middle_and_end) {
+  using integrators::Rk4Stage;
+  const double h = 0.5;
+  double x[2] = {1.0, 4.0};
+  double work[10];
+  std::vector<Rk4Stage> stages;
+  std::vector<double> arguments;
+  const int failed = integrators::Rk4Step(2, h, x, work, [&](Rk4Stage stage, const double* s,
+                                                             double* d) {
+    stages.push_back(stage);
+    arguments.push_back(s[0]);
+    const double t = stage == Rk4Stage::kStart ? 0.0 : stage == Rk4Stage::kMiddle ? h / 2 : h;
+    d[0] = 1.0;
+    d[1] = 2.0 * t;
+    return true;
+  });
+  BOOST_TEST(failed == 0);
+  BOOST_TEST_REQUIRE(stages.size() == 4u);
+  BOOST_TEST((stages[0] == Rk4Stage::kStart && stages[1] == Rk4Stage::kMiddle &&
+              stages[2] == Rk4Stage::kMiddle && stages[3] == Rk4Stage::kEnd));
+  BOOST_TEST(arguments[0] == 1.0);
+  BOOST_TEST(arguments[1] == 1.25);  // x + (h/2)·1
+  BOOST_TEST(arguments[2] == 1.25);
+  BOOST_TEST(arguments[3] == 1.5);   // x + h·1
+  BOOST_TEST(std::abs(x[0] - 1.5) < 1e-15);
+  BOOST_TEST(std::abs(x[1] - 4.25) < 1e-15);  // 4 + ∫₀^0.5 2t dt
+}
+
+// A right-hand side that refuses a stage abandons the step: the stage is returned and x is left
+// as it was.
+BOOST_AUTO_TEST_CASE(a_refused_stage_leaves_the_state_unchanged) {
+  double x[2] = {1.0, -1.0};
+  double work[10];
+  int calls = 0;
+  const int failed = integrators::Rk4Step(2, 0.1, x, work,
+                                          [&](integrators::Rk4Stage, const double* s, double* d) {
+                                            d[0] = s[1];
+                                            d[1] = -s[0];
+                                            return ++calls < 3;
+                                          });
+  BOOST_TEST(failed == 3);
+  BOOST_TEST(calls == 3);
+  BOOST_TEST(x[0] == 1.0);
+  BOOST_TEST(x[1] == -1.0);
+}
+
+// The step is a template on the scalar: with a dual number seeded by dx(0)/dx(0) = 1 it carries
+// the derivative of the step, which for x' = λx is the growth factor itself.
+BOOST_AUTO_TEST_CASE(steps_an_automatic_differentiation_scalar) {
+  const double lambda = -1.5, h = 0.2;
+  Dual x{2.0, 1.0};
+  Dual work[5];
+  const int failed = integrators::Rk4Step(1, h, &x, work,
+                                          [&](integrators::Rk4Stage, const Dual* s, Dual* d) {
+                                            d[0] = lambda * s[0];
+                                            return true;
+                                          });
+  BOOST_TEST(failed == 0);
+  BOOST_TEST(std::abs(x.v - 2.0 * Rk4Factor(h * lambda)) < 1e-14);
+  BOOST_TEST(std::abs(x.d - Rk4Factor(h * lambda)) < 1e-14);
+}
+
+// Rk4Integrator steps with Rk4Step: one sample interval of one step gives the same bits.
+BOOST_AUTO_TEST_CASE(the_integrator_takes_the_same_step) {
+  const FunctionOde system = Oscillator(3.0);
+  const Vector times = (Vector(2) << 0.0, 0.05).finished();
+  const Vector x0 = (Vector(2) << 0.3, -0.7).finished();
+  const SimulationResult result = WithStep(1.0).Integrate(system, x0, times, Matrix(2, 0));
+  BOOST_TEST_REQUIRE(result.ok());
+  double x[2] = {0.3, -0.7};
+  double work[10];
+  integrators::Rk4Step(2, 0.05, x, work, [](integrators::Rk4Stage, const double* s, double* d) {
+    d[0] = s[1];
+    d[1] = -9.0 * s[0];
+    return true;
+  });
+  BOOST_TEST(result.states(1, 0) == x[0]);
+  BOOST_TEST(result.states(1, 1) == x[1]);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

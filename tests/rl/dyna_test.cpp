@@ -1,6 +1,7 @@
-// Tests of rl/dyna.hpp: the learned-model env against the true env, the data region and the
-// rollout cut-off, the validation gate, checkpoint/resume, and (integration) Dyna-SINDy on
-// Pendulum beating the random policy on the real env.
+// Tests of rl/dyna.hpp: the learned-model env against the true env, the model step, the data
+// region and the rollout cut-off, the validation gate, checkpoint/resume, the per-env defaults
+// read from envs::Protocol, and (integration) Dyna-SINDy on Pendulum beating the random policy on
+// the real env.
 #include "rl/dyna.hpp"
 
 #include <boost/test/unit_test.hpp>
@@ -8,6 +9,9 @@
 #include <map>
 #include <sstream>
 
+#include "envs/protocol.hpp"
+#include "integrators/rk4.hpp"
+#include "sysid/metrics.hpp"
 #include "test_util.hpp"
 
 namespace {
@@ -252,10 +256,55 @@ BOOST_AUTO_TEST_CASE(free_run_gate_refuses_a_wrong_model) {
   const rl::ModelGate gate = rl::FreeRunGate(task, 90.0);
   const rl::GateDecision good = gate(TrueSparseModel(task), data);
   BOOST_TEST(good.accepted, good.reason);
-  const rl::GateDecision bad = gate(TrueSparseModel(task, "sin(theta)", -1.0), data);
+  const sysid::SparseModel wrong = TrueSparseModel(task, "sin(theta)", -1.0);
+  const rl::GateDecision bad = gate(wrong, data);
   BOOST_TEST(!bad.accepted);
   BOOST_TEST(bad.reason.find("rejected") != std::string::npos, bad.reason);
   BOOST_TEST(bad.reason.find("free-run fit") != std::string::npos, bad.reason);
+  // The fit it names is sysid::FitPercent of the free run (the one definition validation scores
+  // with too), printed to 4 digits.
+  Eigen::MatrixXd free_run(n + 1, 2);
+  free_run.row(0) = episode.x.row(0);
+  rl::ModelStepWork work;
+  work.Resize(2);
+  Eigen::VectorXd x(2), next(2);
+  for (int k = 0; k < n; ++k) {
+    x = free_run.row(k).transpose();
+    rl::StepModel(wrong, x, episode.u.row(k).data(), 0.05, work, next);
+    task.ApplyStateLimits(next);
+    free_run.row(k + 1) = next.transpose();
+  }
+  const Eigen::VectorXd measured = episode.x.col(0), predicted = free_run.col(0);
+  std::ostringstream expected;
+  expected.precision(4);
+  expected << "theta free-run fit " << sysid::FitPercent(measured, predicted) << "%";
+  BOOST_TEST(bad.reason.find(expected.str()) != std::string::npos,
+             bad.reason << " (expected " << expected.str() << ")");
+}
+
+// A continuous model is stepped by one RK4 step of h with the control held at every stage
+// (integrators::Rk4Step): for x' = −2x + u the step from x is the RK4 factor
+// 1 + z + z²/2 + z³/6 + z⁴/24 (z = −2h) times x, plus the same step's response to the held u.
+BOOST_AUTO_TEST_CASE(continuous_model_steps_by_one_rk4_step_with_the_control_held) {
+  const Eigen::MatrixXd xi = (Eigen::MatrixXd(2, 1) << -2.0, 1.0).finished();
+  const sysid::SparseModel model(sysid::TimeKind::kContinuous, 0.0, {"x"}, {"u"},
+                                 sysid::Library::FromStrings({"x", "u"}), xi);
+  rl::ModelStepWork work;
+  work.Resize(1);
+  const Eigen::VectorXd x = Eigen::VectorXd::Constant(1, 0.8);
+  Eigen::VectorXd next(1);
+  const double u = 0.5, h = 0.1;
+  rl::StepModel(model, x, &u, h, work, next);
+  double expected = 0.8;
+  double stages[5];
+  integrators::Rk4Step(1, h, &expected, stages,
+                       [u](integrators::Rk4Stage, const double* s, double* d) {
+                         d[0] = -2.0 * s[0] + u;
+                         return true;
+                       });
+  BOOST_TEST(next[0] == expected);
+  // x' = −2x + u from 0.8 with u = 0.5: x(h) = 0.25 + 0.55 e^(−2h), to RK4's 0.55 z⁵/120 ≈ 1.5e-6.
+  BOOST_TEST(std::abs(next[0] - (0.25 + 0.55 * std::exp(-0.2))) < 1e-5);
 }
 
 // A gate that refuses stops the run before any model step, with the reason in the report; forcing
@@ -494,6 +543,40 @@ BOOST_AUTO_TEST_CASE(env_train_options_set_cartpole_for_both_agents) {
     BOOST_TEST(pendulum.sac.gamma == rl::SacOptions{}.gamma);
     BOOST_TEST(!pendulum.sac.target_entropy.has_value());
   }
+}
+
+// sindy train's per-env defaults are the protocol table's (envs/protocol.hpp), the one validate
+// and sweep read: the return threshold, the library, R, the exploration, the fit's threshold and
+// ridge, the best-subset settings and the region margin.
+BOOST_AUTO_TEST_CASE(env_train_options_are_the_protocol_tables) {
+  for (const envs::EnvProtocol& protocol : envs::Protocols()) {
+    const envs::EnvSpec& spec = envs::GetTask(protocol.env_id).spec();
+    for (const rl::AgentKind agent : {rl::AgentKind::kDynaSindy, rl::AgentKind::kSac}) {
+      const rl::TrainOptions options = rl::EnvTrainOptions(spec, agent);
+      BOOST_TEST((options.return_threshold == protocol.return_threshold), protocol.env_id);
+      BOOST_TEST((options.dyna.fit_method == sysid::FitMethod::kBestSubset));
+    }
+    const rl::DynaOptions dyna = rl::PaperDynaOptions(spec);
+    BOOST_TEST(dyna.library == protocol.library_spec);
+    BOOST_TEST(dyna.exploration_steps == protocol.training_rollout_steps);
+    BOOST_TEST(dyna.exploration.kind == protocol.training_exploration);
+    BOOST_TEST(dyna.region_margin == protocol.region_margin);
+    BOOST_TEST(dyna.fit.stlsq.threshold == protocol.fit_threshold);
+    BOOST_TEST(dyna.fit.stlsq.alpha == protocol.fit_ridge);
+    BOOST_TEST(dyna.fit.subset.max_terms == protocol.subset_max_terms);
+    BOOST_TEST(dyna.fit.subset.threshold == protocol.subset_threshold);
+    BOOST_TEST(dyna.fit.subset.rank_tolerance == protocol.subset_rank_tolerance);
+    BOOST_TEST((dyna.fit_method == rl::DynaFitMethod::kStlsq));
+    BOOST_TEST((dyna.fit_options().method == sysid::FitMethod::kStlsq));
+    // The trainer's threshold without an explicit one is the protocol's too.
+    rl::TrainOptions unset;
+    unset.agent = rl::AgentKind::kSac;
+    const rl::Trainer trainer(envs::MakeEnv(spec.id), unset, 0);
+    BOOST_TEST((trainer.threshold() == protocol.return_threshold), protocol.env_id);
+  }
+  // Pendulum has no solved return in training; only the sweep's comparison has one (-200).
+  BOOST_TEST(!rl::EnvTrainOptions(envs::GetTask("pendulum").spec(), rl::AgentKind::kDynaSindy)
+                  .return_threshold.has_value());
 }
 
 BOOST_AUTO_TEST_SUITE_END()

@@ -3,8 +3,10 @@
 #include <boost/test/unit_test.hpp>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include "envs/env.hpp"
+#include "envs/protocol.hpp"
 #include "test_util.hpp"
 
 using test_util::MessageContains;
@@ -156,6 +158,32 @@ BOOST_AUTO_TEST_CASE(same_seed_gives_the_same_model) {
       (a.gated.model->coefficients() - b.gated.model->coefficients()).cwiseAbs().maxCoeff() == 0.0);
   BOOST_TEST(
       (a.paper.model->coefficients() - b.paper.model->coefficients()).cwiseAbs().maxCoeff() == 0.0);
+}
+
+// `sindy validate` runs the protocol table's settings (envs/protocol.hpp), the table that train
+// and sweep read: library, R (validation_rollout_steps: MountainCar's 100, not train's 50), the
+// exploration and its fallback, Table 1's P and P', and the fits' thresholds.
+BOOST_AUTO_TEST_CASE(validate_runs_the_protocol_tables_settings) {
+  for (const envs::EnvProtocol& protocol : envs::Protocols()) {
+    const validation::EnvValidation v = validation::ValidateEnv(protocol.env_id);
+    BOOST_TEST(v.env_id == protocol.env_id);
+    BOOST_TEST(v.library_spec == protocol.library_spec);
+    BOOST_TEST(v.rollout_steps == protocol.validation_rollout_steps);
+    BOOST_TEST(v.policy == protocol.validation_exploration);
+    BOOST_TEST(v.paper.exploration == protocol.validation_exploration);
+    BOOST_TEST((v.gated.exploration == protocol.validation_exploration ||
+                v.gated.exploration == protocol.validation_fallback_exploration));
+    BOOST_TEST(v.paper_parameters == protocol.paper_parameters);
+    BOOST_TEST(v.paper_nonzero == protocol.paper_nonzero);
+    BOOST_TEST(v.fit_threshold == protocol.fit_threshold);
+    BOOST_TEST(v.paper.description.find("threshold 0.0009, ridge 0.05") != std::string::npos);
+    BOOST_TEST(v.gated.description.find("up to " + std::to_string(protocol.subset_max_terms) +
+                                        " terms") != std::string::npos);
+    // Steps fitted plus steps dropped at clips: R, whatever the exploration.
+    BOOST_TEST(v.gated.coverage.samples + v.gated.coverage.excluded <=
+               protocol.validation_rollout_steps);
+  }
+  BOOST_TEST(validation::ValidateEnv("mountaincar").rollout_steps == 100);
 }
 
 BOOST_AUTO_TEST_CASE(check_model_rejects_a_model_of_another_env) {

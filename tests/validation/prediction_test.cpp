@@ -94,6 +94,8 @@ BOOST_AUTO_TEST_CASE(fit_and_rmse_match_hand_computed_values) {
   BOOST_TEST(std::isnan(validation::FitPercent(Eigen::VectorXd::Ones(3), Eigen::VectorXd::Zero(3))));
   BOOST_CHECK_EXCEPTION(validation::Rmse(y, Eigen::VectorXd::Zero(3)), std::invalid_argument,
                         MessageContains("4 measured values but 3 predicted"));
+  // The fit is sysid's one definition (sysid/metrics.hpp), which rl's free-run gate uses too.
+  BOOST_TEST((&validation::FitPercent == &sysid::FitPercent));
 }
 
 BOOST_AUTO_TEST_CASE(options_name_the_bad_field) {

@@ -10,6 +10,7 @@
 
 #include "envs/env.hpp"
 #include "envs/policies.hpp"
+#include "envs/protocol.hpp"
 #include "integrators/ode.hpp"
 #include "integrators/rk4.hpp"
 #include "sysid/fit.hpp"
@@ -20,24 +21,14 @@
 namespace validation {
 namespace {
 
-// The paper's protocol per env (Section 4, Table 1).
-struct Protocol {
-  const char* library;
-  const char* policy;  // the exploration of the fitting rollout
-  int steps;           // R
-  int paper_parameters;
-  int paper_nonzero;
-};
+// The paper's protocol per env (Section 4, Table 1) and the settings of the gated recipe are
+// envs::Protocol's (envs/protocol.hpp): one table with train and sweep.
 
-Protocol ProtocolFor(const std::string& id) {
-  // CartPole: "force in opposite directions at alternating time steps, with occasional random
-  // actions"; InvertedPendulum "used the same policy". Pendulum and MountainCar: the paper's
-  // "random or pseudo-random policy"; R = 20 and R = 100 (Section 4; Table 1 lists 50 for
-  // MountainCar, the text 100: both are in the paper's range, we take the longer).
-  if (id == "CartPole-v1") return {"paper:cartpole", "alternating", 30, 100, 70};
-  if (id == "Pendulum-v1") return {"paper:pendulum", "random", 20, 64, 10};
-  if (id == "MountainCarContinuous-v0") return {"paper:mountaincar", "random", 100, 81, 7};
-  return {"paper:cartpole", "alternating", 30, 100, 50};  // InvertedPendulum-v4
+// A number as the reports print it: 0.0009, 0.05.
+std::string Number(double value) {
+  std::ostringstream out;
+  out << value;
+  return out.str();
 }
 
 // One real rollout: states x (L+1 × n) and nominal controls u (L × 1).
@@ -398,17 +389,17 @@ RecipeResult RunRecipe(const std::string& name, const Rollout& rollout, const en
                        const std::vector<Rollout>& tests, const ValidationOptions& options,
                        int min_horizon, Coverage coverage) {
   const envs::EnvSpec& spec = task.spec();
-  const Protocol protocol = ProtocolFor(spec.id);
+  const envs::EnvProtocol& protocol = envs::Protocol(spec.id);
   RecipeResult recipe;
   recipe.name = name;
   const sysid::Trajectory trajectory = FittingTrajectory(rollout, spec, coverage);
   recipe.coverage = coverage;
   const sysid::Library library =
-      sysid::LibraryFromSpec(protocol.library, spec.state_names, {spec.control_name});
+      sysid::LibraryFromSpec(protocol.library_spec, spec.state_names, {spec.control_name});
   sysid::FitOptions fit_options;
   fit_options.time = sysid::TimeKind::kDiscrete;
-  fit_options.stlsq.threshold = 0.0009;
-  fit_options.stlsq.alpha = 0.05;
+  fit_options.stlsq.threshold = protocol.fit_threshold;
+  fit_options.stlsq.alpha = protocol.fit_ridge;
   fit_options.allow_rank_deficient = true;
   // The literal recipe's fit also gives the conditioning of the library on the data.
   const sysid::FitResult fit = sysid::FitModel(trajectory, library, fit_options);
@@ -417,43 +408,31 @@ RecipeResult RunRecipe(const std::string& name, const Rollout& rollout, const en
   if (name == "paper") {
     // STLSQ with the paper's threshold and PySINDy's ridge 0.05 on the whole library, even where
     // it is rank-deficient on these few samples.
-    recipe.description =
-        "STLSQ, threshold 0.0009, ridge 0.05, unbiased refit, whole library (PySINDy's defaults "
-        "with the paper's threshold)";
+    recipe.description = "STLSQ, threshold " + Number(protocol.fit_threshold) + ", ridge " +
+                         Number(protocol.fit_ridge) +
+                         ", unbiased refit, whole library (PySINDy's defaults with the paper's "
+                         "threshold)";
     recipe.warnings = fit.warnings;
     recipe.model = fit.model;
   } else {
-    // Best-subset selection by BIC: only full-rank least-squares problems, then the threshold.
-    const sysid::RegressionData regression = sysid::BuildRegression(trajectory, fit_options);
-    std::vector<std::string> variables = spec.state_names;
-    variables.push_back(spec.control_name);
-    const Eigen::MatrixXd theta = sysid::EvaluateLibrary(library, variables, regression.inputs);
-    sysid::SubsetSelectionOptions selection;
-    // The paper's threshold where its claim is exact coefficients (Pendulum, MountainCar, whose
-    // nominal control is the action itself). For the cart-pole envs the criterion alone decides:
-    // a raw threshold depends on the control's unit, and InvertedPendulum's force is 100 N per
-    // action unit, so 0.0009 per newton would drop the force's effect on the position
-    // (≈ 7e-5 m/N, 0.02 m at full force).
-    const bool exact = !task.TrueModel().empty();
-    selection.threshold = exact ? 0.0009 : 0.0;
-    // Refuse supports whose unit-norm columns have a pivot ratio below 1e-4 (κ ≳ 1e4): they
-    // amplify the data's relative rounding (float32 states: 6e-8) to ≳ 6e-4 relative coefficient
-    // error, beyond the 5e-5 the gate allows, and let near-duplicates win the criterion by
-    // fitting rounding (velocity and sin(velocity) for |velocity| < 0.01: MountainCar seed 7
-    // picks both at 1e-10; seeds 0-19 all pass at 1e-4).
-    selection.rank_tolerance = 1e-4;
-    // Supports of up to 5 terms of 18 (12,000 fits per state); of up to 4 of the cart-pole
-    // library's 41 terms (113,000 fits per state, well under a second).
-    selection.max_terms = exact ? 5 : 4;
-    const sysid::SubsetSelectionResult selected =
-        sysid::SelectBestSubsets(theta, regression.targets, selection);
+    // Best-subset selection by BIC (sysid::FitModel, FitMethod::kBestSubset): only full-rank
+    // least-squares problems, then the threshold. The protocol's settings: the paper's threshold
+    // where its claim is exact coefficients (Pendulum, MountainCar), none for the cart-poles (a
+    // raw threshold depends on the control's unit); supports with κ ≳ 1e4 refused; up to 5 terms
+    // of 18, 4 of the cart-pole library's 41 (envs/protocol.hpp says why).
+    sysid::FitOptions subset_options = fit_options;
+    subset_options.method = sysid::FitMethod::kBestSubset;
+    subset_options.subset.max_terms = protocol.subset_max_terms;
+    subset_options.subset.threshold = protocol.subset_threshold;
+    subset_options.subset.rank_tolerance = protocol.subset_rank_tolerance;
+    const bool thresholded = protocol.subset_threshold > 0.0;
     recipe.description = "best-subset selection (supports of up to " +
-                         std::to_string(selection.max_terms) +
+                         std::to_string(protocol.subset_max_terms) +
                          " terms per state, Bayesian information criterion, least squares on "
                          "unit-norm columns)" +
-                         (exact ? std::string(", then the threshold 0.0009") : std::string());
-    recipe.model = sysid::SparseModel(sysid::TimeKind::kDiscrete, regression.dt, spec.state_names,
-                                      {spec.control_name}, library, selected.coefficients);
+                         (thresholded ? ", then the threshold " + Number(protocol.subset_threshold)
+                                      : std::string());
+    recipe.model = sysid::FitModel(trajectory, library, subset_options).model;
   }
   recipe.check = CheckAgainst(*recipe.model, task, tests, options, min_horizon);
   return recipe;
@@ -466,14 +445,15 @@ EnvValidation ValidateEnv(std::string_view env_name, const ValidationOptions& op
   std::unique_ptr<envs::Env> env = envs::MakeEnv(env_name);
   const envs::EnvSpec& spec = env->spec();
   const envs::Task& task = env->task();
-  const Protocol protocol = ProtocolFor(spec.id);
+  const envs::EnvProtocol& protocol = envs::Protocol(spec.id);
   EnvValidation result;
   result.env_id = spec.id;
-  result.library_spec = protocol.library;
-  result.policy = protocol.policy;
-  result.rollout_steps = protocol.steps;
+  result.library_spec = protocol.library_spec;
+  result.policy = protocol.validation_exploration;
+  result.rollout_steps = protocol.validation_rollout_steps;
   result.paper_parameters = protocol.paper_parameters;
   result.paper_nonzero = protocol.paper_nonzero;
+  result.fit_threshold = protocol.fit_threshold;
   result.min_horizon =
       options.min_horizon > 0 ? options.min_horizon : SurvivalHorizon(*env, options.seed);
   long cut = 0;
@@ -482,22 +462,23 @@ EnvValidation ValidateEnv(std::string_view env_name, const ValidationOptions& op
   // The paper's one real rollout (N_e = 1) of R steps, stepped on after a termination.
   Coverage coverage;
   const Rollout rollout =
-      RunRollout(*env, protocol.policy, options.seed, protocol.steps,
+      RunRollout(*env, result.policy, options.seed, result.rollout_steps,
                  /*continue_past_termination=*/true, &coverage.after_termination);
   result.paper = RunRecipe("paper", rollout, task, tests, options, result.min_horizon, coverage);
-  result.paper.exploration = protocol.policy;
+  result.paper.exploration = result.policy;
 
   // The gated recipe: best-subset selection on the same rollout. For the approximate envs, when
   // the paper's open-loop pushes end the episode within R steps (the pole falls in ~15 steps
   // under them and the rest of the rollout lies outside the small-angle region the library
-  // assumes), the gated rollout uses the "balance" exploration instead: noisy PD pushes toward
-  // the pole's lean, with the same R and seed.
+  // assumes), the gated rollout uses the protocol's fallback exploration instead ("balance":
+  // noisy PD pushes toward the pole's lean), with the same R and seed.
   Coverage gated_coverage;
   Rollout gated_rollout = rollout;
-  std::string gated_policy = protocol.policy;
-  if (task.TrueModel().empty() && coverage.after_termination > 0) {
-    gated_policy = "balance";
-    gated_rollout = RunRollout(*env, gated_policy, options.seed, protocol.steps, true,
+  std::string gated_policy = result.policy;
+  if (task.TrueModel().empty() && coverage.after_termination > 0 &&
+      !protocol.validation_fallback_exploration.empty()) {
+    gated_policy = protocol.validation_fallback_exploration;
+    gated_rollout = RunRollout(*env, gated_policy, options.seed, result.rollout_steps, true,
                                &gated_coverage.after_termination);
   } else {
     gated_coverage.after_termination = coverage.after_termination;
@@ -542,9 +523,11 @@ void ScoreRow(const Eigen::MatrixXd& recovered, const Eigen::MatrixXd& truth, No
   }
 }
 
-// Fits one trajectory by both recipes and appends their rows.
+// Fits one trajectory by both recipes and appends their rows: STLSQ with `threshold` and ridge
+// 0.05, and best-subset selection (sysid::FitModel, FitMethod::kBestSubset) with `subset`.
 void FitBoth(const sysid::Trajectory& data, const sysid::Library& library,
-             const sysid::FitOptions& base, double threshold, const Eigen::MatrixXd& truth,
+             const sysid::FitOptions& base, double threshold,
+             const sysid::SubsetSelectionOptions& subset, const Eigen::MatrixXd& truth,
              NoiseRow row, std::vector<NoiseRow>& rows) {
   for (const char* recipe : {"paper", "best-subset"}) {
     NoiseRow out = row;
@@ -554,22 +537,11 @@ void FitBoth(const sysid::Trajectory& data, const sysid::Library& library,
       options.stlsq.threshold = threshold;
       options.stlsq.alpha = 0.05;
       options.allow_rank_deficient = true;
-      Eigen::MatrixXd recovered;
-      if (out.recipe == "paper") {
-        recovered = sysid::FitModel(data, library, options).model.coefficients();
-      } else {
-        const sysid::RegressionData regression = sysid::BuildRegression(data, options);
-        std::vector<std::string> variables = data.state_names;
-        variables.insert(variables.end(), data.control_names.begin(), data.control_names.end());
-        sysid::SubsetSelectionOptions selection;
-        selection.threshold = threshold;
-        selection.rank_tolerance = 1e-4;  // as in ValidateEnv
-        recovered =
-            sysid::SelectBestSubsets(sysid::EvaluateLibrary(library, variables, regression.inputs),
-                                     regression.targets, selection)
-                .coefficients;
+      if (out.recipe != "paper") {
+        options.method = sysid::FitMethod::kBestSubset;
+        options.subset = subset;
       }
-      ScoreRow(recovered, truth, out);
+      ScoreRow(sysid::FitModel(data, library, options).model.coefficients(), truth, out);
     } catch (const std::exception& e) {
       out.failed = true;
       out.note = e.what();
@@ -585,11 +557,16 @@ std::vector<NoiseRow> NoiseRobustness(std::uint64_t seed) {
   std::vector<NoiseRow> rows;
   std::mt19937_64 rng(seed ^ 0x6e6f697365ULL);
 
-  // Pendulum-v1, discrete.
+  // Pendulum-v1, discrete: the protocol's library, threshold and rank tolerance (the gate's).
   std::unique_ptr<envs::Env> env = envs::MakeEnv("Pendulum-v1");
   const envs::EnvSpec& spec = env->spec();
+  const envs::EnvProtocol& protocol = envs::Protocol(spec.id);
   const sysid::Library pendulum_library =
-      sysid::LibraryFromSpec("paper:pendulum", spec.state_names, {spec.control_name});
+      sysid::LibraryFromSpec(protocol.library_spec, spec.state_names, {spec.control_name});
+  sysid::SubsetSelectionOptions subset;
+  subset.max_terms = protocol.subset_max_terms;
+  subset.threshold = protocol.subset_threshold;
+  subset.rank_tolerance = protocol.subset_rank_tolerance;
   Eigen::MatrixXd pendulum_truth = Eigen::MatrixXd::Zero(pendulum_library.size(), 2);
   for (const envs::TrueTerm& term : env->task().TrueModel()) {
     pendulum_truth(pendulum_library.IndexOf(term.term), term.state == spec.state_names[0] ? 0 : 1) =
@@ -615,7 +592,8 @@ std::vector<NoiseRow> NoiseRobustness(std::uint64_t seed) {
       row.noise = level;
       sysid::FitOptions options;
       options.time = sysid::TimeKind::kDiscrete;
-      FitBoth(data, pendulum_library, options, 0.0009, pendulum_truth, row, rows);
+      FitBoth(data, pendulum_library, options, protocol.fit_threshold, subset, pendulum_truth, row,
+              rows);
     }
   }
 
@@ -646,6 +624,11 @@ std::vector<NoiseRow> NoiseRobustness(std::uint64_t seed) {
   lorenz_truth(lorenz_library.IndexOf("x*z"), 1) = -1.0;
   lorenz_truth(lorenz_library.IndexOf("z"), 2) = -8.0 / 3.0;
   lorenz_truth(lorenz_library.IndexOf("x*y"), 2) = 1.0;
+  // Best-subset for Lorenz: supports of up to 5 terms (the default), threshold 0.1 as STLSQ's,
+  // and the gate's rank tolerance.
+  sysid::SubsetSelectionOptions lorenz_subset;
+  lorenz_subset.threshold = 0.1;
+  lorenz_subset.rank_tolerance = protocol.subset_rank_tolerance;
   for (double level : levels) {
     sysid::Trajectory data;
     data.source = "Lorenz";
@@ -663,7 +646,7 @@ std::vector<NoiseRow> NoiseRobustness(std::uint64_t seed) {
       options.time = sysid::TimeKind::kContinuous;
       options.derivative = sysid::ParseDerivativeSpec(method);
       row.derivative = method;
-      FitBoth(data, lorenz_library, options, 0.1, lorenz_truth, row, rows);
+      FitBoth(data, lorenz_library, options, 0.1, lorenz_subset, lorenz_truth, row, rows);
     }
   }
   return rows;

@@ -8,6 +8,7 @@
 #include <stdexcept>
 
 #include "integrators/cvode.hpp"
+#include "integrators/rk4.hpp"
 
 namespace validation {
 
@@ -49,8 +50,9 @@ bool AllFinite(const std::vector<double>& values) {
   return true;
 }
 
-// Steps one window in place: x (n) is advanced over sample intervals with the episode's controls.
-// Every buffer is allocated once per episode.
+// Steps one window in place: x (n) is advanced over sample intervals with the episode's controls,
+// a discrete model by its map, a continuous one by integrators::Rk4Step (rk4_substeps steps per
+// interval). Every buffer is allocated once per episode.
 class WindowStepper {
  public:
   WindowStepper(const sysid::SparseModel& model, const sysid::Episode& episode,
@@ -60,59 +62,50 @@ class WindowStepper {
         options_(options),
         n_(model.state_dim()),
         m_(model.control_dim()),
-        u_(std::max(m_, 1)),
+        u_start_(std::max(m_, 1)),
+        u_middle_(std::max(m_, 1)),
+        u_end_(std::max(m_, 1)),
         next_(n_),
-        k1_(n_),
-        k2_(n_),
-        k3_(n_),
-        k4_(n_),
-        stage_(n_) {}
+        work_(5 * n_) {}
 
   // Advances x from sample i to sample i + 1. Returns false when the state became non-finite.
   bool Step(long i, std::vector<double>& x) {
     if (model_.time() == sysid::TimeKind::kDiscrete) {
-      Control(i, 0.0);
-      model_.Evaluate(x.data(), u_.data(), next_.data());
+      Control(i, 0.0, u_start_);
+      model_.Evaluate(x.data(), u_start_.data(), next_.data());
       x.swap(next_);
       return AllFinite(x);
     }
-    const double t0 = episode_.t[i];
-    const double interval = episode_.t[i + 1] - t0;
+    const double interval = episode_.t[i + 1] - episode_.t[i];
     const double h = interval / options_.rk4_substeps;
+    const auto rhs = [this](integrators::Rk4Stage stage, const double* state, double* dxdt) {
+      const std::vector<double>& u = stage == integrators::Rk4Stage::kStart    ? u_start_
+                                     : stage == integrators::Rk4Stage::kMiddle ? u_middle_
+                                                                               : u_end_;
+      model_.Evaluate(state, u.data(), dxdt);
+      return true;
+    };
     for (int sub = 0; sub < options_.rk4_substeps; ++sub) {
-      // Stage fractions of the sample interval, for the linear control hold.
-      const double s0 = static_cast<double>(sub) / options_.rk4_substeps;
-      const double s_mid = (sub + 0.5) / options_.rk4_substeps;
-      const double s1 = static_cast<double>(sub + 1) / options_.rk4_substeps;
-      Control(i, s0);
-      model_.Evaluate(x.data(), u_.data(), k1_.data());
-      for (int k = 0; k < n_; ++k) stage_[k] = x[k] + 0.5 * h * k1_[k];
-      Control(i, s_mid);
-      model_.Evaluate(stage_.data(), u_.data(), k2_.data());
-      for (int k = 0; k < n_; ++k) stage_[k] = x[k] + 0.5 * h * k2_[k];
-      model_.Evaluate(stage_.data(), u_.data(), k3_.data());
-      for (int k = 0; k < n_; ++k) stage_[k] = x[k] + h * k3_[k];
-      Control(i, s1);
-      model_.Evaluate(stage_.data(), u_.data(), k4_.data());
-      for (int k = 0; k < n_; ++k) {
-        x[k] += h / 6.0 * (k1_[k] + 2.0 * k2_[k] + 2.0 * k3_[k] + k4_[k]);
-      }
+      // The control at the stage times, as fractions of the sample interval (linear hold).
+      Control(i, static_cast<double>(sub) / options_.rk4_substeps, u_start_);
+      Control(i, (sub + 0.5) / options_.rk4_substeps, u_middle_);
+      Control(i, static_cast<double>(sub + 1) / options_.rk4_substeps, u_end_);
+      integrators::Rk4Step(n_, h, x.data(), work_.data(), rhs);
       if (!AllFinite(x)) return false;
     }
-    (void)t0;
     return true;
   }
 
  private:
   // u at fraction s ∈ [0, 1] of the interval [t_i, t_{i+1}] under the hold.
-  void Control(long i, double s) {
+  void Control(long i, double s, std::vector<double>& u) const {
     for (int c = 0; c < m_; ++c) {
       const double u0 = episode_.u(i, c);
       if (options_.control_hold == integrators::ControlHold::kLinear && s > 0.0 &&
           i + 1 < episode_.num_samples()) {
-        u_[c] = u0 + s * (episode_.u(i + 1, c) - u0);
+        u[c] = u0 + s * (episode_.u(i + 1, c) - u0);
       } else {
-        u_[c] = u0;
+        u[c] = u0;
       }
     }
   }
@@ -122,7 +115,7 @@ class WindowStepper {
   const PredictionOptions& options_;
   int n_;
   int m_;
-  std::vector<double> u_, next_, k1_, k2_, k3_, k4_, stage_;
+  std::vector<double> u_start_, u_middle_, u_end_, next_, work_;
 };
 
 // Two-pass sums of one state's scored samples.
@@ -141,20 +134,6 @@ ErrorMetrics ScoreColumn(const std::vector<double>& y, const std::vector<double>
 }
 
 }  // namespace
-
-double FitPercent(const Eigen::Ref<const Eigen::VectorXd>& measured,
-                  const Eigen::Ref<const Eigen::VectorXd>& predicted) {
-  if (measured.size() != predicted.size()) {
-    throw std::invalid_argument("FitPercent: " + std::to_string(measured.size()) +
-                                " measured values but " + std::to_string(predicted.size()) +
-                                " predicted; expected the same number");
-  }
-  if (measured.size() == 0) return kNaN;
-  const double mean = measured.mean();
-  const double spread = (measured.array() - mean).matrix().norm();
-  if (!(spread > 0.0)) return kNaN;
-  return 100.0 * (1.0 - (measured - predicted).norm() / spread);
-}
 
 double Rmse(const Eigen::Ref<const Eigen::VectorXd>& measured,
             const Eigen::Ref<const Eigen::VectorXd>& predicted) {

@@ -8,3 +8,4 @@
 #include "envs/mountain_car.hpp"
 #include "envs/pendulum.hpp"
 #include "envs/policies.hpp"
+#include "envs/protocol.hpp"

@@ -6,6 +6,7 @@
 #include <functional>
 #include <iosfwd>
 #include <string>
+#include <string_view>
 
 namespace integrators {
 
@@ -83,6 +84,10 @@ enum class ControlHold {
   kLinear,
 };
 const char* ToString(ControlHold hold);  // "zoh", "linear"
+/// The hold named by `text` as ToString writes it: "zoh" (kZeroOrder) or "linear" (kLinear),
+/// exactly (case-sensitive). Throws std::invalid_argument "'<text>': expected zoh or linear";
+/// a command line prefixes its option's name ("--hold 'x': expected zoh or linear").
+ControlHold ParseControlHold(std::string_view text);
 
 /// u at time t under `hold`, written into u (size m). `cursor` is a hint and result: the index k
 /// with times[k] ≤ t < times[k+1] of the previous call (start with 0); lookups near it are O(1).

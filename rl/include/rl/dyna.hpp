@@ -64,17 +64,18 @@ enum class ModelStepStatus { kOk, kLeftRegion, kNonFinite, kAtLimit };
 const char* ToString(ModelStepStatus status);  // "ok", "left_region", "non_finite", "at_limit"
 std::ostream& operator<<(std::ostream& os, ModelStepStatus status);
 
-/// Scratch of one model step: the four RK4 stage derivatives and an intermediate state.
+/// Scratch of one model step: integrators::Rk4Step's four stage derivatives and stage argument
+/// (5·n values).
 struct ModelStepWork {
-  Eigen::VectorXd k1, k2, k3, k4, scratch;
+  Eigen::VectorXd stages;
   void Resize(Eigen::Index n);
 };
 
 /// x_next = the model's step from x over h seconds with the control u held: SparseModel::Evaluate
-/// itself for a discrete model, classic RK4 (one step of h) for a continuous one. x and x_next
-/// must be distinct vectors sized like the model's state, `work` resized to it. LearnedModelEnv
-/// and the free-run gate both step with this, so the gate's free run advances exactly as the
-/// policy's model rollouts do (without their region cut). No allocation.
+/// itself for a discrete model, one classic RK4 step of h (integrators::Rk4Step) for a continuous
+/// one. x and x_next must be distinct vectors sized like the model's state, `work` resized to it.
+/// LearnedModelEnv and the free-run gate both step with this, so the gate's free run advances
+/// exactly as the policy's model rollouts do (without their region cut). No allocation.
 void StepModel(const sysid::SparseModel& model, const Eigen::VectorXd& x, const double* u,
                double h, ModelStepWork& work, Eigen::VectorXd& x_next);
 
@@ -120,8 +121,8 @@ using ModelGate =
     std::function<GateDecision(const sysid::SparseModel& model, const sysid::Trajectory& data)>;
 /// A self-contained gate: the model's free run along each recorded episode (from its first state,
 /// with the recorded controls, the env's state limits applied) must reach a normalised-RMSE fit
-/// 100·(1 − ‖x − x̂‖/‖x − mean x‖) of at least `min_fit_percent` on every state (states that are
-/// constant in the data are scored by the absolute error ≤ 1e-6 instead).
+/// 100·(1 − ‖x − x̂‖/‖x − mean x‖) (sysid::FitPercent) of at least `min_fit_percent` on every
+/// state (states that are constant in the data are scored by the absolute error ≤ 1e-6 instead).
 ModelGate FreeRunGate(const envs::Task& task, double min_fit_percent = 90.0);
 
 /// The mean and standard deviation (population, ddof 0) of the returns of the deterministic
@@ -137,18 +138,14 @@ enum class AgentKind { kSac, kDynaSindy };
 const char* ToString(AgentKind kind);  // "sac", "dyna-sindy"
 std::ostream& operator<<(std::ostream& os, AgentKind kind);
 
-/// How the SINDy model is selected from the candidate library.
-enum class DynaFitMethod {
-  /// STLSQ with `fit.stlsq` (the paper's recipe).
-  kStlsq,
-  /// Best-subset selection by BIC (sysid::SelectBestSubsets with `subset`) on the regression of
-  /// `fit`: the recipe the validation gate judges in `sindy validate`. On 20 random Pendulum steps
-  /// the library is rank-deficient and STLSQ can keep spurious collinear terms (seed 5: 15
-  /// spurious terms, coefficient error 0.67); the least-squares fits of small full-rank supports
-  /// recover the true model.
-  kBestSubset,
-};
-const char* ToString(DynaFitMethod method);  // "stlsq", "best-subset"
+/// How the SINDy model is selected from the candidate library: sysid's methods (the name stays
+/// for the callers written when rl had its own enum). kStlsq: STLSQ with `fit.stlsq` (the paper's
+/// recipe). kBestSubset: best-subset selection by BIC with `fit.subset` on the same regression,
+/// the recipe the validation gate judges in `sindy validate`. On 20 random Pendulum steps the
+/// library is rank-deficient and STLSQ can keep spurious collinear terms (seed 5: 15 spurious
+/// terms, coefficient error 0.67); the least-squares fits of small full-rank supports recover the
+/// true model. Names: sysid::ToString(FitMethod), "stlsq" and "best-subset".
+using DynaFitMethod = sysid::FitMethod;
 
 /// The Dyna-SINDy hyper-parameters (Algorithm 1 and Table 1 of the paper).
 struct DynaOptions {
@@ -180,12 +177,14 @@ struct DynaOptions {
   /// rad/s, while 20 random steps cover about ±2) are cut so often that 6000 model steps learn
   /// little (seeds 1, 2, 5); with 2, seed 1 learned as well as with no cut (−184 vs −189).
   double region_margin = 2.0;
-  /// The candidate library (sysid::LibraryFromSpec) and the fit (discrete time by default).
+  /// The candidate library (sysid::LibraryFromSpec) and the fit (discrete time by default):
+  /// sysid::FitModel with fit_options(). fit.stlsq is the STLSQ recipe, fit.subset the
+  /// best-subset one; fit.method is ignored: `fit_method` chooses.
   std::string library = "paper:pendulum";
   sysid::FitOptions fit;
-  /// kStlsq uses fit.stlsq; kBestSubset uses `subset` (fit gives the time kind and regression).
   DynaFitMethod fit_method = DynaFitMethod::kStlsq;
-  sysid::SubsetSelectionOptions subset;
+  /// `fit` with method = fit_method: what the trainer passes to sysid::FitModel.
+  sysid::FitOptions fit_options() const;
   /// Train on a model the gate rejected (the report says so).
   bool force_unvalidated = false;
   void Validate() const;
@@ -226,29 +225,22 @@ struct TrainOptions {
   void Validate() const;
 };
 
-/// The defaults of the paper for an env: its library and rollout length R (Table 1), the
-/// discrete-time fit with the paper's threshold 0.0009 and a rank-deficient library allowed (20
-/// samples cannot separate 1, θ, θ² and cos θ; the gate judges the result), fit_method kStlsq.
-/// `subset` holds the settings of validation's best-subset recipe for the env, used when
-/// fit_method is set to kBestSubset: Pendulum and MountainCar (exact models) supports of up to 5
-/// terms, threshold 0.0009; the cart-pole envs up to 4 terms, no threshold (a threshold in the
-/// control's unit would drop InvertedPendulum's 100 N-per-action force terms); rank tolerance
-/// 1e-4 (supports with κ ≳ 1e4 amplify float32 rounding past the gate's 5e-5). The region margin
-/// is 2 for Pendulum and 5 for the others: random MountainCar steps span a fifth of the track,
-/// and the goal must be inside the trusted box; on CartPole a margin of 2 cut 363 of 423 model
-/// episodes (real return 313 after 20,000 model steps, seed 0), 5 cut 26 of 159 (426; 437 with
-/// no cut at all).
-/// The exploration is "balance" for the cart-pole envs, "correlated" (ρ = 0.95) for MountainCar
-/// and "random" for Pendulum. MountainCar with uniformly random actions: the gate refused the fit
-/// of seed 4 (R = 50) and of seed 6 (R = 100) of seeds 0–9, whose velocities stay so small that
-/// v and 1.125 sin v − 0.042 sin 3v are indistinguishable; with correlated pushes it accepted all
-/// ten at R = 50.
+/// The defaults of the paper for an env, from its protocol (envs::Protocol, envs/protocol.hpp,
+/// where each value's source and measurement is stated; validate and sweep read the same table):
+/// its library, R = EnvProtocol::training_rollout_steps (MountainCar 50, where validate takes
+/// 100), the exploration (training_exploration: "random", "correlated" with ρ = 0.95, "balance")
+/// and the region margin; the discrete-time fit with the paper's STLSQ threshold and ridge and a
+/// rank-deficient library allowed (20 samples cannot separate 1, θ, θ² and cos θ; the gate
+/// judges the result), fit_method kStlsq; fit.subset holds the protocol's best-subset settings
+/// (validate's gated recipe), used when fit_method is set to kBestSubset.
 DynaOptions PaperDynaOptions(const envs::EnvSpec& spec);
 
 /// The per-env defaults of `sindy train`, for either agent (what differs from TrainOptions{} and
 /// SacOptions{} is measured on seed 0 and stated):
 /// - dyna = PaperDynaOptions(spec) with fit_method kBestSubset (the recipe the validation gate
 ///   accepts on every env; `sindy validate` shows the literal STLSQ recipe failing on three);
+/// - return_threshold = the protocol's (envs::EnvProtocol::return_threshold, Gymnasium's
+///   reward_threshold; none for Pendulum);
 /// - CartPole-v1: gamma 0.995, for both agents (one discount for the comparison). An episode lasts
 ///   up to 500 steps, and with gamma 0.99 (a ~100-step horizon) the policy on the learned model
 ///   plateaus at a real return of ~430: slow drifts that end an episode after step 300 barely

@@ -54,6 +54,12 @@ std::filesystem::path PartialOutputPath(const std::filesystem::path& path);
 /// Errors are ignored (a temporary that cannot be removed is left).
 int RemoveStaleTemporaries(const std::filesystem::path& path);
 
+/// Runs the gnuplot script `script` (a file in `dir` holding the line "set output 'PNG'") so that
+/// `png` appears in `dir` whole or not at all: the plot is drawn into a hidden temporary file,
+/// then renamed. Returns false (and leaves no file behind) when gnuplot is not on PATH or fails.
+bool RunGnuplot(const std::filesystem::path& dir, const std::string& script,
+                const std::string& png);
+
 /// A report directory (`--report DIR` of compare, diagnose and validate). The tool never deletes
 /// or replaces a file it did not write there:
 /// - a DIR that does not exist, or is empty, is created and becomes a report of ours;

@@ -13,6 +13,7 @@
 #include "integrators/ode.hpp"
 #include "sysid/expression.hpp"
 #include "sysid/library.hpp"
+#include "sysid/provenance.hpp"
 
 namespace sysid {
 
@@ -66,8 +67,9 @@ class SparseModel {
   /// The model must outlive it.
   std::unique_ptr<integrators::OdeSystem> AsOde() const;
 
-  /// The JSON model file text. `extra_json` is a JSON object whose keys are added (provenance,
-  /// options, metrics); it must not use the reserved keys.
+  /// The JSON model file text: the model, then the keys of metadata_json(), then those of
+  /// `extra_json` (a JSON object; its keys replace metadata keys of the same name). Neither may
+  /// use the reserved keys of the model itself.
   std::string ToJson(std::string_view extra_json = "{}") const;
   /// Parses a model file. Throws std::runtime_error "path: ..." naming what is wrong: not JSON
   /// (with line and column), wrong format or version, a missing or mistyped key, a coefficient
@@ -76,8 +78,14 @@ class SparseModel {
   /// ToJson, written atomically.
   void Save(const std::filesystem::path& path, std::string_view extra_json = "{}") const;
   static SparseModel Load(const std::filesystem::path& path);
-  /// The keys of the file other than the model itself (a JSON object text; "{}" if none).
+  /// The keys of the file other than the model itself (a JSON object text; "{}" if none): the
+  /// provenance, the fit's metrics and warnings, the ensemble's and the refinement's reports.
   const std::string& metadata_json() const { return metadata_json_; }
+  /// Replaces the metadata (a JSON object text; throws std::invalid_argument when it is not an
+  /// object or uses a reserved key). Save and ToJson write it.
+  void SetMetadataJson(std::string_view metadata_json);
+  /// The typed "provenance" of the metadata (ParseProvenance): empty when none is recorded.
+  const Provenance& provenance() const { return provenance_; }
 
  private:
   void Compile();
@@ -89,6 +97,7 @@ class SparseModel {
   Library library_;
   Eigen::MatrixXd coefficients_;
   std::string metadata_json_ = "{}";
+  Provenance provenance_;
   // The active terms (any non-zero coefficient), compiled over [states, controls].
   std::vector<int> active_;
   CompiledExpressions active_terms_;

@@ -5,6 +5,7 @@
 // whole library is not unique).
 
 #include <Eigen/Core>
+#include <string_view>
 #include <vector>
 
 namespace sysid {
@@ -23,6 +24,8 @@ namespace sysid {
 /// Cost: Σ_{k ≤ max_terms} C(F, k) QR factorisations of N × k matrices per target.
 enum class SubsetCriterion { kBic, kAicc };
 const char* ToString(SubsetCriterion criterion);  // "bic", "aicc"
+/// "bic" or "aicc"; throws std::invalid_argument "--criterion 'x': expected bic or aicc".
+SubsetCriterion ParseSubsetCriterion(std::string_view text);
 
 struct SubsetSelectionOptions {
   /// The largest support tried per target column; 1 ≤ max_terms ≤ 8 (C(F, 8) grows fast).

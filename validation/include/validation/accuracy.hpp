@@ -115,13 +115,16 @@ struct RecipeResult {
   ModelCheck check;
 };
 
+/// The protocol's settings below come from envs::Protocol(env_id) (envs/protocol.hpp), the table
+/// that `sindy train` and `sindy sweep` read too.
 struct EnvValidation {
   std::string env_id;
-  std::string library_spec;  // "paper:pendulum", ...
-  std::string policy;        // the exploration policy of the fitting rollout
-  int rollout_steps = 0;     // R
+  std::string library_spec;  // "paper:pendulum", ...: EnvProtocol::library_spec
+  std::string policy;        // the fitting rollout's exploration: validation_exploration
+  int rollout_steps = 0;     // R: EnvProtocol::validation_rollout_steps
   int paper_parameters = 0;  // Table 1's P and P'
   int paper_nonzero = 0;
+  double fit_threshold = 0.0;  // the literal recipe's STLSQ threshold: EnvProtocol::fit_threshold
   int min_horizon = 0;  // the prediction gate used (approximate envs)
   /// The literal recipe (STLSQ, threshold 0.0009, ridge 0.05, the paper's library, exploration
   /// and R, on every smooth transition, stepping on after a termination as a Gymnasium loop can)
@@ -136,8 +139,8 @@ struct EnvValidation {
 /// The Gymnasium ids that ValidateEnv accepts (the four envs), in the paper's order.
 const std::vector<std::string>& ValidatedEnvIds();
 
-/// Runs the protocol for one env (id or alias): one real rollout of R steps with the paper's
-/// exploration, both recipes, and the checks. Throws std::invalid_argument for an unknown env or
+/// Runs the protocol for one env (id or alias; envs::Protocol): one real rollout of R steps with
+/// the paper's exploration, both recipes, and the checks. Throws std::invalid_argument for an unknown env or
 /// invalid options. Runs in well under a second per env.
 EnvValidation ValidateEnv(std::string_view env, const ValidationOptions& options = {});
 

@@ -11,17 +11,15 @@
 
 #include "integrators/ode.hpp"
 #include "sysid/derivative.hpp"
+#include "sysid/metrics.hpp"
 #include "sysid/model.hpp"
 #include "sysid/trajectory.hpp"
 
 namespace validation {
 
-/// The normalised-RMSE fit in percent, as MATLAB's System Identification Toolbox `compare`
-/// defines it:  fit = 100 · (1 − ‖y − ŷ‖ / ‖y − mean(y)‖).  100 is a perfect prediction, 0 is no
-/// better than the mean of the measurements, and it is unbounded below. Returns NaN when y is
-/// constant (the normalisation is 0) or empty. Throws std::invalid_argument when the sizes differ.
-double FitPercent(const Eigen::Ref<const Eigen::VectorXd>& measured,
-                  const Eigen::Ref<const Eigen::VectorXd>& predicted);
+/// The normalised-RMSE fit in percent, fit = 100 · (1 − ‖y − ŷ‖ / ‖y − mean(y)‖): sysid's
+/// (sysid/metrics.hpp, where it is documented), which rl's free-run gate scores with too.
+using sysid::FitPercent;
 /// The root-mean-square error  sqrt(Σ (y − ŷ)² / N)  (units of y). NaN for N = 0. Throws
 /// std::invalid_argument when the sizes differ.
 double Rmse(const Eigen::Ref<const Eigen::VectorXd>& measured,

@@ -1,0 +1,126 @@
+#pragma once
+// The per-env protocol of the experiments, in one table: what `sindy validate` (validation),
+// `sindy train`'s per-env defaults (rl::PaperDynaOptions, rl::EnvTrainOptions) and `sindy sweep`'s
+// comparison (its thresholds and goals) all read.
+//
+// Sources named per field:
+//  - "the paper": Arora, da Silva & Moss, "Model-Based Reinforcement Learning with SINDy" (2022),
+//    Section 4 and Table 1;
+//  - "Gymnasium": the env's registration in Gymnasium 1.0.0 (docs/ENVS.md), as EnvSpec holds it;
+//  - "the issue": the goals this project was given for Dyna-SINDy against SAC;
+//  - "chosen here": a setting of this project, with the measurement that chose it.
+// Where two consumers used different values for what reads as the same setting (the rollout
+// length R of MountainCar: 100 in validate, 50 in training), both are kept as two fields named
+// by their consumer, so that each keeps its behaviour and the difference is visible here.
+
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace envs {
+
+struct EnvProtocol {
+  /// The Gymnasium id, e.g. "Pendulum-v1".
+  std::string env_id;
+
+  // --- Identification: the library and the fits ---------------------------------------------
+  /// The candidate library (a sysid::LibraryFromSpec spec). The paper, Table 1: its pendulum,
+  /// mountain-car and cart-pole libraries; InvertedPendulum uses the cart-pole one (the paper
+  /// treats it as a cart-pole).
+  std::string library_spec;
+  /// The paper, Table 1: P, the number of candidate coefficients, and P', the non-zero ones it
+  /// reports, for comparison with ours (validate prints both).
+  int paper_parameters = 0;
+  int paper_nonzero = 0;
+  /// The STLSQ threshold of the paper's recipe: 0.0009 for every env (the paper, Section 4).
+  /// Used by validate's literal recipe and by train with --fit stlsq.
+  double fit_threshold = 0.0009;
+  /// The ridge α of that STLSQ fit (sysid::StlsqOptions::alpha): 0.05, PySINDy's STLSQ default,
+  /// which the paper's recipe inherits (it does not state one).
+  double fit_ridge = 0.05;
+  /// Best-subset selection (sysid::SubsetSelectionOptions), the method the validation gate
+  /// accepts (validate's gated recipe, train's default --fit best-subset). Chosen here:
+  ///  - max terms: 5 for the exactly representable envs (Pendulum, MountainCar: supports of up
+  ///    to 5 of 18 terms, 12,000 least-squares fits per state, hold their true 2–4-term equations), 4
+  ///    for the cart-poles (of 41 terms: 113,000 fits per state, well under a second);
+  ///  - threshold: the paper's 0.0009 where its claim is exact coefficients (Pendulum,
+  ///    MountainCar, whose control is the action itself); 0 for the cart-poles, where a raw
+  ///    threshold depends on the control's unit: InvertedPendulum's force is 100 N per action
+  ///    unit, and 0.0009 per newton would drop its effect on the position (≈ 7e-5 m/N);
+  ///  - rank tolerance 1e-4: supports whose unit-norm columns have a pivot ratio below it
+  ///    (κ ≳ 1e4) amplify float32 rounding of the states (6e-8) past the gate's 5e-5 and let
+  ///    near-duplicates win the criterion (MountainCar seed 7 picked velocity and sin(velocity)
+  ///    at 1e-10; seeds 0-19 all pass at 1e-4).
+  int subset_max_terms = 5;
+  double subset_threshold = 0.0009;
+  double subset_rank_tolerance = 1e-4;
+
+  // --- The real rollout a model is fitted on --------------------------------------------------
+  /// R, the steps of the one fitting rollout (N_e = 1), in `sindy validate`. The paper, Section 4
+  /// (Pendulum 20, CartPole 30 and InvertedPendulum 30 as in Table 1; MountainCar 100 from the
+  /// text, where Table 1 lists 50: both are in the paper, validate takes the longer).
+  int validation_rollout_steps = 0;
+  /// R in `sindy train` (rl::DynaOptions::exploration_steps). Equal to validate's except for
+  /// MountainCar: 50, Table 1's value, chosen here because with correlated pushes the gate
+  /// accepted the fits of all ten seeds 0–9 at R = 50, half of validate's 100 real steps.
+  int training_rollout_steps = 0;
+  /// The exploration policy of validate's fitting rollout (envs::ExplorationOptions::kind): the
+  /// paper's, "random or pseudo-random" for Pendulum and MountainCar ("random") and "force in
+  /// opposite directions at alternating time steps, with occasional random actions" for CartPole,
+  /// used for InvertedPendulum too ("alternating").
+  std::string validation_exploration;
+  /// When validate's rollout of validation_exploration terminates before R steps (the pole falls
+  /// in ~15 steps under the cart-poles' open-loop pushes, and the rest lies outside the
+  /// small-angle region the library assumes), its gated recipe refits on a rollout of this policy
+  /// with the same R and seed; empty: never (Pendulum and MountainCar do not terminate). Chosen
+  /// here: "balance", noisy PD pushes toward the pole's lean.
+  std::string validation_fallback_exploration;
+  /// The exploration of train's SINDy rollout. Chosen here, measured on seeds 0–9: "random" for
+  /// Pendulum; "correlated" (ρ = 0.95) for MountainCar (with uniformly random actions the gate
+  /// refused seed 4 at R = 50 and seed 6 at R = 100: their speeds stay so small that v and
+  /// 1.125 sin v − 0.042 sin 3v are indistinguishable; correlated pushes passed all ten at 50);
+  /// "balance" for the cart-poles (uniformly random pushes drop the pole before step 30 in 4 of
+  /// 5 seeds).
+  std::string training_exploration;
+  /// The widening of the trusted box of model rollouts (rl::DynaOptions::region_margin, widths
+  /// per side). Chosen here: 2 for Pendulum (with 1, swing-ups were cut so often that 6000 model
+  /// steps learned little, seeds 1, 2, 5; with 2 seed 1 learned as well as with no cut), 5 for
+  /// the others (random MountainCar steps span a fifth of the track and the goal must lie inside
+  /// the box; on CartPole margin 2 cut 363 of 423 model episodes, 5 cut 26 of 159, seed 0).
+  double region_margin = 2.0;
+
+  // --- Solved: the return thresholds --------------------------------------------------------
+  /// The return that counts as solved in `sindy train` (its curve's real steps to threshold):
+  /// Gymnasium's reward_threshold (EnvSpec::reward_threshold, read from it): CartPole 475,
+  /// MountainCar 90, InvertedPendulum 950; Pendulum has none.
+  std::optional<double> return_threshold;
+  /// The threshold of `sindy sweep --aggregate` for runs that recorded none: the issue's. It is
+  /// return_threshold where Gymnasium has one; Pendulum's −200 exists only here (train records
+  /// no threshold for Pendulum unless --return-threshold is given).
+  double comparison_threshold = 0.0;
+
+  // --- The issue's goal for Dyna-SINDy, and the paper's result ------------------------------
+  /// Real steps of SINDy data the issue allows Dyna-SINDy: CartPole 30, Pendulum 20, MountainCar
+  /// 100 (train's default uses 50 of them), InvertedPendulum 30.
+  int real_step_budget = 0;
+  /// Real fine-tuning episodes the issue allows on top: CartPole 2, InvertedPendulum 1, Pendulum
+  /// 0 ("no fine-tuning"); none stated for MountainCar (its goal counts real steps only).
+  std::optional<int> fine_tuning_episodes;
+  /// The paper's speedup of Dyna-SINDy over SAC in real steps to the threshold (its results), as
+  /// the sweep prints it next to ours: "5×", "60×", "500×", "15–375×".
+  std::string paper_speedup;
+
+  /// The goal in words, from real_step_budget and fine_tuning_episodes: "30 real steps + 2
+  /// episodes", "20 real steps, no fine-tuning", "100 real steps".
+  std::string Goal() const;
+};
+
+/// The four envs' protocols, in the order of envs::EnvIds() (the paper's).
+const std::vector<EnvProtocol>& Protocols();
+/// The protocol of an env by id or alias. Throws std::invalid_argument as ResolveEnvId does.
+const EnvProtocol& Protocol(std::string_view env);
+/// The protocol of an env by its exact id, or null when there is none (for names read from files).
+const EnvProtocol* FindProtocol(std::string_view env_id);
+
+}  // namespace envs

@@ -1,0 +1,177 @@
+#include "sysid/pipeline.hpp"
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+namespace sysid {
+
+namespace {
+
+using nlohmann::json;
+
+json CoefficientRows(const SparseModel& model) {
+  json rows = json::array();
+  for (int k = 0; k < model.state_dim(); ++k) {
+    json row = json::array();
+    for (int j = 0; j < model.library().size(); ++j) row.push_back(model.coefficients()(j, k));
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+json FitMetrics(const FitResult& fit) {
+  json metrics = {{"condition_number", fit.stlsq.conditioning.condition_number},
+                  {"rank", fit.stlsq.conditioning.rank},
+                  {"iterations", fit.stlsq.iterations},
+                  {"status", ToString(fit.stlsq.status)}};
+  for (int k = 0; k < fit.model.state_dim(); ++k) {
+    metrics["r_squared"][fit.model.state_names()[k]] = fit.r_squared[k];
+  }
+  if (!std::isfinite(fit.stlsq.conditioning.condition_number)) metrics["condition_number"] = nullptr;
+  return metrics;
+}
+
+json EnsembleReport(const EnsembleResult& ensemble, const EnsembleOptions& options,
+                    const Library& library) {
+  json terms = json::array();
+  const SparseModel& model = ensemble.model;
+  for (int k = 0; k < model.state_dim(); ++k) {
+    for (int j = 0; j < library.size(); ++j) {
+      terms.push_back({{"state", model.state_names()[k]},
+                       {"term", library.names()[j]},
+                       {"inclusion", ensemble.inclusion(j, k)},
+                       {"mean", ensemble.mean(j, k)},
+                       {"std", ensemble.std(j, k)},
+                       {"median", ensemble.median(j, k)}});
+    }
+  }
+  return {{"models", options.num_models},
+          {"seed", options.seed},
+          {"sample_fraction", options.sample_fraction},
+          {"term_fraction", options.term_fraction},
+          {"inclusion_threshold", options.inclusion_threshold},
+          {"aggregate", "median"},
+          {"terms", terms}};
+}
+
+json RefineReport(const RefineResult& refined, const RefineOptions& options,
+                  const SparseModel& initial) {
+  return {{"initial_cost", refined.initial_cost},
+          {"final_cost", refined.final_cost},
+          {"iterations", refined.iterations},
+          {"converged", refined.converged},
+          {"termination", refined.termination},
+          {"parameters", refined.num_parameters},
+          {"segments", refined.num_segments},
+          {"segment_length", options.segment_length},
+          {"loss", ToString(options.loss)},
+          {"loss_scale", options.loss_scale},
+          {"substeps", options.substeps},
+          {"control_hold", integrators::ToString(options.control_hold)},
+          {"initial_coefficients", CoefficientRows(initial)}};
+}
+
+}  // namespace
+
+void FitPipelineOptions::Validate() const {
+  fit.Validate();
+  if (use_ensemble) {
+    if (fit.method == FitMethod::kBestSubset) {
+      throw std::invalid_argument(
+          "an ensemble bags STLSQ fits; it cannot be combined with best-subset selection");
+    }
+    ensemble.Validate();
+  }
+  if (refine) refinement.Validate();
+}
+
+FitPipelineResult RunFitPipeline(const Trajectory& trajectory, const FitPipelineOptions& options,
+                                 Provenance provenance,
+                                 const std::vector<Eigen::MatrixXd>* derivatives) {
+  options.Validate();
+  std::vector<std::string> specs = options.libraries;
+  if (specs.empty() && options.terms.empty()) specs.push_back("poly:2");
+  Library library;
+  for (const std::string& spec : specs) {
+    library = library.Concatenate(
+        LibraryFromSpec(spec, trajectory.state_names, trajectory.control_names));
+  }
+  if (!options.terms.empty()) {
+    try {
+      library = library.Concatenate(Library::FromStrings(options.terms));
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string("term: ") + e.what());
+    }
+  }
+
+  std::optional<EnsembleResult> ensemble;
+  if (options.use_ensemble) {
+    ensemble = FitEnsemble(trajectory, library, options.fit, options.ensemble, derivatives);
+  }
+  FitResult fit = ensemble ? ensemble->full
+                           : FitModel(trajectory, library, options.fit, derivatives);
+  SparseModel initial = ensemble ? ensemble->model : fit.model;
+  std::optional<RefineResult> refined;
+  std::vector<std::string> warnings = fit.warnings;
+  if (options.refine) {
+    if (initial.num_nonzero() == 0) {
+      throw std::runtime_error("refine: the fitted model has no non-zero coefficient to refine");
+    }
+    refined = RefineModel(initial, trajectory, options.refinement);
+    if (!std::isfinite(refined->initial_cost)) {
+      throw std::runtime_error("refine: " + refined->termination +
+                               "; the fitted model diverges on the data (try a shorter "
+                               "refinement segment)");
+    }
+    if (!refined->converged) {
+      warnings.push_back("refinement stopped without converging: " + refined->termination);
+    }
+  }
+
+  const bool discrete = options.fit.time == TimeKind::kDiscrete;
+  provenance.samples = fit.num_samples;
+  provenance.episodes = static_cast<long>(trajectory.episodes.size());
+  provenance.library = specs;
+  provenance.extra_terms = options.terms;
+  provenance.threshold = options.fit.method == FitMethod::kBestSubset
+                             ? options.fit.subset.threshold
+                             : options.fit.stlsq.threshold;
+  provenance.method = ToString(options.fit.method);
+  provenance.max_terms = options.fit.subset.max_terms;
+  provenance.criterion = ToString(options.fit.subset.criterion);
+  provenance.alpha = options.fit.stlsq.alpha;
+  provenance.normalize_columns = options.fit.stlsq.normalize_columns;
+  provenance.unbias = options.fit.stlsq.unbias;
+  provenance.derivative = discrete ? "none" : ToString(options.fit.derivative);
+
+  json metadata = {{"provenance", json::parse(ProvenanceJson(provenance))},
+                   {"fit", FitMetrics(fit)},
+                   {"warnings", warnings}};
+  if (ensemble) metadata["ensemble"] = EnsembleReport(*ensemble, options.ensemble, library);
+  if (refined) metadata["refine"] = RefineReport(*refined, options.refinement, initial);
+  if (ensemble || refined) metadata["stlsq_coefficients"] = CoefficientRows(fit.model);
+
+  SparseModel model = refined ? refined->model : initial;
+  model.SetMetadataJson(metadata.dump());
+  return FitPipelineResult{std::move(library), std::move(fit),   std::move(ensemble),
+                           std::move(refined), std::move(model), std::move(warnings),
+                           static_cast<long>(trajectory.episodes.size())};
+}
+
+void AddDerivedColumns(Table& table, const std::vector<DerivedColumn>& columns,
+                       const TrajectoryColumns& layout) {
+  for (const DerivedColumn& d : columns) {
+    if (table.ColumnIndex(d.name) >= 0) continue;
+    DerivativeOptions derivative;
+    try {
+      derivative = ParseDerivativeSpec(d.derivative);
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error("derived column '" + d.name + "': derivative '" + d.derivative +
+                               "': " + e.what());
+    }
+    AddDerivedColumn(table, d.name, d.source, layout, derivative);
+  }
+}
+
+}  // namespace sysid

@@ -1,0 +1,80 @@
+#pragma once
+// The diagnosis of a model against measurements, as `sindy diagnose` and Python's
+// `sindy.diagnose` run it: the residual (derivative or one-step, chosen automatically for
+// continuous models), where it fails (binned residuals, whiteness), and which physical effect is
+// missing (the effect catalogue ranked on held-out rows), with the term a refit should add.
+
+#include <limits>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "sysid/derivative.hpp"
+#include "sysid/model.hpp"
+#include "sysid/trajectory.hpp"
+#include "validation/effects.hpp"
+#include "validation/prediction.hpp"
+#include "validation/residuals.hpp"
+
+namespace validation {
+
+/// Which residual a continuous model is diagnosed with.
+enum class ResidualKind {
+  /// Both; the one in which the model's relative error Σ_i RMS r_i / RMS(dx_i/dt) is smaller.
+  /// Noisy data favour the smoothing differentiator; fast sampling of a band-limited input,
+  /// whose derivative targets are biased, favours the one-step residual.
+  kAuto,
+  /// dx/dt from the differentiator recorded in the model (else DiagnoseOptions::derivative)
+  /// minus the model's right-hand side.
+  kDerivative,
+  /// The one-step prediction error (x[k+1] − predicted x[k+1])/h: no differentiation.
+  kOneStep,
+};
+const char* ToString(ResidualKind kind);  // "auto", "derivative", "one-step"
+/// "auto", "derivative" or "one-step"; throws std::invalid_argument otherwise.
+ResidualKind ParseResidualKind(std::string_view text);
+
+struct DiagnoseOptions {
+  ResidualOptions residuals;
+  EffectOptions effects;
+  /// The differentiator when the model records none (models fitted elsewhere). Default fd.
+  sysid::DerivativeOptions derivative;
+  ResidualKind residual = ResidualKind::kAuto;
+  /// The control hold of the one-step predictions (default zero-order hold).
+  PredictionOptions prediction;
+  /// Throws std::invalid_argument naming the first field out of range.
+  void Validate() const;
+};
+
+struct Diagnosis {
+  /// The residuals analysed: derivative or one-step (continuous models), x[k+1] (discrete).
+  ModelResiduals residuals;
+  /// "derivative", "one-step" or "discrete".
+  std::string residual_kind;
+  /// For kAuto on a continuous model: both relative errors (else NaN).
+  double derivative_error = std::numeric_limits<double>::quiet_NaN();
+  double one_step_error = std::numeric_limits<double>::quiet_NaN();
+  /// The differentiator used and whether it came from the model file.
+  sysid::DerivativeOptions derivative;
+  bool derivative_recorded = false;
+  std::vector<EquationResiduals> analysis;
+  EffectRanking ranking;
+  /// The best significant candidate that is a library term (a delay is not one: it needs a
+  /// shifted column), if any: what a refit should add.
+  std::optional<std::size_t> refit_candidate;
+  long num_episodes = 0;
+};
+
+/// Diagnoses `model` on `data`. Throws std::invalid_argument for invalid options, a user term
+/// that does not parse, names an unknown variable or is not finite on some row (naming the
+/// source line), and too few rows; std::runtime_error as the residual computations do (a
+/// discrete model at another sampling interval, ...).
+Diagnosis Diagnose(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                   const DiagnoseOptions& options = {});
+
+/// The diagnosis as the JSON object of `sindy diagnose --json` (docs/CLI.md), without the keys
+/// only the command line knows ("model", "data", "fit_command", "refit_output").
+std::string DiagnosisJson(const Diagnosis& diagnosis);
+
+}  // namespace validation

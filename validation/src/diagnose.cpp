@@ -1,0 +1,202 @@
+#include "validation/diagnose.hpp"
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "sysid/csv.hpp"
+#include "sysid/fit.hpp"
+
+namespace validation {
+
+namespace {
+
+using nlohmann::json;
+
+json Number(double value) { return std::isfinite(value) ? json(value) : json(); }
+
+json BinsJson(const BinnedResidual& binned) {
+  json bins = json::array();
+  for (const ResidualBin& b : binned.bins) {
+    bins.push_back({{"lower", Number(b.lower)},
+                    {"upper", Number(b.upper)},
+                    {"count", b.count},
+                    {"bias", Number(b.bias)},
+                    {"rms", Number(b.rms)}});
+  }
+  return {{"bins", bins},
+          {"rms_ratio", Number(binned.rms_ratio)},
+          {"bias_changes_sign", binned.bias_changes_sign}};
+}
+
+json CorrelogramJson(const Correlogram& c) {
+  json values = json::array();
+  for (double v : c.values) values.push_back(Number(v));
+  return {{"lags", c.lags},
+          {"values", values},
+          {"bound", c.bound},
+          {"significant_lags", c.significant_lags}};
+}
+
+// Each user term must be finite on every row, as a fit's --term must be: a term that cannot be
+// evaluated (log of a negative value) is refused, not scored as "not significant".
+void CheckUserTerms(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                    const std::vector<std::string>& terms) {
+  if (terms.empty()) return;
+  std::vector<std::string> variables = model.state_names();
+  variables.insert(variables.end(), model.control_names().begin(), model.control_names().end());
+  Eigen::MatrixXd inputs(data.num_samples(), static_cast<Eigen::Index>(variables.size()));
+  inputs << data.StackedStates(), data.StackedControls();
+  for (const std::string& term : terms) {
+    Eigen::MatrixXd values;
+    try {
+      values = sysid::EvaluateLibrary(sysid::Library::FromStrings({term}), variables, inputs);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument("--term '" + term + "': " + e.what());
+    }
+    for (Eigen::Index i = 0; i < values.rows(); ++i) {
+      if (std::isfinite(values(i, 0))) continue;
+      long row = i;
+      std::string where = data.source;
+      for (const sysid::Episode& e : data.episodes) {
+        if (row < e.num_samples()) {
+          where += row < static_cast<long>(e.lines.size())
+                       ? ":" + std::to_string(e.lines[row])
+                       : " (episode " + sysid::FormatDouble(e.id) + ", sample " +
+                             std::to_string(row + 1) + ")";
+          break;
+        }
+        row -= e.num_samples();
+      }
+      throw std::invalid_argument(where + ": --term '" + term + "' is " +
+                                  sysid::FormatDouble(values(i, 0)) +
+                                  " on this row; every term must be finite on the data");
+    }
+  }
+}
+
+// Σ_i RMS(r_i) / RMS(target_i), the targets' scale taken from `scale` (the derivative residuals).
+double RelativeError(const ModelResiduals& r, const ModelResiduals& scale) {
+  double sum = 0.0;
+  for (long i = 0; i < r.residual.cols(); ++i) {
+    const double target =
+        scale.targets.col(i).norm() / std::sqrt(static_cast<double>(scale.num_rows()));
+    const double rms = r.residual.col(i).norm() / std::sqrt(static_cast<double>(r.num_rows()));
+    sum += target > 0.0 ? rms / target : 0.0;
+  }
+  return sum;
+}
+
+}  // namespace
+
+const char* ToString(ResidualKind kind) {
+  switch (kind) {
+    case ResidualKind::kAuto: return "auto";
+    case ResidualKind::kDerivative: return "derivative";
+    case ResidualKind::kOneStep: return "one-step";
+  }
+  return "?";
+}
+
+ResidualKind ParseResidualKind(std::string_view text) {
+  if (text == "auto") return ResidualKind::kAuto;
+  if (text == "derivative") return ResidualKind::kDerivative;
+  if (text == "one-step") return ResidualKind::kOneStep;
+  throw std::invalid_argument("--residual '" + std::string(text) +
+                              "': expected auto, derivative or one-step");
+}
+
+void DiagnoseOptions::Validate() const {
+  residuals.Validate();
+  effects.Validate();
+  derivative.Validate();
+  for (const std::string& term : effects.user_terms) {
+    try {
+      sysid::Expression::Parse(term);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument("--term: " + std::string(e.what()));
+    }
+  }
+}
+
+Diagnosis Diagnose(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                   const DiagnoseOptions& options) {
+  options.Validate();
+  Diagnosis d;
+  const bool continuous = model.time() == sysid::TimeKind::kContinuous;
+  d.derivative = options.derivative;
+  if (const auto recorded = RecordedDerivative(model)) {
+    d.derivative = *recorded;
+    d.derivative_recorded = true;
+  }
+  sysid::CheckSamplingMatches(model, data);  // a discrete model at another interval
+  CheckUserTerms(model, data, options.effects.user_terms);
+  d.num_episodes = static_cast<long>(data.episodes.size());
+  d.residuals = ComputeModelResiduals(model, data, d.derivative);
+  d.residual_kind = continuous ? "derivative" : "discrete";
+  if (continuous && options.residual != ResidualKind::kDerivative) {
+    ModelResiduals step = ComputeOneStepResiduals(model, data, options.prediction);
+    d.derivative_error = RelativeError(d.residuals, d.residuals);
+    d.one_step_error = RelativeError(step, d.residuals);
+    if (options.residual == ResidualKind::kOneStep || d.one_step_error < d.derivative_error) {
+      d.residuals = std::move(step);
+      d.residual_kind = "one-step";
+    }
+  }
+  d.analysis = AnalyseResiduals(d.residuals, options.residuals);
+  d.ranking = RankEffects(model, d.residuals, options.effects);
+  for (std::size_t j = 0; j < d.ranking.candidates.size(); ++j) {
+    const EffectCandidate& c = d.ranking.candidates[j];
+    if (!c.significant) break;
+    if (c.family != EffectFamily::kDelay) {
+      d.refit_candidate = j;
+      break;
+    }
+  }
+  return d;
+}
+
+std::string DiagnosisJson(const Diagnosis& d) {
+  json effects = json::array();
+  for (const EffectCandidate& c : d.ranking.candidates) {
+    json e = {{"state", c.state},
+              {"effect", ToString(c.family)},
+              {"label", c.label},
+              {"term", c.term},
+              {"variable", c.variable},
+              {"coefficient", Number(c.coefficient)},
+              {"significant", c.significant},
+              {"err", Number(c.err)},
+              {"error_before", Number(c.error_before)},
+              {"error_after", Number(c.error_after)},
+              {"criterion_change", Number(c.criterion_change)}};
+    if (c.family == EffectFamily::kDelay) e["lag"] = c.lag;
+    effects.push_back(e);
+  }
+  json equations = json::object();
+  for (const EquationResiduals& eq : d.analysis) {
+    json by_variable = json::object();
+    for (const BinnedResidual& b : eq.by_variable) by_variable[b.variable] = BinsJson(b);
+    json cross = json::object();
+    for (const Correlogram& c : eq.cross_correlation) cross[c.with] = CorrelogramJson(c);
+    equations[eq.state] = {{"rms", Number(eq.rms)},
+                           {"target_rms", Number(eq.target_rms)},
+                           {"by_variable", by_variable},
+                           {"by_time", BinsJson(eq.by_time)},
+                           {"by_episode", BinsJson(eq.by_episode)},
+                           {"autocorrelation", CorrelogramJson(eq.autocorrelation)},
+                           {"cross_correlation", cross},
+                           {"findings", eq.findings}};
+  }
+  json doc = {{"criterion", ToString(d.ranking.criterion)},
+              {"training_rows", d.ranking.training_rows},
+              {"held_out_rows", d.ranking.held_out_rows},
+              {"effects", effects},
+              {"residuals", equations},
+              {"significant", d.ranking.winner().has_value()},
+              {"residual", d.residual_kind}};
+  if (d.refit_candidate) doc["refit_term"] = d.ranking.candidates[*d.refit_candidate].term;
+  return doc.dump();
+}
+
+}  // namespace validation
