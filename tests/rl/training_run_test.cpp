@@ -1,0 +1,141 @@
+// Tests of rl/training_run.hpp: the run's configuration file, the options it resolves to, the
+// results directory, and a resumed run ending exactly as an uninterrupted one.
+#include "rl/training_run.hpp"
+
+#include <boost/test/unit_test.hpp>
+#include <nlohmann/json.hpp>
+
+#include "test_util.hpp"
+
+using test_util::MessageContains;
+
+namespace {
+
+// A short Dyna-SINDy run on Pendulum-v1 with small networks (seconds), gated by the free run.
+rl::RunConfig SmallRun() {
+  rl::RunConfig c;
+  c.env = "pendulum";
+  c.agent = "dyna-sindy";
+  c.seed = 4;
+  c.steps = 1000;
+  c.eval_interval = 500;
+  c.eval_episodes = 2;
+  c.hidden = {16, 16};
+  c.batch_size = 32;
+  c.learning_starts = 200;
+  c.gate = "free-run";
+  return c;
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(training_run)
+
+BOOST_AUTO_TEST_CASE(config_round_trips_through_json) {
+  rl::RunConfig c = SmallRun();
+  c.gamma = 0.98;
+  c.exploration = "sine";
+  c.library = "poly:2";
+  const rl::RunConfig back = rl::ParseRunConfig(rl::RunConfigJson(c), "config.json");
+  BOOST_TEST(back.env == c.env);
+  BOOST_TEST(back.seed == c.seed);
+  BOOST_TEST(back.hidden == c.hidden);
+  BOOST_TEST(*back.gamma == 0.98);
+  BOOST_TEST(*back.exploration == "sine");
+  BOOST_TEST(*back.library == "poly:2");
+  BOOST_TEST(*back.learning_starts == 200);
+  BOOST_TEST(back.gate == "free-run");
+  BOOST_TEST(!back.target_entropy);
+  BOOST_CHECK_EXCEPTION(rl::ParseRunConfig("{\"env\": 1}", "dir/config.json"), std::runtime_error,
+                        MessageContains("dir/config.json: "));
+}
+
+// Unset options take the per-env defaults; a config from before a key existed takes the value
+// the run used then; "resolved" wins over a newer binary's defaults.
+BOOST_AUTO_TEST_CASE(unset_options_resolve_per_env) {
+  const std::unique_ptr<envs::Env> env = envs::MakeEnv("MountainCarContinuous-v0");
+  rl::RunConfig c;
+  c.env = env->spec().id;
+  const rl::TrainOptions defaults = rl::EnvTrainOptions(env->spec(), rl::AgentKind::kDynaSindy);
+  const rl::TrainOptions o = rl::ResolveOptions(c, env->spec());
+  BOOST_TEST(o.learning_starts == defaults.learning_starts);
+  BOOST_TEST(o.dyna.exploration.kind == defaults.dyna.exploration.kind);
+  nlohmann::json old = nlohmann::json::parse(rl::RunConfigJson(c));
+  old.erase("exploration");
+  old.erase("gate");
+  old["resolved"] = {{"learning_starts", 77}};
+  const rl::RunConfig back = rl::ParseRunConfig(old.dump(), "config.json");
+  BOOST_TEST(*back.exploration == "random");
+  BOOST_TEST(back.gate == "free-run");
+  BOOST_TEST(*back.learning_starts == 77);
+}
+
+BOOST_AUTO_TEST_CASE(bad_options_name_themselves) {
+  const std::unique_ptr<envs::Env> env = envs::MakeEnv("Pendulum-v1");
+  rl::RunConfig c = SmallRun();
+  c.agent = "ppo";
+  BOOST_CHECK_EXCEPTION(rl::ResolveOptions(c, env->spec()), std::invalid_argument,
+                        MessageContains("--agent 'ppo'"));
+  c = SmallRun();
+  c.gate = "maybe";
+  BOOST_CHECK_EXCEPTION(rl::ResolveOptions(c, env->spec()), std::invalid_argument,
+                        MessageContains("--gate 'maybe'"));
+  c = SmallRun();
+  c.library = "poly:2:nothing";
+  BOOST_CHECK_THROW(rl::ResolveOptions(c, env->spec()), std::invalid_argument);
+  c = SmallRun();
+  c.agent = "sac";
+  c.exploration = "sine";
+  BOOST_CHECK_EXCEPTION(rl::ResolveOptions(c, env->spec()), std::invalid_argument,
+                        MessageContains("--exploration applies to dyna-sindy only"));
+  // The validation gate must be supplied by the caller.
+  test_util::TempDir dir("sindy_training_run");
+  c = SmallRun();
+  c.gate = "validation";
+  BOOST_CHECK_EXCEPTION(rl::TrainingRun::Start(dir.path() / "run", c), std::invalid_argument,
+                        MessageContains("no validation gate was supplied"));
+  BOOST_TEST(!std::filesystem::exists(dir.path() / "run"));
+}
+
+// Interrupted after two episodes, then resumed from the checkpoint: the same learning curve and
+// model as the uninterrupted run, bit for bit (every random choice is in the checkpoint).
+BOOST_AUTO_TEST_CASE(resumed_run_ends_as_the_uninterrupted_one) {
+  test_util::TempDir dir("sindy_training_run");
+  rl::TrainingRun whole = rl::TrainingRun::Start(dir.path() / "whole", SmallRun());
+  BOOST_TEST(rl::ToString(whole.Run()) == std::string("finished"));
+
+  {
+    rl::TrainingRun first = rl::TrainingRun::Start(dir.path() / "split", SmallRun());
+    std::atomic<bool> stop{false};
+    int episodes = 0;
+    const rl::TrainStatus status =
+        first.Run(&stop, [&](const rl::Progress&) { stop.store(++episodes >= 2); });
+    BOOST_TEST(rl::ToString(status) == std::string("stopped"));
+  }
+  BOOST_CHECK_EXCEPTION(rl::TrainingRun::Start(dir.path() / "split", SmallRun()),
+                        std::invalid_argument, MessageContains("holds a training run already"));
+  rl::TrainingRun second = rl::TrainingRun::Resume(dir.path() / "split");
+  BOOST_TEST(second.resumed_from_checkpoint());
+  BOOST_TEST(rl::ToString(second.Run()) == std::string("finished"));
+
+  const auto& a = whole.trainer().curve();
+  const auto& b = second.trainer().curve();
+  BOOST_REQUIRE(a.size() == b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    BOOST_TEST(a[i].real_steps == b[i].real_steps);
+    BOOST_TEST(a[i].return_mean == b[i].return_mean);
+  }
+  for (const char* file : {"config.json", "summary.json", "learning_curve.csv",
+                           "learning_curve.gp", "checkpoint.bin", "model.json"}) {
+    BOOST_TEST(std::filesystem::exists(dir.path() / "split" / file), file);
+  }
+  BOOST_TEST(test_util::ReadText(dir.path() / "whole" / "model.json") ==
+             test_util::ReadText(dir.path() / "split" / "model.json"));
+  const nlohmann::json summary =
+      nlohmann::json::parse(test_util::ReadText(dir.path() / "split" / "summary.json"));
+  BOOST_TEST(summary["env"] == "Pendulum-v1");
+  BOOST_TEST(summary["status"] == "finished");
+  BOOST_TEST(summary["real_steps"] == whole.Summary(rl::TrainStatus::kFinished).real_steps);
+}
+
+BOOST_AUTO_TEST_SUITE_END()

@@ -1,0 +1,117 @@
+// Tests of validation/diagnose.hpp: the diagnosis pipeline finds a missing Coulomb friction term
+// in data made with it, names it as the refit's term, and refuses bad user terms.
+#include "validation/diagnose.hpp"
+
+#include <boost/test/unit_test.hpp>
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "sysid/fit.hpp"
+#include "test_util.hpp"
+
+using test_util::MessageContains;
+
+namespace {
+
+// x[k+1] = 0.9 x + 0.5 u − 0.05 sign(x) + 0.001·N(0, 1), u uniform in [−1, 1]: 4 episodes of 200
+// samples, seeded.
+sysid::Trajectory FrictionData() {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> uniform(-1.0, 1.0);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  sysid::Trajectory data;
+  data.source = "friction.csv";
+  data.state_names = {"x"};
+  data.control_names = {"u"};
+  for (int e = 0; e < 4; ++e) {
+    sysid::Episode episode;
+    episode.id = e;
+    const int n = 200;
+    episode.t = Eigen::VectorXd::LinSpaced(n, 0.0, 0.1 * (n - 1));
+    episode.x.resize(n, 1);
+    episode.u.resize(n, 1);
+    double x = 0.2 * e - 0.3;
+    for (int k = 0; k < n; ++k) {
+      episode.u(k, 0) = uniform(rng);
+      episode.x(k, 0) = x;
+      const double sign = x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0);
+      x = 0.9 * x + 0.5 * episode.u(k, 0) - 0.05 * sign + 0.001 * normal(rng);
+    }
+    data.episodes.push_back(episode);
+  }
+  return data;
+}
+
+sysid::SparseModel LinearModel(const sysid::Trajectory& data) {
+  sysid::FitOptions options;
+  options.time = sysid::TimeKind::kDiscrete;
+  options.stlsq.threshold = 1e-6;
+  options.stlsq.alpha = 0.0;
+  return sysid::FitModel(data, sysid::Library::FromStrings({"x", "u"}), options).model;
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(diagnose)
+
+// The friction is 10% of the step size of x: the diagnosis ranks sign(x) first, significant, with
+// the true coefficient −0.05 within 5e-3 (the noise, 0.001 per step over 600 training rows, and
+// the linear terms' error absorbed while sign(x) was missing, bound the estimate).
+BOOST_AUTO_TEST_CASE(finds_the_missing_friction) {
+  const sysid::Trajectory data = FrictionData();
+  const sysid::SparseModel model = LinearModel(data);
+  const validation::Diagnosis d = validation::Diagnose(model, data);
+  BOOST_TEST(d.residual_kind == "discrete");
+  BOOST_REQUIRE(d.refit_candidate.has_value());
+  const validation::EffectCandidate& c = d.ranking.candidates[*d.refit_candidate];
+  BOOST_TEST(c.term == "sign(x)");
+  BOOST_TEST((c.family == validation::EffectFamily::kCoulomb));
+  BOOST_TEST(std::abs(c.coefficient + 0.05) < 5e-3);
+  BOOST_TEST(d.num_episodes == 4);
+  const nlohmann::json doc = nlohmann::json::parse(validation::DiagnosisJson(d));
+  BOOST_TEST(doc["refit_term"] == "sign(x)");
+  BOOST_TEST(doc["significant"] == true);
+  BOOST_TEST(doc["residual"] == "discrete");
+  BOOST_TEST(doc["effects"][0]["term"] == "sign(x)");
+  BOOST_TEST(doc["residuals"].contains("x"));
+}
+
+// The model with the friction term leaves nothing significant: no refit is proposed.
+BOOST_AUTO_TEST_CASE(complete_model_needs_no_refit) {
+  const sysid::Trajectory data = FrictionData();
+  sysid::FitOptions options;
+  options.time = sysid::TimeKind::kDiscrete;
+  options.stlsq.threshold = 1e-6;
+  options.stlsq.alpha = 0.0;
+  const sysid::SparseModel model =
+      sysid::FitModel(data, sysid::Library::FromStrings({"x", "u", "sign(x)"}), options).model;
+  const validation::Diagnosis d = validation::Diagnose(model, data);
+  BOOST_TEST(!d.refit_candidate.has_value());
+  BOOST_TEST(!d.ranking.winner().has_value());
+}
+
+BOOST_AUTO_TEST_CASE(refuses_bad_user_terms_and_options) {
+  const sysid::Trajectory data = FrictionData();
+  const sysid::SparseModel model = LinearModel(data);
+  validation::DiagnoseOptions options;
+  options.effects.user_terms = {"log(x)"};  // x < 0 on the first row of episode 0
+  BOOST_CHECK_EXCEPTION(validation::Diagnose(model, data, options), std::invalid_argument,
+                        MessageContains("friction.csv (episode 0, sample 1): --term 'log(x)'"));
+  options.effects.user_terms = {"sin("};
+  BOOST_CHECK_EXCEPTION(validation::Diagnose(model, data, options), std::invalid_argument,
+                        MessageContains("--term"));
+  options.effects.user_terms.clear();
+  options.residuals.num_bins = 0;
+  BOOST_CHECK_THROW(validation::Diagnose(model, data, options), std::invalid_argument);
+}
+
+BOOST_AUTO_TEST_CASE(residual_kinds_parse) {
+  for (const auto kind : {validation::ResidualKind::kAuto, validation::ResidualKind::kDerivative,
+                          validation::ResidualKind::kOneStep}) {
+    BOOST_TEST((validation::ParseResidualKind(validation::ToString(kind)) == kind));
+  }
+  BOOST_CHECK_EXCEPTION(validation::ParseResidualKind("two-step"), std::invalid_argument,
+                        MessageContains("expected auto, derivative or one-step"));
+}
+
+BOOST_AUTO_TEST_SUITE_END()
