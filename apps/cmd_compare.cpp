@@ -136,7 +136,7 @@ std::string HumanReport(const CompareArgs& args, const sysid::SparseModel& model
   return out.str();
 }
 
-void RunCompare(const CompareArgs& args) {
+validation::CompareOptions ParseOptions(const CompareArgs& args) {
   validation::CompareOptions options;
   if (!args.horizons.empty()) options.horizons = args.horizons;
   for (int horizon : options.horizons) {
@@ -165,7 +165,11 @@ void RunCompare(const CompareArgs& args) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(std::string("--derivative: ") + e.what());
   }
+  return options;
+}
 
+void RunCompare(const CompareArgs& args) {
+  const validation::CompareOptions options = ParseOptions(args);
   const sysid::SparseModel model = sysid::SparseModel::Load(args.model);
   const sysid::Trajectory data = ReadData(args.data, model, args);
   for (const sysid::Episode& episode : data.episodes) {

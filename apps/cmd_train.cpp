@@ -232,6 +232,64 @@ namespace {
 const CommandRegistration kRegistration{80, &AddTrainCommand};
 }  // namespace
 
+namespace {
+
+// The options of the Dyna-SINDy agent: its SINDy data, model, gate and model rollouts.
+void AddDynaOptions(CLI::App* cmd, rl::RunConfig& config) {
+  cmd->add_option("--exploration-rollouts", config.exploration_rollouts,
+                  "N_e: exploration rollouts for the SINDy data (policy: --exploration)")
+      ->capture_default_str();
+  cmd->add_option("--exploration-steps", config.exploration_steps,
+                  "R: steps per exploration rollout (default the paper's: Pendulum 20, "
+                  "MountainCar 50, others 30)");
+  cmd->add_option("--model-episodes", config.model_episodes,
+                  "N: model episodes between real rollouts (0: never, the paper's setting)")
+      ->capture_default_str();
+  cmd->add_option("--max-real-episodes", config.max_real_episodes,
+                  "The most real fine-tuning episodes (after the SINDy data); -1: no limit")
+      ->capture_default_str();
+  cmd->add_flag("--real-when-solved", config.real_when_solved,
+                "Run a real fine-tuning episode as soon as a model episode reaches the return "
+                "threshold (with --max-real-episodes, --refit)");
+  cmd->add_flag("--refit", config.refit, "Refit SINDy after each real rollout");
+  cmd->add_option("--region-margin", config.region_margin,
+                  "Model rollouts stop outside the data box widened by this many widths per side "
+                  "(default 5; Pendulum 2)");
+  cmd->add_option("--exploration", config.exploration,
+                  "Policy of the SINDy data rollouts: random, alternating, sine, balance or "
+                  "correlated (default random; MountainCar correlated; the cart-pole envs "
+                  "balance)");
+  cmd->add_option("--policy-noise-correlation", config.policy_noise_correlation,
+                  "Temporal correlation in [0, 1) of the policy's sampling noise in training "
+                  "episodes (default 0; dyna-sindy on MountainCar 0.9)");
+  cmd->add_option("--warmup-correlation", config.warmup_correlation,
+                  "Temporal correlation in [0, 1) of the random warm-up actions before "
+                  "--learning-starts (default 0; dyna-sindy on MountainCar 0.95)");
+  cmd->add_option("--library", config.library,
+                  "SINDy library SPEC (default the paper's: paper:pendulum, paper:mountaincar, "
+                  "paper:cartpole)");
+  cmd->add_option("--fit", config.fit,
+                  "SINDy fit: best-subset (BIC over small supports, the recipe sindy validate "
+                  "gates; robust on 20 rank-deficient samples) or stlsq (the paper's literal "
+                  "recipe, --threshold)")
+      ->capture_default_str();
+  cmd->add_option("--threshold", config.threshold, "STLSQ threshold (the paper: 0.0009)")
+      ->capture_default_str();
+  cmd->add_option("--gate", config.gate,
+                  "Gate on the SINDy model: validation (coefficients against the true model and "
+                  "prediction of fresh real rollouts, as sindy validate), free-run (the model's "
+                  "free run on its own data, --gate-min-fit) or none")
+      ->capture_default_str();
+  cmd->add_option("--gate-min-fit", config.gate_min_fit,
+                  "Free-run gate: the model's free run on its data must fit every state to at "
+                  "least this many percent")
+      ->capture_default_str();
+  cmd->add_flag("--force,--force-unvalidated", config.force_unvalidated,
+                "Train on the model even if the gate refuses it (the report says so)");
+}
+
+}  // namespace
+
 void AddTrainCommand(CLI::App& app) {
   auto args = std::make_shared<TrainArgs>();
   CLI::App* cmd = app.add_subcommand(
@@ -268,56 +326,7 @@ void AddTrainCommand(CLI::App& app) {
                   "Discrete(n); CartPole-v1 0.7 ln 2)");
   cmd->add_option("--return-threshold", args->config.return_threshold,
                   "Return that counts as solved (default the env's reward_threshold)");
-  cmd->add_option("--exploration-rollouts", args->config.exploration_rollouts,
-                  "N_e: exploration rollouts for the SINDy data (policy: --exploration)")
-      ->capture_default_str();
-  cmd->add_option("--exploration-steps", args->config.exploration_steps,
-                  "R: steps per exploration rollout (default the paper's: Pendulum 20, "
-                  "MountainCar 50, others 30)");
-  cmd->add_option("--model-episodes", args->config.model_episodes,
-                  "N: model episodes between real rollouts (0: never, the paper's setting)")
-      ->capture_default_str();
-  cmd->add_option("--max-real-episodes", args->config.max_real_episodes,
-                  "The most real fine-tuning episodes (after the SINDy data); -1: no limit")
-      ->capture_default_str();
-  cmd->add_flag("--real-when-solved", args->config.real_when_solved,
-                "Run a real fine-tuning episode as soon as a model episode reaches the return "
-                "threshold (with --max-real-episodes, --refit)");
-  cmd->add_flag("--refit", args->config.refit, "Refit SINDy after each real rollout");
-  cmd->add_option("--region-margin", args->config.region_margin,
-                  "Model rollouts stop outside the data box widened by this many widths per side "
-                  "(default 5; Pendulum 2)");
-  cmd->add_option("--exploration", args->config.exploration,
-                  "Policy of the SINDy data rollouts: random, alternating, sine, balance or "
-                  "correlated (default random; MountainCar correlated; the cart-pole envs "
-                  "balance)");
-  cmd->add_option("--policy-noise-correlation", args->config.policy_noise_correlation,
-                  "Temporal correlation in [0, 1) of the policy's sampling noise in training "
-                  "episodes (default 0; dyna-sindy on MountainCar 0.9)");
-  cmd->add_option("--warmup-correlation", args->config.warmup_correlation,
-                  "Temporal correlation in [0, 1) of the random warm-up actions before "
-                  "--learning-starts (default 0; dyna-sindy on MountainCar 0.95)");
-  cmd->add_option("--library", args->config.library,
-                  "SINDy library SPEC (default the paper's: paper:pendulum, paper:mountaincar, "
-                  "paper:cartpole)");
-  cmd->add_option("--fit", args->config.fit,
-                  "SINDy fit: best-subset (BIC over small supports, the recipe sindy validate "
-                  "gates; robust on 20 rank-deficient samples) or stlsq (the paper's literal "
-                  "recipe, --threshold)")
-      ->capture_default_str();
-  cmd->add_option("--threshold", args->config.threshold, "STLSQ threshold (the paper: 0.0009)")
-      ->capture_default_str();
-  cmd->add_option("--gate", args->config.gate,
-                  "Gate on the SINDy model: validation (coefficients against the true model and "
-                  "prediction of fresh real rollouts, as sindy validate), free-run (the model's "
-                  "free run on its own data, --gate-min-fit) or none")
-      ->capture_default_str();
-  cmd->add_option("--gate-min-fit", args->config.gate_min_fit,
-                  "Free-run gate: the model's free run on its data must fit every state to at "
-                  "least this many percent")
-      ->capture_default_str();
-  cmd->add_flag("--force,--force-unvalidated", args->config.force_unvalidated,
-                "Train on the model even if the gate refuses it (the report says so)");
+  AddDynaOptions(cmd, args->config);
   cmd->add_option("--checkpoint-seconds", args->config.checkpoint_seconds,
                   "Write a checkpoint this often (wall seconds)")
       ->capture_default_str();
