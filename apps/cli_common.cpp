@@ -183,9 +183,11 @@ std::string TimeColumnFor(const std::string& given, const sysid::SparseModel& mo
 }
 
 integrators::ControlHold ParseHoldOption(const std::string& text, const std::string& option) {
-  if (text == "zoh") return integrators::ControlHold::kZeroOrder;
-  if (text == "linear") return integrators::ControlHold::kLinear;
-  throw UsageError(option + " '" + text + "': expected zoh or linear");
+  try {
+    return integrators::ParseControlHold(text);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(option + " " + e.what());
+  }
 }
 
 void SetCommandLine(int argc, char** argv) {

@@ -14,6 +14,8 @@
 #include <stdexcept>
 #include <vector>
 
+#include "integrators/rk4.hpp"
+
 namespace sysid {
 
 namespace {
@@ -271,12 +273,9 @@ class SegmentCost final : public ceres::CostFunction {
     const Episode& e = *segment_.episode;
     std::vector<T> buffer(static_cast<std::size_t>(6 * n + model.scratch_size()));
     T* x = buffer.data();
-    T* k1 = x + n;
-    T* k2 = k1 + n;
-    T* k3 = k2 + n;
-    T* k4 = k3 + n;
-    T* stage = k4 + n;
-    T* scratch = stage + n;
+    T* work = x + n;           // integrators::Rk4Step's 5n: the four stages and the argument
+    T* stage = work + 4 * n;   // the discrete map's next state (the work's last n)
+    T* scratch = work + 5 * n;
     for (int j = 0; j < n; ++j) x[j] = start ? start[j] : T(e.x(segment_.begin, j));
     // The control at the start, middle and end of an RK4 step.
     const std::size_t m = static_cast<std::size_t>(model.m);
@@ -306,16 +305,15 @@ class SegmentCost final : public ceres::CostFunction {
                 u_end[k] = a + (static_cast<double>(s + 1) / substeps_) * (b - a);
               }
             }
-            model.Rhs(x, u_start, xi, k1, scratch);
-            for (int j = 0; j < n; ++j) stage[j] = x[j] + (0.5 * h) * k1[j];
-            model.Rhs(stage, u_middle, xi, k2, scratch);
-            for (int j = 0; j < n; ++j) stage[j] = x[j] + (0.5 * h) * k2[j];
-            model.Rhs(stage, u_middle, xi, k3, scratch);
-            for (int j = 0; j < n; ++j) stage[j] = x[j] + h * k3[j];
-            model.Rhs(stage, u_end, xi, k4, scratch);
-            for (int j = 0; j < n; ++j) {
-              x[j] = x[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
-            }
+            integrators::Rk4Step(n, h, x, work,
+                                 [&](integrators::Rk4Stage at, const T* state, T* dxdt) {
+                                   model.Rhs(state,
+                                             at == integrators::Rk4Stage::kStart    ? u_start
+                                             : at == integrators::Rk4Stage::kMiddle ? u_middle
+                                                                                    : u_end,
+                                             xi, dxdt, scratch);
+                                   return true;
+                                 });
           }
         }
       }

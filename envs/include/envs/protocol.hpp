@@ -87,7 +87,8 @@ struct EnvProtocol {
   /// per side). Chosen here: 2 for Pendulum (with 1, swing-ups were cut so often that 6000 model
   /// steps learned little, seeds 1, 2, 5; with 2 seed 1 learned as well as with no cut), 5 for
   /// the others (random MountainCar steps span a fifth of the track and the goal must lie inside
-  /// the box; on CartPole margin 2 cut 363 of 423 model episodes, 5 cut 26 of 159, seed 0).
+  /// the box; on CartPole, seed 0, margin 2 cut 363 of 423 model episodes and the real return was
+  /// 313 after 20,000 model steps, margin 5 cut 26 of 159 and reached 426, no cut at all 437).
   double region_margin = 2.0;
 
   // --- Solved: the return thresholds --------------------------------------------------------

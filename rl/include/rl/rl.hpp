@@ -5,3 +5,4 @@
 #include "rl/mlp.hpp"
 #include "rl/replay_buffer.hpp"
 #include "rl/sac.hpp"
+#include "rl/training_run.hpp"

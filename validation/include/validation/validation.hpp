@@ -3,6 +3,8 @@
 //   #include <validation/validation.hpp>
 #include "validation/accuracy.hpp"
 #include "validation/compare.hpp"
+#include "validation/diagnose.hpp"
 #include "validation/effects.hpp"
+#include "validation/gate.hpp"
 #include "validation/prediction.hpp"
 #include "validation/residuals.hpp"
