@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <nlohmann/json.hpp>
 #include <sstream>
 #include <stdexcept>
 
@@ -330,19 +329,12 @@ std::vector<ErrorMetrics> ScorePredictions(const sysid::Trajectory& data,
 }
 
 std::optional<sysid::DerivativeOptions> RecordedDerivative(const sysid::SparseModel& model) {
-  const nlohmann::json meta = nlohmann::json::parse(model.metadata_json(), nullptr, false);
-  if (meta.is_discarded() || !meta.is_object() || !meta.contains("provenance")) return std::nullopt;
-  const nlohmann::json& provenance = meta["provenance"];
-  if (!provenance.is_object() || !provenance.contains("derivative") ||
-      !provenance["derivative"].is_string()) {
-    return std::nullopt;
-  }
-  const std::string spec = provenance["derivative"].get<std::string>();
-  if (spec == "none" || spec.empty()) return std::nullopt;
+  const std::optional<std::string> spec = model.provenance().recorded_derivative();
+  if (!spec) return std::nullopt;
   try {
-    return sysid::ParseDerivativeSpec(spec);
+    return sysid::ParseDerivativeSpec(*spec);
   } catch (const std::invalid_argument& e) {
-    throw std::runtime_error("the model's provenance.derivative '" + spec +
+    throw std::runtime_error("the model's provenance.derivative '" + *spec +
                              "' is not a derivative method: " + e.what());
   }
 }
