@@ -16,6 +16,7 @@ option(SINDY_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitize
 option(SINDY_BUILD_BENCH "Build the benchmark programs in bench/" ON)
 option(SINDY_BUILD_TESTS "Build the Boost.Test suites in tests/" ON)
 option(SINDY_FUZZ "Build only the libFuzzer targets in tests/fuzz (needs clang++)" OFF)
+option(SINDY_BUILD_PYTHON "Build the Python module sindy in python/ (pybind11, numpy)" ON)
 
 add_compile_options(-Wall -Wextra -Wpedantic -Wno-unused-parameter)
 # GCC 12 reports hundreds of false "may be used uninitialized" in Eigen's AVX kernels.
@@ -86,6 +87,9 @@ foreach(optional validation rl)
   endif()
 endforeach()
 add_subdirectory(apps)
+if(SINDY_BUILD_PYTHON)
+  add_subdirectory(python)  # finds Python3 (with numpy) and pybind11 itself: python/CMakeLists.txt
+endif()
 sindy_install_package()
 if(SINDY_BUILD_TESTS)
   find_package(Boost 1.74 REQUIRED COMPONENTS unit_test_framework)

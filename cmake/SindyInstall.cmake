@@ -35,3 +35,16 @@ function(sindy_install_package)
   install(FILES ${CMAKE_BINARY_DIR}/sindyConfig.cmake ${CMAKE_BINARY_DIR}/sindyConfigVersion.cmake
     DESTINATION ${SINDY_INSTALL_CMAKEDIR})
 endfunction()
+
+# sindy_install_python_module(TARGET PACKAGE_SOURCE_DIR DESTINATION): the Python package `sindy`
+# in DESTINATION/sindy (relative to the prefix): the compiled extension TARGET (sindy._core), the
+# package's .py files, and the MJCF models, which the package points SINDY_MODEL_DIR at when it is
+# imported from there (the installed extension may live far from <prefix>/share). Component
+# "python": `cmake --install build --component python --prefix P` installs the package alone.
+function(sindy_install_python_module target package_source destination)
+  install(TARGETS ${target} LIBRARY DESTINATION ${destination}/sindy COMPONENT python)
+  install(DIRECTORY ${package_source}/ DESTINATION ${destination}/sindy COMPONENT python
+    FILES_MATCHING PATTERN "*.py" PATTERN "__pycache__" EXCLUDE)
+  file(GLOB models ${SINDY_SOURCE_ASSETS}/*.xml)
+  install(FILES ${models} DESTINATION ${destination}/sindy/models COMPONENT python)
+endfunction()

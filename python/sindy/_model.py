@@ -1,0 +1,368 @@
+"""Sparse models: fitting (sindy.fit), the Model class, its simulation, scores and diagnosis.
+
+Arrays are laid out one sample per row: x is samples x states, u samples x controls, as PySINDy
+lays them out. A *list of numpy arrays* is a list of episodes (separate recordings that never
+share a derivative stencil or a regression row); anything else is one episode.
+"""
+
+import json
+import math
+import os
+import warnings
+
+import numpy as np
+
+from . import _core
+
+__all__ = ["Model", "SimulationError", "FitWarning", "fit", "load", "diagnose"]
+
+
+class SimulationError(RuntimeError):
+    """A free-run simulation that ended before the last requested time.
+
+    The message is the integrator's (CVODE's flag and what it means, or the step where the state
+    stopped being finite). ``t`` and ``x`` hold the samples computed before the failure, ``status``
+    is "solver failure" or "non-finite" and ``time_reached`` the last time the integrator reached.
+    """
+
+    def __init__(self, message, t, x, status, time_reached):
+        super().__init__(message)
+        self.t = t
+        self.x = x
+        self.status = status
+        self.time_reached = time_reached
+
+
+class FitWarning(UserWarning):
+    """A warning of the fit (ill-conditioning, iteration limit, refinement not converged)."""
+
+
+def _is_episode_list(value):
+    return (isinstance(value, (list, tuple)) and len(value) > 0 and
+            all(isinstance(item, np.ndarray) for item in value))
+
+
+def _rows(array):
+    a = np.asarray(array)
+    return a.shape[0] if a.ndim >= 1 else 1
+
+
+def _episodes(x, t, u, default_dt=None):
+    """(xs, ts, us): lists with one entry per episode, times made from a sampling interval."""
+    xs = list(x) if _is_episode_list(x) else [x]
+    xs = [np.asarray(item, dtype=float) for item in xs]
+    if t is None:
+        if default_dt is None:
+            raise ValueError("t is required: a sampling interval [s], an array of sample times, "
+                             "or a list of them (one per episode)")
+        t = default_dt
+    if _is_episode_list(t):
+        ts = list(t)
+    elif np.ndim(t) == 0:
+        dt = float(t)
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"t = {t!r}: a sampling interval must be finite and > 0 [s]")
+        # t_k = k dt, exactly as `sindy record` writes its time column.
+        ts = [np.arange(_rows(item), dtype=float) * dt for item in xs]
+    else:
+        if len(xs) > 1:
+            raise ValueError(f"t: one time array for {len(xs)} episodes; give a list of arrays "
+                             "(one per episode) or a sampling interval")
+        ts = [t]
+    if u is None:
+        us = None
+    elif _is_episode_list(u):
+        us = list(u)
+    else:
+        us = [u]
+    return xs, ts, us
+
+
+def _path(path):
+    return os.fspath(path)
+
+
+class Model:
+    """A sparse model dx/dt = Theta(x;u) Xi (continuous) or x[k+1] = Theta(x[k];u[k]) Xi (discrete).
+
+    Made by :func:`fit`, :func:`load`, or from terms and coefficients::
+
+        Model(terms=["x"], coefficients=[[-2.0]], state_names=["x"])   # x' = -2 x
+
+    ``coefficients`` is states x terms (the transpose of Xi). ``dt`` is the step of a discrete
+    model [s] (> 0), or the data's sampling interval for a continuous one (informative only).
+    """
+
+    def __init__(self, terms, coefficients, state_names=None, control_names=(), discrete=False,
+                 dt=0.0):
+        coefficients = np.asarray(coefficients, dtype=float)
+        if coefficients.ndim == 1:
+            coefficients = coefficients.reshape(1, -1)
+        if state_names is None:
+            state_names = [f"x{i}" for i in range(coefficients.shape[0])]
+        self._core = _core.Model(list(terms), coefficients, list(state_names), list(control_names),
+                                 bool(discrete), float(dt))
+
+    @classmethod
+    def _wrap(cls, core):
+        model = cls.__new__(cls)
+        model._core = core
+        return model
+
+    # --- what the model is -------------------------------------------------------------------
+    @property
+    def terms(self):
+        """The candidate terms (expressions), in library order."""
+        return list(self._core.terms)
+
+    @property
+    def coefficients(self):
+        """states x terms: row i holds the coefficients of state i's equation (Xi transposed)."""
+        return self._core.coefficients
+
+    @property
+    def state_names(self):
+        return list(self._core.state_names)
+
+    @property
+    def control_names(self):
+        return list(self._core.control_names)
+
+    @property
+    def discrete(self):
+        return self._core.discrete
+
+    @property
+    def dt(self):
+        """The step of a discrete model, or the sampling interval of a continuous one's data [s]."""
+        return self._core.dt
+
+    @property
+    def num_nonzero(self):
+        return self._core.num_nonzero
+
+    @property
+    def metadata(self):
+        """What the model file holds besides the model: "provenance", "fit", "warnings", ..."""
+        return json.loads(self._core.metadata_json)
+
+    @property
+    def warnings(self):
+        return list(self.metadata.get("warnings", []))
+
+    @property
+    def ensemble(self):
+        """For a model fitted with ensemble=N: per term and state (states x terms arrays) the
+        inclusion probability and the coefficients' mean, std and median; else None."""
+        block = self.metadata.get("ensemble")
+        if not block:
+            return None
+        index = {name: j for j, name in enumerate(self.terms)}
+        states = {name: i for i, name in enumerate(self.state_names)}
+        out = {key: np.zeros((len(states), len(index)))
+               for key in ("inclusion", "mean", "std", "median")}
+        for row in block["terms"]:
+            i, j = states[row["state"]], index[row["term"]]
+            for key in out:
+                out[key][i, j] = row[key]
+        out["models"] = block["models"]
+        out["seed"] = block["seed"]
+        return out
+
+    def equations(self, precision=6):
+        """One line per state, e.g. "x' = -10 x + 10 y" (x[k+1] for a discrete model)."""
+        return list(self._core.equations(int(precision)))
+
+    def print(self, precision=3):
+        """Prints the equations (PySINDy's model.print())."""
+        print("\n".join(self.equations(precision)))
+
+    def __str__(self):
+        return "\n".join(self.equations())
+
+    def __repr__(self):
+        kind = f"discrete, dt = {self.dt:g} s" if self.discrete else "continuous"
+        head = (f"<sindy.Model ({kind}): {len(self.state_names)} state(s), "
+                f"{len(self.control_names)} control(s), {len(self.terms)} terms, "
+                f"{self.num_nonzero} non-zero>")
+        return head + "\n" + "\n".join("  " + line for line in self.equations())
+
+    # --- using the model -----------------------------------------------------------------------
+    def predict(self, x, u=None):
+        """The right-hand side at each row of x: dx/dt (continuous) or x[k+1] (discrete).
+
+        x is samples x states (or one point of n states, giving one row back as a 1-D array)."""
+        x = np.asarray(x, dtype=float)
+        n = len(self.state_names)
+        point = x.ndim == 1 and n > 1 and x.shape[0] == n
+        if point:
+            x = x.reshape(1, -1)
+            if u is not None:
+                u = np.asarray(u, dtype=float).reshape(1, -1)
+        out = self._core.predict(x, u)
+        return out[0] if point else out
+
+    def jacobian(self, x, u=None):
+        """d f / d x (states x states) at one point, from the symbolic derivatives of the terms."""
+        return self._core.jacobian(x, u)
+
+    def simulate(self, x0, t, u=None, *, rtol=1e-8, atol=1e-10, method="bdf", hold="zoh",
+                 max_steps=10000):
+        """Free-run simulation from x0; returns a len(t) x states array.
+
+        Continuous models: CVODE (``method`` "bdf" or "adams", tolerances ``rtol``, ``atol`` [units
+        of x]) at the times t [s], the control row k held over [t_k, t_k+1) (``hold`` "zoh") or
+        interpolated linearly ("linear"); u is len(t) (or len(t) - 1) x controls, or a function
+        u(t). Discrete models: iteration of the map; t is either the sample times (spaced dt) or a
+        number of samples (x0 included).
+
+        Raises SimulationError (a RuntimeError) when the run fails before the last time, with
+        the integrator's message and the samples computed before the failure.
+        """
+        if self.discrete and isinstance(t, (int, np.integer)):
+            if t < 1:
+                raise ValueError(f"t = {t}: a discrete simulation needs at least 1 sample (x0)")
+            t = np.arange(int(t), dtype=float) * self.dt
+        t = np.asarray(t, dtype=float)
+        if t.ndim == 0:
+            raise ValueError("t: expected the output times (a 1-D array) [s]; a discrete model "
+                             "also takes a number of samples")
+        if callable(u):
+            u = np.array([np.atleast_1d(u(tk)) for tk in t], dtype=float)
+        times, states, status, message, reached = self._core.simulate(
+            np.asarray(x0, dtype=float), t, u, float(rtol), float(atol), method, hold,
+            int(max_steps))
+        if status != "success":
+            raise SimulationError(
+                f"simulation failed at t = {reached:.6g} ({len(times)} of {len(t)} samples "
+                f"computed; {status}): {message}", times, states, status, reached)
+        return states
+
+    def score(self, x, t=None, u=None, *, derivative="fd", multioutput="uniform_average"):
+        """R^2 of the model's right-hand side against the regression target on data:
+        1 - sum((y - f)^2) / sum((y - mean y)^2) with y = dx/dt (from the differentiator the model
+        records, else ``derivative``) or x[k+1]. The mean over states ("uniform_average", as
+        PySINDy's score) or one value per state ("raw_values")."""
+        xs, ts, us = _episodes(x, t, u, self.dt if self.discrete else None)
+        values = _core.score(self._core, xs, ts, us, derivative)
+        if multioutput == "raw_values":
+            return values
+        if multioutput != "uniform_average":
+            raise ValueError(f"multioutput {multioutput!r}: expected uniform_average or raw_values")
+        return float(np.mean(values))
+
+    def compare(self, x, t=None, u=None, *, horizons=(1, 10, 50), hold="zoh", skip=0,
+                divergence_factor=1.0, derivative="fd", window_integrator="rk4"):
+        """The model against measurements, as ``sindy compare --json`` reports it: per state the
+        fit [%] 100 (1 - |y - y_hat| / |y - mean y|) and RMSE of one-step, k-step and free-run
+        prediction, the derivative R^2 of a continuous model, the free runs' divergence."""
+        xs, ts, us = _episodes(x, t, u, self.dt if self.discrete else None)
+        text = _core.compare(self._core, xs, ts, us, [int(h) for h in horizons], hold, int(skip),
+                             float(divergence_factor), derivative, window_integrator)
+        return json.loads(text)
+
+    def refine(self, x, t=None, u=None, *, segment=20, loss="none", iterations=100, hold="zoh"):
+        """A new model: the non-zero coefficients re-estimated by Ceres on the multi-step
+        prediction error over segments of ``segment`` sample intervals (``sindy fit --refine``).
+        ``loss``: "none", "huber:S" or "cauchy:S"; ``hold``: the controls between samples."""
+        xs, ts, us = _episodes(x, t, u, self.dt if self.discrete else None)
+        return Model._wrap(_core.refine(self._core, xs, ts, us, int(segment), loss,
+                                        int(iterations), hold))
+
+    # --- files -------------------------------------------------------------------------------
+    def to_json(self):
+        """The model file text (docs/CLI.md, "Model files")."""
+        return self._core.to_json()
+
+    @classmethod
+    def from_json(cls, text, source="<string>"):
+        return cls._wrap(_core.Model.from_json(text, source))
+
+    def save(self, path):
+        """Writes the model file atomically; `sindy predict`, `simulate`, `compare` read it."""
+        self._core.save(_path(path))
+
+    @classmethod
+    def load(cls, path):
+        """Reads a model file written by `sindy fit -o` or Model.save."""
+        return cls._wrap(_core.Model.load(_path(path)))
+
+    def __reduce__(self):
+        return (Model.from_json, (self.to_json(),))
+
+
+def load(path):
+    """Reads a model file (the same as Model.load)."""
+    return Model.load(path)
+
+
+def fit(x, t=None, u=None, *, library=None, terms=None, threshold=0.1, alpha=0.05,
+        method="stlsq", max_terms=5, criterion="bic", normalize=False, discrete=False,
+        derivative="fd", feature_names=None, control_names=None, ensemble=0, ensemble_seed=0,
+        refine=False, x_dot=None, max_iterations=20, unbias=True, rank_tolerance=1e-10,
+        allow_rank_deficient=False, refine_segment=20, refine_loss="none", refine_iterations=100,
+        refine_hold="zoh"):
+    """Fits a sparse model to trajectories, as ``sindy fit`` does.
+
+    x: samples x states, or a list of such arrays (episodes). t: the sampling interval [s], the
+    sample times, or a list of time arrays (one per episode); required for continuous fits, 1 by
+    default for discrete ones. u: samples x controls (or a list), optional.
+
+    library: a spec or a list of specs of ``sindy fit --library`` (poly:D[:VARS], polync:D[:VARS],
+    trig:K[:VARS], paper:pendulum, paper:mountaincar, paper:cartpole), concatenated, then the
+    expressions in ``terms``; default poly:2 (none when ``terms`` are given, as the tool).
+    threshold / alpha / max_iterations / normalize / unbias: STLSQ (|xi| below threshold is set
+    to 0, ridge alpha). method "best-subset": every support of up to max_terms terms per equation,
+    the best by criterion "bic" or "aicc". discrete: fit x[k+1] over consecutive samples.
+    derivative: dx/dt estimate of a continuous fit ("fd", "fd2", "fd4", "savgol:W:O"), or give
+    x_dot (same layout as x). feature_names / control_names: variable names (default x0, x1, ...
+    and u0, ...). ensemble=N: N bootstrap STLSQ fits, the model is their median where a term's
+    inclusion probability is >= 0.5 (ensemble_seed seeds the draws). refine: re-estimate the
+    non-zero coefficients on the multi-step prediction error (refine_segment, refine_loss,
+    refine_iterations, refine_hold as ``--refine-*``).
+
+    Raises ValueError for bad arguments or data (shapes, non-finite values, times that do not
+    increase, an unknown library spec) and RuntimeError when the fit is impossible (a
+    rank-deficient library with STLSQ, episodes too short for the differentiator).
+    """
+    xs, ts, us = _episodes(x, t, u, 1.0 if discrete else None)
+    if x_dot is not None:
+        items = x_dot if _is_episode_list(x_dot) else [x_dot]
+        x_dot = [np.asarray(item, dtype=float) for item in items]
+    if library is None:
+        libraries = []
+    elif isinstance(library, str):
+        libraries = [library]
+    else:
+        libraries = list(library)
+    if terms is None:
+        terms = []
+    elif isinstance(terms, str):
+        terms = [terms]
+    core, messages = _core.fit(
+        xs, ts, us, x_dot, list(feature_names or []), list(control_names or []), libraries,
+        list(terms), float(threshold), float(alpha), int(max_iterations), bool(normalize),
+        bool(unbias), method, int(max_terms), criterion, float(rank_tolerance), bool(discrete),
+        derivative, bool(allow_rank_deficient), int(ensemble), int(ensemble_seed), bool(refine),
+        int(refine_segment), refine_loss, int(refine_iterations), refine_hold)
+    for message in messages:
+        warnings.warn(message, FitWarning, stacklevel=2)
+    return Model._wrap(core)
+
+
+def diagnose(model, x, t=None, u=None, *, bins=5, max_lag=25, max_delay=5, terms=(),
+             criterion="bic", residual="auto", hold="zoh", derivative="fd"):
+    """Where ``model`` fails on the data and which physical effect is missing (``sindy diagnose``).
+
+    Returns a dict: "residuals" per equation (RMS residual and target RMS, the findings in words,
+    the significant autocorrelation lags), "effects" (the catalogue's candidates, best first, each
+    with its term, coefficient, error reduction ratio "err", held-out "error_before" and
+    "error_after", "criterion_change" and "significant"), "significant" (whether any is), and the
+    residual used ("derivative", "one-step" or "discrete").
+    """
+    if not isinstance(model, Model):
+        model = load(model)
+    xs, ts, us = _episodes(x, t, u, model.dt if model.discrete else None)
+    text = _core.diagnose(model._core, xs, ts, us, int(bins), int(max_lag), int(max_delay),
+                          list(terms), criterion, residual, hold, derivative)
+    return json.loads(text)

@@ -1,0 +1,69 @@
+// sindy._core.diagnose: where a model fails and which physical effect is missing:
+// validation::Diagnose, the pipeline of `sindy diagnose`, and the content of its --json.
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "common.hpp"
+#include "sysid/csv.hpp"
+#include "sysid/fit.hpp"
+#include "validation/diagnose.hpp"
+
+namespace sindy_python {
+
+namespace {
+
+using nlohmann::json;
+
+json Number(double value) { return std::isfinite(value) ? json(value) : json(nullptr); }
+
+std::string Diagnose(const ModelHandle& handle, py::handle xs, py::handle ts, py::handle us,
+                     int bins, int max_lag, int max_delay, std::vector<std::string> terms,
+                     const std::string& criterion, const std::string& residual,
+                     const std::string& hold, const std::string& derivative) {
+  const sysid::SparseModel& model = handle.Described();
+  validation::DiagnoseOptions options;
+  options.residuals.num_bins = bins;
+  options.residuals.max_lag = max_lag;
+  options.effects.max_delay = max_delay;
+  options.effects.user_terms = terms;
+  if (criterion == "bic") {
+    options.effects.criterion = validation::InformationCriterion::kBic;
+  } else if (criterion == "aicc") {
+    options.effects.criterion = validation::InformationCriterion::kAicc;
+  } else {
+    throw std::invalid_argument("criterion '" + criterion + "': expected bic or aicc");
+  }
+  try {
+    options.residual = validation::ParseResidualKind(residual);
+  } catch (const std::invalid_argument&) {
+    throw std::invalid_argument("residual '" + residual +
+                                "': expected auto, derivative or one-step");
+  }
+  options.prediction.control_hold = ParseHold(hold, "hold");
+  options.derivative = sysid::ParseDerivativeSpec(derivative);
+  options.Validate();
+  const sysid::Trajectory data = ModelTrajectory(model, xs, ts, us, "x");
+  py::gil_scoped_release release;
+  // The diagnosis of `sindy diagnose` (validation::Diagnose), with the keys of its --json.
+  const validation::Diagnosis d = validation::Diagnose(model, data, options);
+  json doc = json::parse(validation::DiagnosisJson(d));
+  doc["rows"] = d.residuals.num_rows();
+  doc["relative_error"] = {{"derivative", Number(d.derivative_error)},
+                           {"one_step", Number(d.one_step_error)}};
+  doc["derivative"] = model.time() == sysid::TimeKind::kContinuous
+                          ? sysid::ToString(d.derivative)
+                          : std::string("none");
+  return doc.dump();
+}
+
+}  // namespace
+
+void BindDiagnose(py::module_& m) {
+  m.def("diagnose", &Diagnose, py::arg("model"), py::arg("x"), py::arg("t"), py::arg("u"),
+        py::arg("bins"), py::arg("max_lag"), py::arg("max_delay"), py::arg("terms"),
+        py::arg("criterion"), py::arg("residual"), py::arg("hold"), py::arg("derivative"));
+}
+
+}  // namespace sindy_python

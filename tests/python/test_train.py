@@ -1,0 +1,72 @@
+"""sindy.train: the drivers of `sindy train`, the same run from Python as from the tool."""
+
+import json
+import os
+import signal
+
+import numpy as np
+import pytest
+
+import sindy
+from conftest import PENDULUM_TRUE, run
+
+# A small run: 20 real steps of SINDy data, then 600 model steps of SAC with 16x16 networks.
+SMALL = dict(model_steps=600, hidden=(16, 16), learning_starts=100, eval_interval=300,
+             eval_episodes=2)
+
+
+def test_dyna_sindy_gives_the_tools_run_and_the_true_model(tmp_path, cli):
+    progress = []
+    result = sindy.train("Pendulum-v1", "dyna-sindy", seed=1, progress=progress.append, **SMALL)
+    assert result.status == "finished"
+    assert (result.real_steps, result.model_steps) == (20, 600)  # R = 20, the paper's
+    np.testing.assert_array_equal(result.curve["model_steps"], [0, 300, 600])
+    assert result.final_return_mean == result.curve["return_mean"][-1]
+    assert progress and progress[-1]["model_steps"] == 600
+    # The SINDy model of the 20 real steps is the env's map (docs/ENVS.md).
+    model = result.model
+    for (state, term), value in PENDULUM_TRUE.items():
+        i, j = model.state_names.index(state), model.terms.index(term)
+        assert model.coefficients[i, j] == pytest.approx(value, abs=1e-12)
+    assert model.num_nonzero == len(PENDULUM_TRUE)
+    assert "accepted by the validation gate" in result.gate_report
+    # The policy acts on observations of the real env, within the action space.
+    env = sindy.make("Pendulum-v1")
+    obs, _ = env.reset(seed=0)
+    action = result.act(obs)
+    assert action.dtype == np.float32 and env.action_space.contains(action)
+    # `sindy train` with the same options: the same run (every number but the wall time).
+    out = run(cli, "train", "--env", "Pendulum-v1", "--agent", "dyna-sindy", "--seed", 1,
+              "--steps", 600, "--hidden", "16,16", "--learning-starts", 100, "--eval-interval",
+              300, "--eval-episodes", 2, "--out", tmp_path / "run", "--json")
+    assert out.returncode == 0, out.stderr
+    tool = json.loads(out.stdout)
+    mine = dict(result.summary)
+    for summary in (tool, mine):
+        summary.pop("wall_seconds")
+    assert mine == tool
+
+
+def test_sac_trains_on_the_real_env():
+    result = sindy.train("Pendulum-v1", "sac", seed=0, real_steps=300, hidden=(16, 16),
+                         learning_starts=100, eval_interval=300, eval_episodes=1)
+    assert (result.real_steps, result.model_steps, result.model) == (300, 0, None)
+    with pytest.raises(ValueError, match="model_steps: agent 'sac' trains on the real env only"):
+        sindy.train("Pendulum-v1", "sac", model_steps=10)
+
+
+def test_a_refused_model_and_an_interrupt(tmp_path):
+    # A free-run gate that asks for more than a perfect fit (100%) refuses every model.
+    with pytest.raises(RuntimeError, match="the gate refused the SINDy model"):
+        sindy.train("Pendulum-v1", "dyna-sindy", seed=1, model_steps=100, gate="free-run",
+                    gate_min_fit=100.5)
+    # Ctrl-C during training stops the run at the next episode and raises KeyboardInterrupt.
+    with pytest.raises(KeyboardInterrupt):
+        sindy.train("Pendulum-v1", "dyna-sindy", seed=1, model_steps=5000, hidden=(8, 8),
+                    progress=lambda p: os.kill(os.getpid(), signal.SIGINT))
+    # A progress callback that raises stops the run with its exception.
+    def fail(p):
+        raise ZeroDivisionError("stop here")
+    with pytest.raises(ZeroDivisionError, match="stop here"):
+        sindy.train("Pendulum-v1", "dyna-sindy", seed=1, model_steps=5000, hidden=(8, 8),
+                    progress=fail)
