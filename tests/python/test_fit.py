@@ -111,3 +111,42 @@ def test_pendulum_rollout_gives_the_known_discrete_map():
     assert model.equations(4) == [
         "theta[k+1] = theta + 0.05 theta_dot + 0.0075 torque + 0.0375 sin(theta)",
         "theta_dot[k+1] = theta_dot + 0.15 torque + 0.75 sin(theta)"]
+
+
+def test_best_subset_fits_the_mountaincar_map_from_100_steps_where_stlsq_cannot():
+    """100 random-action steps of MountainCarContinuous-v0 cannot separate 1, x^2 and cos(3x)
+    (the library is rank-deficient there): STLSQ refuses, best subset recovers the exact map,
+    as `sindy fit --method best-subset` does (tests/apps/fit_cli_test.cpp)."""
+    env = sindy.make("MountainCarContinuous-v0")
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    states, forces = [np.array(env.state)], []
+    for _ in range(100):
+        action = rng.uniform(-1.0, 1.0, size=1)
+        forces.append([env.control(action)])
+        _, _, terminated, _, _ = env.step(action)
+        states.append(np.array(env.state))
+        if terminated:
+            break
+    x = np.array(states[:-1])
+    u = np.array(forces)
+    # The pairs (x[k], u[k]) -> x[k+1]: the last state has no control, so it ends the arrays as
+    # the next state of the last pair.
+    x_all = np.vstack([x, states[-1]])
+    u_all = np.vstack([u, u[-1:]])
+    options = dict(t=1.0, u=u_all, discrete=True, library="paper:mountaincar", threshold=0.0009,
+                   feature_names=["position", "velocity"], control_names=["force"])
+    with pytest.raises(RuntimeError, match="rank-deficient"):
+        sindy.fit(x_all, **options)
+    with pytest.warns(sindy.FitWarning, match="best-subset selection fitted only full-rank"):
+        model = sindy.fit(x_all, method="best-subset", rank_tolerance=1e-4, **options)
+    truth = {(s, term): c for s, term, c in env.true_model()}
+    for k, state in enumerate(model.state_names):
+        for j, term in enumerate(model.terms):
+            expected = truth.get((state, term), 0.0)
+            # 5e-5, the bound of the command-line test: the data are the exact map (no noise, no
+            # clip reached), so the error is rounding amplified by the conditioning of 100
+            # samples, far below the smallest true coefficient 0.0015; the support must be exact.
+            assert abs(model.coefficients[k, j] - expected) < 5e-5, (state, term)
+            assert (model.coefficients[k, j] == 0.0) == (expected == 0.0), (state, term)
+    assert model.metadata["provenance"]["method"] == "best-subset"
