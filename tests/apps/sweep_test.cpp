@@ -1,7 +1,9 @@
 // `sindy sweep`: the job files of a dry run, a small local sweep where one job fails, a sweep
 // stopped by a signal to itself alone, a rerun that resumes, the aggregation of fabricated
-// run directories whose means and standard deviations are known, and the per-env thresholds and
-// goals of the aggregate read from the protocol table (envs/protocol.hpp).
+// run directories whose means and standard deviations are known, the per-env thresholds and
+// goals of the aggregate read from the protocol table (envs/protocol.hpp), and --aggregate as a
+// thin shell over the rl library's sweep aggregation (rl/sweep.hpp; its statistics are tested in
+// tests/rl/sweep_test.cpp).
 #include <signal.h>
 #include <sys/wait.h>
 
@@ -10,12 +12,14 @@
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "envs/protocol.hpp"
+#include "rl/sweep.hpp"
 #include "sysid/csv.hpp"
 #include "test_util.hpp"
 
@@ -296,6 +300,43 @@ BOOST_AUTO_TEST_CASE(aggregate_reads_thresholds_and_goals_from_the_protocol_tabl
   }
   BOOST_TEST(Contains(summary, "## Pendulum-v1 (threshold -200)"));
   BOOST_TEST(Contains(summary, "| MountainCarContinuous-v0 (100 real steps) |"));
+}
+
+// What --aggregate prints and writes is the rl library's rendering of rl::AggregateSweep over the
+// same directory: summary.md (also printed), aggregate.csv, the plot scripts and data.
+BOOST_AUTO_TEST_CASE(aggregate_prints_and_writes_the_rl_librarys_rendering) {
+  TempDir dir;
+  const auto root = dir / "sweep";
+  const std::string car = "MountainCarContinuous-v0";
+  FakeRun(root / "Pendulum-v1" / "sac" / "seed0", "sac", 0, "finished", 10.0, {0, 100, 200},
+          {0, 0, 0}, {-1200, -1000, -150});
+  FakeRun(root / "Pendulum-v1" / "sac" / "seed1", "sac", 1, "finished", 30.0, {0, 100},
+          {0, 0}, {-1400, -800});
+  FakeRun(root / "Pendulum-v1" / "dyna-sindy" / "seed0", "dyna-sindy", 0, "finished", 5.0,
+          {20, 20, 20}, {0, 1000, 2000}, {-1000, -190, -150});
+  FakeRun(root / "Pendulum-v1" / "dyna-sindy" / "seed1", "dyna-sindy", 1, "stopped", 1.0, {20},
+          {0}, {-1500});
+  FakeRun(root / car / "sac" / "seed0", "sac", 0, "finished", 10.0, {0, 3000}, {0, 0}, {-30, 0},
+          car);
+  FakeRun(root / car / "dyna-sindy" / "seed0", "dyna-sindy", 0, "finished", 5.0, {50, 50},
+          {0, 1000}, {-1, 93}, car);
+  const rl::SweepAggregate expected = rl::AggregateSweep(root);  // reads only
+  const auto result = RunSindy("sweep --aggregate " + Quote(root), dir.path());
+  BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
+  std::set<std::string> plotted;  // the envs whose plot gnuplot drew (none without gnuplot)
+  for (const auto& [env, ignored] : expected.envs) {
+    if (std::filesystem::exists(root / (env + ".png"))) plotted.insert(env);
+  }
+  const std::string summary = rl::SweepSummaryMarkdown(expected, plotted);
+  BOOST_TEST(result.out == summary);
+  BOOST_TEST(ReadText(root / "summary.md") == summary);
+  BOOST_TEST(ReadText(root / "aggregate.csv") == rl::SweepCurveCsv(expected));
+  for (const auto& [env, e] : expected.envs) {
+    BOOST_TEST(ReadText(root / (env + ".gp")) == rl::SweepPlotScript(e), env);
+    for (const auto& [agent, group] : e.agents) {
+      BOOST_TEST(ReadText(root / rl::SweepCurveDataName(group)) == rl::SweepCurveData(group), agent);
+    }
+  }
 }
 
 BOOST_AUTO_TEST_CASE(bad_input_exits_2_naming_the_option) {

@@ -5,4 +5,5 @@
 #include "rl/mlp.hpp"
 #include "rl/replay_buffer.hpp"
 #include "rl/sac.hpp"
+#include "rl/sweep.hpp"
 #include "rl/training_run.hpp"

@@ -1,0 +1,237 @@
+#pragma once
+// The aggregation of a sweep: many `sindy train` run directories (env × agent × seed, as
+// `sindy sweep` lays them out in DIR/ENV/AGENT/seedS, though any layout below DIR will do) merged
+// into per-(env, agent) statistics, and their renderings: the aggregate curve (aggregate.csv),
+// the summary (summary.md, whose overview table is the README's), the plot scripts and a JSON
+// document. `sindy sweep --aggregate DIR` is AggregateSweep + WriteSweepAggregate.
+//
+// Definitions (per env and agent, over its finished runs, summary.json status "finished"; other
+// runs, e.g. "stopped" or "model_rejected", are listed apart and not averaged):
+//  - threshold of a run: the one its summary.json recorded, else the env's comparison threshold
+//    from the protocol table (envs::EnvProtocol::comparison_threshold: CartPole 475, Pendulum
+//    -200, MountainCar 90, InvertedPendulum 950); envs without a protocol and no recorded
+//    threshold have none;
+//  - real steps to threshold: the real steps at the run's first evaluation whose mean return
+//    reaches (>=) its threshold; model steps and wall seconds at the same evaluation; over the
+//    runs that reached it (`reached` of `runs`);
+//  - final return: the mean return of the run's last evaluation;
+//  - the curve: per evaluation point i that every run has (evaluations come every
+//    --eval-interval training steps, so point i is the same training budget in every seed), the
+//    means over seeds of real steps, model steps and wall seconds, and the mean and population
+//    std over seeds of the evaluation return;
+//  - the speedup (sac / dyna-sindy): mean real steps to threshold of sac over that of
+//    dyna-sindy; when no sac run reached the threshold, bounded below by the real steps of the
+//    shortest sac run over dyna-sindy's mean.
+// Statistics: population std (ddof 0); median and quartiles by linear interpolation between the
+// order statistics (NumPy's default: the p-quantile of the sorted x_0..x_{n-1} is at position
+// p·(n − 1)).
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <limits>
+#include <map>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace rl {
+
+/// One row of a run's learning_curve.csv, as read (the step counts stay the file's numbers).
+struct SweepPoint {
+  double real_steps = 0.0;
+  double model_steps = 0.0;
+  double return_mean = 0.0;
+  double return_std = 0.0;
+  double wall_seconds = 0.0;
+};
+
+/// A run directory as the aggregation reads it back: from summary.json its "env", "agent",
+/// "seed", "wall_seconds", "status" (any text; "finished" when absent) and "threshold" (null or
+/// absent: none), and its learning_curve.csv. Every other key is ignored, so summaries of older
+/// or newer binaries read as long as these are there.
+struct SweepRun {
+  std::filesystem::path dir;
+  std::string env;
+  std::string agent;
+  std::uint64_t seed = 0;
+  std::string status = "finished";
+  std::optional<double> threshold;
+  double wall_seconds = 0.0;
+  std::vector<SweepPoint> curve;
+};
+
+/// Reads the run in `dir` (dir/summary.json and dir/learning_curve.csv). Throws
+/// std::runtime_error naming the file at fault: "DIR/summary.json: missing", a JSON error or a
+/// missing/mistyped key ("DIR/summary.json: [json.exception...] key 'env' not found"),
+/// "DIR/learning_curve.csv: missing (...)", a CSV error or a missing column
+/// ("DIR/learning_curve.csv:1: no column 'return_mean'").
+SweepRun ReadSweepRun(const std::filesystem::path& dir);
+
+/// Every summary.json below `dir` (recursively), sorted by path.
+std::vector<std::filesystem::path> FindRunSummaries(const std::filesystem::path& dir);
+
+/// A sample's summary statistics; every number is NaN for an empty sample.
+struct SweepStats {
+  /// The values in the order of the runs they come from (by seed).
+  std::vector<double> values;
+  std::size_t count = 0;
+  double mean = std::numeric_limits<double>::quiet_NaN();
+  double std = std::numeric_limits<double>::quiet_NaN();  // population (ddof 0)
+  double median = std::numeric_limits<double>::quiet_NaN();
+  double q1 = std::numeric_limits<double>::quiet_NaN();  // first quartile
+  double q3 = std::numeric_limits<double>::quiet_NaN();  // third quartile
+  double min = std::numeric_limits<double>::quiet_NaN();
+  double max = std::numeric_limits<double>::quiet_NaN();
+};
+/// The statistics of `values` (definitions in the header comment).
+SweepStats Summarize(std::vector<double> values);
+/// The p-quantile (0 <= p <= 1) of `values` by linear interpolation between order statistics;
+/// NaN when empty. Throws std::invalid_argument for p outside [0, 1].
+double Quantile(std::vector<double> values, double p);
+
+/// A finished run's results against its threshold.
+struct SweepRunResult {
+  std::uint64_t seed = 0;
+  std::filesystem::path dir;
+  /// The run's threshold: its own, else the env's protocol's (none for unknown envs).
+  std::optional<double> threshold;
+  /// The first evaluation that reached the threshold (its index in the curve), and the real
+  /// steps, model steps and wall seconds there; all empty when not reached.
+  std::optional<std::size_t> threshold_point;
+  std::optional<double> real_steps_to_threshold;
+  std::optional<double> model_steps_to_threshold;
+  std::optional<double> wall_seconds_to_threshold;
+  /// The last evaluation's mean return (none without evaluations).
+  std::optional<double> final_return;
+  double wall_seconds = 0.0;
+  /// The real steps of the run's last evaluation (its budget; none without evaluations).
+  std::optional<double> real_steps;
+};
+
+/// One point of the aggregate curve: means over seeds, and the return's population std.
+struct SweepCurvePoint {
+  double real_steps = 0.0;
+  double model_steps = 0.0;
+  double return_mean = 0.0;
+  double return_std = 0.0;
+  double wall_seconds = 0.0;
+};
+
+/// One env and agent.
+struct SweepGroup {
+  std::string env;
+  std::string agent;
+  /// The finished runs, by seed (runs of the same seed in path order), and their results.
+  std::vector<SweepRun> runs;
+  std::vector<SweepRunResult> results;
+  /// The runs whose status is not "finished" (rejected, stopped...), in path order.
+  std::vector<SweepRun> not_finished;
+  /// The threshold of the last finished run (by seed), as SweepRunResult::threshold.
+  std::optional<double> threshold;
+  /// Over the finished runs that reached their threshold.
+  SweepStats real_steps_to_threshold;
+  SweepStats model_steps_to_threshold;
+  SweepStats wall_seconds_to_threshold;
+  /// Over every finished run.
+  SweepStats wall_seconds;
+  /// Over the finished runs with at least one evaluation.
+  SweepStats final_return;
+  /// The real steps of the shortest finished run (its last evaluation); infinity when no
+  /// finished run has an evaluation.
+  double shortest_budget = std::numeric_limits<double>::infinity();
+  /// The aggregate curve over the evaluation points every finished run has.
+  std::vector<SweepCurvePoint> curve;
+
+  std::size_t reached() const { return real_steps_to_threshold.count; }
+  std::size_t not_reached() const { return runs.size() - reached(); }
+};
+
+/// The speedup of dyna-sindy over sac in real steps to threshold.
+struct SweepSpeedup {
+  enum class Kind {
+    /// Not defined: needs both agents with at least one seed at the threshold.
+    kUndefined,
+    /// value = mean real steps to threshold of sac / of dyna-sindy.
+    kRatio,
+    /// No sac run reached the threshold: value = the shortest sac budget (real steps) / the mean
+    /// real steps to threshold of dyna-sindy, a lower bound.
+    kLowerBound,
+    /// No sac run reached the threshold and none has an evaluation: no bound.
+    kNoSacEvaluations,
+  };
+  Kind kind = Kind::kUndefined;
+  double value = std::numeric_limits<double>::quiet_NaN();  // NaN unless kRatio or kLowerBound
+  /// kRatio: some run of either agent did not reach the threshold (the ratio is over those that
+  /// did only); kLowerBound: some dyna-sindy run did not.
+  bool partial = false;
+  /// When both agents ran: how many finished sac runs, and the shortest's budget in real steps
+  /// (SweepGroup::shortest_budget); the note of kLowerBound names them.
+  std::size_t sac_runs = 0;
+  double sac_budget = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// One env: its agents, threshold and the comparison.
+struct SweepEnv {
+  std::string env;
+  /// The threshold shown for the env: the last defined one over its agents (in name order) and
+  /// finished runs (by seed); none when no finished run has one.
+  std::optional<double> threshold;
+  /// From the protocol table (envs::FindProtocol): the issue's goal for dyna-sindy ("20 real
+  /// steps, no fine-tuning"; empty for envs without a protocol) and the paper's speedup ("60×";
+  /// "-" without a protocol).
+  std::string goal;
+  std::string paper_speedup;
+  /// By agent name.
+  std::map<std::string, SweepGroup> agents;
+  SweepSpeedup speedup;
+};
+
+/// A whole sweep, by env id.
+struct SweepAggregate {
+  std::map<std::string, SweepEnv> envs;
+};
+
+/// Aggregates runs (any order; grouped by their env and agent).
+SweepAggregate AggregateRuns(std::vector<SweepRun> runs);
+/// Reads every run below `dir` (FindRunSummaries, ReadSweepRun) and aggregates them. Throws
+/// std::invalid_argument "DIR: not a directory" or "DIR: no summary.json below it (...)", and
+/// ReadSweepRun's errors. Reads only; nothing is written.
+SweepAggregate AggregateSweep(const std::filesystem::path& dir);
+
+// --- Renderings (the files `sindy sweep --aggregate` writes) -----------------------------------
+
+/// aggregate.csv: env,agent,point,seeds,real_steps,model_steps,return_mean,return_std,
+/// wall_seconds, one row per aggregate curve point, envs and agents in name order.
+std::string SweepCurveCsv(const SweepAggregate& aggregate);
+/// curve-ENV-AGENT.dat, the plot's data: per curve point "real real+model return_mean return_std".
+std::string SweepCurveData(const SweepGroup& group);
+/// The name of that file: "curve-ENV-AGENT.dat".
+std::string SweepCurveDataName(const SweepGroup& group);
+/// ENV.gp: a gnuplot script drawing ENV.png from the .dat files, the curves against real steps
+/// (log scale) and against training steps, with the threshold.
+std::string SweepPlotScript(const SweepEnv& env);
+/// The overview table, one row per env ("## Dyna-SINDy against SAC" and the table the README
+/// shows).
+std::string SweepOverviewMarkdown(const SweepAggregate& aggregate);
+/// One env's section of summary.md: per agent, runs, reached, the steps and seconds to threshold,
+/// wall seconds per run, final return; the runs not finished; the speedup; a link to ENV.png when
+/// `plotted`.
+std::string SweepEnvMarkdown(const SweepEnv& env, bool plotted = false);
+/// summary.md: the definitions, the overview, then every env's section (with a link to the plot
+/// of the envs in `plotted`).
+std::string SweepSummaryMarkdown(const SweepAggregate& aggregate,
+                                 const std::set<std::string>& plotted = {});
+/// The aggregate as JSON: {"envs": {ENV: {"threshold", "goal", "paper_speedup", "speedup":
+/// {"kind", "value", "partial", ...}, "agents": {AGENT: {"runs", "reached", "not_finished",
+/// "real_steps_to_threshold": {"count", "mean", "std", "median", "q1", "q3", "min", "max",
+/// "values"}, ..., "per_run": [...], "curve": [...]}}}}}. Undefined numbers are null.
+std::string SweepAggregateJson(const SweepAggregate& aggregate);
+
+/// Writes what `sindy sweep --aggregate` writes into `dir`: per env and agent
+/// curve-ENV-AGENT.dat, per env ENV.gp and, when gnuplot is installed, ENV.png; then
+/// aggregate.csv and summary.md (each atomically). Returns summary.md's text.
+std::string WriteSweepAggregate(const SweepAggregate& aggregate, const std::filesystem::path& dir);
+
+}  // namespace rl

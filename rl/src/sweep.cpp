@@ -1,0 +1,604 @@
+#include "rl/sweep.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <stdexcept>
+#include <tuple>
+#include <utility>
+
+#include "envs/protocol.hpp"
+#include "sysid/csv.hpp"
+#include "sysid/files.hpp"
+
+namespace rl {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInfinity = std::numeric_limits<double>::infinity();
+
+// Per env, what the comparison is measured against, from the protocol table (envs/protocol.hpp,
+// the one validate and train read): the threshold for runs that recorded none (the issue's;
+// Pendulum has no reward_threshold), the goal for dyna-sindy (real-step budgets) and the
+// paper's speedup of Dyna-SINDy over SAC in real steps (Arora, da Silva & Moss 2022). Envs
+// without a protocol (names read from summary files) have none of them.
+std::optional<double> DefaultThreshold(const std::string& env) {
+  const envs::EnvProtocol* protocol = envs::FindProtocol(env);
+  return protocol ? std::optional<double>(protocol->comparison_threshold) : std::nullopt;
+}
+std::string PaperSpeedup(const std::string& env) {
+  const envs::EnvProtocol* protocol = envs::FindProtocol(env);
+  return protocol ? protocol->paper_speedup : "-";
+}
+std::string Goal(const std::string& env) {
+  const envs::EnvProtocol* protocol = envs::FindProtocol(env);
+  return protocol ? protocol->Goal() : "";
+}
+
+// Mean and population standard deviation (ddof 0) of the values, summed in their order.
+std::pair<double, double> MeanStd(const std::vector<double>& values) {
+  if (values.empty()) return {kNaN, kNaN};
+  double mean = 0.0;
+  for (const double v : values) mean += v;
+  mean /= static_cast<double>(values.size());
+  double var = 0.0;
+  for (const double v : values) var += (v - mean) * (v - mean);
+  return {mean, std::sqrt(var / static_cast<double>(values.size()))};
+}
+
+// The p-quantile of sorted values.
+double SortedQuantile(const std::vector<double>& sorted, double p) {
+  if (sorted.empty()) return kNaN;
+  const double position = p * static_cast<double>(sorted.size() - 1);
+  const std::size_t below = static_cast<std::size_t>(std::floor(position));
+  if (below + 1 >= sorted.size()) return sorted.back();
+  const double fraction = position - static_cast<double>(below);
+  return sorted[below] + fraction * (sorted[below + 1] - sorted[below]);
+}
+
+// Four significant digits: 0.09034, 1500, 6.173e+07.
+std::string Number(double value) {
+  std::ostringstream out;
+  out << std::setprecision(4) << value;
+  return out.str();
+}
+
+// Mean ± std of the values ("-" for none).
+std::string MeanStdText(const SweepStats& stats) {
+  if (stats.count == 0) return "-";
+  return Number(stats.mean) + " ± " + Number(stats.std);
+}
+
+// An integer with thousands separators: 27000 -> "27,000" (rounded to the nearest).
+std::string Grouped(double value) {
+  if (!std::isfinite(value)) return "-";
+  const long long rounded = std::llround(value);
+  const std::string digits = std::to_string(rounded < 0 ? -rounded : rounded);
+  std::string text = rounded < 0 ? "-" : "";
+  for (std::size_t i = 0; i < digits.size(); ++i) {
+    if (i > 0 && (digits.size() - i) % 3 == 0) text.push_back(',');
+    text.push_back(digits[i]);
+  }
+  return text;
+}
+
+// Mean ± std of step counts, rounded, with thousands separators ("-" for none).
+std::string StepsText(const SweepStats& stats) {
+  if (stats.count == 0) return "-";
+  return Grouped(stats.mean) + " ± " + Grouped(stats.std);
+}
+
+// The summary.json keys the aggregation reads.
+void ReadSummary(const fs::path& path, SweepRun& run) {
+  std::ifstream in(path);
+  try {
+    const json summary = json::parse(in);
+    run.env = summary.at("env").get<std::string>();
+    run.agent = summary.at("agent").get<std::string>();
+    run.seed = summary.at("seed").get<std::uint64_t>();
+    run.status = summary.value("status", std::string("finished"));
+    if (summary.contains("threshold") && !summary["threshold"].is_null()) {
+      run.threshold = summary["threshold"].get<double>();
+    }
+    run.wall_seconds = summary.at("wall_seconds").get<double>();
+  } catch (const json::exception& e) {
+    throw std::runtime_error(path.string() + ": " + e.what());
+  }
+}
+
+void ReadCurve(const fs::path& path, SweepRun& run) {
+  if (!fs::exists(path)) {
+    throw std::runtime_error(path.string() + ": missing (every run directory with a summary.json "
+                                             "needs its learning_curve.csv)");
+  }
+  const sysid::Table table = sysid::ReadCsv(path);
+  const char* const columns[5] = {"real_steps", "model_steps", "return_mean", "return_std",
+                                  "wall_seconds"};
+  long index[5];
+  for (int c = 0; c < 5; ++c) {
+    const auto it = std::find(table.names.begin(), table.names.end(), columns[c]);
+    if (it == table.names.end()) {
+      throw std::runtime_error(path.string() + ":" + std::to_string(table.header_line) +
+                               ": no column '" + columns[c] + "'");
+    }
+    index[c] = it - table.names.begin();
+  }
+  run.curve.resize(static_cast<std::size_t>(table.values.rows()));
+  for (long i = 0; i < table.values.rows(); ++i) {
+    SweepPoint& p = run.curve[static_cast<std::size_t>(i)];
+    p.real_steps = table.values(i, index[0]);
+    p.model_steps = table.values(i, index[1]);
+    p.return_mean = table.values(i, index[2]);
+    p.return_std = table.values(i, index[3]);
+    p.wall_seconds = table.values(i, index[4]);
+  }
+}
+
+// A finished run's results against its threshold.
+SweepRunResult Evaluate(const SweepRun& run) {
+  SweepRunResult r;
+  r.seed = run.seed;
+  r.dir = run.dir;
+  r.threshold = run.threshold ? run.threshold : DefaultThreshold(run.env);
+  r.wall_seconds = run.wall_seconds;
+  if (!run.curve.empty()) {
+    r.final_return = run.curve.back().return_mean;
+    r.real_steps = run.curve.back().real_steps;
+  }
+  if (!r.threshold) return r;
+  for (std::size_t i = 0; i < run.curve.size(); ++i) {
+    if (run.curve[i].return_mean >= *r.threshold) {
+      r.threshold_point = i;
+      r.real_steps_to_threshold = run.curve[i].real_steps;
+      r.model_steps_to_threshold = run.curve[i].model_steps;
+      r.wall_seconds_to_threshold = run.curve[i].wall_seconds;
+      break;
+    }
+  }
+  return r;
+}
+
+// The curve over the evaluation points every finished run has.
+std::vector<SweepCurvePoint> MeanCurve(const std::vector<SweepRun>& runs) {
+  std::size_t points = runs.empty() ? 0 : std::numeric_limits<std::size_t>::max();
+  for (const SweepRun& run : runs) points = std::min(points, run.curve.size());
+  std::vector<SweepCurvePoint> curve;
+  for (std::size_t i = 0; i < points; ++i) {
+    std::vector<double> real, model, ret, wall;
+    for (const SweepRun& run : runs) {
+      real.push_back(run.curve[i].real_steps);
+      model.push_back(run.curve[i].model_steps);
+      ret.push_back(run.curve[i].return_mean);
+      wall.push_back(run.curve[i].wall_seconds);
+    }
+    SweepCurvePoint p;
+    std::tie(p.return_mean, p.return_std) = MeanStd(ret);
+    p.real_steps = MeanStd(real).first;
+    p.model_steps = MeanStd(model).first;
+    p.wall_seconds = MeanStd(wall).first;
+    curve.push_back(p);
+  }
+  return curve;
+}
+
+// Sorts the finished runs by seed and computes the group's statistics.
+void Finish(SweepGroup& group) {
+  std::stable_sort(group.runs.begin(), group.runs.end(),
+                   [](const SweepRun& a, const SweepRun& b) { return a.seed < b.seed; });
+  std::vector<double> real_to, model_to, wall_to, wall, final_return;
+  group.shortest_budget = kInfinity;
+  group.results.clear();
+  for (const SweepRun& run : group.runs) {
+    SweepRunResult r = Evaluate(run);
+    group.threshold = r.threshold;
+    wall.push_back(r.wall_seconds);
+    if (r.final_return) final_return.push_back(*r.final_return);
+    if (r.real_steps) group.shortest_budget = std::min(group.shortest_budget, *r.real_steps);
+    if (r.threshold_point) {
+      real_to.push_back(*r.real_steps_to_threshold);
+      model_to.push_back(*r.model_steps_to_threshold);
+      wall_to.push_back(*r.wall_seconds_to_threshold);
+    }
+    group.results.push_back(std::move(r));
+  }
+  group.real_steps_to_threshold = Summarize(std::move(real_to));
+  group.model_steps_to_threshold = Summarize(std::move(model_to));
+  group.wall_seconds_to_threshold = Summarize(std::move(wall_to));
+  group.wall_seconds = Summarize(std::move(wall));
+  group.final_return = Summarize(std::move(final_return));
+  group.curve = MeanCurve(group.runs);
+}
+
+SweepSpeedup Speedup(const SweepEnv& env) {
+  SweepSpeedup s;
+  const auto sac = env.agents.find("sac");
+  const auto dyna = env.agents.find("dyna-sindy");
+  if (sac == env.agents.end() || dyna == env.agents.end()) return s;
+  const SweepGroup& a = sac->second;
+  const SweepGroup& d = dyna->second;
+  s.sac_runs = a.runs.size();
+  s.sac_budget = a.shortest_budget;
+  if (a.reached() > 0 && d.reached() > 0) {
+    s.kind = SweepSpeedup::Kind::kRatio;
+    s.value = a.real_steps_to_threshold.mean / d.real_steps_to_threshold.mean;
+    s.partial = a.not_reached() > 0 || d.not_reached() > 0;
+  } else if (!a.runs.empty() && d.reached() > 0) {
+    // SAC never reached it: its budget bounds the speedup from below.
+    if (std::isfinite(a.shortest_budget)) {
+      s.kind = SweepSpeedup::Kind::kLowerBound;
+      s.value = a.shortest_budget / d.real_steps_to_threshold.mean;
+      s.partial = d.not_reached() > 0;
+    } else {
+      s.kind = SweepSpeedup::Kind::kNoSacEvaluations;
+    }
+  }
+  return s;
+}
+
+// The ratio as the tables show it: "10", "> 60", "-".
+std::string RatioText(const SweepSpeedup& s) {
+  switch (s.kind) {
+    case SweepSpeedup::Kind::kRatio:
+      return Number(s.value);
+    case SweepSpeedup::Kind::kLowerBound:
+      return "> " + Number(s.value);
+    default:
+      return "-";
+  }
+}
+
+// What qualifies the ratio, in the env's section.
+std::string RatioNote(const SweepSpeedup& s) {
+  switch (s.kind) {
+    case SweepSpeedup::Kind::kRatio:
+      return s.partial ? " (over the seeds that reached the threshold only)" : "";
+    case SweepSpeedup::Kind::kLowerBound: {
+      std::string note = " (sac reached the threshold in none of its " +
+                         std::to_string(s.sac_runs) + " runs of at least " +
+                         Grouped(s.sac_budget) + " real steps";
+      if (s.partial) note += "; dyna-sindy over the seeds that reached it only";
+      return note + ")";
+    }
+    case SweepSpeedup::Kind::kNoSacEvaluations:
+      return " (the sac runs have no evaluations)";
+    default:
+      return " (needs both agents with at least one seed at the threshold)";
+  }
+}
+
+std::string WithTimes(const std::string& ratio) { return ratio + (ratio == "-" ? "" : "×"); }
+
+// The overview's cell of real steps to threshold for one agent.
+std::string StepsCell(const SweepEnv& env, const char* agent) {
+  const auto it = env.agents.find(agent);
+  if (it == env.agents.end() || it->second.runs.empty()) return "-";
+  const SweepGroup& g = it->second;
+  const std::string reached = std::to_string(g.reached()) + "/" + std::to_string(g.runs.size());
+  if (g.reached() == 0) {
+    return "not reached (" + reached + " in " + Grouped(g.shortest_budget) + " real steps)";
+  }
+  return StepsText(g.real_steps_to_threshold) + " (" + reached + ")";
+}
+
+std::string WallCell(const SweepEnv& env, const char* agent) {
+  const auto it = env.agents.find(agent);
+  if (it == env.agents.end() || it->second.wall_seconds_to_threshold.count == 0) return "-";
+  return Grouped(it->second.wall_seconds_to_threshold.mean);
+}
+
+std::string FinalCell(const SweepEnv& env, const char* agent) {
+  const auto it = env.agents.find(agent);
+  return it == env.agents.end() ? "-" : MeanStdText(it->second.final_return);
+}
+
+json Nullable(double value) { return std::isfinite(value) ? json(value) : json(); }
+template <typename T>
+json Nullable(const std::optional<T>& value) {
+  return value ? json(*value) : json();
+}
+
+json StatsJson(const SweepStats& s) {
+  json values = json::array();
+  for (const double v : s.values) values.push_back(Nullable(v));
+  return {{"count", s.count},         {"mean", Nullable(s.mean)},     {"std", Nullable(s.std)},
+          {"median", Nullable(s.median)}, {"q1", Nullable(s.q1)},     {"q3", Nullable(s.q3)},
+          {"min", Nullable(s.min)},   {"max", Nullable(s.max)},       {"values", values}};
+}
+
+json GroupJson(const SweepGroup& g) {
+  json not_finished = json::array();
+  for (const SweepRun& run : g.not_finished) {
+    not_finished.push_back({{"seed", run.seed}, {"status", run.status}, {"dir", run.dir.string()}});
+  }
+  json per_run = json::array();
+  for (const SweepRunResult& r : g.results) {
+    per_run.push_back({{"seed", r.seed},
+                       {"dir", r.dir.string()},
+                       {"threshold", Nullable(r.threshold)},
+                       {"threshold_point", Nullable(r.threshold_point)},
+                       {"real_steps_to_threshold", Nullable(r.real_steps_to_threshold)},
+                       {"model_steps_to_threshold", Nullable(r.model_steps_to_threshold)},
+                       {"wall_seconds_to_threshold", Nullable(r.wall_seconds_to_threshold)},
+                       {"final_return", Nullable(r.final_return)},
+                       {"real_steps", Nullable(r.real_steps)},
+                       {"wall_seconds", r.wall_seconds}});
+  }
+  json curve = json::array();
+  for (const SweepCurvePoint& p : g.curve) {
+    curve.push_back({{"real_steps", p.real_steps},
+                     {"model_steps", p.model_steps},
+                     {"return_mean", Nullable(p.return_mean)},
+                     {"return_std", Nullable(p.return_std)},
+                     {"wall_seconds", p.wall_seconds}});
+  }
+  return {{"runs", g.runs.size()},
+          {"reached", g.reached()},
+          {"not_reached", g.not_reached()},
+          {"threshold", Nullable(g.threshold)},
+          {"not_finished", not_finished},
+          {"real_steps_to_threshold", StatsJson(g.real_steps_to_threshold)},
+          {"model_steps_to_threshold", StatsJson(g.model_steps_to_threshold)},
+          {"wall_seconds_to_threshold", StatsJson(g.wall_seconds_to_threshold)},
+          {"wall_seconds", StatsJson(g.wall_seconds)},
+          {"final_return", StatsJson(g.final_return)},
+          {"shortest_budget", Nullable(g.shortest_budget)},
+          {"per_run", per_run},
+          {"curve", curve}};
+}
+
+const char* KindName(SweepSpeedup::Kind kind) {
+  switch (kind) {
+    case SweepSpeedup::Kind::kRatio:
+      return "ratio";
+    case SweepSpeedup::Kind::kLowerBound:
+      return "lower_bound";
+    case SweepSpeedup::Kind::kNoSacEvaluations:
+      return "no_sac_evaluations";
+    default:
+      return "undefined";
+  }
+}
+
+}  // namespace
+
+SweepStats Summarize(std::vector<double> values) {
+  SweepStats s;
+  s.count = values.size();
+  std::tie(s.mean, s.std) = MeanStd(values);
+  std::vector<double> sorted = values;
+  std::sort(sorted.begin(), sorted.end());
+  s.median = SortedQuantile(sorted, 0.5);
+  s.q1 = SortedQuantile(sorted, 0.25);
+  s.q3 = SortedQuantile(sorted, 0.75);
+  s.min = sorted.empty() ? kNaN : sorted.front();
+  s.max = sorted.empty() ? kNaN : sorted.back();
+  s.values = std::move(values);
+  return s;
+}
+
+double Quantile(std::vector<double> values, double p) {
+  if (!(p >= 0.0 && p <= 1.0)) {
+    throw std::invalid_argument("Quantile: p = " + Number(p) + " is outside [0, 1]");
+  }
+  std::sort(values.begin(), values.end());
+  return SortedQuantile(values, p);
+}
+
+SweepRun ReadSweepRun(const fs::path& dir) {
+  SweepRun run;
+  run.dir = dir;
+  const fs::path summary = dir / "summary.json";
+  if (!fs::exists(summary)) {
+    throw std::runtime_error(summary.string() + ": missing (not a sindy train run directory?)");
+  }
+  ReadSummary(summary, run);
+  ReadCurve(dir / "learning_curve.csv", run);
+  return run;
+}
+
+std::vector<fs::path> FindRunSummaries(const fs::path& dir) {
+  std::vector<fs::path> summaries;
+  for (const auto& entry : fs::recursive_directory_iterator(dir)) {
+    if (entry.is_regular_file() && entry.path().filename() == "summary.json") {
+      summaries.push_back(entry.path());
+    }
+  }
+  std::sort(summaries.begin(), summaries.end());
+  return summaries;
+}
+
+SweepAggregate AggregateRuns(std::vector<SweepRun> runs) {
+  SweepAggregate aggregate;
+  for (SweepRun& run : runs) {
+    SweepEnv& env = aggregate.envs[run.env];
+    SweepGroup& group = env.agents[run.agent];
+    group.env = run.env;
+    group.agent = run.agent;
+    (run.status == "finished" ? group.runs : group.not_finished).push_back(std::move(run));
+  }
+  for (auto& [name, env] : aggregate.envs) {
+    env.env = name;
+    env.goal = Goal(name);
+    env.paper_speedup = PaperSpeedup(name);
+    for (auto& [agent, group] : env.agents) {
+      Finish(group);
+      for (const SweepRunResult& r : group.results) {
+        if (r.threshold) env.threshold = r.threshold;
+      }
+    }
+    env.speedup = Speedup(env);
+  }
+  return aggregate;
+}
+
+SweepAggregate AggregateSweep(const fs::path& dir) {
+  if (!fs::is_directory(dir)) throw std::invalid_argument(dir.string() + ": not a directory");
+  const std::vector<fs::path> summaries = FindRunSummaries(dir);
+  if (summaries.empty()) {
+    throw std::invalid_argument(dir.string() + ": no summary.json below it (no finished sindy "
+                                               "train runs)");
+  }
+  std::vector<SweepRun> runs;
+  for (const fs::path& path : summaries) runs.push_back(ReadSweepRun(path.parent_path()));
+  return AggregateRuns(std::move(runs));
+}
+
+std::string SweepCurveCsv(const SweepAggregate& aggregate) {
+  std::ostringstream csv;
+  csv << std::setprecision(std::numeric_limits<double>::max_digits10);
+  csv << "env,agent,point,seeds,real_steps,model_steps,return_mean,return_std,wall_seconds\n";
+  for (const auto& [name, env] : aggregate.envs) {
+    for (const auto& [agent, group] : env.agents) {
+      for (std::size_t i = 0; i < group.curve.size(); ++i) {
+        const SweepCurvePoint& p = group.curve[i];
+        csv << name << ',' << agent << ',' << i << ',' << group.runs.size() << ','
+            << p.real_steps << ',' << p.model_steps << ',' << p.return_mean << ','
+            << p.return_std << ',' << p.wall_seconds << '\n';
+      }
+    }
+  }
+  return csv.str();
+}
+
+std::string SweepCurveData(const SweepGroup& group) {
+  std::ostringstream dat;
+  dat << std::setprecision(std::numeric_limits<double>::max_digits10);
+  for (const SweepCurvePoint& p : group.curve) {
+    dat << p.real_steps << ' ' << p.real_steps + p.model_steps << ' ' << p.return_mean << ' '
+        << p.return_std << '\n';
+  }
+  return dat.str();
+}
+
+std::string SweepCurveDataName(const SweepGroup& group) {
+  return "curve-" + group.env + "-" + group.agent + ".dat";
+}
+
+std::string SweepPlotScript(const SweepEnv& env) {
+  std::ostringstream gp;
+  gp << "# gnuplot " << env.env << ".gp  (run in this directory)\n"
+     << "set terminal pngcairo size 1400,600\nset output '" << env.env << ".png'\n"
+     << "set multiplot layout 1,2 title '" << env.env << ": mean +- std over seeds'\n"
+     << "set key bottom right\nset grid\nset ylabel 'evaluation return'\n";
+  for (int panel = 0; panel < 2; ++panel) {
+    if (panel == 0) gp << "set logscale x\nset xlabel 'real-environment steps'\n";
+    else gp << "unset logscale x\nset xlabel 'training steps (real + model)'\n";
+    gp << "plot ";
+    const char* separator = "";
+    for (const auto& [agent, group] : env.agents) {
+      if (group.runs.empty()) continue;
+      gp << separator << "'" << SweepCurveDataName(group) << "' using " << (panel + 1)
+         << ":3:4 with yerrorlines title '" << agent << " (" << group.runs.size() << " seeds)'";
+      separator = ", ";
+    }
+    if (env.threshold) gp << separator << Number(*env.threshold) << " title 'threshold' dt 2";
+    gp << "\n";
+  }
+  gp << "unset multiplot\n";
+  return gp.str();
+}
+
+std::string SweepOverviewMarkdown(const SweepAggregate& aggregate) {
+  std::ostringstream overview;
+  overview << "\n## Dyna-SINDy against SAC\n\n"
+           << "| env (goal for dyna-sindy) | dyna-sindy: real steps to threshold | sac: real "
+              "steps to threshold | ratio | paper | wall s to threshold, dyna-sindy / sac | "
+              "final return, dyna-sindy / sac |\n|---|---|---|---|---|---|---|\n";
+  for (const auto& [name, env] : aggregate.envs) {
+    overview << "| " << name << (env.goal.empty() ? "" : " (" + env.goal + ")") << " | "
+             << StepsCell(env, "dyna-sindy") << " | " << StepsCell(env, "sac") << " | "
+             << WithTimes(RatioText(env.speedup)) << " | " << env.paper_speedup << " | "
+             << WallCell(env, "dyna-sindy") << " / " << WallCell(env, "sac") << " | "
+             << FinalCell(env, "dyna-sindy") << " / " << FinalCell(env, "sac") << " |\n";
+  }
+  return overview.str();
+}
+
+std::string SweepEnvMarkdown(const SweepEnv& env, bool plotted) {
+  std::ostringstream md;
+  md << "\n## " << env.env;
+  if (env.threshold) md << " (threshold " << Number(*env.threshold) << ")";
+  md << "\n\n| agent | runs | reached | real steps to threshold | model steps to threshold | "
+        "wall s to threshold | wall s per run | final return |\n"
+     << "|---|---|---|---|---|---|---|---|\n";
+  for (const auto& [agent, group] : env.agents) {
+    md << "| " << agent << " | " << group.runs.size();
+    if (!group.not_finished.empty()) md << " (+" << group.not_finished.size() << " not finished)";
+    md << " | " << group.reached() << "/" << group.runs.size() << " | "
+       << StepsText(group.real_steps_to_threshold) << " | "
+       << StepsText(group.model_steps_to_threshold) << " | "
+       << MeanStdText(group.wall_seconds_to_threshold) << " | "
+       << MeanStdText(group.wall_seconds) << " | " << MeanStdText(group.final_return) << " |\n";
+  }
+  for (const auto& [agent, group] : env.agents) {
+    for (const SweepRun& run : group.not_finished) {
+      md << "\n" << agent << " seed " << run.seed << ": status " << run.status << " ("
+         << run.dir.string() << ")";
+    }
+  }
+  md << "\n\nSpeedup in real steps to threshold (sac / dyna-sindy): "
+     << WithTimes(RatioText(env.speedup)) << RatioNote(env.speedup)
+     << "; the paper's: " << env.paper_speedup << "\n";
+  if (plotted) md << "\n![" << env.env << "](" << env.env << ".png)\n";
+  return md.str();
+}
+
+std::string SweepSummaryMarkdown(const SweepAggregate& aggregate,
+                                 const std::set<std::string>& plotted) {
+  std::string text =
+      "# Sweep summary\n\n"
+      "Real steps to threshold: the real-environment steps (SINDy data included) at the first "
+      "evaluation whose mean return (deterministic policy) reaches the threshold; mean ± "
+      "population std over the seeds that reached it (reached: how many of the finished "
+      "runs). Model steps and wall seconds are taken at the same evaluation. Final return: the "
+      "last evaluation, mean ± std over seeds.\n";
+  text += SweepOverviewMarkdown(aggregate);
+  for (const auto& [name, env] : aggregate.envs) {
+    text += SweepEnvMarkdown(env, plotted.count(name) > 0);
+  }
+  return text;
+}
+
+std::string SweepAggregateJson(const SweepAggregate& aggregate) {
+  json envs = json::object();
+  for (const auto& [name, env] : aggregate.envs) {
+    json agents = json::object();
+    for (const auto& [agent, group] : env.agents) agents[agent] = GroupJson(group);
+    const SweepSpeedup& s = env.speedup;
+    envs[name] = {{"threshold", Nullable(env.threshold)},
+                  {"goal", env.goal},
+                  {"paper_speedup", env.paper_speedup},
+                  {"speedup", {{"kind", KindName(s.kind)},
+                               {"value", Nullable(s.value)},
+                               {"partial", s.partial},
+                               {"sac_runs", s.sac_runs},
+                               {"sac_budget", Nullable(s.sac_budget)}}},
+                  {"agents", agents}};
+  }
+  return json{{"envs", envs}}.dump(2) + "\n";
+}
+
+std::string WriteSweepAggregate(const SweepAggregate& aggregate, const fs::path& dir) {
+  std::set<std::string> plotted;
+  for (const auto& [name, env] : aggregate.envs) {
+    for (const auto& [agent, group] : env.agents) {
+      sysid::WriteFileAtomically(dir / SweepCurveDataName(group), SweepCurveData(group));
+    }
+    sysid::WriteFileAtomically(dir / (name + ".gp"), SweepPlotScript(env));
+    if (sysid::RunGnuplot(dir, name + ".gp", name + ".png")) plotted.insert(name);
+  }
+  sysid::WriteFileAtomically(dir / "aggregate.csv", SweepCurveCsv(aggregate));
+  const std::string text = SweepSummaryMarkdown(aggregate, plotted);
+  sysid::WriteFileAtomically(dir / "summary.md", text);
+  return text;
+}
+
+}  // namespace rl

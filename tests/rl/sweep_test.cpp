@@ -1,0 +1,374 @@
+// Tests of rl/sweep.hpp, the aggregation of `sindy sweep`: summary statistics (medians and
+// quartiles by linear interpolation, population std), per env and agent real steps to threshold,
+// reached and not-reached counts, runs not finished counted apart, the speedup and its lower
+// bound, the protocol table's thresholds and goals, the renderings (summary.md, aggregate.csv,
+// JSON), and errors naming the file at fault. Every run directory is written by hand in a
+// temporary directory, with statistics worked out by hand in the comments.
+#include "rl/sweep.hpp"
+
+#include <array>
+#include <boost/test/unit_test.hpp>
+#include <cmath>
+#include <fstream>
+#include <optional>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "rl/training_run.hpp"
+#include "test_util.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using test_util::Contains;
+using test_util::MessageContains;
+using test_util::TempDir;
+using Row = std::array<double, 5>;  // real_steps, model_steps, return_mean, return_std, wall
+
+void WriteCurve(const fs::path& dir, const std::vector<Row>& rows) {
+  std::ofstream curve(dir / "learning_curve.csv");
+  curve << "real_steps,model_steps,return_mean,return_std,wall_seconds\n";
+  for (const Row& r : rows) curve << r[0] << ',' << r[1] << ',' << r[2] << ',' << r[3] << ',' << r[4] << '\n';
+}
+
+// A run directory: summary.json with the keys the aggregation reads, and learning_curve.csv.
+fs::path WriteRun(const fs::path& root, const std::string& env, const std::string& agent, int seed,
+                  const std::string& status, double wall, const std::vector<Row>& rows,
+                  std::optional<double> threshold = std::nullopt) {
+  const fs::path dir = root / env / agent / ("seed" + std::to_string(seed));
+  fs::create_directories(dir);
+  nlohmann::json summary = {{"env", env},       {"agent", agent},      {"seed", seed},
+                            {"status", status}, {"wall_seconds", wall}, {"threshold", nullptr}};
+  if (threshold) summary["threshold"] = *threshold;
+  std::ofstream(dir / "summary.json") << summary.dump(2);
+  WriteCurve(dir, rows);
+  return dir;
+}
+
+// Pendulum-v1 (the protocol's threshold -200: no run records one).
+//  sac, 5 finished runs, evaluations every 1000 real steps (wall seconds = real steps / 100),
+//  return -1000 until the run reaches the threshold and -150 from then on:
+//    seed 0 reaches at 1000, seed 1 at 3000, seed 2 never, seed 3 at 2000 (its curve stops at
+//    4000), seed 4 at 6000; wall seconds per run 10, 20, 30, 40, 50.
+//    Real steps to threshold, by seed: 1000, 3000, 2000, 6000 (4/5 reached); sorted 1000, 2000,
+//    3000, 6000: median 2500, q1 (position 0.75) 1750, q3 (position 2.25) 3750, mean 3000,
+//    population std sqrt((2000² + 0 + 1000² + 3000²) / 4) = sqrt(3.5e6) = 1870.83.
+//    Final returns -150, -150, -1000, -150, -150: mean -320, std 340.
+//    Wall seconds to threshold 10, 30, 20, 60: mean 30, std sqrt(350) = 18.71.
+//    Curve: 4 points (seed 3's length); point 0: returns -150 and 4 × -1000: mean -830, std 340.
+//  dyna-sindy, 20 real steps, evaluations every 1000 model steps (wall = model / 1000 + 1):
+//    seed 0 reaches at 1000 model steps, seed 1 at 3000, seed 2 never; seed 3 "stopped" (not
+//    finished: listed apart, not averaged). Model steps to threshold 1000, 3000: median 2000,
+//    q1 1500, q3 2500. Wall seconds per run 5, 6, 7; final returns -150, -150, -1000.
+//  Speedup 3000 / 20 = 150, over the seeds that reached the threshold only.
+// MountainCarContinuous-v0 (threshold 90): sac never reaches it in runs of 3000 and 4000 real
+//  steps, dyna-sindy at 50: the speedup is > 3000 / 50 = 60.
+// Toy-v0 (no protocol): sac records threshold 5 and reaches it at 100 real steps; dyna-sindy
+//  records none and so never reaches any.
+struct Synthetic {
+  TempDir temp{"sindy_rl_sweep"};
+  fs::path root = temp / "sweep";
+  fs::path stopped_dir;
+
+  Synthetic() {
+    const std::string p = "Pendulum-v1";
+    const auto sac = [&](int seed, double wall, int reach, int points) {
+      std::vector<Row> rows;
+      for (int i = 1; i <= points; ++i) {
+        rows.push_back({1000.0 * i, 0, (reach > 0 && i >= reach) ? -150.0 : -1000.0, 1, 10.0 * i});
+      }
+      WriteRun(root, p, "sac", seed, "finished", wall, rows);
+    };
+    sac(0, 10, 1, 6);
+    sac(1, 20, 3, 6);
+    sac(2, 30, 0, 6);
+    sac(3, 40, 2, 4);
+    // seed 4 as sindy train writes it (rl::RunSummaryJson, with all of its keys).
+    sac(4, 50, 6, 6);
+    rl::RunSummary summary;
+    summary.env = p;
+    summary.agent = "sac";
+    summary.seed = 4;
+    summary.wall_seconds = 50;
+    summary.real_steps = 6000;
+    summary.status = rl::TrainStatus::kFinished;
+    std::ofstream(root / p / "sac" / "seed4" / "summary.json") << rl::RunSummaryJson(summary);
+    const auto dyna = [&](int seed, const std::string& status, double wall, int reach, int points) {
+      std::vector<Row> rows;
+      for (int i = 0; i < points; ++i) {
+        rows.push_back({20, 1000.0 * i, (reach > 0 && i >= reach) ? -150.0 : -1000.0, 1, i + 1.0});
+      }
+      return WriteRun(root, p, "dyna-sindy", seed, status, wall, rows);
+    };
+    dyna(0, "finished", 5, 1, 4);
+    dyna(1, "finished", 6, 3, 4);
+    dyna(2, "finished", 7, 0, 4);
+    stopped_dir = dyna(3, "stopped", 1, 1, 2);
+    const std::string m = "MountainCarContinuous-v0";
+    WriteRun(root, m, "sac", 0, "finished", 10, {{0, 0, -30, 1, 0}, {3000, 0, 0, 1, 1}});
+    WriteRun(root, m, "sac", 1, "finished", 10, {{0, 0, -30, 1, 0}, {4000, 0, -1, 1, 1}});
+    WriteRun(root, m, "dyna-sindy", 0, "finished", 5, {{50, 0, -1, 1, 0}, {50, 1000, 93, 1, 1}});
+    WriteRun(root, "Toy-v0", "sac", 0, "finished", 1, {{0, 0, 1, 0, 0}, {100, 0, 6, 0, 1}}, 5.0);
+    WriteRun(root, "Toy-v0", "dyna-sindy", 0, "finished", 1, {{0, 0, 1, 0, 0}, {100, 0, 6, 0, 1}});
+  }
+};
+
+bool Nan(double x) { return std::isnan(x); }
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(sweep)
+
+// Linear interpolation between order statistics (NumPy's default), population std; the values
+// keep their order.
+BOOST_AUTO_TEST_CASE(summarize_computes_medians_and_quartiles) {
+  const rl::SweepStats even = rl::Summarize({7, 1, 3, 5});  // sorted 1 3 5 7
+  BOOST_TEST(even.count == 4u);
+  BOOST_TEST(even.mean == 4.0);
+  BOOST_TEST(even.std == std::sqrt(5.0));  // (9 + 1 + 1 + 9) / 4
+  BOOST_TEST(even.median == 4.0);          // position 1.5
+  BOOST_TEST(even.q1 == 2.5);              // position 0.75: 1 + 0.75 · 2
+  BOOST_TEST(even.q3 == 5.5);              // position 2.25: 5 + 0.25 · 2
+  BOOST_TEST(even.min == 1.0);
+  BOOST_TEST(even.max == 7.0);
+  BOOST_TEST(even.values == (std::vector<double>{7, 1, 3, 5}));
+  const rl::SweepStats odd = rl::Summarize({50, 10, 40, 20, 30});
+  BOOST_TEST(odd.median == 30.0);
+  BOOST_TEST(odd.q1 == 20.0);
+  BOOST_TEST(odd.q3 == 40.0);
+  const rl::SweepStats one = rl::Summarize({5});
+  BOOST_TEST(one.median == 5.0);
+  BOOST_TEST(one.q1 == 5.0);
+  BOOST_TEST(one.q3 == 5.0);
+  BOOST_TEST(one.std == 0.0);
+  const rl::SweepStats none = rl::Summarize({});
+  BOOST_TEST(none.count == 0u);
+  BOOST_TEST((Nan(none.mean) && Nan(none.std) && Nan(none.median) && Nan(none.q1) &&
+              Nan(none.q3) && Nan(none.min) && Nan(none.max)));
+  BOOST_TEST(rl::Quantile({4, 1, 2, 3}, 0.0) == 1.0);
+  BOOST_TEST(rl::Quantile({4, 1, 2, 3}, 1.0) == 4.0);
+  BOOST_TEST(rl::Quantile({4, 1, 2, 3}, 0.9) == 3.7);  // position 2.7
+  BOOST_TEST(Nan(rl::Quantile({}, 0.5)));
+  BOOST_CHECK_EXCEPTION(rl::Quantile({1}, 1.5), std::invalid_argument, MessageContains("1.5"));
+}
+
+// The statistics per env and agent of the synthetic sweep (see Synthetic).
+BOOST_AUTO_TEST_CASE(aggregate_of_run_directories_matches_hand_computed_statistics) {
+  const Synthetic s;
+  const rl::SweepAggregate a = rl::AggregateSweep(s.root);
+  BOOST_TEST_REQUIRE(a.envs.size() == 3u);
+  const rl::SweepEnv& pendulum = a.envs.at("Pendulum-v1");
+  BOOST_TEST(*pendulum.threshold == -200.0);
+  BOOST_TEST(pendulum.goal == "20 real steps, no fine-tuning");
+  BOOST_TEST(pendulum.paper_speedup == "60×");
+
+  const rl::SweepGroup& sac = pendulum.agents.at("sac");
+  BOOST_TEST(sac.runs.size() == 5u);
+  BOOST_TEST(sac.not_finished.empty());
+  BOOST_TEST(sac.reached() == 4u);
+  BOOST_TEST(sac.not_reached() == 1u);
+  const rl::SweepStats& real = sac.real_steps_to_threshold;
+  BOOST_TEST(real.values == (std::vector<double>{1000, 3000, 2000, 6000}));  // by seed
+  BOOST_TEST(real.median == 2500.0);
+  BOOST_TEST(real.q1 == 1750.0);
+  BOOST_TEST(real.q3 == 3750.0);
+  BOOST_TEST(real.mean == 3000.0);
+  BOOST_TEST(real.std == std::sqrt(3.5e6), boost::test_tools::tolerance(1e-12));
+  BOOST_TEST(real.min == 1000.0);
+  BOOST_TEST(real.max == 6000.0);
+  BOOST_TEST(sac.model_steps_to_threshold.mean == 0.0);
+  BOOST_TEST(sac.wall_seconds_to_threshold.mean == 30.0);
+  BOOST_TEST(sac.wall_seconds.median == 30.0);
+  BOOST_TEST(sac.wall_seconds.q1 == 20.0);
+  BOOST_TEST(sac.wall_seconds.q3 == 40.0);
+  BOOST_TEST(sac.final_return.mean == -320.0);
+  BOOST_TEST(sac.final_return.std == 340.0, boost::test_tools::tolerance(1e-12));
+  BOOST_TEST(sac.shortest_budget == 4000.0);
+  BOOST_TEST_REQUIRE(sac.results.size() == 5u);
+  BOOST_TEST(!sac.results[2].threshold_point);  // seed 2 never reached it
+  BOOST_TEST(*sac.results[1].threshold_point == 2u);
+  BOOST_TEST(*sac.results[1].threshold == -200.0);
+  BOOST_TEST_REQUIRE(sac.curve.size() == 4u);
+  BOOST_TEST(sac.curve[0].real_steps == 1000.0);
+  BOOST_TEST(sac.curve[0].return_mean == -830.0);
+  BOOST_TEST(sac.curve[0].return_std == 340.0, boost::test_tools::tolerance(1e-12));
+
+  const rl::SweepGroup& dyna = pendulum.agents.at("dyna-sindy");
+  BOOST_TEST(dyna.runs.size() == 3u);
+  BOOST_TEST(dyna.reached() == 2u);
+  BOOST_TEST(dyna.not_reached() == 1u);
+  BOOST_TEST_REQUIRE(dyna.not_finished.size() == 1u);
+  BOOST_TEST(dyna.not_finished[0].status == "stopped");
+  BOOST_TEST(dyna.not_finished[0].seed == 3u);
+  BOOST_TEST(dyna.real_steps_to_threshold.median == 20.0);
+  BOOST_TEST(dyna.model_steps_to_threshold.median == 2000.0);
+  BOOST_TEST(dyna.model_steps_to_threshold.q1 == 1500.0);
+  BOOST_TEST(dyna.model_steps_to_threshold.q3 == 2500.0);
+  BOOST_TEST(dyna.model_steps_to_threshold.std == 1000.0);
+  BOOST_TEST(dyna.wall_seconds.mean == 6.0);
+
+  BOOST_TEST((pendulum.speedup.kind == rl::SweepSpeedup::Kind::kRatio));
+  BOOST_TEST(pendulum.speedup.value == 150.0);
+  BOOST_TEST(pendulum.speedup.partial);
+
+  const rl::SweepEnv& car = a.envs.at("MountainCarContinuous-v0");
+  BOOST_TEST(*car.threshold == 90.0);
+  BOOST_TEST((car.speedup.kind == rl::SweepSpeedup::Kind::kLowerBound));
+  BOOST_TEST(car.speedup.value == 60.0);
+  BOOST_TEST(car.speedup.sac_budget == 3000.0);
+  BOOST_TEST(car.speedup.sac_runs == 2u);
+  BOOST_TEST(!car.speedup.partial);
+  BOOST_TEST(car.agents.at("sac").reached() == 0u);
+
+  const rl::SweepEnv& toy = a.envs.at("Toy-v0");
+  BOOST_TEST(*toy.threshold == 5.0);  // the run's own
+  BOOST_TEST(toy.goal.empty());
+  BOOST_TEST(toy.paper_speedup == "-");
+  BOOST_TEST(toy.agents.at("sac").reached() == 1u);
+  BOOST_TEST(!toy.agents.at("dyna-sindy").results[0].threshold);  // no protocol, none recorded
+  BOOST_TEST(toy.agents.at("dyna-sindy").reached() == 0u);
+  BOOST_TEST((toy.speedup.kind == rl::SweepSpeedup::Kind::kUndefined));
+}
+
+// Runs built in memory aggregate the same way (no files needed), in any order.
+BOOST_AUTO_TEST_CASE(aggregate_runs_in_memory) {
+  std::vector<rl::SweepRun> runs;
+  for (const std::uint64_t seed : {2u, 0u, 1u}) {
+    rl::SweepRun run;
+    run.env = "CartPole-v1";
+    run.agent = "sac";
+    run.seed = seed;
+    run.wall_seconds = 1.0;
+    run.curve = {{100, 0, 10, 0, 1}, {200.0 * (seed + 1), 0, 480, 0, 2}};
+    runs.push_back(run);
+  }
+  runs[0].status = "model_rejected";  // seed 2
+  const rl::SweepAggregate a = rl::AggregateRuns(runs);
+  const rl::SweepGroup& g = a.envs.at("CartPole-v1").agents.at("sac");
+  BOOST_TEST(g.runs.size() == 2u);
+  BOOST_TEST(g.runs[0].seed == 0u);  // by seed
+  BOOST_TEST(g.not_finished.size() == 1u);
+  BOOST_TEST(g.real_steps_to_threshold.values == (std::vector<double>{200, 400}));  // 475
+  BOOST_TEST(g.real_steps_to_threshold.median == 300.0);
+}
+
+// summary.md, aggregate.csv and the plots as `sindy sweep --aggregate` writes them, and the JSON.
+BOOST_AUTO_TEST_CASE(renderings_show_the_statistics) {
+  const Synthetic s;
+  const rl::SweepAggregate a = rl::AggregateSweep(s.root);
+  const std::string md = rl::SweepSummaryMarkdown(a);
+  BOOST_TEST(Contains(md, "## Pendulum-v1 (threshold -200)\n"));
+  BOOST_TEST(Contains(md, "| sac | 5 | 4/5 | 3,000 ± 1,871 | 0 ± 0 | 30 ± 18.71 | 30 ± 14.14 | "
+                          "-320 ± 340 |\n"));
+  BOOST_TEST(Contains(md, "| dyna-sindy | 3 (+1 not finished) | 2/3 | 20 ± 0 | 2,000 ± 1,000 | "
+                          "3 ± 1 | 6 ± 0.8165 | -433.3 ± 400.7 |\n"));
+  BOOST_TEST(Contains(md, "dyna-sindy seed 3: status stopped (" + s.stopped_dir.string() + ")"));
+  BOOST_TEST(Contains(md, "(sac / dyna-sindy): 150× (over the seeds that reached the threshold "
+                          "only); the paper's: 60×\n"));
+  BOOST_TEST(Contains(md, "| Pendulum-v1 (20 real steps, no fine-tuning) | 20 ± 0 (2/3) | "
+                          "3,000 ± 1,871 (4/5) | 150× | 60× | 3 / 30 | -433.3 ± 400.7 / "
+                          "-320 ± 340 |\n"));
+  BOOST_TEST(Contains(md, "(sac / dyna-sindy): > 60× (sac reached the threshold in none of its 2 "
+                          "runs of at least 3,000 real steps); the paper's: 500×"));
+  BOOST_TEST(Contains(md, "| Toy-v0 | not reached (0/1 in 100 real steps) | 100 ± 0 (1/1) | - | "
+                          "- |"));
+  BOOST_TEST(md.find("## Dyna-SINDy against SAC") < md.find("## MountainCarContinuous-v0"));
+  BOOST_TEST(!Contains(rl::SweepSummaryMarkdown(a), "![Pendulum-v1]"));
+  BOOST_TEST(Contains(rl::SweepSummaryMarkdown(a, {"Pendulum-v1"}),
+                      "\n![Pendulum-v1](Pendulum-v1.png)\n"));
+
+  const std::string csv = rl::SweepCurveCsv(a);
+  BOOST_TEST(Contains(csv, "env,agent,point,seeds,real_steps,model_steps,return_mean,return_std,"
+                           "wall_seconds\n"));
+  BOOST_TEST(Contains(csv, "\nPendulum-v1,sac,0,5,1000,0,-830,340,10\n"));
+  BOOST_TEST(Contains(rl::SweepCurveData(a.envs.at("Pendulum-v1").agents.at("dyna-sindy")),
+                      "20 1020 -716.66666666666663 "));  // point 1: real, real + model, mean
+  const std::string gp = rl::SweepPlotScript(a.envs.at("Pendulum-v1"));
+  BOOST_TEST(Contains(gp, "'curve-Pendulum-v1-sac.dat' using 1:3:4 with yerrorlines title 'sac "
+                          "(5 seeds)', -200 title 'threshold' dt 2\n"));
+
+  const nlohmann::json j = nlohmann::json::parse(rl::SweepAggregateJson(a));
+  const nlohmann::json& sac = j["envs"]["Pendulum-v1"]["agents"]["sac"];
+  BOOST_TEST(sac["runs"] == 5);
+  BOOST_TEST(sac["reached"] == 4);
+  BOOST_TEST(sac["not_reached"] == 1);
+  BOOST_TEST(sac["real_steps_to_threshold"]["median"] == 2500.0);
+  BOOST_TEST(sac["real_steps_to_threshold"]["q1"] == 1750.0);
+  BOOST_TEST(sac["real_steps_to_threshold"]["q3"] == 3750.0);
+  BOOST_TEST(sac["per_run"][2]["real_steps_to_threshold"].is_null());
+  BOOST_TEST(j["envs"]["Pendulum-v1"]["speedup"]["kind"] == "ratio");
+  BOOST_TEST(j["envs"]["Pendulum-v1"]["speedup"]["value"] == 150.0);
+  BOOST_TEST(j["envs"]["MountainCarContinuous-v0"]["speedup"]["kind"] == "lower_bound");
+  BOOST_TEST(j["envs"]["Toy-v0"]["speedup"]["value"].is_null());
+  const nlohmann::json& dyna = j["envs"]["Pendulum-v1"]["agents"]["dyna-sindy"];
+  BOOST_TEST(dyna["not_finished"][0]["status"] == "stopped");
+  BOOST_TEST(j["envs"]["Toy-v0"]["agents"]["dyna-sindy"]["real_steps_to_threshold"]["median"]
+                 .is_null());
+
+  // The files: the returned text is summary.md's.
+  const std::string written = rl::WriteSweepAggregate(a, s.root);
+  BOOST_TEST(test_util::ReadText(s.root / "summary.md") == written);
+  BOOST_TEST(test_util::ReadText(s.root / "aggregate.csv") == csv);
+  BOOST_TEST(fs::exists(s.root / "Pendulum-v1.gp"));
+  BOOST_TEST(fs::exists(s.root / "curve-MountainCarContinuous-v0-dyna-sindy.dat"));
+}
+
+// Every failure names the file at fault; an unreadable run stops the whole aggregation.
+BOOST_AUTO_TEST_CASE(bad_run_directories_give_errors_naming_the_file) {
+  TempDir temp("sindy_rl_sweep");
+  const fs::path root = temp / "sweep";
+  const fs::path good = WriteRun(root, "Pendulum-v1", "sac", 0, "finished", 1, {{0, 0, 1, 1, 1}});
+  BOOST_TEST(rl::ReadSweepRun(good).curve.size() == 1u);
+
+  const fs::path no_curve = WriteRun(root, "Pendulum-v1", "sac", 1, "finished", 1, {{0, 0, 1, 1, 1}});
+  fs::remove(no_curve / "learning_curve.csv");
+  BOOST_CHECK_EXCEPTION(rl::ReadSweepRun(no_curve), std::runtime_error,
+                        MessageContains((no_curve / "learning_curve.csv").string() + ": missing"));
+  // ... and through the whole directory.
+  BOOST_CHECK_EXCEPTION(rl::AggregateSweep(root), std::runtime_error,
+                        MessageContains((no_curve / "learning_curve.csv").string() + ": missing"));
+  fs::remove_all(no_curve);
+
+  const fs::path empty = temp / "not-a-run";
+  fs::create_directories(empty);
+  BOOST_CHECK_EXCEPTION(rl::ReadSweepRun(empty), std::runtime_error,
+                        MessageContains((empty / "summary.json").string() + ": missing"));
+
+  const fs::path no_key = WriteRun(temp / "b", "Pendulum-v1", "sac", 0, "finished", 1, {{0, 0, 1, 1, 1}});
+  std::ofstream(no_key / "summary.json") << R"({"env": "Pendulum-v1", "agent": "sac", "seed": 0})";
+  BOOST_CHECK_EXCEPTION(rl::ReadSweepRun(no_key), std::runtime_error,
+                        MessageContains((no_key / "summary.json").string() +
+                                        ": [json.exception.out_of_range.403] key 'wall_seconds' "
+                                        "not found"));
+  std::ofstream(no_key / "summary.json") << "{ not json";
+  BOOST_CHECK_EXCEPTION(rl::ReadSweepRun(no_key), std::runtime_error,
+                        MessageContains((no_key / "summary.json").string() + ": [json.exception"));
+
+  const fs::path bad_column = WriteRun(temp / "c", "Pendulum-v1", "sac", 0, "finished", 1, {});
+  std::ofstream(bad_column / "learning_curve.csv")
+      << "real_steps,model_steps,return,return_std,wall_seconds\n0,0,1,1,1\n";
+  BOOST_CHECK_EXCEPTION(rl::ReadSweepRun(bad_column), std::runtime_error,
+                        MessageContains((bad_column / "learning_curve.csv").string() +
+                                        ":1: no column 'return_mean'"));
+  std::ofstream(bad_column / "learning_curve.csv")
+      << "real_steps,model_steps,return_mean,return_std,wall_seconds\n";
+  BOOST_CHECK_EXCEPTION(rl::ReadSweepRun(bad_column), std::runtime_error,
+                        MessageContains((bad_column / "learning_curve.csv").string() +
+                                        ":2:1: no data rows after the header"));
+
+  // A stopped run is no error: it is counted apart.
+  WriteRun(root, "Pendulum-v1", "sac", 5, "stopped", 1, {{0, 0, 1, 1, 1}});
+  const rl::SweepAggregate a = rl::AggregateSweep(root);
+  BOOST_TEST(a.envs.at("Pendulum-v1").agents.at("sac").runs.size() == 1u);
+  BOOST_TEST(a.envs.at("Pendulum-v1").agents.at("sac").not_finished.size() == 1u);
+
+  fs::create_directories(temp / "nothing");
+  BOOST_CHECK_EXCEPTION(rl::AggregateSweep(temp / "nothing"), std::invalid_argument,
+                        MessageContains((temp / "nothing").string() + ": no summary.json below it"));
+  BOOST_CHECK_EXCEPTION(rl::AggregateSweep(temp / "nowhere"), std::invalid_argument,
+                        MessageContains((temp / "nowhere").string() + ": not a directory"));
+}
+
+BOOST_AUTO_TEST_SUITE_END()
