@@ -15,7 +15,7 @@ from . import _core
 from ._core import __version__
 from ._envs import Box, Discrete, Env, EnvSpec, ModelEnv, envs, make, make_model_env, true_model
 from ._model import FitWarning, Model, SimulationError, diagnose, fit, load
-from ._train import TrainResult, train, validate
+from ._train import TrainResult, aggregate_sweep, train, validate
 
 # An installed package carries the MJCF model of InvertedPendulum-v4 in sindy/models: point the
 # envs library at it unless the user chose a folder (in the build tree the library finds the
@@ -25,5 +25,5 @@ if "SINDY_MODEL_DIR" not in _os.environ and _os.path.isdir(_models):
     _os.environ["SINDY_MODEL_DIR"] = _models
 
 __all__ = ["Box", "Discrete", "Env", "EnvSpec", "FitWarning", "Model", "ModelEnv",
-           "SimulationError", "TrainResult", "diagnose", "envs", "fit", "load", "make",
+           "SimulationError", "TrainResult", "aggregate_sweep", "diagnose", "envs", "fit", "load", "make",
            "make_model_env", "train", "true_model", "validate", "__version__"]

@@ -117,3 +117,11 @@ def validate(env="all", *, seed=0, tolerance=5e-5):
     --json``): {"passed", "seed", "envs": {id: {"passed", "P", "P_nonzero",
     "max_coefficient_error", "coefficients": [{"state", "term", "true", "recovered"}], ...}}}."""
     return json.loads(_core.validate(env, int(seed), float(tolerance)))
+
+
+def aggregate_sweep(directory):
+    """The statistics of ``sindy sweep --aggregate DIR`` over the finished runs under
+    ``directory`` (rl::AggregateSweep): per env and agent the real steps to the threshold
+    (median, quartiles, how many reached it), final returns and the speedup, as a dict. Reads
+    only; a run directory missing a file raises RuntimeError naming it."""
+    return json.loads(_core.aggregate_sweep(str(directory)))

@@ -16,6 +16,7 @@
 #include "envs/policies.hpp"
 #include "rl/dyna.hpp"
 #include "rl/mlp.hpp"
+#include "rl/sweep.hpp"
 #include "sysid/library.hpp"
 #include "validation/accuracy.hpp"
 
@@ -393,6 +394,14 @@ void BindRl(py::module_& m) {
 
   m.def("train", &Train, py::arg("env"), py::arg("agent"), py::arg("seed"), py::arg("settings"),
         py::arg("progress") = py::none());
+  // `sindy sweep --aggregate DIR`'s statistics (rl::AggregateSweep), as JSON; reads only.
+  m.def(
+      "aggregate_sweep",
+      [](const std::string& dir) {
+        py::gil_scoped_release release;
+        return rl::SweepAggregateJson(rl::AggregateSweep(dir));
+      },
+      py::arg("dir"));
 }
 
 }  // namespace sindy_python

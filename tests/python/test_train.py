@@ -70,3 +70,40 @@ def test_a_refused_model_and_an_interrupt(tmp_path):
     with pytest.raises(ZeroDivisionError, match="stop here"):
         sindy.train("Pendulum-v1", "dyna-sindy", seed=1, model_steps=5000, hidden=(8, 8),
                     progress=fail)
+
+
+def _write_run(directory, seed, returns):
+    """A finished sac run of Pendulum-v1 evaluated every 1000 real steps with these returns."""
+    directory.mkdir(parents=True)
+    (directory / "summary.json").write_text(json.dumps(
+        {"env": "Pendulum-v1", "agent": "sac", "seed": seed, "status": "finished",
+         "wall_seconds": 3.0}))
+    rows = ["real_steps,model_steps,return_mean,return_std,wall_seconds"]
+    rows += [f"{1000 * k},0,{r},1,{k}" for k, r in enumerate(returns)]
+    (directory / "learning_curve.csv").write_text("\n".join(rows) + "\n")
+
+
+def test_aggregate_sweep_computes_the_sweeps_statistics(tmp_path, cli):
+    """Three runs against Pendulum's threshold -200 (the protocol table): the first evaluation
+    at or above it is at 1000, 2000 and never; median and quartiles by hand (linear interpolation,
+    numpy's default); and the same statistics as `sindy sweep --aggregate`."""
+    _write_run(tmp_path / "a", 1, [-1500, -180, -150])
+    _write_run(tmp_path / "b", 2, [-1500, -400, -190])
+    _write_run(tmp_path / "c", 3, [-1500, -900, -800])
+    agg = sindy.aggregate_sweep(tmp_path)
+    sac = agg["envs"]["Pendulum-v1"]["agents"]["sac"]
+    assert sac["runs"] == 3 and sac["reached"] == 2 and sac["not_reached"] == 1
+    steps = sac["real_steps_to_threshold"]
+    assert steps["values"] == [1000.0, 2000.0]
+    assert steps["median"] == np.median([1000, 2000])
+    assert (steps["q1"], steps["q3"]) == tuple(np.percentile([1000, 2000], [25, 75]))
+    assert sac["final_return"]["values"] == [-150.0, -190.0, -800.0]
+    out = run(cli, "sweep", "--aggregate", tmp_path)
+    assert out.returncode == 0, out.stderr
+    # The tool's table: mean ± population std of the seeds that reached it, and the count.
+    assert "| sac | 3 | 2/3 | 1,500 ± 500 |" in out.stdout
+    with pytest.raises(RuntimeError, match="summary.json"):
+        (tmp_path / "d").mkdir()
+        (tmp_path / "d" / "learning_curve.csv").write_text("real_steps\n0\n")
+        (tmp_path / "d" / "summary.json").write_text("{")
+        sindy.aggregate_sweep(tmp_path)
