@@ -152,12 +152,10 @@ validation::CompareOptions ParseOptions(const CompareArgs& args) {
                      ": must be finite and >= 0");
   }
   options.prediction.divergence_factor = args.divergence_factor;
-  if (args.window_integrator == "rk4") {
-    options.prediction.window_integrator = validation::WindowIntegrator::kRk4;
-  } else if (args.window_integrator == "cvode") {
-    options.prediction.window_integrator = validation::WindowIntegrator::kCvode;
-  } else {
-    throw UsageError("--window-integrator '" + args.window_integrator + "': expected rk4 or cvode");
+  try {
+    options.prediction.window_integrator = validation::ParseWindowIntegrator(args.window_integrator);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--window-integrator ") + e.what());
   }
   try {
     options.derivative = sysid::ParseDerivativeSpec(args.derivative);

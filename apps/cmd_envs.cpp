@@ -12,11 +12,9 @@
 
 #include "cli_common.hpp"
 #include "envs/env.hpp"
+#include "envs/recording.hpp"
 
 namespace app {
-
-// Defined in cmd_record.cpp: the columns `sindy record` writes for an env.
-std::vector<std::string> RecordColumns(const envs::EnvSpec& spec);
 
 namespace {
 
@@ -113,7 +111,7 @@ nlohmann::json Describe(const envs::Task& task) {
   }
   env["effects"] = effects;
   env["effects_act_on"] = spec.effects_act_on;
-  env["record_columns"] = RecordColumns(spec);
+  env["record_columns"] = envs::RecordColumns(spec);
   return env;
 }
 
@@ -147,7 +145,7 @@ void PrintHuman(const envs::Task& task, std::ostream& out) {
     out << "    " << envs::ToString(effect) << ": " << envs::Describe(effect) << '\n';
   }
   out << "  record columns:";
-  const std::vector<std::string> columns = RecordColumns(spec);
+  const std::vector<std::string> columns = envs::RecordColumns(spec);
   for (std::size_t i = 0; i < columns.size(); ++i) out << (i ? "," : " ") << columns[i];
   out << '\n';
 }

@@ -51,37 +51,6 @@ struct FitArgs {
   double rank_tolerance = 1e-10;
 };
 
-// --refine-loss none | huber:SCALE | cauchy:SCALE
-void ParseRefineLoss(const std::string& text, sysid::RefineOptions& options) {
-  const std::size_t colon = text.find(':');
-  const std::string name = text.substr(0, colon);
-  auto bad = [&text](const std::string& why) {
-    return UsageError("--refine-loss '" + text + "': " + why +
-                      "; expected none, huber:SCALE or cauchy:SCALE (SCALE > 0)");
-  };
-  if (name == "none") {
-    if (colon != std::string::npos) throw bad("'none' takes no scale");
-    options.loss = sysid::RefineLoss::kNone;
-    return;
-  }
-  if (name == "huber") {
-    options.loss = sysid::RefineLoss::kHuber;
-  } else if (name == "cauchy") {
-    options.loss = sysid::RefineLoss::kCauchy;
-  } else {
-    throw bad("unknown loss '" + name + "'");
-  }
-  if (colon == std::string::npos) throw bad("missing SCALE");
-  const std::string scale = text.substr(colon + 1);
-  double value = 0.0;
-  const auto [end, error] = std::from_chars(scale.data(), scale.data() + scale.size(), value);
-  if (error != std::errc() || end != scale.data() + scale.size() || !(value > 0.0) ||
-      !std::isfinite(value)) {
-    throw bad("cannot use '" + scale + "' as the scale");
-  }
-  options.loss_scale = value;
-}
-
 // The pipeline's options from the command line; every bad value is a usage error naming its
 // option, found before any data is read.
 sysid::FitPipelineOptions PipelineOptions(const FitArgs& args) {
@@ -136,7 +105,11 @@ sysid::FitPipelineOptions PipelineOptions(const FitArgs& args) {
   p.refine = args.refine;
   p.refinement.segment_length = args.refine_segment;
   p.refinement.max_iterations = args.refine_iterations;
-  ParseRefineLoss(args.refine_loss, p.refinement);
+  try {
+    sysid::ParseRefineLoss(args.refine_loss, p.refinement);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--refine-loss ") + e.what());
+  }
   p.refinement.control_hold = ParseHoldOption(args.refine_hold, "--refine-hold");
   try {
     p.refinement.Validate();

@@ -1,6 +1,7 @@
 // sindy simulate MODEL.json (--x0 VALUES | --from DATA.csv) [--controls DATA.csv]
-//   [--steps N | --t-end T] [--dt DT] [-o OUT.csv]: free-run simulation of a model.
-#include <algorithm>
+//   [--steps N | --t-end T] [--dt DT] [-o OUT.csv]: free-run simulation of a model. The runs, their
+//   partial results and the free-run error are validation::SimulateRuns (validation/simulation.hpp);
+//   this file parses the options, reads the CSVs, writes the samples and the report.
 #include <cmath>
 #include <iostream>
 #include <memory>
@@ -15,7 +16,7 @@
 #include "integrators/ode.hpp"
 #include "sysid/fit.hpp"
 #include "sysid/model.hpp"
-#include "validation/prediction.hpp"
+#include "validation/simulation.hpp"
 
 namespace app {
 
@@ -40,13 +41,6 @@ struct SimulateArgs {
   bool json = false;
 };
 
-struct Run {
-  double id = 0.0;
-  Eigen::VectorXd x0;
-  Eigen::VectorXd times;
-  Eigen::MatrixXd controls;
-};
-
 sysid::Trajectory ReadColumns(const std::string& path, const std::vector<std::string>& state,
                               const std::vector<std::string>& control, const SimulateArgs& args,
                               const sysid::SparseModel& model) {
@@ -61,96 +55,67 @@ sysid::Trajectory ReadColumns(const std::string& path, const std::vector<std::st
   return sysid::MakeTrajectory(table, layout);
 }
 
-void RunSimulate(const SimulateArgs& args) {
-  RefuseOutputOverInputs(args.output, {args.model, args.from, args.controls}, "-o");
-  const sysid::SparseModel model = sysid::SparseModel::Load(args.model);
-  const int n = model.state_dim();
-  const int m = model.control_dim();
-  const bool discrete = model.time() == sysid::TimeKind::kDiscrete;
-  if (args.x0.empty() == args.from.empty()) {
-    throw UsageError("give exactly one of --x0 VALUES and --from DATA.csv");
-  }
-  if (args.steps >= 0 && !std::isnan(args.t_end)) {
-    throw UsageError("give at most one of --steps and --t-end");
-  }
-  if (args.steps == 0 || args.steps < -1) {
-    throw UsageError("--steps " + std::to_string(args.steps) + ": must be >= 1");
-  }
-  if (!std::isnan(args.dt) && !(args.dt > 0.0 && std::isfinite(args.dt))) {
-    throw UsageError("--dt " + sysid::FormatDouble(args.dt) + ": must be a finite number > 0");
-  }
+// --steps, --t-end, --dt and --skip (the integrator's options come later: see RunSimulate).
+validation::SimulationOptions ToOptions(const SimulateArgs& args) {
+  validation::SimulationOptions options;
+  if (args.steps != -1) options.steps = args.steps;  // -1: not given
+  if (!std::isnan(args.t_end)) options.t_end = args.t_end;
+  options.dt = args.dt;
+  options.skip = args.skip;
+  return options;
+}
 
-  std::vector<Run> runs;
+// --x0 VALUES: the model's state_dim numbers.
+Eigen::VectorXd ParseX0(const std::string& text, const sysid::SparseModel& model) {
+  const std::vector<double> values = ParseNumbers(text, "--x0");
+  const int n = model.state_dim();
+  if (static_cast<int>(values.size()) != n) {
+    std::string names;
+    for (const auto& s : model.state_names()) names += (names.empty() ? "" : ",") + s;
+    throw UsageError("--x0 '" + text + "': " + std::to_string(values.size()) +
+                     " values; the model has " + std::to_string(n) + " states (" + names + ")");
+  }
+  return Eigen::Map<const Eigen::VectorXd>(values.data(), n);
+}
+
+// What to simulate: the runs of --from (each episode from its first state) or the one of --x0,
+// with the times and controls of --controls; and the measurements of --from to score against.
+struct Inputs {
+  std::vector<validation::SimulationRun> runs;
   std::optional<sysid::Trajectory> measured;
+};
+
+Inputs ReadInputs(const SimulateArgs& args, const sysid::SparseModel& model) {
+  const int m = model.control_dim();
+  Inputs inputs;
   if (!args.from.empty()) {
-    // The first state of each episode, with its measured controls and times.
     const sysid::Trajectory data = ReadColumns(
         args.from, model.state_names(), args.controls.empty() ? model.control_names()
                                                               : std::vector<std::string>{},
         args, model);
     sysid::CheckSamplingMatches(model, data);  // a discrete model at another interval
-    measured = data;
-    for (const sysid::Episode& e : data.episodes) {
-      runs.push_back({e.id, e.x.row(0).transpose(), e.t, e.u});
-    }
+    inputs.runs = validation::RunsFromData(data);
+    inputs.measured = data;
   } else {
-    const std::vector<double> values = ParseNumbers(args.x0, "--x0");
-    if (static_cast<int>(values.size()) != n) {
-      std::string names;
-      for (const auto& s : model.state_names()) names += (names.empty() ? "" : ",") + s;
-      throw UsageError("--x0 '" + args.x0 + "': " + std::to_string(values.size()) +
-                       " values; the model has " + std::to_string(n) + " states (" + names + ")");
-    }
-    runs.push_back({0.0, Eigen::Map<const Eigen::VectorXd>(values.data(), n), Eigen::VectorXd(),
-                    Eigen::MatrixXd(0, m)});
+    inputs.runs.push_back({0.0, ParseX0(args.x0, model), Eigen::VectorXd(), Eigen::MatrixXd(0, m)});
   }
   if (!args.controls.empty()) {
     if (m == 0) throw UsageError("--controls: the model has no control inputs");
     const sysid::Trajectory controls =
         ReadColumns(args.controls, model.control_names(), {}, args, model);
     const sysid::Episode& e = controls.episodes.front();
-    for (Run& run : runs) {
+    for (validation::SimulationRun& run : inputs.runs) {
       run.times = e.t;
       run.controls = e.x;
     }
   } else if (m > 0 && args.from.empty()) {
     throw UsageError("the model has control inputs; give --controls DATA.csv or --from DATA.csv");
   }
+  return inputs;
+}
 
-  const double dt = !std::isnan(args.dt) ? args.dt : model.dt();
-  for (Run& run : runs) {
-    if (run.times.size() == 0) {
-      // No time grid from a file: t_k = k·dt up to --steps or --t-end.
-      if (!(dt > 0.0)) {
-        throw UsageError("the model has no sampling interval; give --dt");
-      }
-      long steps = args.steps;
-      if (steps < 0) {
-        if (std::isnan(args.t_end)) throw UsageError("give --steps N or --t-end T");
-        if (!(args.t_end > 0.0)) throw UsageError("--t-end must be > 0");
-        steps = static_cast<long>(std::floor(args.t_end / dt + 1e-9));
-        if (steps < 1) throw UsageError("--t-end is shorter than one step of " + sysid::FormatDouble(dt));
-      }
-      run.times = Eigen::VectorXd::LinSpaced(steps + 1, 0.0, static_cast<double>(steps) * dt);
-      for (long k = 0; k <= steps; ++k) run.times[k] = static_cast<double>(k) * dt;
-      run.controls = Eigen::MatrixXd::Zero(steps + 1, m);
-    } else {
-      long keep = run.times.size();
-      if (args.steps >= 0) {
-        if (args.steps + 1 > keep) {
-          throw UsageError("--steps " + std::to_string(args.steps) + ": the data has only " +
-                           std::to_string(keep - 1) + " steps");
-        }
-        keep = args.steps + 1;
-      } else if (!std::isnan(args.t_end)) {
-        keep = 0;
-        while (keep < run.times.size() && run.times[keep] <= run.times[0] + args.t_end + 1e-12) ++keep;
-      }
-      run.times.conservativeResize(keep);
-      run.controls.conservativeResize(std::min<long>(run.controls.rows(), keep), m);
-    }
-  }
-
+// --method, --hold, --rtol, --atol (the tolerances are checked by SimulationOptions::Validate).
+integrators::CvodeOptions IntegratorOptions(const SimulateArgs& args) {
   integrators::CvodeOptions cvode;
   if (args.method == "bdf") {
     cvode.method = integrators::CvodeOptions::Method::kBdf;
@@ -166,107 +131,77 @@ void RunSimulate(const SimulateArgs& args) {
   }
   cvode.relative_tolerance = args.rtol;
   cvode.absolute_tolerance = args.atol;
-  try {
-    cvode.Validate();
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(std::string("--rtol/--atol: ") + e.what());
-  }
+  return cvode;
+}
 
-  const bool several = runs.size() > 1;
-  std::vector<std::string> columns;
-  if (several) columns.push_back("episode");
-  columns.push_back(discrete ? "t" : "t");
-  for (const auto& s : model.state_names()) columns.push_back(s);
-  long total = 0;
-  std::vector<integrators::SimulationResult> results;
-  std::string failure;
-  for (const Run& run : runs) {
-    results.push_back(model.Simulate(run.x0, run.times, run.controls, cvode));
-    const integrators::SimulationResult& r = results.back();
-    total += r.times.size();
-    if (!r.ok() && failure.empty()) {
-      std::ostringstream message;
-      message << "the simulation" << (several ? " of episode " + sysid::FormatDouble(run.id) : "")
-              << " stopped at t = " << sysid::FormatDouble(r.time_reached) << " ("
-              << integrators::ToString(r.status) << (r.message.empty() ? "" : ": " + r.message)
-              << ")";
-      if (r.states.rows() > 0) {
-        message << "; last state:";
-        for (int k = 0; k < n; ++k) {
-          message << ' ' << model.state_names()[k] << '=' << r.states(r.states.rows() - 1, k);
-        }
-      }
-      message << "; " << r.times.size() << " samples were computed before";
-      failure = message.str();
-    }
+// The free-run error against --from: the summary lines and the JSON object (states scored on at
+// least one sample).
+void RenderErrors(const SimulateArgs& args, const sysid::SparseModel& model,
+                  const validation::SimulationOnData& sim, std::ostream& summary,
+                  nlohmann::json& errors) {
+  if (args.from.empty() || args.skip < 0) return;
+  summary << "free run against " << args.from << " (samples after the first " << args.skip
+          << " of each episode):\n";
+  for (int s = 0; s < model.state_dim(); ++s) {
+    const validation::ErrorMetrics& m = sim.error[s];
+    if (m.samples == 0) continue;
+    errors[model.state_names()[s]] = {
+        {"rmse", m.rmse}, {"fit_percent", m.fit_percent}, {"samples", m.samples}};
+    summary << "  " << model.state_names()[s] << ": RMSE " << m.rmse << ", fit " << m.fit_percent
+            << " %\n";
   }
-  Eigen::MatrixXd table(total, static_cast<Eigen::Index>(columns.size()));
-  long row = 0;
-  for (std::size_t i = 0; i < runs.size(); ++i) {
-    const integrators::SimulationResult& r = results[i];
-    for (Eigen::Index k = 0; k < r.times.size(); ++k, ++row) {
-      int c = 0;
-      if (several) table(row, c++) = runs[i].id;
-      table(row, c++) = r.times[k];
-      for (int s = 0; s < n; ++s) table(row, c++) = r.states(k, s);
-    }
+}
+
+void PrintJson(const validation::SimulationOnData& sim, const nlohmann::json& errors) {
+  nlohmann::json doc = {{"columns", sim.columns}, {"status", sim.ok() ? "success" : "failure"}};
+  if (!errors.empty()) doc["free_run_error"] = errors;
+  if (!sim.ok()) doc["message"] = sim.message;
+  nlohmann::json rows = nlohmann::json::array();
+  for (Eigen::Index r = 0; r < sim.values.rows(); ++r) {
+    nlohmann::json line = nlohmann::json::array();
+    for (Eigen::Index c = 0; c < sim.values.cols(); ++c) line.push_back(sim.values(r, c));
+    rows.push_back(line);
   }
-  // Against the measurements of --from: the free-run RMSE and NRMSE fit per state
-  // (validation::ScorePredictions: sysid::FitPercent and validation::Rmse over the scored
-  // samples), after the first --skip samples of each episode (a start-up window, as benchmark
-  // practice requires). Sample 0, the initial state, is never scored; samples the run did not
-  // reach are not either.
+  doc["rows"] = rows;
+  std::cout << doc.dump() << '\n';
+}
+
+void RunSimulate(const SimulateArgs& args) {
+  RefuseOutputOverInputs(args.output, {args.model, args.from, args.controls}, "-o");
+  const sysid::SparseModel model = sysid::SparseModel::Load(args.model);
+  if (args.x0.empty() == args.from.empty()) {
+    throw UsageError("give exactly one of --x0 VALUES and --from DATA.csv");
+  }
+  // The checks run in the order the command has always reported them: the options, the inputs,
+  // the sample times, then the integrator's options.
+  validation::SimulationOptions options = ToOptions(args);
+  options.Validate();
+  Inputs inputs = ReadInputs(args, model);
+  validation::SetSampleTimes(model, options, inputs.runs);
+  options.integrator = IntegratorOptions(args);
+  const validation::SimulationOnData sim =
+      validation::SimulateRuns(model, inputs.runs, options,
+                               inputs.measured ? &*inputs.measured : nullptr);
+
   nlohmann::json errors = nlohmann::json::object();
   std::ostringstream summary;
-  if (measured && args.skip >= 0) {
-    summary << "free run against " << args.from << " (samples after the first " << args.skip
-            << " of each episode):\n";
-    std::vector<Eigen::MatrixXd> predicted;
-    for (std::size_t i = 0; i < runs.size(); ++i) {
-      const sysid::Episode& e = measured->episodes[i];
-      const Eigen::MatrixXd& states = results[i].states;
-      predicted.push_back(Eigen::MatrixXd::Constant(e.num_samples(), n, NAN));
-      const long rows = std::min<long>(states.rows(), e.num_samples());
-      predicted.back().topRows(rows) = states.topRows(rows);
-    }
-    const std::vector<validation::ErrorMetrics> metrics =
-        validation::ScorePredictions(*measured, predicted, args.skip);
-    for (int s = 0; s < n; ++s) {
-      const validation::ErrorMetrics& m = metrics[s];
-      if (m.samples == 0) continue;
-      errors[model.state_names()[s]] = {
-          {"rmse", m.rmse}, {"fit_percent", m.fit_percent}, {"samples", m.samples}};
-      summary << "  " << model.state_names()[s] << ": RMSE " << m.rmse << ", fit "
-              << m.fit_percent << " %\n";
-    }
-  }
-  if (args.json) {
-    nlohmann::json doc = {{"columns", columns}, {"status", failure.empty() ? "success" : "failure"}};
-    if (!errors.empty()) doc["free_run_error"] = errors;
-    if (!failure.empty()) doc["message"] = failure;
-    nlohmann::json rows = nlohmann::json::array();
-    for (long r = 0; r < total; ++r) {
-      nlohmann::json line = nlohmann::json::array();
-      for (Eigen::Index c = 0; c < table.cols(); ++c) line.push_back(table(r, c));
-      rows.push_back(line);
-    }
-    doc["rows"] = rows;
-    std::cout << doc.dump() << '\n';
-  }
+  RenderErrors(args, model, sim, summary, errors);
+  if (args.json) PrintJson(sim, errors);
   // A failed run never replaces an earlier result with its partial one.
   std::string partial_note;
-  if (!failure.empty()) {
-    if (!args.json || !args.output.empty()) {
-      partial_note = WritePartialOutput(args.output, sysid::FormatCsv(columns, table));
+  if (!args.json || !args.output.empty()) {
+    const std::string csv = sysid::FormatCsv(sim.columns, sim.values);
+    if (sim.ok()) {
+      WriteOutput(args.output, csv);
+    } else {
+      partial_note = WritePartialOutput(args.output, csv);
     }
-  } else if (!args.json || !args.output.empty()) {
-    WriteOutput(args.output, sysid::FormatCsv(columns, table));
   }
   if (!args.json) {
     (args.output.empty() || args.output == "-" ? std::cerr : std::cout) << summary.str();
   }
-  if (!failure.empty()) {
-    throw MethodFailure(failure + (partial_note.empty() ? "" : "; " + partial_note));
+  if (!sim.ok()) {
+    throw MethodFailure(sim.message + (partial_note.empty() ? "" : "; " + partial_note));
   }
 }
 

@@ -10,7 +10,6 @@
 #include <iostream>
 #include <memory>
 #include <optional>
-#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -192,67 +191,6 @@ void PrintHuman(std::ostream& out, const validation::EnvValidation& v) {
   out << "\n";
 }
 
-nlohmann::json CoefficientsJson(const validation::ModelCheck& c) {
-  nlohmann::json rows = nlohmann::json::array();
-  for (const auto& row : c.coefficients) {
-    rows.push_back({{"state", row.state},
-                    {"term", row.term},
-                    {"true", row.truth ? nlohmann::json(*row.truth) : nlohmann::json(nullptr)},
-                    {"recovered", row.recovered}});
-  }
-  return rows;
-}
-
-nlohmann::json RecipeJson(const validation::RecipeResult& r) {
-  const validation::ModelCheck& c = r.check;
-  nlohmann::json horizon = c.prediction.valid_horizon ? nlohmann::json(*c.prediction.valid_horizon)
-                                                      : nlohmann::json(nullptr);
-  std::vector<double> multi;
-  for (int h = 0; h < c.prediction.multi_step_error.rows(); ++h) {
-    multi.push_back(c.prediction.multi_step_error.row(h).maxCoeff());
-  }
-  return {
-      {"recipe", r.name},
-      {"description", r.description},
-      {"passed", c.gate.passed},
-      {"reasons", c.gate.reasons},
-      {"rank_deficient", r.rank_deficient},
-      {"rank", r.rank},
-      {"P", c.num_parameters},
-      {"P_nonzero", c.num_nonzero},
-      {"max_coefficient_error", c.max_coefficient_error ? nlohmann::json(*c.max_coefficient_error)
-                                                        : nlohmann::json(nullptr)},
-      {"support",
-       {{"found", c.terms_found}, {"spurious", c.terms_spurious}, {"missed", c.terms_missed}}},
-      {"one_step_error", std::vector<double>(c.prediction.one_step_error.data(),
-                                             c.prediction.one_step_error.data() +
-                                                 c.prediction.one_step_error.size())},
-      {"multi_step_error", multi},
-      {"valid_horizon", horizon},
-      {"coefficients", CoefficientsJson(c)}};
-}
-
-nlohmann::json EnvJson(const validation::EnvValidation& v) {
-  const validation::ModelCheck& c = v.gated.check;
-  nlohmann::json env = RecipeJson(v.gated);
-  env["paper_table1"] = {{"P", v.paper_parameters}, {"P_nonzero", v.paper_nonzero}};
-  env["rollout_steps"] = v.rollout_steps;
-  env["policy"] = v.policy;
-  env["library"] = v.library_spec;
-  env["min_horizon"] =
-      c.max_coefficient_error ? nlohmann::json(nullptr) : nlohmann::json(v.min_horizon);
-  env["coverage"] = {
-      {"low", std::vector<double>(v.gated.coverage.low.data(),
-                                  v.gated.coverage.low.data() + v.gated.coverage.low.size())},
-      {"high", std::vector<double>(v.gated.coverage.high.data(),
-                                   v.gated.coverage.high.data() + v.gated.coverage.high.size())},
-      {"samples", v.gated.coverage.samples},
-      {"excluded", v.gated.coverage.excluded},
-      {"after_termination", v.gated.coverage.after_termination}};
-  env["literal_recipe"] = RecipeJson(v.paper);
-  return env;
-}
-
 // DIR/report.md with one plot per env (multi-step error against the horizon, both recipes).
 void WriteReport(sysid::ReportDirectory& report,
                  const std::vector<validation::EnvValidation>& results) {
@@ -365,12 +303,7 @@ void RunValidate(const ValidateCliOptions& options) {
   }
   if (report) WriteReport(*report, results);
   if (options.json) {
-    nlohmann::json report;
-    report["passed"] = passed;
-    report["seed"] = options.seed;
-    report["envs"] = nlohmann::json::object();
-    for (const auto& v : results) report["envs"][v.env_id] = EnvJson(v);
-    std::cout << report.dump() << '\n';
+    std::cout << validation::ValidationReportJson(results, options.seed) << '\n';
   } else {
     for (const auto& v : results) PrintHuman(std::cout, v);
     std::cout << (passed ? "all gates passed" : "a gate FAILED") << '\n';

@@ -27,33 +27,11 @@ using nlohmann::json;
 
 // "none", "huber:S" or "cauchy:S" with S > 0 (in state standard deviations).
 void ParseLoss(const std::string& text, sysid::RefineOptions& options) {
-  const std::size_t colon = text.find(':');
-  const std::string name = text.substr(0, colon);
-  const auto bad = [&text](const std::string& why) {
-    return std::invalid_argument("refine_loss '" + text + "': " + why +
-                                 "; expected none, huber:SCALE or cauchy:SCALE (SCALE > 0)");
-  };
-  if (name == "none") {
-    if (colon != std::string::npos) throw bad("'none' takes no scale");
-    options.loss = sysid::RefineLoss::kNone;
-    return;
+  try {
+    sysid::ParseRefineLoss(text, options);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("refine_loss ") + e.what());
   }
-  if (name == "huber") {
-    options.loss = sysid::RefineLoss::kHuber;
-  } else if (name == "cauchy") {
-    options.loss = sysid::RefineLoss::kCauchy;
-  } else {
-    throw bad("unknown loss '" + name + "'");
-  }
-  if (colon == std::string::npos) throw bad("missing SCALE");
-  const std::string scale = text.substr(colon + 1);
-  double value = 0.0;
-  const auto [end, error] = std::from_chars(scale.data(), scale.data() + scale.size(), value);
-  if (error != std::errc() || end != scale.data() + scale.size() || !(value > 0.0) ||
-      !std::isfinite(value)) {
-    throw bad("cannot use '" + scale + "' as the scale");
-  }
-  options.loss_scale = value;
 }
 
 sysid::RefineOptions MakeRefineOptions(int segment, const std::string& loss, int iterations,
@@ -68,49 +46,6 @@ sysid::RefineOptions MakeRefineOptions(int segment, const std::string& loss, int
 }
 
 // One row per state, one entry per term: the coefficient layout of a model file.
-json CoefficientRows(const sysid::SparseModel& model) {
-  json rows = json::array();
-  for (int k = 0; k < model.state_dim(); ++k) {
-    json row = json::array();
-    for (int j = 0; j < model.library().size(); ++j) row.push_back(model.coefficients()(j, k));
-    rows.push_back(row);
-  }
-  return rows;
-}
-
-// The "refine" block of a model file; `before` is the model that was refined.
-json RefineJson(const sysid::RefineResult& refined, const sysid::RefineOptions& options,
-                const sysid::SparseModel& before) {
-  return {{"initial_cost", refined.initial_cost},
-          {"final_cost", refined.final_cost},
-          {"iterations", refined.iterations},
-          {"converged", refined.converged},
-          {"termination", refined.termination},
-          {"parameters", refined.num_parameters},
-          {"segments", refined.num_segments},
-          {"segment_length", options.segment_length},
-          {"loss", sysid::ToString(options.loss)},
-          {"loss_scale", options.loss_scale},
-          {"substeps", options.substeps},
-          {"control_hold", integrators::ToString(options.control_hold)},
-          {"initial_coefficients", CoefficientRows(before)}};
-}
-
-// Refines `model` on `data`; a model that diverges on the data from the start is refused as the
-// tool refuses it (RuntimeError), since its "refinement" would be the unrefined model.
-sysid::RefineResult RunRefine(const sysid::SparseModel& model, const sysid::Trajectory& data,
-                              const sysid::RefineOptions& options) {
-  if (model.num_nonzero() == 0) {
-    throw std::runtime_error("refine: the model has no non-zero coefficient to refine");
-  }
-  sysid::RefineResult refined = sysid::RefineModel(model, data, options);
-  if (!std::isfinite(refined.initial_cost)) {
-    throw std::runtime_error("refine: " + refined.termination +
-                             "; the model diverges on the data (try a shorter refine_segment)");
-  }
-  return refined;
-}
-
 // prefix0, prefix1, ...: PySINDy's default variable names (x0, x1, ... and u0, ...).
 std::vector<std::string> NumberedNames(const std::string& prefix, long count) {
   std::vector<std::string> names;
@@ -242,25 +177,13 @@ ModelHandle Refine(const ModelHandle& handle, py::handle xs, py::handle ts, py::
   const sysid::RefineOptions options = MakeRefineOptions(segment, loss, iterations, hold);
   const sysid::Trajectory data = ModelTrajectory(handle.model, xs, ts, us, "x");
   sysid::CheckSamplingMatches(handle.model, data);
+  const sysid::SparseModel& model = handle.Described();  // with its metadata (GIL held)
   std::optional<sysid::RefineResult> refined;
   {
     py::gil_scoped_release release;
-    refined = RunRefine(handle.model, data, options);
+    refined = sysid::RefineRecordedModel(model, data, options);
   }
-  json metadata = json::parse(handle.metadata);
-  if (!metadata.is_object()) metadata = json::object();
-  metadata["refine"] = RefineJson(*refined, options, handle.model);
-  if (!metadata.contains("stlsq_coefficients")) {
-    metadata["stlsq_coefficients"] = CoefficientRows(handle.model);
-  }
-  if (!refined->converged) {
-    if (!metadata.contains("warnings") || !metadata["warnings"].is_array()) {
-      metadata["warnings"] = json::array();
-    }
-    metadata["warnings"].push_back("refinement stopped without converging: " +
-                                   refined->termination);
-  }
-  return ModelHandle(refined->model, metadata.dump());
+  return ModelHandle(refined->model, refined->model.metadata_json());
 }
 
 // The benchmark's C++ side (bench/bench_python.py): the fit of sindy.fit's defaults (STLSQ,

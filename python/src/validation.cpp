@@ -46,13 +46,10 @@ std::string Compare(const ModelHandle& handle, py::handle xs, py::handle ts, py:
                                 ": must be finite and >= 0");
   }
   options.prediction.divergence_factor = divergence_factor;
-  if (window_integrator == "rk4") {
-    options.prediction.window_integrator = validation::WindowIntegrator::kRk4;
-  } else if (window_integrator == "cvode") {
-    options.prediction.window_integrator = validation::WindowIntegrator::kCvode;
-  } else {
-    throw std::invalid_argument("window_integrator '" + window_integrator +
-                                "': expected rk4 or cvode");
+  try {
+    options.prediction.window_integrator = validation::ParseWindowIntegrator(window_integrator);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("window_integrator ") + e.what());
   }
   options.derivative = sysid::ParseDerivativeSpec(derivative);
   options.Validate();
@@ -94,63 +91,6 @@ py::array_t<double> Score(const ModelHandle& handle, py::handle xs, py::handle t
   return ToNumpy(r_squared);
 }
 
-json Nullable(const std::optional<double>& value) { return value ? json(*value) : json(nullptr); }
-
-std::vector<double> Values(const Eigen::VectorXd& v) {
-  return std::vector<double>(v.data(), v.data() + v.size());
-}
-
-// One recipe as `sindy validate --json` reports it.
-json RecipeJson(const validation::RecipeResult& recipe) {
-  const validation::ModelCheck& check = recipe.check;
-  json coefficients = json::array();
-  for (const validation::CoefficientRow& row : check.coefficients) {
-    coefficients.push_back({{"state", row.state},
-                            {"term", row.term},
-                            {"true", Nullable(row.truth)},
-                            {"recovered", row.recovered}});
-  }
-  std::vector<double> worst;  // the worst state's error at each horizon
-  for (Eigen::Index h = 0; h < check.prediction.multi_step_error.rows(); ++h) {
-    worst.push_back(check.prediction.multi_step_error.row(h).maxCoeff());
-  }
-  return {{"recipe", recipe.name},
-          {"description", recipe.description},
-          {"passed", check.gate.passed},
-          {"reasons", check.gate.reasons},
-          {"rank_deficient", recipe.rank_deficient},
-          {"rank", recipe.rank},
-          {"P", check.num_parameters},
-          {"P_nonzero", check.num_nonzero},
-          {"max_coefficient_error", Nullable(check.max_coefficient_error)},
-          {"support",
-           {{"found", check.terms_found},
-            {"spurious", check.terms_spurious},
-            {"missed", check.terms_missed}}},
-          {"one_step_error", Values(check.prediction.one_step_error)},
-          {"multi_step_error", worst},
-          {"valid_horizon",
-           check.prediction.valid_horizon ? json(*check.prediction.valid_horizon) : json(nullptr)},
-          {"coefficients", coefficients}};
-}
-
-json EnvJson(const validation::EnvValidation& v) {
-  json env = RecipeJson(v.gated);
-  env["paper_table1"] = {{"P", v.paper_parameters}, {"P_nonzero", v.paper_nonzero}};
-  env["rollout_steps"] = v.rollout_steps;
-  env["policy"] = v.policy;
-  env["library"] = v.library_spec;
-  // The prediction gate applies to the envs without an exact model only.
-  env["min_horizon"] = v.gated.check.max_coefficient_error ? json(nullptr) : json(v.min_horizon);
-  env["coverage"] = {{"low", Values(v.gated.coverage.low)},
-                     {"high", Values(v.gated.coverage.high)},
-                     {"samples", v.gated.coverage.samples},
-                     {"excluded", v.gated.coverage.excluded},
-                     {"after_termination", v.gated.coverage.after_termination}};
-  env["literal_recipe"] = RecipeJson(v.paper);
-  return env;
-}
-
 std::string Validate(const std::string& env, std::uint64_t seed, double tolerance) {
   std::vector<std::string> ids;
   if (env == "all") {
@@ -166,13 +106,9 @@ std::string Validate(const std::string& env, std::uint64_t seed, double toleranc
   options.seed = seed;
   options.coefficient_tolerance = tolerance;
   py::gil_scoped_release release;
-  json report = {{"passed", true}, {"seed", seed}, {"envs", json::object()}};
-  for (const std::string& id : ids) {
-    const validation::EnvValidation v = validation::ValidateEnv(id, options);
-    report["envs"][v.env_id] = EnvJson(v);
-    if (!v.passed()) report["passed"] = false;
-  }
-  return report.dump();
+  std::vector<validation::EnvValidation> results;
+  for (const std::string& id : ids) results.push_back(validation::ValidateEnv(id, options));
+  return validation::ValidationReportJson(results, seed);
 }
 
 }  // namespace

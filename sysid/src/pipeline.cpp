@@ -72,7 +72,43 @@ json RefineReport(const RefineResult& refined, const RefineOptions& options,
           {"initial_coefficients", CoefficientRows(initial)}};
 }
 
+RefineResult RefineChecked(const SparseModel& model, const Trajectory& data,
+                           const RefineOptions& options) {
+  if (model.num_nonzero() == 0) {
+    throw std::runtime_error("refine: the fitted model has no non-zero coefficient to refine");
+  }
+  RefineResult refined = RefineModel(model, data, options);
+  if (!std::isfinite(refined.initial_cost)) {
+    throw std::runtime_error("refine: " + refined.termination +
+                             "; the fitted model diverges on the data (try a shorter "
+                             "refinement segment)");
+  }
+  return refined;
+}
+
+std::string NotConverged(const RefineResult& refined) {
+  return "refinement stopped without converging: " + refined.termination;
+}
+
 }  // namespace
+
+RefineResult RefineRecordedModel(const SparseModel& model, const Trajectory& data,
+                                 const RefineOptions& options) {
+  RefineResult refined = RefineChecked(model, data, options);
+  json metadata = json::parse(model.metadata_json());
+  metadata["refine"] = RefineReport(refined, options, model);
+  if (!metadata.contains("stlsq_coefficients")) {
+    metadata["stlsq_coefficients"] = CoefficientRows(model);
+  }
+  if (!refined.converged) {
+    if (!metadata.contains("warnings") || !metadata["warnings"].is_array()) {
+      metadata["warnings"] = json::array();
+    }
+    metadata["warnings"].push_back(NotConverged(refined));
+  }
+  refined.model.SetMetadataJson(metadata.dump());
+  return refined;
+}
 
 void FitPipelineOptions::Validate() const {
   fit.Validate();
@@ -115,18 +151,8 @@ FitPipelineResult RunFitPipeline(const Trajectory& trajectory, const FitPipeline
   std::optional<RefineResult> refined;
   std::vector<std::string> warnings = fit.warnings;
   if (options.refine) {
-    if (initial.num_nonzero() == 0) {
-      throw std::runtime_error("refine: the fitted model has no non-zero coefficient to refine");
-    }
-    refined = RefineModel(initial, trajectory, options.refinement);
-    if (!std::isfinite(refined->initial_cost)) {
-      throw std::runtime_error("refine: " + refined->termination +
-                               "; the fitted model diverges on the data (try a shorter "
-                               "refinement segment)");
-    }
-    if (!refined->converged) {
-      warnings.push_back("refinement stopped without converging: " + refined->termination);
-    }
+    refined = RefineChecked(initial, trajectory, options.refinement);
+    if (!refined->converged) warnings.push_back(NotConverged(*refined));
   }
 
   const bool discrete = options.fit.time == TimeKind::kDiscrete;

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cassert>
+#include <charconv>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -570,6 +571,36 @@ RefineCost EvaluateRefineCost(const SparseModel& model, const Trajectory& trajec
   result.gradient = Eigen::Map<const Eigen::VectorXd>(gradient.data(),
                                                       static_cast<Eigen::Index>(gradient.size()));
   return result;
+}
+
+void ParseRefineLoss(std::string_view text, RefineOptions& options) {
+  const std::size_t colon = text.find(':');
+  const std::string_view name = text.substr(0, colon);
+  const auto bad = [text](const std::string& why) {
+    return std::invalid_argument("'" + std::string(text) + "': " + why +
+                                 "; expected none, huber:SCALE or cauchy:SCALE (SCALE > 0)");
+  };
+  if (name == "none") {
+    if (colon != std::string_view::npos) throw bad("'none' takes no scale");
+    options.loss = RefineLoss::kNone;
+    return;
+  }
+  if (name == "huber") {
+    options.loss = RefineLoss::kHuber;
+  } else if (name == "cauchy") {
+    options.loss = RefineLoss::kCauchy;
+  } else {
+    throw bad("unknown loss '" + std::string(name) + "'");
+  }
+  if (colon == std::string_view::npos) throw bad("missing SCALE");
+  const std::string_view scale = text.substr(colon + 1);
+  double value = 0.0;
+  const auto [end, error] = std::from_chars(scale.data(), scale.data() + scale.size(), value);
+  if (error != std::errc() || end != scale.data() + scale.size() || !(value > 0.0) ||
+      !std::isfinite(value)) {
+    throw bad("cannot use '" + std::string(scale) + "' as the scale");
+  }
+  options.loss_scale = value;
 }
 
 }  // namespace sysid

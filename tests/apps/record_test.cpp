@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "envs/recording.hpp"
 #include "sysid/csv.hpp"
 #include "test_util.hpp"
 
@@ -208,6 +209,46 @@ BOOST_AUTO_TEST_CASE(divergence_fails_with_exit_code_1_and_writes_nothing) {
   BOOST_TEST(Contains(result.err, "diverged in episode 0 at step 0"));
   BOOST_TEST(Contains(result.err, "QACC"));
   BOOST_TEST(!std::filesystem::exists(dir / "data.csv"));
+}
+
+// The command is envs::Record and sysid::FormatCsv: a C++ program with the same options writes the
+// same bytes.
+BOOST_AUTO_TEST_CASE(writes_exactly_what_envs_record_returns) {
+  TempDir dir;
+  test_util::WriteText(dir / "actions.txt", "0.5\n-1.25\n2\n");
+  const auto result = RunSindy(
+      "record --env pendulum --episodes 2 --seed 4 --effect viscous=0.2 --actions '" +
+          (dir / "actions.txt").string() + "' --json -o '" + (dir / "a.csv").string() + "'",
+      dir.path());
+  BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
+  envs::RecordOptions options;
+  options.episodes = 2;
+  options.seed = 4;
+  options.effects.viscous = 0.2;
+  options.actions = {Eigen::VectorXd::Constant(1, 0.5), Eigen::VectorXd::Constant(1, -1.25),
+                     Eigen::VectorXd::Constant(1, 2.0)};
+  const envs::Recording recording = envs::Record("pendulum", options);
+  BOOST_TEST(test_util::ReadText(dir / "a.csv") ==
+             sysid::FormatCsv(recording.columns, recording.values));
+  const nlohmann::json report = nlohmann::json::parse(result.out);
+  BOOST_TEST_REQUIRE(report["episodes"].size() == 2u);
+  BOOST_TEST(report["episodes"][1]["return"].get<double>() == recording.episodes[1].total_reward);
+
+  const auto sine = RunSindy("record --env mountaincar --policy sine --period 9 --amplitude 0.8 "
+                             "--steps 30 --episodes 2 --seed 11 -o '" +
+                                 (dir / "b.csv").string() + "'",
+                             dir.path());
+  BOOST_TEST_REQUIRE(sine.exit_code == 0, sine.err);
+  envs::RecordOptions sine_options;
+  sine_options.steps = 30;
+  sine_options.episodes = 2;
+  sine_options.seed = 11;
+  sine_options.exploration.kind = "sine";
+  sine_options.exploration.period = 9;
+  sine_options.exploration.amplitude = 0.8;
+  const envs::Recording expected = envs::Record("mountaincar", sine_options);
+  BOOST_TEST(test_util::ReadText(dir / "b.csv") ==
+             sysid::FormatCsv(expected.columns, expected.values));
 }
 
 BOOST_AUTO_TEST_CASE(bad_usage_exits_with_2_and_names_the_fault) {

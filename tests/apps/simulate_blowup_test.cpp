@@ -7,7 +7,10 @@
 #include <string>
 
 #include "sysid/csv.hpp"
+#include "sysid/model.hpp"
+#include "sysid/trajectory.hpp"
 #include "test_util.hpp"
+#include "validation/simulation.hpp"
 
 namespace {
 
@@ -144,6 +147,72 @@ BOOST_AUTO_TEST_CASE(compare_reports_when_the_free_run_diverges) {
   BOOST_TEST_REQUIRE(doc["free_runs"].size() == 1u);
   BOOST_TEST(doc["free_runs"][0]["diverged"].get<bool>());
   BOOST_TEST(doc["free_runs"][0]["divergence_time"].get<double>() == expected_time);
+}
+
+BOOST_AUTO_TEST_SUITE_END()
+
+BOOST_AUTO_TEST_SUITE(simulate_library)
+
+// The command is validation::SimulateOnData and sysid::FormatCsv: a C++ program gets the same
+// samples (the same bytes), the same free-run error and the same failure message.
+BOOST_AUTO_TEST_CASE(simulate_from_writes_what_simulate_on_data_returns) {
+  TempDir dir;
+  // x[k+1] = 0.9 x + 0.2 v + u, v[k+1] = -0.3 x + 0.95 v, against two noisy episodes.
+  WriteText(dir / "model.json",
+            R"({"format": "sindy-model", "version": 1, "time": "discrete", "dt": 0.5,
+ "state": ["x", "v"], "control": ["u"], "terms": ["x", "v", "u"],
+ "coefficients": [[0.9, 0.2, 1], [-0.3, 0.95, 0]]})");
+  std::string csv = "episode,t,x,v,u\n";
+  for (int e = 0; e < 2; ++e) {
+    for (int k = 0; k < 15; ++k) {
+      csv += std::to_string(e) + "," + sysid::FormatDouble(0.5 * k) + "," +
+             sysid::FormatDouble(std::cos(0.3 * k + e)) + "," +
+             sysid::FormatDouble(std::sin(0.2 * k) - e) + "," +
+             sysid::FormatDouble(0.1 * std::cos(1.7 * k)) + "\n";
+    }
+  }
+  WriteText(dir / "data.csv", csv);
+  const auto result = RunSindy("simulate " + Quote(dir / "model.json") + " --from " +
+                                   Quote(dir / "data.csv") + " --skip 2 --json -o " +
+                                   Quote(dir / "sim.csv"),
+                               dir.path());
+  BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
+
+  const sysid::SparseModel model = sysid::SparseModel::Load(dir / "model.json");
+  sysid::TrajectoryColumns layout;
+  layout.state = {"x", "v"};
+  layout.control = {"u"};
+  const sysid::Trajectory data = sysid::MakeTrajectory(sysid::ReadCsv(dir / "data.csv"), layout);
+  validation::SimulationOptions options;
+  options.skip = 2;
+  const validation::SimulationOnData sim = validation::SimulateOnData(model, data, options);
+  BOOST_TEST_REQUIRE(sim.ok());
+  BOOST_TEST(ReadText(dir / "sim.csv") == sysid::FormatCsv(sim.columns, sim.values));
+  const auto doc = nlohmann::json::parse(result.out);
+  BOOST_TEST(doc["status"] == "success");
+  BOOST_TEST(doc["free_run_error"]["x"]["rmse"].get<double>() == sim.error[0].rmse);
+  BOOST_TEST(doc["free_run_error"]["v"]["fit_percent"].get<double>() == sim.error[1].fit_percent);
+  BOOST_TEST(doc["free_run_error"]["v"]["samples"].get<long>() == sim.error[1].samples);
+  BOOST_TEST(sim.error[1].samples == 2 * 13);  // k = 2..14 of each episode
+}
+
+BOOST_AUTO_TEST_CASE(a_failed_run_has_the_message_of_simulate_runs) {
+  TempDir dir;
+  WriteText(dir / "model.json", kEscapeModel);
+  const auto result = RunSindy("simulate " + Quote(dir / "model.json") +
+                                   " --x0 1 --t-end 2 --dt 0.1 -o " + Quote(dir / "sim.csv"),
+                               dir.path());
+  BOOST_TEST_REQUIRE(result.exit_code == 1, result.err);
+  const sysid::SparseModel model = sysid::SparseModel::Load(dir / "model.json");
+  validation::SimulationOptions options;
+  options.t_end = 2.0;
+  options.dt = 0.1;
+  std::vector<validation::SimulationRun> runs = {{0.0, Eigen::VectorXd::Ones(1), {}, {}}};
+  validation::SetSampleTimes(model, options, runs);
+  const validation::SimulationOnData sim = validation::SimulateRuns(model, runs, options);
+  BOOST_TEST_REQUIRE(!sim.ok());
+  BOOST_TEST(result.err.find("sindy: failed: " + sim.message + "; ") == 0u, result.err);
+  BOOST_TEST(ReadText(dir / "sim.partial.csv") == sysid::FormatCsv(sim.columns, sim.values));
 }
 
 BOOST_AUTO_TEST_SUITE_END()

@@ -1,5 +1,7 @@
 #include "validation/accuracy.hpp"
 
+#include <nlohmann/json.hpp>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -650,6 +652,78 @@ std::vector<NoiseRow> NoiseRobustness(std::uint64_t seed) {
     }
   }
   return rows;
+}
+
+namespace {
+
+using nlohmann::json;
+
+json Nullable(const std::optional<double>& value) { return value ? json(*value) : json(nullptr); }
+
+std::vector<double> Values(const Eigen::VectorXd& v) {
+  return std::vector<double>(v.data(), v.data() + v.size());
+}
+
+// One recipe as `sindy validate --json` reports it.
+json RecipeJson(const RecipeResult& recipe) {
+  const ModelCheck& check = recipe.check;
+  json coefficients = json::array();
+  for (const CoefficientRow& row : check.coefficients) {
+    coefficients.push_back({{"state", row.state},
+                            {"term", row.term},
+                            {"true", Nullable(row.truth)},
+                            {"recovered", row.recovered}});
+  }
+  std::vector<double> worst;  // the worst state's error at each horizon
+  for (Eigen::Index h = 0; h < check.prediction.multi_step_error.rows(); ++h) {
+    worst.push_back(check.prediction.multi_step_error.row(h).maxCoeff());
+  }
+  return {{"recipe", recipe.name},
+          {"description", recipe.description},
+          {"passed", check.gate.passed},
+          {"reasons", check.gate.reasons},
+          {"rank_deficient", recipe.rank_deficient},
+          {"rank", recipe.rank},
+          {"P", check.num_parameters},
+          {"P_nonzero", check.num_nonzero},
+          {"max_coefficient_error", Nullable(check.max_coefficient_error)},
+          {"support",
+           {{"found", check.terms_found},
+            {"spurious", check.terms_spurious},
+            {"missed", check.terms_missed}}},
+          {"one_step_error", Values(check.prediction.one_step_error)},
+          {"multi_step_error", worst},
+          {"valid_horizon",
+           check.prediction.valid_horizon ? json(*check.prediction.valid_horizon) : json(nullptr)},
+          {"coefficients", coefficients}};
+}
+
+json EnvJson(const EnvValidation& v) {
+  json env = RecipeJson(v.gated);
+  env["paper_table1"] = {{"P", v.paper_parameters}, {"P_nonzero", v.paper_nonzero}};
+  env["rollout_steps"] = v.rollout_steps;
+  env["policy"] = v.policy;
+  env["library"] = v.library_spec;
+  // The prediction gate applies to the envs without an exact model only.
+  env["min_horizon"] = v.gated.check.max_coefficient_error ? json(nullptr) : json(v.min_horizon);
+  env["coverage"] = {{"low", Values(v.gated.coverage.low)},
+                     {"high", Values(v.gated.coverage.high)},
+                     {"samples", v.gated.coverage.samples},
+                     {"excluded", v.gated.coverage.excluded},
+                     {"after_termination", v.gated.coverage.after_termination}};
+  env["literal_recipe"] = RecipeJson(v.paper);
+  return env;
+}
+
+}  // namespace
+
+std::string ValidationReportJson(const std::vector<EnvValidation>& results, std::uint64_t seed) {
+  nlohmann::json report = {{"passed", true}, {"seed", seed}, {"envs", nlohmann::json::object()}};
+  for (const EnvValidation& v : results) {
+    report["envs"][v.env_id] = EnvJson(v);
+    if (!v.passed()) report["passed"] = false;
+  }
+  return report.dump();
 }
 
 }  // namespace validation

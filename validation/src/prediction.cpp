@@ -155,6 +155,12 @@ const char* ToString(WindowIntegrator integrator) {
   return "?";
 }
 
+WindowIntegrator ParseWindowIntegrator(std::string_view text) {
+  if (text == "rk4") return WindowIntegrator::kRk4;
+  if (text == "cvode") return WindowIntegrator::kCvode;
+  throw std::invalid_argument("'" + std::string(text) + "': expected rk4 or cvode");
+}
+
 void PredictionOptions::Validate() const {
   auto fail = [](const std::string& field, double value, const char* expected) {
     std::ostringstream message;

@@ -9,3 +9,4 @@
 #include "envs/pendulum.hpp"
 #include "envs/policies.hpp"
 #include "envs/protocol.hpp"
+#include "envs/recording.hpp"

@@ -62,6 +62,15 @@ FitPipelineResult RunFitPipeline(const Trajectory& trajectory, const FitPipeline
                                  Provenance provenance = {},
                                  const std::vector<Eigen::MatrixXd>* derivatives = nullptr);
 
+/// The pipeline's refinement step on its own (Python's Model.refine): refines the non-zero
+/// coefficients of `model` on `data` and returns the result whose model carries `model`'s
+/// metadata plus "refine" (the report), "stlsq_coefficients" (the coefficients before, unless
+/// recorded already) and, when Ceres stopped without converging, a warning. Throws
+/// std::runtime_error "refine: ..." for a model with nothing to refine or one that diverges on
+/// the data from the start.
+RefineResult RefineRecordedModel(const SparseModel& model, const Trajectory& data,
+                                 const RefineOptions& options);
+
 /// Adds the derived columns to `table` (AddDerivedColumn for each, skipping those whose name is a
 /// column already): repeats on new data what the fit did (Provenance::derived_columns). Throws
 /// std::runtime_error for a source column that is missing or a derivative spec that is invalid.

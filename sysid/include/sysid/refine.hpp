@@ -31,6 +31,7 @@
 #include <Eigen/Core>
 #include <iosfwd>
 #include <string>
+#include <string_view>
 
 #include "sysid/model.hpp"
 #include "sysid/trajectory.hpp"
@@ -71,6 +72,11 @@ struct RefineOptions {
   /// Throws std::invalid_argument naming the first field that is out of range.
   void Validate() const;
 };
+
+/// Sets options.loss and options.loss_scale from "none", "huber:SCALE" or "cauchy:SCALE" (SCALE
+/// > 0, in state standard deviations). Throws std::invalid_argument "'TEXT': why; expected none,
+/// huber:SCALE or cauchy:SCALE (SCALE > 0)".
+void ParseRefineLoss(std::string_view text, RefineOptions& options);
 
 struct RefineResult {
   SparseModel model;          // the same terms and support, refined coefficients

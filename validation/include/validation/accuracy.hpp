@@ -144,6 +144,11 @@ const std::vector<std::string>& ValidatedEnvIds();
 /// invalid options. Runs in well under a second per env.
 EnvValidation ValidateEnv(std::string_view env, const ValidationOptions& options = {});
 
+/// The JSON object of `sindy validate --json` (docs/CLI.md) for these envs' results: "passed"
+/// (every gate), "seed", and "envs": {id: the gated recipe's check, coverage, Table 1's P and P',
+/// and "literal_recipe"}. Undefined numbers are null.
+std::string ValidationReportJson(const std::vector<EnvValidation>& results, std::uint64_t seed);
+
 /// Checks a given discrete model of `env` against fresh real rollouts and, where the env has an
 /// exact model, the true coefficients (tolerance and support). The model's states must be the
 /// env's internal states and its single control the env's nominal control. Throws

@@ -43,6 +43,8 @@ enum class WindowIntegrator {
   kCvode,
 };
 const char* ToString(WindowIntegrator integrator);  // "rk4", "cvode"
+/// "rk4" or "cvode"; throws std::invalid_argument "'x': expected rk4 or cvode".
+WindowIntegrator ParseWindowIntegrator(std::string_view text);
 
 /// Options shared by every prediction function here.
 struct PredictionOptions {

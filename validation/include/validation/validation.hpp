@@ -8,3 +8,4 @@
 #include "validation/gate.hpp"
 #include "validation/prediction.hpp"
 #include "validation/residuals.hpp"
+#include "validation/simulation.hpp"
