@@ -8,37 +8,17 @@
 
 #include "sysid/fit.hpp"
 #include "test_util.hpp"
+#include "validation/friction_data.hpp"
 
 using test_util::MessageContains;
 
 namespace {
 
-// x[k+1] = 0.9 x + 0.5 u − 0.05 sign(x) + 0.001·N(0, 1), u uniform in [−1, 1]: 4 episodes of 200
-// samples, seeded.
+// x[k+1] = 0.9 x + 0.5 u − 0.05 sign(x) + 0.001·N(0, 1), u uniform in [−1, 1]: 4 episodes of 150
+// samples, seeded (validation_test::FrictionMap).
 sysid::Trajectory FrictionData() {
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<double> uniform(-1.0, 1.0);
-  std::normal_distribution<double> normal(0.0, 1.0);
-  sysid::Trajectory data;
+  sysid::Trajectory data = validation_test::FrictionMap(0.05, 0.001, 5);
   data.source = "friction.csv";
-  data.state_names = {"x"};
-  data.control_names = {"u"};
-  for (int e = 0; e < 4; ++e) {
-    sysid::Episode episode;
-    episode.id = e;
-    const int n = 200;
-    episode.t = Eigen::VectorXd::LinSpaced(n, 0.0, 0.1 * (n - 1));
-    episode.x.resize(n, 1);
-    episode.u.resize(n, 1);
-    double x = 0.2 * e - 0.3;
-    for (int k = 0; k < n; ++k) {
-      episode.u(k, 0) = uniform(rng);
-      episode.x(k, 0) = x;
-      const double sign = x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0);
-      x = 0.9 * x + 0.5 * episode.u(k, 0) - 0.05 * sign + 0.001 * normal(rng);
-    }
-    data.episodes.push_back(episode);
-  }
   return data;
 }
 
@@ -55,7 +35,7 @@ sysid::SparseModel LinearModel(const sysid::Trajectory& data) {
 BOOST_AUTO_TEST_SUITE(diagnose)
 
 // The friction is 10% of the step size of x: the diagnosis ranks sign(x) first, significant, with
-// the true coefficient −0.05 within 5e-3 (the noise, 0.001 per step over 600 training rows, and
+// the true coefficient −0.05 within 5e-3 (the noise, 0.001 per step over the ~450 training rows, and
 // the linear terms' error absorbed while sign(x) was missing, bound the estimate).
 BOOST_AUTO_TEST_CASE(finds_the_missing_friction) {
   const sysid::Trajectory data = FrictionData();
@@ -94,7 +74,7 @@ BOOST_AUTO_TEST_CASE(refuses_bad_user_terms_and_options) {
   const sysid::Trajectory data = FrictionData();
   const sysid::SparseModel model = LinearModel(data);
   validation::DiagnoseOptions options;
-  options.effects.user_terms = {"log(x)"};  // x < 0 on the first row of episode 0
+  options.effects.user_terms = {"log(x)"};  // x = 0 on the first row of episode 0: -inf
   BOOST_CHECK_EXCEPTION(validation::Diagnose(model, data, options), std::invalid_argument,
                         MessageContains("friction.csv (episode 0, sample 1): --term 'log(x)'"));
   options.effects.user_terms = {"sin("};
