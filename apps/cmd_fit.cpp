@@ -260,6 +260,42 @@ namespace {
 const CommandRegistration kRegistration{10, &AddFitCommand};
 }  // namespace
 
+namespace {
+
+// --refine* and --ensemble*: what is done after the sparse fit.
+void AddRefineAndEnsembleOptions(CLI::App* cmd, FitArgs& args) {
+  CLI::Option* refine = cmd->add_flag(
+      "--refine", args.refine,
+      "Refine the non-zero coefficients by multi-step prediction error (Ceres)");
+  cmd->add_option("--refine-segment", args.refine_segment,
+                  "Sample intervals per refinement segment")
+      ->capture_default_str()
+      ->needs(refine);
+  cmd->add_option("--refine-loss", args.refine_loss,
+                  "Robust loss of the refinement: none, huber:SCALE, cauchy:SCALE (SCALE in "
+                  "state standard deviations)")
+      ->capture_default_str()
+      ->needs(refine);
+  cmd->add_option("--refine-iterations", args.refine_iterations,
+                  "Levenberg-Marquardt iterations at most")
+      ->capture_default_str()
+      ->needs(refine);
+  cmd->add_option("--refine-hold", args.refine_hold,
+                  "Controls between samples in the refinement: zoh (held, as `sindy simulate` "
+                  "applies them by default) or linear")
+      ->capture_default_str()
+      ->needs(refine);
+  CLI::Option* ensemble =
+      cmd->add_option("--ensemble", args.ensemble,
+                      "Bagging: fit N bootstrap samples; report inclusion probabilities and "
+                      "coefficient spreads; the model is the ensemble's median (N >= 2)");
+  cmd->add_option("--ensemble-seed", args.ensemble_seed, "Seed of the bootstrap draws")
+      ->capture_default_str()
+      ->needs(ensemble);
+}
+
+}  // namespace
+
 void AddFitCommand(CLI::App& app) {
   auto args = std::make_shared<FitArgs>();
   CLI::App* cmd = app.add_subcommand(
@@ -313,34 +349,7 @@ void AddFitCommand(CLI::App& app) {
                 "Fit even when the library is rank-deficient on the data");
   cmd->add_option("-o,--output", args->output, "Write the model (JSON) here");
   cmd->add_flag("--json", args->json, "Print one JSON object instead of the report");
-  CLI::Option* refine = cmd->add_flag(
-      "--refine", args->refine,
-      "Refine the non-zero coefficients by multi-step prediction error (Ceres)");
-  cmd->add_option("--refine-segment", args->refine_segment,
-                  "Sample intervals per refinement segment")
-      ->capture_default_str()
-      ->needs(refine);
-  cmd->add_option("--refine-loss", args->refine_loss,
-                  "Robust loss of the refinement: none, huber:SCALE, cauchy:SCALE (SCALE in "
-                  "state standard deviations)")
-      ->capture_default_str()
-      ->needs(refine);
-  cmd->add_option("--refine-iterations", args->refine_iterations,
-                  "Levenberg-Marquardt iterations at most")
-      ->capture_default_str()
-      ->needs(refine);
-  cmd->add_option("--refine-hold", args->refine_hold,
-                  "Controls between samples in the refinement: zoh (held, as `sindy simulate` "
-                  "applies them by default) or linear")
-      ->capture_default_str()
-      ->needs(refine);
-  CLI::Option* ensemble =
-      cmd->add_option("--ensemble", args->ensemble,
-                      "Bagging: fit N bootstrap samples; report inclusion probabilities and "
-                      "coefficient spreads; the model is the ensemble's median (N >= 2)");
-  cmd->add_option("--ensemble-seed", args->ensemble_seed, "Seed of the bootstrap draws")
-      ->capture_default_str()
-      ->needs(ensemble);
+  AddRefineAndEnsembleOptions(cmd, *args);
   cmd->callback([args] { RunFit(*args); });
 }
 
