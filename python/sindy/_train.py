@@ -2,6 +2,8 @@
 (sindy.validate, ``sindy validate --json``)."""
 
 import json
+import os
+import tempfile
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -37,6 +39,9 @@ class TrainResult:
     model: Optional[Model] = field(repr=False)
     gate_report: str = field(repr=False)
     summary: dict = field(repr=False)
+    # The run's directory (config.json, checkpoint.bin, learning_curve.csv, summary.json,
+    # model.json as `sindy train` writes them); None for a run in a temporary directory.
+    directory: Optional[str] = None
     _run: object = field(default=None, repr=False, compare=False)
 
     def act(self, observation, deterministic=True):
@@ -64,7 +69,7 @@ def train(env="Pendulum-v1", agent="dyna-sindy", seed=1, *, real_steps=None, mod
           exploration_rollouts=None, model_episodes=None, max_real_episodes=None,
           real_when_solved=None, refit=None, region_margin=None, exploration=None,
           warmup_correlation=None, policy_noise_correlation=None, library=None, threshold=None,
-          gate=None, fit=None, gate_min_fit=None, force=None):
+          gate=None, fit=None, gate_min_fit=None, force=None, out=None, resume=None):
     """Trains a policy as ``sindy train --env ENV --agent AGENT --seed S`` does.
 
     agent "dyna-sindy": ``real_steps`` real steps of exploration (R; default the paper's, e.g. 20
@@ -76,8 +81,12 @@ def train(env="Pendulum-v1", agent="dyna-sindy", seed=1, *, real_steps=None, mod
     defaults. Evaluation: the deterministic policy on the real env, ``eval_episodes`` episodes
     every ``eval_interval`` training steps and at the end.
 
-    ``progress(dict)`` is called after every episode. Ctrl-C stops at the next episode and raises
-    KeyboardInterrupt. Raises RuntimeError when the gate refuses the model. Like ``sindy train``,
+    ``out``: the run's directory, as ``sindy train --out`` writes it (default: a temporary one,
+    removed afterwards); ``resume=DIR`` continues an interrupted run from its checkpoint with the
+    options in DIR/config.json (give no other option), to the same result as an uninterrupted run.
+
+    ``progress(dict)`` is called after every episode. Ctrl-C stops at the next episode (the
+    checkpoint is written) and raises KeyboardInterrupt. Raises RuntimeError when the gate refuses the model. Like ``sindy train``,
     the first call tells glibc's allocator to keep freed memory in the process (rl/mlp.hpp:
     KeepFreedMemoryForTraining; 3-4x faster network updates), for the rest of the process.
     """
@@ -94,7 +103,17 @@ def train(env="Pendulum-v1", agent="dyna-sindy", seed=1, *, real_steps=None, mod
                   threshold=threshold, gate=gate, fit=fit, gate_min_fit=gate_min_fit,
                   force=force, real_steps=real_steps, model_steps=model_steps)
     settings = {key: value for key, value in values.items() if value is not None}
-    text, run = _core.train(env, agent, int(seed), settings, progress)
+    if resume is not None:
+        text, run = _core.train(env, agent, int(seed), settings, progress, "", str(resume))
+        directory = str(resume)
+    elif out is not None:
+        text, run = _core.train(env, agent, int(seed), settings, progress, str(out), "")
+        directory = str(out)
+    else:
+        with tempfile.TemporaryDirectory(prefix="sindy-train-") as scratch:
+            text, run = _core.train(env, agent, int(seed), settings, progress,
+                                    os.path.join(scratch, "run"), "")
+        directory = None
     summary = json.loads(text)
     points = summary.pop("curve")
     curve = {key: np.array([p[key] for p in points], dtype=float)
@@ -109,7 +128,7 @@ def train(env="Pendulum-v1", agent="dyna-sindy", seed=1, *, real_steps=None, mod
         model_episodes=summary["model_episodes"],
         cut_model_episodes=summary["cut_model_episodes"], model_forced=summary["model_forced"],
         curve=curve, model=None if core_model is None else Model._wrap(core_model),
-        gate_report=run.gate_report, summary=summary, _run=run)
+        gate_report=run.gate_report, summary=summary, directory=directory, _run=run)
 
 
 def validate(env="all", *, seed=0, tolerance=5e-5):

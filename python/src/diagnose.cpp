@@ -2,7 +2,6 @@
 // validation::Diagnose, the pipeline of `sindy diagnose`, and the content of its --json.
 
 #include <cmath>
-#include <nlohmann/json.hpp>
 #include <stdexcept>
 
 #include "common.hpp"
@@ -13,10 +12,6 @@
 namespace sindy_python {
 
 namespace {
-
-using nlohmann::json;
-
-json Number(double value) { return std::isfinite(value) ? json(value) : json(nullptr); }
 
 std::string Diagnose(const ModelHandle& handle, py::handle xs, py::handle ts, py::handle us,
                      int bins, int max_lag, int max_delay, std::vector<std::string> terms,
@@ -48,14 +43,7 @@ std::string Diagnose(const ModelHandle& handle, py::handle xs, py::handle ts, py
   py::gil_scoped_release release;
   // The diagnosis of `sindy diagnose` (validation::Diagnose), with the keys of its --json.
   const validation::Diagnosis d = validation::Diagnose(model, data, options);
-  json doc = json::parse(validation::DiagnosisJson(d));
-  doc["rows"] = d.residuals.num_rows();
-  doc["relative_error"] = {{"derivative", Number(d.derivative_error)},
-                           {"one_step", Number(d.one_step_error)}};
-  doc["derivative"] = model.time() == sysid::TimeKind::kContinuous
-                          ? sysid::ToString(d.derivative)
-                          : std::string("none");
-  return doc.dump();
+  return validation::DiagnosisJson(d);
 }
 
 }  // namespace

@@ -1,5 +1,5 @@
-// sindy._core.fit and sindy._core.refine: the fit of `sindy fit` (sysid::FitModel, FitEnsemble,
-// RefineModel with the same options and defaults) on arrays handed over from Python, and the
+// sindy._core.fit and sindy._core.refine: the fit of `sindy fit` (sysid::RunFitPipeline and
+// sysid::RefineRecordedModel with the same options and defaults) on arrays from Python, and the
 // metadata a model file of `sindy fit -o` records (docs/CLI.md, "Model files"), so that a model
 // saved from Python reads like one the tool wrote.
 

@@ -1,7 +1,7 @@
 // sindy._core.ModelEnv, train and TrainedRun: a learned model dressed as an env
 // (rl::LearnedModelEnv: the model's step, then the env's own limits, reward and termination), and
-// the training drivers of `sindy train` (rl::Trainer with rl::EnvTrainOptions, the same gates)
-// returning the summary, the learning curve and the trained policy.
+// the training of `sindy train` (rl::TrainingRun with the validation library's gate) returning
+// the summary, the learning curve and the trained policy.
 
 #include <atomic>
 #include <cmath>
@@ -16,9 +16,11 @@
 #include "envs/policies.hpp"
 #include "rl/dyna.hpp"
 #include "rl/mlp.hpp"
+#include "rl/training_run.hpp"
 #include "rl/sweep.hpp"
 #include "sysid/library.hpp"
 #include "validation/accuracy.hpp"
+#include "validation/gate.hpp"
 
 namespace sindy_python {
 
@@ -99,169 +101,99 @@ class ModelEnvHandle {
   bool started_ = false;
 };
 
-// A finished run: the trainer (its agent acts as the trained policy) and its env's spec.
+// A finished run (rl::TrainingRun): its trainer's agent acts as the trained policy.
 class TrainedRun {
  public:
-  explicit TrainedRun(std::unique_ptr<rl::Trainer> trainer, envs::EnvSpec spec)
-      : trainer_(std::move(trainer)), spec_(std::move(spec)) {}
+  explicit TrainedRun(rl::TrainingRun run) : run_(std::move(run)), spec_(run_.spec()) {}
 
   // The policy's action for an observation: the mean action (tanh μ) or the most probable index
   // when deterministic, else a sample.
   py::array_t<double> Act(py::handle observation, bool deterministic) {
     const Eigen::VectorXd o = ToVector(observation, "observation", spec_.observation_dim());
-    rl::Agent& agent = trainer_->agent();
+    rl::Agent& agent = run_.trainer().agent();
     Eigen::VectorXd stored(agent.stored_action_dim()), action(spec_.action_dim());
     agent.Act(o, deterministic, stored, action);
     return ToNumpy(action);
   }
   py::object Model() const {
-    if (trainer_->model() == nullptr) return py::none();
-    return py::cast(ModelHandle(*trainer_->model(), trainer_->model()->metadata_json()));
+    const sysid::SparseModel* model = run_.trainer().model();
+    if (model == nullptr) return py::none();
+    return py::cast(ModelHandle(*model, model->metadata_json()));
   }
-  std::string GateReport() const { return trainer_->gate_report(); }
+  std::string GateReport() const { return run_.trainer().gate_report(); }
+  std::string Dir() const { return run_.dir().string(); }
 
  private:
-  std::unique_ptr<rl::Trainer> trainer_;
+  rl::TrainingRun run_;
   envs::EnvSpec spec_;
 };
 
-// The gate of `sindy train --gate validation`: validation::CheckModel's checks of coefficients
-// (where the env has an exact model) and of the prediction of fresh real rollouts, seeded by the
-// run's seed.
-rl::ModelGate ValidationGate(const std::string& env_id, std::uint64_t seed) {
-  return [env_id, seed](const sysid::SparseModel& model, const sysid::Trajectory&) {
-    rl::GateDecision decision;
-    std::ostringstream reason;
-    try {
-      validation::ValidationOptions options;
-      options.seed = seed;
-      const validation::ModelCheck check = validation::CheckModel(model, env_id, options);
-      decision.accepted = check.gate.passed;
-      reason << (decision.accepted ? "accepted" : "rejected")
-             << " by the validation gate (validation::CheckModel)";
-      const char* separator = ": ";
-      for (const std::string& why : check.gate.reasons) {
-        reason << separator << why;
-        separator = "; ";
-      }
-    } catch (const std::invalid_argument& e) {
-      decision.accepted = false;
-      reason << "rejected: the validation gate cannot check this model: " << e.what()
-             << " (gate='free-run' checks any model against its own data)";
-    }
-    decision.reason = reason.str();
-    return decision;
+// The validation library's gate (the checks of `sindy validate`), seeded by the run's seed: the
+// gate of `sindy train --gate validation`.
+rl::ModelGate ValidationGate(const envs::EnvSpec& spec, std::uint64_t seed) {
+  return [id = spec.id, seed](const sysid::SparseModel& model, const sysid::Trajectory&) {
+    const validation::GateVerdict verdict = validation::TrainingGate(model, id, seed);
+    return rl::GateDecision{verdict.accepted, verdict.reason};
   };
 }
 
-// Reads the options dict of sindy.train: every key is one of `sindy train`'s options (in
-// Python's spelling), absent keys keep the per-env defaults of rl::EnvTrainOptions.
-struct TrainSettings {
-  rl::TrainOptions options;
-  std::string gate = "validation";
-  double gate_min_fit = 90.0;
-};
-
-TrainSettings ReadSettings(const envs::EnvSpec& spec, rl::AgentKind agent, const py::dict& given) {
-  TrainSettings s;
-  s.options = rl::EnvTrainOptions(spec, agent);
-  rl::TrainOptions& o = s.options;
-  o.dyna.fit.stlsq.threshold = 0.0009;  // `sindy train --threshold` default (the paper's)
-  const bool dyna = agent == rl::AgentKind::kDynaSindy;
+// The run's configuration from sindy.train's keywords: every key is one of `sindy train`'s
+// options (Python's spelling); absent keys keep rl::RunConfig's defaults, which resolve to the
+// per-env ones (rl::ResolveOptions). The budgets: Dyna-SINDy spends `real_steps` real steps on
+// the SINDy data (R) and trains for `model_steps` training steps; SAC trains on the real env for
+// `real_steps`.
+rl::RunConfig ReadConfig(const std::string& env, const std::string& agent, std::uint64_t seed,
+                         const py::dict& given) {
+  rl::RunConfig c;
+  c.env = env;
+  c.agent = agent;
+  c.seed = seed;
   std::optional<long> real_steps, model_steps;
   for (const auto& [key_handle, value] : given) {
     const std::string key = py::cast<std::string>(key_handle);
-    if (key == "real_steps") {
-      real_steps = py::cast<long>(value);
-    } else if (key == "model_steps") {
-      model_steps = py::cast<long>(value);
-    } else if (key == "eval_interval") {
-      o.eval_interval = py::cast<long>(value);
-    } else if (key == "eval_episodes") {
-      o.eval_episodes = py::cast<int>(value);
-    } else if (key == "learning_starts") {
-      o.learning_starts = py::cast<long>(value);
-    } else if (key == "updates_per_step") {
-      o.updates_per_step = py::cast<int>(value);
-    } else if (key == "buffer_size") {
-      o.replay_capacity = py::cast<long>(value);
-    } else if (key == "hidden") {
-      o.sac.hidden = py::cast<std::vector<int>>(value);
-    } else if (key == "batch_size") {
-      o.sac.batch_size = py::cast<int>(value);
-    } else if (key == "learning_rate") {
-      o.sac.learning_rate = py::cast<double>(value);
-    } else if (key == "gamma") {
-      o.sac.gamma = py::cast<double>(value);
-    } else if (key == "tau") {
-      o.sac.tau = py::cast<double>(value);
-    } else if (key == "target_entropy") {
-      o.sac.target_entropy = py::cast<double>(value);
-    } else if (key == "return_threshold") {
-      o.return_threshold = py::cast<double>(value);
-    } else if (key == "exploration_rollouts") {
-      o.dyna.exploration_rollouts = py::cast<int>(value);
-    } else if (key == "model_episodes") {
-      o.dyna.model_episodes_per_real = py::cast<int>(value);
-    } else if (key == "max_real_episodes") {
-      o.dyna.max_real_rollouts = py::cast<int>(value);
-    } else if (key == "real_when_solved") {
-      o.dyna.real_when_model_solved = py::cast<bool>(value);
-    } else if (key == "refit") {
-      o.dyna.refit = py::cast<bool>(value);
-    } else if (key == "region_margin") {
-      o.dyna.region_margin = py::cast<double>(value);
-    } else if (key == "exploration") {
-      o.dyna.exploration.kind = py::cast<std::string>(value);
-    } else if (key == "warmup_correlation") {
-      o.warmup_correlation = py::cast<double>(value);
-    } else if (key == "policy_noise_correlation") {
-      o.policy_noise_correlation = py::cast<double>(value);
-    } else if (key == "library") {
-      o.dyna.library = py::cast<std::string>(value);
-    } else if (key == "threshold") {
-      o.dyna.fit.stlsq.threshold = py::cast<double>(value);
-    } else if (key == "fit") {
-      const std::string fit = py::cast<std::string>(value);
-      if (fit != "best-subset" && fit != "stlsq") {
-        throw std::invalid_argument("fit '" + fit + "': expected best-subset or stlsq");
-      }
-      o.dyna.fit_method =
-          fit == "stlsq" ? rl::DynaFitMethod::kStlsq : rl::DynaFitMethod::kBestSubset;
-    } else if (key == "gate") {
-      s.gate = py::cast<std::string>(value);
-      if (s.gate != "validation" && s.gate != "free-run" && s.gate != "none") {
-        throw std::invalid_argument("gate '" + s.gate + "': expected validation, free-run or none");
-      }
-    } else if (key == "gate_min_fit") {
-      s.gate_min_fit = py::cast<double>(value);
-      if (!std::isfinite(s.gate_min_fit))
-        throw std::invalid_argument("gate_min_fit must be finite");
-    } else if (key == "force") {
-      o.dyna.force_unvalidated = py::cast<bool>(value);
-    } else {
-      throw std::invalid_argument("unknown training option '" + key + "'");
-    }
+    if (key == "real_steps") real_steps = py::cast<long>(value);
+    else if (key == "model_steps") model_steps = py::cast<long>(value);
+    else if (key == "eval_interval") c.eval_interval = py::cast<long>(value);
+    else if (key == "eval_episodes") c.eval_episodes = py::cast<int>(value);
+    else if (key == "learning_starts") c.learning_starts = py::cast<long>(value);
+    else if (key == "updates_per_step") c.updates_per_step = py::cast<int>(value);
+    else if (key == "buffer_size") c.buffer_size = py::cast<long>(value);
+    else if (key == "hidden") c.hidden = py::cast<std::vector<int>>(value);
+    else if (key == "batch_size") c.batch_size = py::cast<int>(value);
+    else if (key == "learning_rate") c.learning_rate = py::cast<double>(value);
+    else if (key == "gamma") c.gamma = py::cast<double>(value);
+    else if (key == "tau") c.tau = py::cast<double>(value);
+    else if (key == "target_entropy") c.target_entropy = py::cast<double>(value);
+    else if (key == "return_threshold") c.return_threshold = py::cast<double>(value);
+    else if (key == "exploration_rollouts") c.exploration_rollouts = py::cast<int>(value);
+    else if (key == "model_episodes") c.model_episodes = py::cast<int>(value);
+    else if (key == "max_real_episodes") c.max_real_episodes = py::cast<int>(value);
+    else if (key == "real_when_solved") c.real_when_solved = py::cast<bool>(value);
+    else if (key == "refit") c.refit = py::cast<bool>(value);
+    else if (key == "region_margin") c.region_margin = py::cast<double>(value);
+    else if (key == "exploration") c.exploration = py::cast<std::string>(value);
+    else if (key == "warmup_correlation") c.warmup_correlation = py::cast<double>(value);
+    else if (key == "policy_noise_correlation") c.policy_noise_correlation = py::cast<double>(value);
+    else if (key == "library") c.library = py::cast<std::string>(value);
+    else if (key == "threshold") c.threshold = py::cast<double>(value);
+    else if (key == "fit") c.fit = py::cast<std::string>(value);
+    else if (key == "gate") c.gate = py::cast<std::string>(value);
+    else if (key == "gate_min_fit") c.gate_min_fit = py::cast<double>(value);
+    else if (key == "force") c.force_unvalidated = py::cast<bool>(value);
+    else if (key == "checkpoint_seconds") c.checkpoint_seconds = py::cast<double>(value);
+    else throw std::invalid_argument("unknown training option '" + key + "'");
   }
-  // The budgets: Dyna-SINDy spends R real steps on the SINDy data (real_steps) and trains on the
-  // model (model_steps, the training-step budget); SAC trains on the real env only.
-  if (dyna) {
-    if (real_steps) o.dyna.exploration_steps = static_cast<int>(*real_steps);
-    o.total_steps = model_steps.value_or(20000);
-  } else {
+  if (agent == "sac") {
     if (model_steps) {
       throw std::invalid_argument(
-          "model_steps: agent 'sac' trains on the real env only; give "
-          "real_steps");
+          "model_steps: agent 'sac' trains on the real env only; give real_steps");
     }
-    o.total_steps = real_steps.value_or(20000);
+    c.steps = real_steps.value_or(c.steps);
+  } else {
+    if (real_steps) c.exploration_steps = static_cast<int>(*real_steps);
+    c.steps = model_steps.value_or(c.steps);
   }
-  o.Validate();
-  if (dyna) {
-    envs::ExplorationPolicy probe(spec, o.dyna.exploration, 0, 0);  // env-specific checks
-    sysid::LibraryFromSpec(o.dyna.library, spec.state_names, {spec.control_name});
-  }
-  return s;
+  return c;
 }
 
 json CurveJson(const std::vector<rl::CurvePoint>& curve) {
@@ -276,34 +208,26 @@ json CurveJson(const std::vector<rl::CurvePoint>& curve) {
   return points;
 }
 
-// Returns (summary JSON text, TrainedRun). `progress` (or None) is called after every episode
-// with a dict; Ctrl-C stops the run at the next episode boundary and raises KeyboardInterrupt.
+// Returns (summary JSON text with its "curve", TrainedRun). The run lives in `out` (created;
+// refused when it holds a run already) or continues the run in `resume`: config.json,
+// checkpoints, learning_curve.csv, summary.json, model.json as `sindy train` writes them.
+// `progress` (or None) is called after every episode with a dict; Ctrl-C stops the run at the
+// next episode boundary (checkpoint written) and raises KeyboardInterrupt.
 py::tuple Train(const std::string& env_name, const std::string& agent_name, std::uint64_t seed,
-                const py::dict& settings, py::object progress) {
-  rl::AgentKind agent;
-  if (agent_name == "dyna-sindy") {
-    agent = rl::AgentKind::kDynaSindy;
-  } else if (agent_name == "sac") {
-    agent = rl::AgentKind::kSac;
+                const py::dict& settings, py::object progress, const std::string& out,
+                const std::string& resume) {
+  std::optional<rl::TrainingRun> run;
+  const std::string command = "sindy.train (Python)";
+  if (!resume.empty()) {
+    if (settings.size() > 0) {
+      throw std::invalid_argument("resume: the run continues with the options in " + resume +
+                                  "/config.json; give no other option");
+    }
+    run.emplace(rl::TrainingRun::Resume(resume, &ValidationGate, command));
   } else {
-    throw std::invalid_argument("agent '" + agent_name + "': expected dyna-sindy or sac");
+    run.emplace(rl::TrainingRun::Start(out, ReadConfig(env_name, agent_name, seed, settings),
+                                       &ValidationGate, command));
   }
-  std::unique_ptr<envs::Env> env = envs::MakeEnv(env_name);
-  const envs::EnvSpec spec = env->spec();
-  const TrainSettings s = ReadSettings(spec, agent, settings);
-  rl::ModelGate gate;
-  if (s.gate == "validation") {
-    gate = ValidationGate(spec.id, seed);
-  } else if (s.gate == "free-run") {
-    gate = rl::FreeRunGate(envs::GetTask(spec.id), s.gate_min_fit);
-  } else {
-    gate = [](const sysid::SparseModel&, const sysid::Trajectory&) {
-      return rl::GateDecision{true, "accepted without checks (gate='none')"};
-    };
-  }
-  rl::KeepFreedMemoryForTraining();  // process-wide; see rl/mlp.hpp
-  auto trainer = std::make_unique<rl::Trainer>(std::move(env), s.options, seed, gate);
-
   std::atomic<bool> stop{false};
   bool interrupted = false;
   std::optional<py::error_already_set> callback_error;
@@ -333,7 +257,7 @@ py::tuple Train(const std::string& env_name, const std::string& agent_name, std:
   rl::TrainStatus status;
   {
     py::gil_scoped_release release;
-    status = trainer->Run(&stop, on_progress);
+    status = run->Run(&stop, on_progress);
   }
   if (callback_error) throw *callback_error;
   if (interrupted) {
@@ -342,33 +266,14 @@ py::tuple Train(const std::string& env_name, const std::string& agent_name, std:
   }
   if (status == rl::TrainStatus::kModelRejected) {
     throw std::runtime_error("the gate refused the SINDy model, so nothing was trained on it (" +
-                             trainer->gate_report() +
+                             run->trainer().gate_report() +
                              "); force=True trains on it anyway; more data: real_steps, "
                              "exploration_rollouts");
   }
-  const auto& curve = trainer->curve();
-  json summary = {
-      {"env", spec.id},
-      {"agent", agent_name},
-      {"seed", seed},
-      {"threshold", trainer->threshold() ? json(*trainer->threshold()) : json(nullptr)},
-      {"real_steps_to_threshold", nullptr},
-      {"final_return_mean", curve.empty() ? json(nullptr) : json(curve.back().return_mean)},
-      {"final_return_std", curve.empty() ? json(nullptr) : json(curve.back().return_std)},
-      {"real_steps", trainer->real_steps()},
-      {"model_steps", trainer->model_steps()},
-      {"wall_seconds", trainer->wall_seconds()},
-      {"status", rl::ToString(status)},
-      {"evaluation_episodes", s.options.eval_episodes},
-      {"model_episodes", trainer->model_episodes()},
-      {"cut_model_episodes", trainer->cut_episodes()},
-      {"model_forced", trainer->model_forced()},
-      {"final_alpha", trainer->agent().alpha()},
-      {"target_entropy", trainer->agent().target_entropy()},
-      {"curve", CurveJson(curve)}};
-  if (const auto steps = trainer->RealStepsToThreshold())
-    summary["real_steps_to_threshold"] = *steps;
-  return py::make_tuple(summary.dump(), TrainedRun(std::move(trainer), spec));
+  const rl::RunSummary summary = run->Summary(status);
+  json doc = json::parse(rl::RunSummaryJson(summary));
+  doc["curve"] = CurveJson(summary.curve);
+  return py::make_tuple(doc.dump(), TrainedRun(std::move(*run)));
 }
 
 }  // namespace
@@ -390,10 +295,11 @@ void BindRl(py::module_& m) {
   py::class_<TrainedRun, std::unique_ptr<TrainedRun>>(m, "TrainedRun")
       .def("act", &TrainedRun::Act, py::arg("observation"), py::arg("deterministic") = true)
       .def_property_readonly("model", &TrainedRun::Model)
-      .def_property_readonly("gate_report", &TrainedRun::GateReport);
+      .def_property_readonly("gate_report", &TrainedRun::GateReport)
+      .def_property_readonly("dir", &TrainedRun::Dir);
 
   m.def("train", &Train, py::arg("env"), py::arg("agent"), py::arg("seed"), py::arg("settings"),
-        py::arg("progress") = py::none());
+        py::arg("progress") = py::none(), py::arg("out") = "", py::arg("resume") = "");
   // `sindy sweep --aggregate DIR`'s statistics (rl::AggregateSweep), as JSON; reads only.
   m.def(
       "aggregate_sweep",

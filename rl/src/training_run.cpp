@@ -11,6 +11,7 @@
 #include "sysid/csv.hpp"
 #include "sysid/files.hpp"
 #include "sysid/library.hpp"
+#include "sysid/provenance.hpp"
 
 namespace rl {
 
@@ -429,9 +430,11 @@ TrainStatus TrainingRun::Run(const std::atomic<bool>* should_stop,
       sysid::WriteFileAtomically(dir / "model_validation.txt", trainer.gate_report());
     }
     if (trainer.model() != nullptr) {
-      const json extra = {{"provenance", {{"command", state_->command},
-                                          {"env", state_->spec.id},
-                                          {"seed", state_->config.seed}}},
+      sysid::Provenance provenance;
+      provenance.command = state_->command;
+      provenance.env = state_->spec.id;
+      provenance.seed = state_->config.seed;
+      const json extra = {{"provenance", json::parse(sysid::ProvenanceJson(provenance))},
                           {"validated", !trainer.model_forced()}};
       trainer.model()->Save(dir / "model.json", extra.dump());
     }
@@ -474,6 +477,7 @@ const TrainOptions& TrainingRun::options() const { return state_->options; }
 const envs::EnvSpec& TrainingRun::spec() const { return state_->spec; }
 const fs::path& TrainingRun::dir() const { return state_->dir; }
 const Trainer& TrainingRun::trainer() const { return *state_->trainer; }
+Trainer& TrainingRun::trainer() { return *state_->trainer; }
 bool TrainingRun::resumed_from_checkpoint() const { return state_->resumed; }
 const std::string& TrainingRun::gate_reason() const { return *state_->gate_reason; }
 

@@ -107,3 +107,37 @@ def test_aggregate_sweep_computes_the_sweeps_statistics(tmp_path, cli):
         (tmp_path / "d" / "learning_curve.csv").write_text("real_steps\n0\n")
         (tmp_path / "d" / "summary.json").write_text("{")
         sindy.aggregate_sweep(tmp_path)
+
+
+def test_a_run_in_a_directory_resumes_to_the_uninterrupted_result(tmp_path):
+    """out= writes the run as `sindy train --out` does; stopped after two episodes (an exception
+    in the progress callback stops it at the episode boundary, with a checkpoint), resume= ends
+    it with the learning curve and model of the uninterrupted run, bit for bit."""
+    whole = sindy.train("Pendulum-v1", "dyna-sindy", seed=3, out=tmp_path / "whole", **SMALL)
+    assert whole.directory == str(tmp_path / "whole")
+    for name in ("config.json", "checkpoint.bin", "learning_curve.csv", "summary.json",
+                 "model.json"):
+        assert (tmp_path / "whole" / name).exists(), name
+    assert json.loads((tmp_path / "whole" / "summary.json").read_text())["status"] == "finished"
+    assert sindy.load(tmp_path / "whole" / "model.json").metadata["provenance"]["env"] == \
+        "Pendulum-v1"
+
+    episodes = []
+
+    def stop_after_two(p):
+        episodes.append(p)
+        if len(episodes) == 2:
+            raise RuntimeError("stop here")
+
+    with pytest.raises(RuntimeError, match="stop here"):
+        sindy.train("Pendulum-v1", "dyna-sindy", seed=3, out=tmp_path / "split",
+                    progress=stop_after_two, **SMALL)
+    with pytest.raises(ValueError, match="holds a training run already"):
+        sindy.train("Pendulum-v1", "dyna-sindy", seed=3, out=tmp_path / "split", **SMALL)
+    with pytest.raises(ValueError, match="give no other option"):
+        sindy.train(resume=tmp_path / "split", eval_episodes=3)
+    resumed = sindy.train(resume=tmp_path / "split")
+    assert resumed.status == "finished"
+    for key in ("real_steps", "model_steps", "return_mean", "return_std"):
+        np.testing.assert_array_equal(resumed.curve[key], whole.curve[key])
+    np.testing.assert_array_equal(resumed.model.coefficients, whole.model.coefficients)

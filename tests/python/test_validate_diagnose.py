@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import sindy
-from conftest import PENDULUM_TRUE, run
+from conftest import PENDULUM_TRUE, run, write_csv
 
 
 def test_validate_recovers_the_pendulum_map_and_matches_the_tool(cli):
@@ -75,3 +75,24 @@ def test_diagnose_finds_the_hidden_coulomb_friction():
     i, j = refit.state_names.index("theta_dot"), refit.terms.index("sign(theta_dot)")
     assert refit.coefficients[i, j] == pytest.approx(-0.045, abs=1e-9)
     assert not sindy.diagnose(refit, xs, u=us)["significant"]
+
+
+def test_diagnose_gives_the_content_of_the_tools_json(tmp_path, cli):
+    """sindy.diagnose and `sindy diagnose --json` on the same model file and data: the same
+    dict, but for the keys only the tool knows (the file paths and the refit command)."""
+    xs, us = coulomb_pendulum(episodes=3)
+    names = dict(feature_names=["theta", "theta_dot"], control_names=["torque"])
+    model = sindy.fit(xs, t=0.05, u=us, discrete=True, library="poly:1", terms=["sin(theta)"],
+                      threshold=1e-5, **names)
+    model.save(tmp_path / "model.json")
+    columns = [np.concatenate([np.full(len(x), e) for e, x in enumerate(xs)]),
+               np.concatenate([0.05 * np.arange(len(x)) for x in xs]),
+               np.vstack(xs), np.vstack(us)]
+    write_csv(tmp_path / "data.csv", ["episode", "t", "theta", "theta_dot", "torque"], columns)
+    out = run(cli, "diagnose", tmp_path / "model.json", tmp_path / "data.csv", "--json")
+    assert out.returncode == 0, out.stderr
+    tool = json.loads(out.stdout)
+    for key in ("model", "data", "fit_command", "refit_output"):
+        tool.pop(key)
+    mine = sindy.diagnose(sindy.load(tmp_path / "model.json"), xs, t=0.05, u=us)
+    assert mine == tool

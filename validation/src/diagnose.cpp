@@ -194,7 +194,12 @@ std::string DiagnosisJson(const Diagnosis& d) {
               {"effects", effects},
               {"residuals", equations},
               {"significant", d.ranking.winner().has_value()},
-              {"residual", d.residual_kind}};
+              {"residual", d.residual_kind},
+              {"rows", d.residuals.num_rows()},
+              {"relative_error",
+               {{"derivative", Number(d.derivative_error)}, {"one_step", Number(d.one_step_error)}}},
+              {"derivative", d.residual_kind == "discrete" ? std::string("none")
+                                                           : sysid::ToString(d.derivative)}};
   if (d.refit_candidate) doc["refit_term"] = d.ranking.candidates[*d.refit_candidate].term;
   return doc.dump();
 }

@@ -146,6 +146,8 @@ class TrainingRun {
   const envs::EnvSpec& spec() const;
   const std::filesystem::path& dir() const;
   const Trainer& trainer() const;
+  /// The trainer, e.g. for its agent to act as the trained policy.
+  Trainer& trainer();
   bool resumed_from_checkpoint() const;
   /// The latest verdict of the gate (empty before the fit).
   const std::string& gate_reason() const;

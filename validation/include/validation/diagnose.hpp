@@ -73,8 +73,10 @@ struct Diagnosis {
 Diagnosis Diagnose(const sysid::SparseModel& model, const sysid::Trajectory& data,
                    const DiagnoseOptions& options = {});
 
-/// The diagnosis as the JSON object of `sindy diagnose --json` (docs/CLI.md), without the keys
-/// only the command line knows ("model", "data", "fit_command", "refit_output").
+/// The diagnosis as the JSON object of `sindy diagnose --json` (docs/CLI.md): "effects" (best
+/// first), "residuals" per equation, "significant", "residual", "rows", "relative_error",
+/// "derivative", "criterion", the row counts and "refit_term"; without the keys only the command
+/// line knows ("model", "data", "fit_command", "refit_output").
 std::string DiagnosisJson(const Diagnosis& diagnosis);
 
 }  // namespace validation
