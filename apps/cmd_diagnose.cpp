@@ -188,12 +188,10 @@ validation::DiagnoseOptions ParseOptions(const DiagnoseArgs& args) {
   options.residuals.max_lag = args.max_lag;
   options.effects.max_delay = args.max_delay;
   options.effects.user_terms = args.terms;
-  if (args.criterion == "bic") {
-    options.effects.criterion = validation::InformationCriterion::kBic;
-  } else if (args.criterion == "aicc") {
-    options.effects.criterion = validation::InformationCriterion::kAicc;
-  } else {
-    throw UsageError("--criterion '" + args.criterion + "': expected bic or aicc");
+  try {
+    options.effects.criterion = validation::ParseInformationCriterion(args.criterion);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--criterion ") + e.what());
   }
   if (args.top < 1) throw UsageError("--top " + std::to_string(args.top) + ": must be >= 1");
   options.prediction.control_hold = ParseHoldOption(args.hold, "--hold");

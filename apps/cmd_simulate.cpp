@@ -117,12 +117,10 @@ Inputs ReadInputs(const SimulateArgs& args, const sysid::SparseModel& model) {
 // --method, --hold, --rtol, --atol (the tolerances are checked by SimulationOptions::Validate).
 integrators::CvodeOptions IntegratorOptions(const SimulateArgs& args) {
   integrators::CvodeOptions cvode;
-  if (args.method == "bdf") {
-    cvode.method = integrators::CvodeOptions::Method::kBdf;
-  } else if (args.method == "adams") {
-    cvode.method = integrators::CvodeOptions::Method::kAdams;
-  } else {
-    throw UsageError("--method '" + args.method + "': expected bdf or adams");
+  try {
+    cvode.method = integrators::ParseCvodeMethod(args.method);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--method ") + e.what());
   }
   try {
     cvode.control_hold = integrators::ParseControlHold(args.hold);

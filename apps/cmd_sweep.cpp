@@ -40,6 +40,7 @@
 #include "cli_common.hpp"
 #include "envs/env.hpp"
 #include "rl/sweep.hpp"
+#include "rl/training_run.hpp"
 #include "sysid/csv.hpp"
 
 namespace app {
@@ -319,8 +320,10 @@ Grid MakeGrid(const SweepArgs& args, const std::vector<std::string>& extras) {
   const std::vector<std::string> envs = CheckedEnvs(args, extras);
   const std::vector<std::string> agents = SplitNames(args.agents, "--agent");
   for (const std::string& agent : agents) {
-    if (agent != "sac" && agent != "dyna-sindy") {
-      throw UsageError("--agent '" + agent + "': expected dyna-sindy or sac");
+    try {
+      rl::ParseAgentKind(agent);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
     }
   }
   const std::vector<std::uint64_t> seeds = ParseSeeds(args.seeds);

@@ -361,4 +361,10 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
   return result;
 }
 
+CvodeOptions::Method ParseCvodeMethod(std::string_view text) {
+  if (text == "bdf") return CvodeOptions::Method::kBdf;
+  if (text == "adams") return CvodeOptions::Method::kAdams;
+  throw std::invalid_argument("'" + std::string(text) + "': expected bdf or adams");
+}
+
 }  // namespace integrators

@@ -13,7 +13,8 @@ import os as _os
 
 from . import _core
 from ._core import __version__
-from ._envs import Box, Discrete, Env, EnvSpec, ModelEnv, envs, make, make_model_env, true_model
+from ._envs import (Box, Discrete, Env, EnvSpec, ModelEnv, envs, make, make_model_env, record,
+                    true_model)
 from ._model import FitWarning, Model, SimulationError, diagnose, fit, load
 from ._train import TrainResult, aggregate_sweep, train, validate
 
@@ -26,4 +27,4 @@ if "SINDY_MODEL_DIR" not in _os.environ and _os.path.isdir(_models):
 
 __all__ = ["Box", "Discrete", "Env", "EnvSpec", "FitWarning", "Model", "ModelEnv",
            "SimulationError", "TrainResult", "aggregate_sweep", "diagnose", "envs", "fit", "load", "make",
-           "make_model_env", "train", "true_model", "validate", "__version__"]
+           "make_model_env", "record", "train", "true_model", "validate", "__version__"]

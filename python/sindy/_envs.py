@@ -397,3 +397,22 @@ def make_model_env(model, env_id, *, data=None, margin=None, low=None, high=None
     kwargs["seed"] = 0 if seed is None else int(seed)
     core = _core.ModelEnv(model._core, env_id, **kwargs)
     return ModelEnv(core, env_id, seed=seed, max_episode_steps=max_episode_steps)
+
+
+def record(env, steps=0, episodes=1, seed=0, *, policy="random", explore=None, period=None,
+           amplitude=None, init_state=None, actions=None, effects=None):
+    """Rollouts of ``env`` as ``sindy record`` writes them (envs::Record): a dict with
+    ``columns`` (episode, step, t, the internal state, action, reward, terminated, truncated,
+    obs_*, and last the nominal control), ``data`` (rows x columns; NaN for the empty cells of
+    each episode's final row) and ``episodes`` (steps, return, terminated, truncated per episode).
+    ``steps`` 0 means the env's step limit (or the number of ``actions``); ``policy`` is one of
+    ``sindy record --policy``'s (random, alternating, sine, balance, correlated, zero...);
+    ``actions`` (rows of actions) replace the policy; ``init_state`` starts every episode from
+    that internal state. The pairs of consecutive rows of an episode are what a discrete fit
+    uses: ``sindy.fit(states, t=dt, u=controls, discrete=True)``."""
+    columns, data, summaries = _core.record(
+        str(env), int(steps), int(episodes), int(seed), str(policy), explore, period, amplitude,
+        None if init_state is None else np.asarray(init_state, dtype=float),
+        None if actions is None else np.atleast_2d(np.asarray(actions, dtype=float)),
+        _effects(effects))
+    return {"columns": list(columns), "data": np.asarray(data), "episodes": list(summaries)}

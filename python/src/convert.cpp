@@ -241,9 +241,11 @@ sysid::Trajectory ModelTrajectory(const sysid::SparseModel& model, const py::han
 }
 
 integrators::ControlHold ParseHold(const std::string& text, const std::string& option) {
-  if (text == "zoh") return integrators::ControlHold::kZeroOrder;
-  if (text == "linear") return integrators::ControlHold::kLinear;
-  throw std::invalid_argument(option + " '" + text + "': expected zoh or linear");
+  try {
+    return integrators::ParseControlHold(text);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(option + " " + e.what());
+  }
 }
 
 }  // namespace sindy_python

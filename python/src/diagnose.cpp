@@ -23,12 +23,10 @@ std::string Diagnose(const ModelHandle& handle, py::handle xs, py::handle ts, py
   options.residuals.max_lag = max_lag;
   options.effects.max_delay = max_delay;
   options.effects.user_terms = terms;
-  if (criterion == "bic") {
-    options.effects.criterion = validation::InformationCriterion::kBic;
-  } else if (criterion == "aicc") {
-    options.effects.criterion = validation::InformationCriterion::kAicc;
-  } else {
-    throw std::invalid_argument("criterion '" + criterion + "': expected bic or aicc");
+  try {
+    options.effects.criterion = validation::ParseInformationCriterion(criterion);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("criterion ") + e.what());
   }
   try {
     options.residual = validation::ParseResidualKind(residual);

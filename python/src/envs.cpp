@@ -5,8 +5,11 @@
 #include <map>
 #include <stdexcept>
 
+#include <pybind11/eigen.h>
+
 #include "common.hpp"
 #include "envs/env.hpp"
+#include "envs/recording.hpp"
 
 namespace sindy_python {
 
@@ -77,7 +80,49 @@ py::tuple Step(envs::Env& env, py::handle action) {
 
 }  // namespace
 
+// sindy.record: envs::Record, the rows `sindy record` writes (columns, values with NaN for the
+// empty cells of each episode's last row, per-episode summaries).
+py::tuple Record(const std::string& env, int steps, int episodes, std::uint64_t seed,
+                 const std::string& policy, py::object explore, py::object period,
+                 py::object amplitude, py::object init_state, py::object actions,
+                 const std::map<std::string, double>& effects) {
+  envs::RecordOptions options;
+  options.steps = steps;
+  options.episodes = episodes;
+  options.seed = seed;
+  options.exploration.kind = policy;
+  if (!explore.is_none()) options.exploration.explore = py::cast<double>(explore);
+  if (!period.is_none()) options.exploration.period = py::cast<int>(period);
+  if (!amplitude.is_none()) options.exploration.amplitude = py::cast<double>(amplitude);
+  if (!init_state.is_none()) {
+    options.init_state = py::cast<Eigen::VectorXd>(init_state);
+  }
+  if (!actions.is_none()) {
+    const Eigen::MatrixXd rows = py::cast<Eigen::MatrixXd>(actions);
+    for (Eigen::Index r = 0; r < rows.rows(); ++r) options.actions.push_back(rows.row(r));
+  }
+  options.effects = EffectsFromDict(effects);
+  envs::Recording recording;
+  {
+    py::gil_scoped_release release;
+    recording = envs::Record(env, options);
+  }
+  py::list summaries;
+  for (const envs::EpisodeSummary& e : recording.episodes) {
+    py::dict d;
+    d["steps"] = e.steps;
+    d["return"] = e.total_reward;
+    d["terminated"] = e.terminated;
+    d["truncated"] = e.truncated;
+    summaries.append(d);
+  }
+  return py::make_tuple(recording.columns, recording.values, summaries);
+}
+
 void BindEnvs(py::module_& m) {
+  m.def("record", &Record, py::arg("env"), py::arg("steps"), py::arg("episodes"), py::arg("seed"),
+        py::arg("policy"), py::arg("explore"), py::arg("period"), py::arg("amplitude"),
+        py::arg("init_state"), py::arg("actions"), py::arg("effects"));
   m.def("env_ids", &envs::EnvIds, "The Gymnasium ids of the four envs.");
   m.def(
       "resolve_env_id", [](const std::string& name) { return envs::ResolveEnvId(name); },

@@ -104,12 +104,11 @@ py::tuple Fit(py::handle xs, py::handle ts, py::handle us, py::handle x_dot,
   options.subset.max_terms = max_terms;
   options.subset.threshold = threshold;
   options.subset.rank_tolerance = rank_tolerance;
-  if (criterion == "bic") {
-    options.subset.criterion = sysid::SubsetCriterion::kBic;
-  } else if (criterion == "aicc") {
-    options.subset.criterion = sysid::SubsetCriterion::kAicc;
-  } else {
-    throw std::invalid_argument("criterion '" + criterion + "': expected bic or aicc");
+  try {
+    options.subset.criterion = sysid::ParseSubsetCriterion(criterion);
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();  // "--criterion 'x': ..." in the tool's words
+    throw std::invalid_argument(what.substr(what.rfind("--", 0) == 0 ? 2 : 0));
   }
   if (options.method == sysid::FitMethod::kBestSubset && ensemble_models != 0) {
     throw std::invalid_argument(

@@ -130,12 +130,10 @@ py::tuple Simulate(const ModelHandle& handle, py::handle x0, py::handle t, py::h
   options.relative_tolerance = rtol;
   options.absolute_tolerance = atol;
   options.max_steps_per_interval = max_steps;
-  if (method == "bdf") {
-    options.method = integrators::CvodeOptions::Method::kBdf;
-  } else if (method == "adams") {
-    options.method = integrators::CvodeOptions::Method::kAdams;
-  } else {
-    throw std::invalid_argument("method '" + method + "': expected bdf or adams");
+  try {
+    options.method = integrators::ParseCvodeMethod(method);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("method ") + e.what());
   }
   options.control_hold = ParseHold(hold, "hold");
   options.Validate();

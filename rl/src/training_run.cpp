@@ -61,11 +61,6 @@ void ApplyResolved(const json& r, RunConfig& a) {
   }
 }
 
-AgentKind ParseAgent(const std::string& agent) {
-  if (agent == "sac") return AgentKind::kSac;
-  if (agent == "dyna-sindy") return AgentKind::kDynaSindy;
-  throw std::invalid_argument("--agent '" + agent + "': expected dyna-sindy or sac");
-}
 
 std::string FormatCurve(const std::vector<CurvePoint>& curve) {
   std::ostringstream out;
@@ -111,6 +106,12 @@ std::string CurvePlot(const RunConfig& config, const envs::EnvSpec& spec,
 }
 
 }  // namespace
+
+AgentKind ParseAgentKind(std::string_view text) {
+  if (text == "sac") return AgentKind::kSac;
+  if (text == "dyna-sindy") return AgentKind::kDynaSindy;
+  throw std::invalid_argument("--agent '" + std::string(text) + "': expected dyna-sindy or sac");
+}
 
 std::string RunConfigJson(const RunConfig& a) {
   json j = {{"env", a.env},
@@ -209,7 +210,7 @@ RunConfig ParseRunConfig(std::string_view text, const std::string& source) {
 }
 
 TrainOptions ResolveOptions(const RunConfig& a, const envs::EnvSpec& spec) {
-  const AgentKind agent = ParseAgent(a.agent);
+  const AgentKind agent = ParseAgentKind(a.agent);
   if (a.gate != "validation" && a.gate != "free-run" && a.gate != "none") {
     throw std::invalid_argument("--gate '" + a.gate + "': expected validation, free-run or none");
   }

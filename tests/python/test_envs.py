@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import sindy
-from conftest import pendulum_rollout
+from conftest import pendulum_rollout, run
 
 
 def gymnasium_generator(seed):
@@ -162,3 +162,37 @@ def test_a_model_with_other_names_is_refused():
                         control_names=["u"], discrete=True, dt=0.05)
     with pytest.raises(ValueError, match="are not Pendulum-v1's state variables"):
         sindy.make_model_env(model, "Pendulum-v1")
+
+
+def test_record_gives_the_tools_rows_which_follow_the_true_map(tmp_path, cli):
+    """sindy.record is `sindy record`: the same columns and values (NaN where the tool leaves a
+    cell empty); its consecutive rows follow Pendulum-v1's exact map off the speed clip."""
+    rec = sindy.record("Pendulum-v1", steps=50, episodes=2, seed=7)
+    cols = rec["columns"]
+    data = rec["data"]
+    assert data.shape == (2 * 51, len(cols)) and len(rec["episodes"]) == 2
+    out = run(cli, "record", "--env", "Pendulum-v1", "--steps", 50, "--episodes", 2, "--seed", 7,
+              "-o", tmp_path / "rec.csv")
+    assert out.returncode == 0, out.stderr
+    tool = np.genfromtxt(tmp_path / "rec.csv", delimiter=",", names=True)
+    assert list(tool.dtype.names) == cols
+    np.testing.assert_array_equal(np.column_stack([tool[c] for c in cols]), data)
+    truth = {(s, t): c for s, t, c in sindy.true_model("Pendulum-v1")}
+    i = {c: k for k, c in enumerate(cols)}
+    checked = 0
+    for r in range(len(data) - 1):
+        if data[r, i["episode"]] != data[r + 1, i["episode"]] or np.isnan(data[r, i["torque"]]):
+            continue
+        th, om, u = data[r, i["theta"]], data[r, i["theta_dot"]], data[r, i["torque"]]
+        values = {"theta": th, "theta_dot": om, "torque": u, "sin(theta)": np.sin(th)}
+        predicted = {state: sum(c * values[t] for (s, t), c in truth.items() if s == state)
+                     for state in ("theta", "theta_dot")}
+        if abs(predicted["theta_dot"]) >= 8.0:
+            continue  # the speed clip, outside the smooth map
+        for state, value in predicted.items():
+            # Rounding only: the map's few operations in double precision.
+            assert data[r + 1, i[state]] == pytest.approx(value, abs=1e-12)
+            checked += 1
+    assert checked > 150
+    with pytest.raises(ValueError, match="--episodes 0"):
+        sindy.record("Pendulum-v1", episodes=0)

@@ -3,6 +3,7 @@
 #include <Eigen/QR>
 #include <algorithm>
 #include <cassert>
+#include <cctype>
 #include <cmath>
 #include <map>
 #include <sstream>
@@ -46,6 +47,14 @@ std::ostream& operator<<(std::ostream& os, EffectFamily family) { return os << T
 
 const char* ToString(InformationCriterion criterion) {
   return criterion == InformationCriterion::kBic ? "BIC" : "AICc";
+}
+
+InformationCriterion ParseInformationCriterion(std::string_view text) {
+  std::string lower(text);
+  for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (lower == "bic") return InformationCriterion::kBic;
+  if (lower == "aicc") return InformationCriterion::kAicc;
+  throw std::invalid_argument("'" + std::string(text) + "': expected bic or aicc");
 }
 
 void EffectOptions::Validate() const {

@@ -1,6 +1,8 @@
 #pragma once
 // SUNDIALS CVODE (6.4) behind the Integrator interface. No SUNDIALS type appears here.
 
+#include <string_view>
+
 #include "integrators/ode.hpp"
 
 namespace integrators {
@@ -33,6 +35,9 @@ struct CvodeOptions {
   /// Throws std::invalid_argument naming the first field that is out of range.
   void Validate() const;
 };
+
+/// "bdf" or "adams"; throws std::invalid_argument "'x': expected bdf or adams".
+CvodeOptions::Method ParseCvodeMethod(std::string_view text);
 
 /// Integrates with CVODE. At each sample time the control may jump, so the solver is stopped
 /// exactly there (CVodeSetStopTime) and re-initialised when the control changes; the state at a

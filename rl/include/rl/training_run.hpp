@@ -18,6 +18,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "envs/env.hpp"
@@ -71,6 +72,9 @@ struct RunConfig {
   /// Wall seconds between checkpoints (> 0).
   double checkpoint_seconds = 60.0;
 };
+
+/// "dyna-sindy" or "sac"; throws std::invalid_argument "--agent 'x': expected dyna-sindy or sac".
+AgentKind ParseAgentKind(std::string_view text);
 
 /// The JSON object of config.json (without "resolved" and "command").
 std::string RunConfigJson(const RunConfig& config);

@@ -45,6 +45,8 @@ std::ostream& operator<<(std::ostream& os, EffectFamily family);
 /// How the information criterion penalises a term.
 enum class InformationCriterion { kBic, kAicc };
 const char* ToString(InformationCriterion criterion);  // "BIC", "AICc"
+/// "bic" or "aicc" (any case); throws std::invalid_argument "'x': expected bic or aicc".
+InformationCriterion ParseInformationCriterion(std::string_view text);
 
 /// Options of RankEffects.
 struct EffectOptions {
