@@ -22,13 +22,6 @@ sysid::Trajectory FrictionData() {
   return data;
 }
 
-sysid::SparseModel LinearModel(const sysid::Trajectory& data) {
-  sysid::FitOptions options;
-  options.time = sysid::TimeKind::kDiscrete;
-  options.stlsq.threshold = 1e-6;
-  options.stlsq.alpha = 0.0;
-  return sysid::FitModel(data, sysid::Library::FromStrings({"x", "u"}), options).model;
-}
 
 }  // namespace
 
@@ -39,7 +32,7 @@ BOOST_AUTO_TEST_SUITE(diagnose)
 // the linear terms' error absorbed while sign(x) was missing, bound the estimate).
 BOOST_AUTO_TEST_CASE(finds_the_missing_friction) {
   const sysid::Trajectory data = FrictionData();
-  const sysid::SparseModel model = LinearModel(data);
+  const sysid::SparseModel model = validation_test::FitMap(data);
   const validation::Diagnosis d = validation::Diagnose(model, data);
   BOOST_TEST(d.residual_kind == "discrete");
   BOOST_REQUIRE(d.refit_candidate.has_value());
@@ -59,12 +52,7 @@ BOOST_AUTO_TEST_CASE(finds_the_missing_friction) {
 // The model with the friction term leaves nothing significant: no refit is proposed.
 BOOST_AUTO_TEST_CASE(complete_model_needs_no_refit) {
   const sysid::Trajectory data = FrictionData();
-  sysid::FitOptions options;
-  options.time = sysid::TimeKind::kDiscrete;
-  options.stlsq.threshold = 1e-6;
-  options.stlsq.alpha = 0.0;
-  const sysid::SparseModel model =
-      sysid::FitModel(data, sysid::Library::FromStrings({"x", "u", "sign(x)"}), options).model;
+  const sysid::SparseModel model = validation_test::FitMap(data, {"x", "u", "sign(x)"});
   const validation::Diagnosis d = validation::Diagnose(model, data);
   BOOST_TEST(!d.refit_candidate.has_value());
   BOOST_TEST(!d.ranking.winner().has_value());
@@ -72,7 +60,7 @@ BOOST_AUTO_TEST_CASE(complete_model_needs_no_refit) {
 
 BOOST_AUTO_TEST_CASE(refuses_bad_user_terms_and_options) {
   const sysid::Trajectory data = FrictionData();
-  const sysid::SparseModel model = LinearModel(data);
+  const sysid::SparseModel model = validation_test::FitMap(data);
   validation::DiagnoseOptions options;
   options.effects.user_terms = {"log(x)"};  // x = 0 on the first row of episode 0: -inf
   BOOST_CHECK_EXCEPTION(validation::Diagnose(model, data, options), std::invalid_argument,

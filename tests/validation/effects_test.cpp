@@ -15,25 +15,13 @@ using test_util::MessageContains;
 
 using validation_test::FrictionMap;
 
-namespace {
-
-sysid::SparseModel FitLinear(const sysid::Trajectory& data) {
-  sysid::FitOptions options;
-  options.time = sysid::TimeKind::kDiscrete;
-  options.stlsq.threshold = 1e-6;
-  options.stlsq.alpha = 0.0;
-  return sysid::FitModel(data, sysid::Library::FromStrings({"x", "u"}), options).model;
-}
-
-}  // namespace
-
 BOOST_AUTO_TEST_SUITE(effects)
 
 // The missing sign(x) term ranks first, is significant, and its coefficient is the truth (the
 // residual is exactly in span{x, u, sign(x)}, so least squares recovers it to rounding).
 BOOST_AUTO_TEST_CASE(ranks_the_missing_friction_term_first) {
   const sysid::Trajectory data = FrictionMap(0.05, 0.0, 1);
-  const sysid::SparseModel model = FitLinear(data);
+  const sysid::SparseModel model = validation_test::FitMap(data);
   const validation::ModelResiduals residuals = validation::ComputeModelResiduals(model, data, {});
   const validation::EffectRanking ranking = validation::RankEffects(model, residuals);
   BOOST_TEST_REQUIRE(ranking.winner().has_value());
@@ -52,7 +40,7 @@ BOOST_AUTO_TEST_CASE(ranks_the_missing_friction_term_first) {
 BOOST_AUTO_TEST_CASE(no_false_alarm_on_white_noise) {
   for (unsigned seed : {2u, 3u, 4u}) {
     const sysid::Trajectory data = FrictionMap(0.0, 0.05, seed);
-    const sysid::SparseModel model = FitLinear(data);
+    const sysid::SparseModel model = validation_test::FitMap(data);
     const validation::ModelResiduals residuals = validation::ComputeModelResiduals(model, data, {});
     const validation::EffectRanking ranking = validation::RankEffects(model, residuals);
     BOOST_TEST(!ranking.winner().has_value(),
@@ -63,7 +51,7 @@ BOOST_AUTO_TEST_CASE(no_false_alarm_on_white_noise) {
 // An input acting two samples late: the delay family with L = 2 ranks first.
 BOOST_AUTO_TEST_CASE(finds_the_lag_of_a_delayed_input) {
   const sysid::Trajectory data = FrictionMap(0.0, 0.0, 5, /*delay=*/2);
-  const sysid::SparseModel model = FitLinear(data);
+  const sysid::SparseModel model = validation_test::FitMap(data);
   const validation::ModelResiduals residuals = validation::ComputeModelResiduals(model, data, {});
   const validation::EffectRanking ranking = validation::RankEffects(model, residuals);
   BOOST_TEST_REQUIRE(ranking.winner().has_value());
@@ -185,7 +173,7 @@ BOOST_AUTO_TEST_CASE(rejects_bad_options_and_unknown_user_terms) {
   options = {};
   options.user_terms = {"sin(q)"};
   const sysid::Trajectory data = FrictionMap(0.05, 0.0, 1);
-  const sysid::SparseModel model = FitLinear(data);
+  const sysid::SparseModel model = validation_test::FitMap(data);
   const validation::ModelResiduals residuals = validation::ComputeModelResiduals(model, data, {});
   BOOST_CHECK_EXCEPTION(validation::RankEffects(model, residuals, options), std::invalid_argument,
                         MessageContains("uses 'q'"));

@@ -4,6 +4,7 @@
 
 #include <random>
 
+#include "sysid/fit.hpp"
 #include "sysid/trajectory.hpp"
 
 namespace validation_test {
@@ -36,6 +37,17 @@ inline sysid::Trajectory FrictionMap(double friction, double noise, unsigned see
     data.episodes.push_back(episode);
   }
   return data;
+}
+
+// The discrete fit of `terms` on `data` by least squares (no ridge, threshold 1e-6): for the
+// linear model {x, u} that misses the friction, or a model that has it.
+inline sysid::SparseModel FitMap(const sysid::Trajectory& data,
+                                 const std::vector<std::string>& terms = {"x", "u"}) {
+  sysid::FitOptions options;
+  options.time = sysid::TimeKind::kDiscrete;
+  options.stlsq.threshold = 1e-6;
+  options.stlsq.alpha = 0.0;
+  return sysid::FitModel(data, sysid::Library::FromStrings(terms), options).model;
 }
 
 }  // namespace validation_test
