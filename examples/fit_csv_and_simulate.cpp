@@ -26,12 +26,15 @@ int main(int argc, char** argv) {
     for (std::string name; std::getline(names, name, ',');) columns.state.push_back(name);
     const sysid::Trajectory data = sysid::MakeTrajectory(sysid::ReadCsv(argv[1]), columns);
 
-    // Degree-2 polynomials, fourth-order central differences, STLSQ.
-    sysid::FitOptions options;
-    options.derivative = sysid::ParseDerivativeSpec("fd4");
-    options.stlsq.threshold = argc > 3 ? std::stod(argv[3]) : 0.1;
-    const sysid::Library library = sysid::LibraryFromSpec("poly:2", columns.state, {});
-    const sysid::FitResult fit = sysid::FitModel(data, library, options);
+    // The pipeline of `sindy fit`: degree-2 polynomials, fourth-order central differences,
+    // STLSQ; the model carries its provenance and fit metrics, as `sindy fit -o` writes them.
+    sysid::FitPipelineOptions options;
+    options.libraries = {"poly:2"};
+    options.fit.derivative = sysid::ParseDerivativeSpec("fd4");
+    options.fit.stlsq.threshold = argc > 3 ? std::stod(argv[3]) : 0.1;
+    sysid::Provenance provenance;
+    provenance.data = argv[1];
+    const sysid::FitPipelineResult fit = sysid::RunFitPipeline(data, options, provenance);
     std::cout << fit.model.Equations() << '\n';
 
     // Free run of the first episode with CVODE (BDF, the model's exact Jacobian).
