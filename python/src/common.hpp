@@ -61,22 +61,11 @@ sysid::Trajectory ModelTrajectory(const sysid::SparseModel& model, const py::han
                                   const py::handle& ts, const py::handle& us,
                                   const std::string& what);
 
-/// A model as Python holds it: the library's model and the metadata written with it (a JSON
-/// object text: what a model file holds besides the model, e.g. "provenance" and "fit"). For a
-/// loaded model it is the file's; for a fitted one what the fit recorded.
+/// A model as Python holds it: the library's model, which carries its metadata (what a model
+/// file holds besides the model: "provenance", "fit", ...; SparseModel::metadata_json).
 struct ModelHandle {
-  explicit ModelHandle(sysid::SparseModel m, std::string meta = "{}")
-      : model(std::move(m)), metadata(std::move(meta)) {}
+  explicit ModelHandle(sysid::SparseModel m) : model(std::move(m)) {}
   sysid::SparseModel model;
-  std::string metadata = "{}";
-  /// The model with `metadata` attached, as a loaded file has it, for the library's readers of a
-  /// model's history (validation::RecordedDerivative: the fit's differentiator). Made on first use
-  /// (with the GIL held) by a round trip through the file format, which is exact: every double is
-  /// written with 17 significant digits.
-  const sysid::SparseModel& Described() const;
-
- private:
-  mutable std::shared_ptr<const sysid::SparseModel> described_;
 };
 
 /// "zoh" or "linear" (the `--hold` values); throws std::invalid_argument naming `option`.

@@ -17,7 +17,7 @@ std::string Diagnose(const ModelHandle& handle, py::handle xs, py::handle ts, py
                      int bins, int max_lag, int max_delay, std::vector<std::string> terms,
                      const std::string& criterion, const std::string& residual,
                      const std::string& hold, const std::string& derivative) {
-  const sysid::SparseModel& model = handle.Described();
+  const sysid::SparseModel& model = handle.model;
   validation::DiagnoseOptions options;
   options.residuals.num_bins = bins;
   options.residuals.max_lag = max_lag;

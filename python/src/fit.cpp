@@ -165,7 +165,7 @@ py::tuple Fit(py::handle xs, py::handle ts, py::handle us, py::handle x_dot,
     }
   }
   // The warnings beside the model, so that Python need not parse the metadata to show them.
-  return py::make_tuple(ModelHandle(result->model, result->model.metadata_json()),
+  return py::make_tuple(ModelHandle(result->model),
                         result->warnings);
 }
 
@@ -176,13 +176,13 @@ ModelHandle Refine(const ModelHandle& handle, py::handle xs, py::handle ts, py::
   const sysid::RefineOptions options = MakeRefineOptions(segment, loss, iterations, hold);
   const sysid::Trajectory data = ModelTrajectory(handle.model, xs, ts, us, "x");
   sysid::CheckSamplingMatches(handle.model, data);
-  const sysid::SparseModel& model = handle.Described();  // with its metadata (GIL held)
+  const sysid::SparseModel& model = handle.model;  // with its metadata (GIL held)
   std::optional<sysid::RefineResult> refined;
   {
     py::gil_scoped_release release;
     refined = sysid::RefineRecordedModel(model, data, options);
   }
-  return ModelHandle(refined->model, refined->model.metadata_json());
+  return ModelHandle(refined->model);
 }
 
 // The benchmark's C++ side (bench/bench_python.py): the fit of sindy.fit's defaults (STLSQ,

@@ -149,14 +149,6 @@ py::tuple Simulate(const ModelHandle& handle, py::handle x0, py::handle t, py::h
 
 }  // namespace
 
-const sysid::SparseModel& ModelHandle::Described() const {
-  if (model.metadata_json() == metadata) return model;
-  if (!described_) {
-    described_ = std::make_shared<const sysid::SparseModel>(
-        sysid::SparseModel::FromJson(model.ToJson(metadata), "sindy.Model"));
-  }
-  return *described_;
-}
 
 void BindModel(py::module_& m) {
   py::class_<ModelHandle>(m, "Model",
@@ -182,7 +174,8 @@ void BindModel(py::module_& m) {
       .def_property_readonly("dt", [](const ModelHandle& h) { return h.model.dt(); })
       .def_property_readonly("num_nonzero",
                              [](const ModelHandle& h) { return h.model.num_nonzero(); })
-      .def_readonly("metadata_json", &ModelHandle::metadata)
+      .def_property_readonly("metadata_json",
+                             [](const ModelHandle& h) { return h.model.metadata_json(); })
       .def(
           "equations",
           [](const ModelHandle& h, int digits) { return EquationLines(h.model, digits); },
@@ -202,25 +195,23 @@ void BindModel(py::module_& m) {
       .def("simulate", &Simulate, py::arg("x0"), py::arg("t"), py::arg("u") = py::none(),
            py::arg("rtol") = 1e-8, py::arg("atol") = 1e-10, py::arg("method") = "bdf",
            py::arg("hold") = "zoh", py::arg("max_steps") = 10000)
-      .def("to_json", [](const ModelHandle& h) { return h.model.ToJson(h.metadata); })
+      .def("to_json", [](const ModelHandle& h) { return h.model.ToJson(); })
       .def(
           "save",
-          [](const ModelHandle& h, const std::string& path) { h.model.Save(path, h.metadata); },
+          [](const ModelHandle& h, const std::string& path) { h.model.Save(path); },
           py::arg("path"))
       .def_static(
           "from_json",
           [](const std::string& text, const std::string& source) {
             sysid::SparseModel model = sysid::SparseModel::FromJson(text, source);
-            std::string metadata = model.metadata_json();
-            return ModelHandle(std::move(model), std::move(metadata));
+            return ModelHandle(std::move(model));
           },
           py::arg("text"), py::arg("source") = "<string>")
       .def_static(
           "load",
           [](const std::string& path) {
             sysid::SparseModel model = sysid::SparseModel::Load(path);
-            std::string metadata = model.metadata_json();
-            return ModelHandle(std::move(model), std::move(metadata));
+            return ModelHandle(std::move(model));
           },
           py::arg("path"));
 }

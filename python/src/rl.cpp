@@ -118,7 +118,7 @@ class TrainedRun {
   py::object Model() const {
     const sysid::SparseModel* model = run_.trainer().model();
     if (model == nullptr) return py::none();
-    return py::cast(ModelHandle(*model, model->metadata_json()));
+    return py::cast(ModelHandle(*model));
   }
   std::string GateReport() const { return run_.trainer().gate_report(); }
   std::string Dir() const { return run_.dir().string(); }

@@ -53,7 +53,7 @@ std::string Compare(const ModelHandle& handle, py::handle xs, py::handle ts, py:
   }
   options.derivative = sysid::ParseDerivativeSpec(derivative);
   options.Validate();
-  const sysid::SparseModel& model = handle.Described();
+  const sysid::SparseModel& model = handle.model;
   const sysid::Trajectory data = ModelTrajectory(model, xs, ts, us, "x");
   for (const sysid::Episode& episode : data.episodes) {
     // Sample 0 is every prediction's initial condition and is never scored.
@@ -72,7 +72,7 @@ std::string Compare(const ModelHandle& handle, py::handle xs, py::handle ts, py:
 // x[k+1]) over the regression rows; NaN for a constant target.
 py::array_t<double> Score(const ModelHandle& handle, py::handle xs, py::handle ts, py::handle us,
                           const std::string& derivative) {
-  const sysid::SparseModel& model = handle.Described();
+  const sysid::SparseModel& model = handle.model;
   const sysid::Trajectory data = ModelTrajectory(model, xs, ts, us, "x");
   sysid::CheckSamplingMatches(model, data);
   const sysid::DerivativeOptions method = DerivativeFor(model, derivative);
