@@ -360,12 +360,12 @@ TrainingRun::~TrainingRun() = default;
 
 TrainingRun TrainingRun::Start(const fs::path& dir, const RunConfig& config,
                                ValidationGateFactory validation_gate, std::string command) {
-  auto state = MakeState(dir, config, validation_gate, std::move(command));
   if (fs::exists(dir / "checkpoint.bin")) {
     throw std::invalid_argument(dir.string() +
                                 ": holds a training run already; continue it with --resume or "
                                 "choose another directory");
   }
+  auto state = MakeState(dir, config, validation_gate, std::move(command));
   fs::create_directories(dir);
   json out = json::parse(RunConfigJson(config));
   out["env"] = config.env;  // as the user named it
