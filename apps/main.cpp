@@ -5,8 +5,10 @@
 #include <iostream>
 
 #include "cli_common.hpp"
+#include "sysid/memory.hpp"
 
 int main(int argc, char** argv) {
+  sysid::TuneHeapForLargeArrays();  // see sysid/memory.hpp: reuse of large arrays, huge pages
   CLI::App app{
       "sindy: sparse identification of nonlinear dynamics, and model-based RL on the result"};
   app::SetCommandLine(argc, argv);

@@ -18,6 +18,7 @@
 #include "envs/env.hpp"
 #include "rl/dyna.hpp"
 #include "rl/sac.hpp"
+#include "sysid/memory.hpp"
 
 namespace {
 
@@ -155,7 +156,7 @@ BENCHMARK(BM_GemmFloat)->Arg(256)->Arg(512);
 }  // namespace
 
 int main(int argc, char** argv) {
-  rl::KeepFreedMemoryForTraining();  // as `sindy train` does; see rl/mlp.hpp
+  sysid::TuneHeapForLargeArrays();  // as `sindy train` does; see sysid/memory.hpp
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

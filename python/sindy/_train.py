@@ -87,8 +87,8 @@ def train(env="Pendulum-v1", agent="dyna-sindy", seed=1, *, real_steps=None, mod
 
     ``progress(dict)`` is called after every episode. Ctrl-C stops at the next episode (the
     checkpoint is written) and raises KeyboardInterrupt. Raises RuntimeError when the gate refuses the model. Like ``sindy train``,
-    the first call tells glibc's allocator to keep freed memory in the process (rl/mlp.hpp:
-    KeepFreedMemoryForTraining; 3-4x faster network updates), for the rest of the process.
+    the first call tells glibc's allocator to keep freed memory in the process (sysid/memory.hpp:
+    TuneHeapForLargeArrays; 3-4x faster network updates), for the rest of the process.
     """
     values = dict(eval_interval=eval_interval, eval_episodes=eval_episodes,
                   learning_starts=learning_starts, updates_per_step=updates_per_step,

@@ -1,7 +1,5 @@
 #include "rl/mlp.hpp"
 
-#include <malloc.h>
-
 #include <cassert>
 #include <cmath>
 #include <istream>
@@ -196,11 +194,6 @@ void Adam::Read(std::istream& in) {
   }
   m_ = m;
   v_ = v;
-}
-
-void KeepFreedMemoryForTraining() {
-  mallopt(M_TRIM_THRESHOLD, 256 * 1024 * 1024);
-  mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);  // glibc's maximum on 64-bit
 }
 
 void PolyakUpdate(const VectorF& online, VectorF& target, double tau) {

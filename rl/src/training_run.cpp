@@ -11,6 +11,7 @@
 #include "sysid/csv.hpp"
 #include "sysid/files.hpp"
 #include "sysid/library.hpp"
+#include "sysid/memory.hpp"
 #include "sysid/provenance.hpp"
 
 namespace rl {
@@ -409,7 +410,7 @@ TrainingRun TrainingRun::Resume(const fs::path& dir, ValidationGateFactory valid
 
 TrainStatus TrainingRun::Run(const std::atomic<bool>* should_stop,
                              const std::function<void(const Progress&)>& progress) {
-  KeepFreedMemoryForTraining();  // see rl/mlp.hpp: 3-4x faster network updates
+  sysid::TuneHeapForLargeArrays();  // sysid/memory.hpp: 3-4x faster network updates
   Trainer& trainer = *state_->trainer;
   double last_checkpoint = trainer.wall_seconds();
   const fs::path checkpoint = state_->dir / "checkpoint.bin";

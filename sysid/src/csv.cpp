@@ -1,6 +1,7 @@
 #include "sysid/csv.hpp"
 #include "sysid/files.hpp"
 #include "file_descriptor.hpp"
+#include "file_text.hpp"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -156,6 +157,46 @@ void CheckTextEncoding(std::string_view text, std::string_view source) {
   }
 }
 
+// The common row, parsed in one pass: `num_columns` plain numbers (a digit, '-' or '.' first; no
+// blanks, no '+', finite, in range) separated by single commas and ended by LF, CRLF or the end
+// of the text. std::from_chars stops at the comma or line end itself, so no separate search for
+// the separator is needed. Writes the values (column-major, `stride` apart) and the field gaps,
+// and returns the offset of the next line; returns 0 for any other row, which the general
+// parser then reads from the start (every message comes from there).
+std::size_t ParsePlainRow(std::string_view text, std::size_t begin, long num_columns,
+                          double* values, long stride, std::uint8_t* gaps) {
+  const char* const line_begin = text.data() + begin;
+  const char* const end = text.data() + text.size();
+  const char* p = line_begin;
+  for (long c = 0; c < num_columns; ++c) {
+    if (p == end) return 0;
+    const char first = *p;
+    if (!((first >= '0' && first <= '9') || first == '-' || first == '.')) return 0;
+    double value = 0.0;
+    const std::from_chars_result result = std::from_chars(p, end, value);
+    if (result.ec != std::errc() || !std::isfinite(value)) return 0;
+    values[c * stride] = value;
+    const char* const after = result.ptr;
+    if (c + 1 < num_columns) {
+      if (after == end || *after != ',') return 0;
+      const long length = after + 1 - p;  // the next field's gap
+      if (length >= kFarGap) return 0;
+      gaps[c + 1] = static_cast<std::uint8_t>(length);
+      p = after + 1;
+      continue;
+    }
+    gaps[0] = 0;
+    if (after == end) return text.size();
+    if (*after == '\n') return static_cast<std::size_t>(after + 1 - text.data());
+    if (*after == '\r') {
+      // CheckTextEncoding has ensured that a CR is followed by LF or ends the text.
+      return static_cast<std::size_t>(std::min(after + 2, end) - text.data());
+    }
+    return 0;
+  }
+  return 0;
+}
+
 // Parses the header line into table.names; throws for an empty or repeated name, a quoted name
 // and a header that uses another separator.
 void ParseHeader(std::string_view line, long line_number, Table& table) {
@@ -305,6 +346,16 @@ Table ParseCsv(std::string_view text, std::string_view source) {
 
   long row = 0;
   while (offset < text.size()) {
+    const std::size_t plain_next =
+        ParsePlainRow(text, offset, num_columns, values + row, max_rows, gaps);
+    if (plain_next != 0) {
+      gaps += num_columns;
+      offset = plain_next;
+      ++line_number;
+      table.lines[static_cast<std::size_t>(row)] = line_number;
+      ++row;
+      continue;
+    }
     const Line line = NextLine(text, offset);
     offset = line.next;
     ++line_number;
@@ -416,12 +467,12 @@ using internal::FileDescriptor;
 }  // namespace
 
 Table ReadCsv(const std::filesystem::path& path) {
-  const std::string text = ReadFileBounded(path);
+  const internal::FileText text(path, CurrentInputLimits());
   try {
-    return ParseCsv(text, path.string());
+    return ParseCsv(text.view(), path.string());
   } catch (const std::bad_alloc&) {
     throw std::runtime_error(path.string() + ": not enough memory for the table of its " +
-                             std::to_string(text.size()) + " bytes");
+                             std::to_string(text.view().size()) + " bytes");
   }
 }
 

@@ -105,13 +105,22 @@ void CheckSamples(const char* caller, const Eigen::VectorXd& t, const Eigen::Mat
 Eigen::MatrixXd FiniteDifference2(const Eigen::VectorXd& t, const Eigen::MatrixXd& y) {
   const long n = t.size();
   Eigen::MatrixXd dydt(n, y.cols());
+  // Plain loops over the column-major storage: no temporary per row, no weight arrays (fresh
+  // memory costs more than recomputing three weights).
+  const long columns = y.cols();
+  const double* const in = y.data();
+  double* const out = dydt.data();
   for (long i = 1; i + 1 < n; ++i) {
     const double h_minus = t(i) - t(i - 1);
     const double h_plus = t(i + 1) - t(i);
     const double denominator = h_plus * h_minus * (h_plus + h_minus);
-    dydt.row(i) = (h_minus * h_minus * y.row(i + 1) - h_plus * h_plus * y.row(i - 1) +
-                   (h_plus * h_plus - h_minus * h_minus) * y.row(i)) /
-                  denominator;
+    const double w_plus = h_minus * h_minus / denominator;
+    const double w_minus = -h_plus * h_plus / denominator;
+    const double w_centre = (h_plus * h_plus - h_minus * h_minus) / denominator;
+    for (long c = 0; c < columns; ++c) {
+      const double* const column = in + c * n;
+      out[c * n + i] = w_plus * column[i + 1] + w_minus * column[i - 1] + w_centre * column[i];
+    }
   }
   // Ends: nodes relative to the end sample, so no digits are lost to a large t.
   for (const long first : {0L, n - 3}) {
@@ -129,9 +138,13 @@ Eigen::MatrixXd FiniteDifference2(const Eigen::VectorXd& t, const Eigen::MatrixX
 Eigen::MatrixXd FiniteDifference4(const Eigen::VectorXd& t, const Eigen::MatrixXd& y, double h) {
   const long n = t.size();
   Eigen::MatrixXd dydt(n, y.cols());
-  for (long i = 2; i + 2 < n; ++i) {
-    dydt.row(i) =
-        (y.row(i - 2) - 8.0 * y.row(i - 1) + 8.0 * y.row(i + 1) - y.row(i + 2)) / (12.0 * h);
+  if (n > 4) {
+    const long inner = n - 4;
+    for (Eigen::Index c = 0; c < y.cols(); ++c) {
+      const auto column = [&](long first) { return y.col(c).segment(first, inner); };
+      dydt.col(c).segment(2, inner) =
+          (column(0) - 8.0 * column(1) + 8.0 * column(3) - column(4)) / (12.0 * h);
+    }
   }
   const double nodes[5] = {0.0, 1.0, 2.0, 3.0, 4.0};  // in units of h
   for (int position = 0; position < 2; ++position) {

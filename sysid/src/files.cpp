@@ -3,6 +3,7 @@
 #include <dirent.h>
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -19,6 +20,7 @@
 #include <system_error>
 
 #include "file_descriptor.hpp"
+#include "file_text.hpp"
 #include "sysid/csv.hpp"
 
 namespace sysid {
@@ -94,21 +96,41 @@ const InputLimits& CurrentInputLimits() {
   return limits;
 }
 
-std::string ReadFileBounded(const fs::path& path, const InputLimits& limits) {
+namespace {
+
+// The 1-based number of the line that starts at `line_start` of `text`.
+long LineNumberAt(const char* text, std::size_t line_start) {
+  return 1 + static_cast<long>(std::count(text, text + line_start, '\n'));
+}
+
+[[noreturn]] void ThrowLineTooLong(const fs::path& path, long line, const InputLimits& limits) {
+  ThrowFile(path, "line " + std::to_string(line) + " is longer than " +
+                      Bytes(limits.max_line_bytes) +
+                      " (not a text file? raise SINDY_MAX_LINE_BYTES to read it)");
+}
+
+// Opens `path` for reading and fstat()s it; refuses a directory and a regular file over the size
+// limit before anything is read.
+Descriptor OpenInput(const fs::path& path, const InputLimits& limits, struct stat& status) {
   limits.Validate();
   Descriptor file(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
   if (file.get() < 0) ThrowFile(path, std::string("cannot open the file: ") + std::strerror(errno));
-  struct stat status {};
   if (::fstat(file.get(), &status) != 0) {
     ThrowFile(path, std::string("cannot read the file: ") + std::strerror(errno));
   }
   if (S_ISDIR(status.st_mode)) ThrowFile(path, "is a directory; expected a file");
-  const bool regular = S_ISREG(status.st_mode);
-  if (regular && static_cast<std::size_t>(status.st_size) > limits.max_bytes) {
+  if (S_ISREG(status.st_mode) && static_cast<std::size_t>(status.st_size) > limits.max_bytes) {
     ThrowFile(path, "the file has " + std::to_string(status.st_size) + " bytes, more than the " +
                         Bytes(limits.max_bytes) +
                         " an input may have (raise SINDY_MAX_INPUT_BYTES to read it)");
   }
+  return file;
+}
+
+// The rest of an opened input (see OpenInput), within `limits`.
+std::string ReadOpenedInput(const Descriptor& file, const struct stat& status, const fs::path& path,
+                            const InputLimits& limits) {
+  const bool regular = S_ISREG(status.st_mode);
   std::string text;
   try {
     // A regular file in one allocation of its size; a pipe or device in growing chunks.
@@ -138,10 +160,7 @@ std::string ReadFileBounded(const fs::path& path, const InputLimits& limits) {
         line_start = at = end + 1;
       }
       if (too_long || line_too_long(size)) {
-        const long line = 1 + static_cast<long>(std::count(text.data(), text.data() + line_start, '\n'));
-        ThrowFile(path, "line " + std::to_string(line) + " is longer than " +
-                            Bytes(limits.max_line_bytes) +
-                            " (not a text file? raise SINDY_MAX_LINE_BYTES to read it)");
+        ThrowLineTooLong(path, LineNumberAt(text.data(), line_start), limits);
       }
       if (size > limits.max_bytes) {
         ThrowFile(path, "more than the " + Bytes(limits.max_bytes) +
@@ -157,6 +176,58 @@ std::string ReadFileBounded(const fs::path& path, const InputLimits& limits) {
   }
   return text;
 }
+
+}  // namespace
+
+std::string ReadFileBounded(const fs::path& path, const InputLimits& limits) {
+  struct stat status {};
+  const Descriptor file = OpenInput(path, limits, status);
+  return ReadOpenedInput(file, status, path, limits);
+}
+
+namespace internal {
+
+FileText::FileText(const fs::path& path, const InputLimits& limits) {
+  struct stat status {};
+  Descriptor file = OpenInput(path, limits, status);
+  if (!S_ISREG(status.st_mode) || status.st_size == 0) {
+    copy_ = ReadOpenedInput(file, status, path, limits);
+    view_ = copy_;
+    return;
+  }
+  const std::size_t size = static_cast<std::size_t>(status.st_size);
+  void* mapping = ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE | MAP_POPULATE, file.get(), 0);
+  if (mapping == MAP_FAILED) {  // e.g. a file system without mmap: read it instead
+    copy_ = ReadOpenedInput(file, status, path, limits);
+    view_ = copy_;
+    return;
+  }
+  mapping_ = mapping;
+  mapped_bytes_ = size;
+  const char* const text = static_cast<const char*>(mapping);
+  view_ = std::string_view(text, size);
+  // The line-length limit, as ReadFileBounded checks it (no line can break it in a file that is
+  // not longer than the limit, the usual case: then there is nothing to scan).
+  std::size_t line_start = size <= limits.max_line_bytes ? size : 0;
+  while (line_start < size) {
+    const void* newline = std::memchr(text + line_start, '\n', size - line_start);
+    const std::size_t end =
+        newline ? static_cast<std::size_t>(static_cast<const char*>(newline) - text) : size;
+    if (end - line_start > limits.max_line_bytes) {
+      const long line = LineNumberAt(text, line_start);
+      ::munmap(mapping_, mapped_bytes_);
+      mapping_ = nullptr;
+      ThrowLineTooLong(path, line, limits);
+    }
+    line_start = end + 1;
+  }
+}
+
+FileText::~FileText() {
+  if (mapping_ != nullptr) ::munmap(mapping_, mapped_bytes_);
+}
+
+}  // namespace internal
 
 void RefuseOutputOverInput(const fs::path& output, const std::vector<fs::path>& inputs,
                            std::string_view option) {

@@ -57,6 +57,63 @@ std::vector<RowRange> SplitEpisodes(const Table& table, int episode_column) {
   return ranges;
 }
 
+// The row-by-row copy of one episode with every check, in file order: the time present and
+// strictly increasing, every state present, every control present except on the episode's last
+// row, where the previous control is held (the `sindy record` layout: the final state has no
+// action). Throws at the first bad cell.
+void CheckedCopy(const Table& table, const TrajectoryColumns& columns, const RowRange& range,
+                 int time_column, const std::vector<int>& state_columns,
+                 const std::vector<int>& control_columns, Episode& episode) {
+  const long num_samples = range.end - range.begin;
+  const int n = static_cast<int>(state_columns.size());
+  const int m = static_cast<int>(control_columns.size());
+  for (long k = 0; k < num_samples; ++k) {
+    const long row = range.begin + k;
+    const double t = table.values(row, time_column);
+    if (std::isnan(t)) {
+      table.ThrowAtCell(
+          row, time_column,
+          "empty cell in the time column '" + columns.time + "'; expected a time on every row");
+    }
+    if (k > 0 && !(t > episode.t(k - 1))) {
+      std::ostringstream what;
+      what << "time " << FormatDouble(t) << " in column '" << columns.time
+           << "' is not after the previous row's " << FormatDouble(episode.t(k - 1)) << " (line "
+           << table.LineOf(row - 1) << "); expected strictly increasing times within an episode";
+      table.ThrowAtCell(row, time_column, what.str());
+    }
+    episode.t(k) = t;
+    for (int j = 0; j < n; ++j) {
+      const double value = table.values(row, state_columns[j]);
+      if (std::isnan(value)) {
+        table.ThrowAtCell(row, state_columns[j],
+                          "empty cell in the state column '" + columns.state[j] +
+                              "'; expected a value on every row");
+      }
+      episode.x(k, j) = value;
+    }
+    for (int j = 0; j < m; ++j) {
+      const double value = table.values(row, control_columns[j]);
+      if (!std::isnan(value)) {
+        episode.u(k, j) = value;
+        continue;
+      }
+      if (k + 1 < num_samples) {
+        table.ThrowAtCell(row, control_columns[j],
+                          "empty cell in the control column '" + columns.control[j] +
+                              "'; expected a value on every row but an episode's last");
+      }
+      if (k == 0) {
+        table.ThrowAtCell(row, control_columns[j],
+                          "empty cell in the control column '" + columns.control[j] +
+                              "' on the only row of episode " + FormatDouble(range.id) +
+                              "; expected a value (there is no previous row to hold)");
+      }
+      episode.u(k, j) = episode.u(k - 1, j);
+    }
+  }
+}
+
 }  // namespace
 
 long Trajectory::num_samples() const {
@@ -132,61 +189,23 @@ Trajectory MakeTrajectory(const Table& table, const TrajectoryColumns& columns) 
     const long num_samples = range.end - range.begin;
     Episode episode;
     episode.id = range.id;
-    episode.t.resize(num_samples);
-    episode.x.resize(num_samples, n);
-    episode.u.resize(num_samples, m);
     episode.lines.resize(static_cast<std::size_t>(num_samples));
     for (long k = 0; k < num_samples; ++k) {
-      const long row = range.begin + k;
-      episode.lines[static_cast<std::size_t>(k)] = table.LineOf(row);
-
-      // Time: present and strictly increasing inside the episode.
-      const double t = table.values(row, time_column);
-      if (std::isnan(t)) {
-        table.ThrowAtCell(
-            row, time_column,
-            "empty cell in the time column '" + columns.time + "'; expected a time on every row");
-      }
-      if (k > 0 && !(t > episode.t(k - 1))) {
-        std::ostringstream what;
-        what << "time " << FormatDouble(t) << " in column '" << columns.time
-             << "' is not after the previous row's " << FormatDouble(episode.t(k - 1)) << " (line "
-             << table.LineOf(row - 1) << "); expected strictly increasing times within an episode";
-        table.ThrowAtCell(row, time_column, what.str());
-      }
-      episode.t(k) = t;
-
-      for (int j = 0; j < n; ++j) {
-        const double value = table.values(row, state_columns[j]);
-        if (std::isnan(value)) {
-          table.ThrowAtCell(row, state_columns[j],
-                            "empty cell in the state column '" + columns.state[j] +
-                                "'; expected a value on every row");
-        }
-        episode.x(k, j) = value;
-      }
-
-      // Controls may be empty on an episode's last row only (the `sindy record` layout: the final
-      // state has no action); the previous control is held there.
-      for (int j = 0; j < m; ++j) {
-        const double value = table.values(row, control_columns[j]);
-        if (!std::isnan(value)) {
-          episode.u(k, j) = value;
-          continue;
-        }
-        if (k + 1 < num_samples) {
-          table.ThrowAtCell(row, control_columns[j],
-                            "empty cell in the control column '" + columns.control[j] +
-                                "'; expected a value on every row but an episode's last");
-        }
-        if (k == 0) {
-          table.ThrowAtCell(row, control_columns[j],
-                            "empty cell in the control column '" + columns.control[j] +
-                                "' on the only row of episode " + FormatDouble(range.id) +
-                                "; expected a value (there is no previous row to hold)");
-        }
-        episode.u(k, j) = episode.u(k - 1, j);
-      }
+      episode.lines[static_cast<std::size_t>(k)] = table.LineOf(range.begin + k);
+    }
+    // The table is column-major: copy whole column segments, then check them. Any problem sends
+    // the episode through the row-by-row pass, which reports the first bad cell in file order.
+    const auto column = [&](int c) { return table.values.col(c).segment(range.begin, num_samples); };
+    episode.t = column(time_column);
+    episode.x.resize(num_samples, n);
+    for (int j = 0; j < n; ++j) episode.x.col(j) = column(state_columns[j]);
+    episode.u.resize(num_samples, m);
+    for (int j = 0; j < m; ++j) episode.u.col(j) = column(control_columns[j]);
+    bool clean = !episode.t.hasNaN() && !episode.x.hasNaN() &&
+                 (m == 0 || !episode.u.topRows(std::max<long>(num_samples - 1, 0)).hasNaN());
+    for (long k = 1; clean && k < num_samples; ++k) clean = episode.t(k) > episode.t(k - 1);
+    if (!clean || (m > 0 && episode.u.bottomRows(1).hasNaN())) {
+      CheckedCopy(table, columns, range, time_column, state_columns, control_columns, episode);
     }
     trajectory.episodes.push_back(std::move(episode));
   }

@@ -116,13 +116,6 @@ class Adam {
   long steps_ = 0;
 };
 
-/// Keeps freed heap memory in the process (glibc mallopt: trim only above 256 MB free, no mmap for
-/// blocks up to 32 MB). Eigen's matrix product allocates and frees its packing buffers (~0.5 MB at 256 × 256)
-/// on every call; with glibc's defaults each of those round trips returns the pages to the kernel
-/// and faults them back in, which costs 3 to 4 times the arithmetic at the SAC reference size
-/// (bench_rl). Programs that train call this once at start-up; it is process-wide.
-void KeepFreedMemoryForTraining();
-
 /// Polyak averaging of target networks: target ← (1 − τ) target + τ online, τ in [0, 1].
 void PolyakUpdate(const VectorF& online, VectorF& target, double tau);
 

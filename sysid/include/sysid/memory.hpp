@@ -1,0 +1,31 @@
+#pragma once
+// The process's heap policy for programs that allocate a few large arrays (tables, trajectories,
+// regression data, network batches) and free and remake them.
+
+namespace sysid {
+
+/// What TuneHeapForLargeArrays did, for benchmarks and tests.
+struct HeapPolicy {
+  /// glibc took the thresholds (false under another allocator, e.g. a sanitizer's).
+  bool thresholds_set = false;
+  /// Bytes of heap reserved with transparent huge pages requested (madvise MADV_HUGEPAGE); 0 when
+  /// the kernel or the allocator did not allow it.
+  long huge_page_bytes = 0;
+};
+
+/// Sets the process-wide heap policy once (later calls return the first result):
+/// - blocks up to 32 MiB (glibc's maximum) come from the heap instead of a mapping of their own,
+///   and up to 512 MiB of freed heap is kept: the next large array reuses pages already touched
+///   instead of faulting in fresh ones. On the virtual machines the benchmarks run on, the first
+///   touch of a page costs 2.7 ms per MiB, more than parsing a MiB of CSV; Eigen's matrix
+///   product also frees and remakes its packing buffers on every call (3-4x the cost of a SAC
+///   update at 256 × 256 without this).
+/// - 128 MiB of heap address space is reserved at once and marked for transparent huge pages, so
+///   that a first touch maps 2 MiB instead of 4 KiB (76 -> 46 ms for 20 MiB here). This is address
+///   space, not memory: pages are resident only once used.
+/// Linux with glibc only; elsewhere (and under sanitizers) it does nothing. The memory kept is
+/// returned when the process ends, so call it in programs (the `sindy` command, benchmarks,
+/// training runs), not in code that lives inside someone else's long-running process.
+HeapPolicy TuneHeapForLargeArrays();
+
+}  // namespace sysid
