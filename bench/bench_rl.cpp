@@ -1,18 +1,22 @@
 // SAC network updates per second at the reference size (two hidden layers of 256, batch 256) on
-// Pendulum's dimensions (3 observations, 1 action), one thread, and the dense matrix-multiply
-// rate of this machine in float for comparison; discrete SAC's update on CartPole's dimensions;
-// and the cost of one step of each env's learned SINDy model (LearnedModelEnv::Step: the model,
-// state limits, reward, termination), against which a Dyna-SINDy training step (one model step +
-// one update) is almost all update.
+// Pendulum's dimensions (3 observations, 1 action), one thread, against the float matrix-multiply
+// rate of this machine measured in the same run; the end-to-end rate of `sindy train --agent sac`
+// (env step, action, replay, one update per step); discrete SAC's update on CartPole's
+// dimensions; and the cost of one step of each env's learned SINDy model (LearnedModelEnv::Step:
+// the model, state limits, reward, termination), against which a Dyna-SINDy training step (one
+// model step + one update) is almost all update.
 //
 //   build/bench/bench_rl --benchmark_counters_tabular=true
 //
 // Counters: updates/s; GFLOP/s, the arithmetic rate implied by the GEMM work of one update
-// (counted from the layer sizes below); and BM_GemmFloat's GFLOP/s for 256 × 256 × 256 products,
-// the shape of the hidden layers.
+// (counted from the layer sizes below); of_gemm, that rate as a share of the 256 × 256 × 256 float
+// GEMM rate (the shape of the hidden layers), measured once per run before the benchmarks
+// (gemm_GFLOP/s); BM_GemmFloat shows the same rate as its own row.
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <chrono>
 #include <random>
 
 #include "envs/env.hpp"
@@ -27,6 +31,35 @@ double ForwardFlops(const std::vector<int>& sizes, int batch) {
   double flops = 0.0;
   for (std::size_t l = 0; l + 1 < sizes.size(); ++l) flops += 2.0 * batch * sizes[l] * sizes[l + 1];
   return flops;
+}
+
+// The float GEMM rate of this machine at the hidden layers' shape (256 × 256 × 256): the best of
+// five timings of 50 products, so that a benchmark's share of it is against the machine's limit.
+double GemmFloatFlopsPerSecond() {
+  static const double rate = [] {
+    const int n = 256;
+    std::mt19937_64 rng(3);
+    std::normal_distribution<float> normal(0.0f, 1.0f);
+    Eigen::MatrixXf a(n, n), b(n, n), c(n, n);
+    for (long i = 0; i < a.size(); ++i) {
+      a.data()[i] = normal(rng);
+      b.data()[i] = normal(rng);
+    }
+    c.noalias() = a * b;  // warm up
+    double best = 0.0;
+    for (int rep = 0; rep < 5; ++rep) {
+      const auto start = std::chrono::steady_clock::now();
+      for (int i = 0; i < 50; ++i) {
+        c.noalias() = a * b;
+        benchmark::DoNotOptimize(c.data());
+      }
+      const double seconds =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      best = std::max(best, 50 * 2.0 * n * n * n / seconds);
+    }
+    return best;
+  }();
+  return rate;
 }
 
 // One Sac::Update: actor forward on o' and on o (2 F_a), the two target critics (2 F_c), the two
@@ -66,16 +99,56 @@ void BM_SacUpdate(benchmark::State& state) {
   std::mt19937_64 rng(2);
   rl::ReplayBuffer buffer = RandomBuffer(3, false, rng);
   rl::Batch batch;
+  double seconds = 0.0;
   for (auto _ : state) {
+    const auto start = std::chrono::steady_clock::now();
     buffer.Sample(batch_size, rng, batch);
     benchmark::DoNotOptimize(agent.Update(batch));
+    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
   const double flops = UpdateFlops(3, 1, hidden, batch_size);
   state.counters["updates/s"] = benchmark::Counter(1.0, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["GFLOP/s"] =
       benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+  const double per_update = seconds / static_cast<double>(state.iterations());
+  state.counters["of_gemm"] = flops / per_update / GemmFloatFlopsPerSecond();
+  state.counters["gemm_GFLOP/s"] = GemmFloatFlopsPerSecond() * 1e-9;
 }
 BENCHMARK(BM_SacUpdate)->Args({256, 256})->Args({64, 256})->Unit(benchmark::kMillisecond);
+
+// `sindy train --env Pendulum-v1 --agent sac` end to end, after its learning_starts: each training
+// step is an env step, an action from the actor (batch 1), a replay insertion and one update at
+// 256 × 256, batch 256; evaluation is left out (eval_interval beyond the run). One iteration is
+// one Trainer run of learning_starts + 500 steps; the rate counts the 500 steps with updates, from
+// the run's wall time minus that of a run of learning_starts steps alone.
+double TrainSeconds(long steps, long learning_starts) {
+  auto env = envs::MakeEnv("Pendulum-v1");
+  rl::TrainOptions options = rl::EnvTrainOptions(env->spec(), rl::AgentKind::kSac);
+  options.total_steps = steps;
+  options.learning_starts = learning_starts;
+  options.eval_interval = 1000000;
+  options.eval_episodes = 1;
+  rl::Trainer trainer(std::move(env), options, 0);
+  const auto start = std::chrono::steady_clock::now();
+  trainer.Run();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+void BM_SacTrainStep(benchmark::State& state) {
+  constexpr long kStarts = 256;
+  constexpr long kUpdated = 500;
+  double updated_seconds = 0.0;
+  for (auto _ : state) {
+    const double with_updates = TrainSeconds(kStarts + kUpdated, kStarts);
+    const double without = TrainSeconds(kStarts, kStarts);
+    updated_seconds += with_updates - without;
+    state.SetIterationTime(with_updates);
+  }
+  const double per_step = updated_seconds / static_cast<double>(state.iterations() * kUpdated);
+  state.counters["steps/s"] = 1.0 / per_step;
+  state.counters["of_gemm"] = UpdateFlops(3, 1, 256, 256) / per_step / GemmFloatFlopsPerSecond();
+}
+BENCHMARK(BM_SacTrainStep)->UseManualTime()->Iterations(3)->Unit(benchmark::kMillisecond);
 
 void BM_DiscreteSacUpdate(benchmark::State& state) {
   rl::SacOptions options;  // 256 × 256, batch 256
@@ -157,6 +230,7 @@ BENCHMARK(BM_GemmFloat)->Arg(256)->Arg(512);
 
 int main(int argc, char** argv) {
   sysid::TuneHeapForLargeArrays();  // as `sindy train` does; see sysid/memory.hpp
+  GemmFloatFlopsPerSecond();  // the machine's limit, before any benchmark runs
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

@@ -71,13 +71,14 @@ const MatrixF& Mlp::Forward(const Eigen::Ref<const MatrixF>& input) {
     MatrixF& z = (l + 1 < num_layers()) ? inputs_[l + 1] : output_;
     z.resize(sizes_[l + 1], input.cols());
     z.noalias() = weight(l) * inputs_[l];
-    z.colwise() += bias(l);
-    if (l + 1 < num_layers()) {
-      if (activation_ == Activation::kRelu) {
-        z = z.cwiseMax(0.0f);
-      } else {
-        z = z.array().tanh().matrix();
-      }
+    // The bias and the activation in one pass over Z.
+    const auto b = bias(l).array();
+    if (l + 1 == num_layers()) {
+      z.colwise() += bias(l);
+    } else if (activation_ == Activation::kRelu) {
+      z.array() = (z.array().colwise() + b).max(0.0f);
+    } else {
+      z.array() = (z.array().colwise() + b).tanh();
     }
   }
   return output_;
@@ -105,7 +106,7 @@ void Mlp::Backward(const Eigen::Ref<const MatrixF>& output_gradient, bool parame
     delta_next_.noalias() = weight(l).transpose() * delta_;
     const MatrixF& a = inputs_[l];
     if (activation_ == Activation::kRelu) {
-      delta_next_ = (a.array() > 0.0f).select(delta_next_, 0.0f);
+      delta_next_.array() = (a.array() > 0.0f).select(delta_next_.array(), 0.0f);
     } else {
       delta_next_.array() *= 1.0f - a.array().square();
     }

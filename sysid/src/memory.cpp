@@ -40,7 +40,8 @@ HeapPolicy Apply() {
   // block elsewhere, past the break, and nothing is marked.
   if (mallopt(M_TOP_PAD, kReserve) == 1) {
     void* block = std::malloc(std::size_t{1} << 20);
-    const auto end = reinterpret_cast<std::uintptr_t>(sbrk(0));
+    // Whole huge pages only: the 2 MiB-aligned part of the new heap.
+    const auto end = reinterpret_cast<std::uintptr_t>(sbrk(0)) & ~(kHugePage - 1);
     const auto begin = (reinterpret_cast<std::uintptr_t>(block) + kHugePage - 1) & ~(kHugePage - 1);
     if (block != nullptr && end > begin + kHugePage &&
         madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE) == 0) {

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <csignal>
 #include <cstdint>
+#include <filesystem>
 #include <limits>
 #include <random>
 #include <stdexcept>
@@ -433,6 +434,100 @@ BOOST_AUTO_TEST_CASE(encodings_and_separators_that_are_not_ours_are_named) {
   // CRLF stays accepted, and a single column with no separator at all too.
   BOOST_TEST(sysid::ParseCsv("t,x\r\n0,1\r\n", "crlf.csv").num_rows() == 1);
   BOOST_TEST(sysid::ParseCsv("t\n0\n1\n", "one.csv").num_rows() == 2);
+}
+
+BOOST_AUTO_TEST_CASE(plain_and_general_rows_read_the_same) {
+  // Rows of plain numbers take ParseCsv's one-pass path; anything else (blanks, a '+', an empty
+  // field, a comment) the general one. Every row below is read twice, once in each form, and the
+  // values, empty cells and field positions must agree with what the general path gives.
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> normal(0.0, 5.0);
+  std::uniform_int_distribution<int> form(0, 5);
+  std::string text = "t,x,y\n";
+  std::vector<double> expected;
+  std::vector<std::vector<int>> expected_columns;  // 1-based start of each field
+  for (int row = 0; row < 400; ++row) {
+    std::string line;
+    std::vector<int> columns;
+    for (int c = 0; c < 3; ++c) {
+      const double value = c == 0 ? row : normal(rng);
+      std::string field = sysid::FormatDouble(value);
+      int lead = 0;
+      switch (row % 2 == 0 ? 0 : form(rng)) {  // even rows plain, odd rows mixed
+        case 1: field = "  " + field + " "; lead = 2; break;
+        case 2: if (value >= 0) field = "+" + field; break;
+        case 3: field = field + "\t"; break;
+        default: break;
+      }
+      if (c) line += ',';
+      columns.push_back(static_cast<int>(line.size()) + 1 + lead);
+      line += field;
+      expected.push_back(value);
+    }
+    text += line + (row % 7 == 3 ? "\r\n" : "\n");
+    if (row % 50 == 10) text += "# a comment\n\n";
+    expected_columns.push_back(columns);
+  }
+  const sysid::Table table = Parse(text);
+  BOOST_TEST_REQUIRE(table.num_rows() == 400);
+  for (long r = 0; r < 400; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      BOOST_TEST(SameBits(table.values(r, c), expected[static_cast<std::size_t>(3 * r + c)]),
+                 "row " << r << " column " << c);
+      BOOST_TEST(table.FieldColumn(r, c) == expected_columns[static_cast<std::size_t>(r)][c],
+                 "row " << r << " column " << c);
+    }
+  }
+  // Line numbers count the comment and blank lines.
+  BOOST_TEST(table.LineOf(0) == 2);
+  BOOST_TEST(table.LineOf(11) == 2 + 11 + 2);
+  BOOST_TEST(table.LineOf(399) == 2 + 399 + 2 * 8);
+}
+
+// True when `message` contains `needle`; prints both otherwise.
+bool Contains(const std::string& message, const std::string& needle) {
+  if (message.find(needle) != std::string::npos) return true;
+  BOOST_TEST_MESSAGE("message was: " << message << "\n(expected to contain: " << needle << ")");
+  return false;
+}
+
+BOOST_AUTO_TEST_CASE(a_plain_row_that_breaks_a_rule_gets_the_general_message) {
+  // Each of these starts like a plain row; the message must be the one the general path gives.
+  BOOST_TEST(Contains(ParseError("a,b\n1,2\n3,4,5\n"), "data.csv:3:1: row has 3 fields"));
+  BOOST_TEST(Contains(ParseError("a,b\n1,2\n3\n"), "data.csv:3:1: row has 1 field"));
+  BOOST_TEST(Contains(ParseError("a,b\n1,2\n3,-inf\n"), "data.csv:3:3: '-inf' is not a finite"));
+  BOOST_TEST(Contains(ParseError("a,b\n1,2\n3,1e999\n"), "data.csv:3:3: '1e999' is out of the range"));
+  BOOST_TEST(Contains(ParseError("a,b\n1,2\n3,1e\n"), "data.csv:3:3: cannot parse '1e'"));
+  BOOST_TEST(Contains(ParseError("a,b\n1,2\n3,0x1\n"), "data.csv:3:3: cannot parse '0x1'"));
+  BOOST_TEST(Contains(ParseError("a,b\n1,2\n-,4\n"), "data.csv:3:1: cannot parse '-'"));
+  // A field 300 characters long moves the next field's position past one byte's range.
+  const std::string digits(299, '1');
+  const sysid::Table table = Parse("a,b\n1." + digits + ",2\n");
+  BOOST_TEST(table.FieldColumn(0, 1) == 2 + 1 + 299 + 1);
+  // Underflow is a legitimate tiny number on either path.
+  BOOST_TEST(Parse("a,b\n1e-400,2\n").values(0, 0) == 0.0);
+  // A last line without its line end, and one ending in a lone CR at the end of the text.
+  BOOST_TEST(Parse("a,b\n1,2\n3,4").values(1, 1) == 4.0);
+  BOOST_TEST(Parse("a,b\n1,2\r\n3,4\r").values(1, 1) == 4.0);
+}
+
+BOOST_AUTO_TEST_CASE(read_csv_maps_the_file_and_keeps_the_line_limit) {
+  const auto path = std::filesystem::temp_directory_path() / "sindy_csv_mapped.csv";
+  sysid::WriteFileAtomically(path, "t,x\n0,1\n1,2.5\n");
+  BOOST_TEST(sysid::ReadCsv(path).values(1, 1) == 2.5);
+  // An empty file is read, not mapped, and refused as before.
+  sysid::WriteFileAtomically(path, "");
+  BOOST_TEST(Contains(
+      [&] {
+        try {
+          sysid::ReadCsv(path);
+        } catch (const std::runtime_error& e) {
+          return std::string(e.what());
+        }
+        return std::string("(no error)");
+      }(),
+      "empty file"));
+  std::filesystem::remove(path);
 }
 
 BOOST_AUTO_TEST_SUITE_END()
