@@ -9,7 +9,9 @@
 // sysid::ParseCsv on the same bytes in memory, with every check it makes (encoding, ragged rows,
 // blanks, comments, finite numbers, field positions for messages) and a fresh table each time;
 // "of_scan" is its rate as a share of BM_Scan's, measured in the same run. BM_ReadCsv adds opening
-// and mapping the file (from the page cache). Rates are in bytes of text per second.
+// and mapping the file (from the page cache). Rates are in bytes of text per second of wall time:
+// ParseCsv reads a text of 4 MiB or more in two halves on two threads (when there are two), so
+// its CPU time is not its duration.
 #include <benchmark/benchmark.h>
 
 #include <unistd.h>
@@ -122,7 +124,7 @@ void BM_ParseCsv(benchmark::State& state) {
   }
   SetRates(state, rows, seconds / static_cast<double>(state.iterations()));
 }
-BENCHMARK(BM_ParseCsv)->Arg(100'000)->Arg(1'000'000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ParseCsv)->Arg(100'000)->Arg(1'000'000)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 void BM_ReadCsv(benchmark::State& state) {
   const long rows = state.range(0);
@@ -142,7 +144,7 @@ void BM_ReadCsv(benchmark::State& state) {
   std::filesystem::remove(path);
   SetRates(state, rows, seconds / static_cast<double>(state.iterations()));
 }
-BENCHMARK(BM_ReadCsv)->Arg(100'000)->Arg(1'000'000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ReadCsv)->Arg(100'000)->Arg(1'000'000)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 void BM_FormatCsv(benchmark::State& state) {
   const Eigen::MatrixXd values = Values(state.range(0));

@@ -14,11 +14,14 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <exception>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <system_error>
+#include <thread>
 #include <unordered_map>
+#include <utility>
 
 namespace sysid {
 namespace {
@@ -197,6 +200,172 @@ std::size_t ParsePlainRow(std::string_view text, std::size_t begin, long num_col
   return 0;
 }
 
+// Where ParseRows writes: rows first_row, first_row + 1, ... of the table's column-major values
+// (`stride` apart between columns), their field gaps and line numbers, and the far fields and
+// empty cells it meets (with table row indices).
+struct RowsOut {
+  long first_row = 0;
+  double* values = nullptr;  // row first_row of column 0
+  long stride = 0;
+  std::uint8_t* gaps = nullptr;  // row first_row's first gap
+  long* lines = nullptr;        // row first_row's line
+  std::vector<Table::FarField> far_fields;
+  std::vector<Table::Cell> empty_cells;
+};
+
+// Parses the lines of text[offset, text.size()) as rows (the first being line line_number + 1) and
+// returns how many there were. Throws for the first malformed row, naming `source`, its line and
+// column.
+long ParseRows(std::string_view text, std::size_t offset, long line_number,
+               const std::vector<std::string>& names, std::string_view source, RowsOut& out) {
+  const long num_columns = static_cast<long>(names.size());
+  std::uint8_t* gaps = out.gaps;
+  long row = 0;
+  while (offset < text.size()) {
+    const std::size_t plain_next =
+        ParsePlainRow(text, offset, num_columns, out.values + row, out.stride, gaps);
+    if (plain_next != 0) {
+      gaps += num_columns;
+      offset = plain_next;
+      ++line_number;
+      out.lines[row] = line_number;
+      ++row;
+      continue;
+    }
+    const Line line = NextLine(text, offset);
+    offset = line.next;
+    ++line_number;
+    if (IsSkipped(line.text)) continue;
+
+    const char* const line_begin = line.text.data();
+    const char* const line_end = line_begin + line.text.size();
+    const char* field_begin = line_begin;
+    long previous_position = 1;
+    for (long c = 0; c < num_columns; ++c) {
+      const void* comma =
+          std::memchr(field_begin, ',', static_cast<std::size_t>(line_end - field_begin));
+      const char* const field_end = comma ? static_cast<const char*>(comma) : line_end;
+      if (!comma && c + 1 < num_columns) {
+        ThrowRaggedRow(source, line_number, static_cast<std::size_t>(c + 1), names.size());
+      }
+      if (comma && c + 1 == num_columns) {
+        ThrowRaggedRow(source, line_number, CountFields(line.text), names.size());
+      }
+      // Trim the blanks around the field.
+      const char* begin = field_begin;
+      const char* end = field_end;
+      while (begin < end && IsBlank(*begin)) ++begin;
+      while (end > begin && IsBlank(end[-1])) --end;
+
+      // Record where the field starts (one byte per cell): its first non-blank character, or for
+      // an empty field the character after the separator.
+      const long position = 1 + ((begin == end ? field_begin : begin) - line_begin);
+      const long gap = c == 0 ? position - 1 : position - previous_position;
+      if (gap < kFarGap) {
+        *gaps++ = static_cast<std::uint8_t>(gap);
+      } else {
+        *gaps++ = static_cast<std::uint8_t>(kFarGap);
+        out.far_fields.push_back({out.first_row + row, static_cast<int>(c), static_cast<int>(position)});
+      }
+      previous_position = position;
+
+      double& value = out.values[c * out.stride + row];
+      if (begin == end) {
+        value = std::numeric_limits<double>::quiet_NaN();
+        out.empty_cells.push_back({out.first_row + row, static_cast<int>(c)});
+      } else {
+        const NumberStatus status = ParseNumber(begin, end, value);
+        if (status != NumberStatus::kOk) {
+          // A ragged row explains a misplaced field better than the field itself.
+          const std::size_t fields = CountFields(line.text);
+          if (fields != names.size()) {
+            ThrowRaggedRow(source, line_number, fields, names.size());
+          }
+          const std::string_view field(begin, static_cast<std::size_t>(end - begin));
+          std::string what;
+          switch (status) {
+            case NumberStatus::kNotFinite:
+              what = Quoted(field) + " is not a finite number in column '" + names[c] +
+                     "'; expected a finite number (leave the field empty for a missing value)";
+              break;
+            case NumberStatus::kOutOfRange:
+              what = Quoted(field) + " is out of the range of a double in column '" +
+                     names[c] + "'; expected a magnitude below 1.8e308";
+              break;
+            default:
+              what = "cannot parse " + Quoted(field) + " as a number in column '" + names[c] +
+                     "'";
+              break;
+          }
+          ThrowAt(source, line_number, position, what);
+        }
+      }
+      if (comma) field_begin = field_end + 1;
+    }
+    out.lines[row] = line_number;
+    ++row;
+  }
+  return row;
+}
+
+// Texts at least this long are parsed in two halves on two threads (when the machine has two):
+// about 2 ms of work, far more than starting a thread.
+constexpr std::size_t kParallelBytes = std::size_t{4} << 20;
+
+// The number of lines of `text`: its line ends, and one more for a last line without one.
+long CountLines(std::string_view text) {
+  long lines = 0;
+  for (const char* p = text.data(), *end = text.data() + text.size();
+       (p = static_cast<const char*>(std::memchr(p, '\n', static_cast<std::size_t>(end - p))));
+       ++p) {
+    ++lines;
+  }
+  if (!text.empty() && text.back() != '\n') ++lines;
+  return lines;
+}
+
+// ParseRows on text[offset, split) and on text[split, end) at once (the second on a thread of its
+// own), the second half's first line being line line_number + first_lines + 1. Returns each
+// half's row count. The first error in file order is thrown: the first half's, if it has one.
+// Without a second hardware thread, or when one cannot be started, the halves run in turn.
+std::pair<long, long> ParseHalves(std::string_view text, std::size_t offset, std::size_t split,
+                                  long line_number, long first_lines,
+                                  const std::vector<std::string>& names, std::string_view source,
+                                  RowsOut& first, RowsOut& second) {
+  long second_rows = 0;
+  std::exception_ptr second_error;
+  const auto parse_second = [&] {
+    try {
+      second_rows = ParseRows(text, split, line_number + first_lines, names, source, second);
+    } catch (...) {
+      second_error = std::current_exception();
+    }
+  };
+  std::thread worker;
+  if (std::thread::hardware_concurrency() >= 2) {
+    try {
+      worker = std::thread(parse_second);
+    } catch (const std::system_error&) {
+      // No thread to be had: parse the second half after the first.
+    }
+  }
+  long first_rows = 0;
+  std::exception_ptr first_error;
+  try {
+    first_rows = ParseRows(text.substr(0, split), offset, line_number, names, source, first);
+  } catch (...) {
+    first_error = std::current_exception();
+  }
+  if (worker.joinable()) {
+    worker.join();
+  } else if (!first_error) {
+    parse_second();
+  }
+  if (first_error) std::rethrow_exception(first_error);
+  if (second_error) std::rethrow_exception(second_error);
+  return {first_rows, second_rows};
+}
+
 // Parses the header line into table.names; throws for an empty or repeated name, a quoted name
 // and a header that uses another separator.
 void ParseHeader(std::string_view line, long line_number, Table& table) {
@@ -332,103 +501,60 @@ Table ParseCsv(std::string_view text, std::string_view source) {
                              : "the file has only blank and comment lines; expected a header row");
   }
 
-  // Every remaining line may be a row: size the storage for that many, shrink at the end.
+  // Every remaining line may be a row: size the storage for that many, shrink at the end. A long
+  // text is parsed in two halves at once, split at a line end (ParseHalves).
   const std::string_view rest = text.substr(offset);
-  long max_rows = static_cast<long>(std::count(rest.begin(), rest.end(), '\n'));
-  if (!rest.empty() && rest.back() != '\n') ++max_rows;
+  const std::size_t half = rest.size() >= kParallelBytes ? rest.find('\n', rest.size() / 2) : rest.npos;
+  const std::size_t split = half == rest.npos || half + 1 == rest.size() ? text.size() : offset + half + 1;
+  const long first_lines = CountLines(text.substr(offset, split - offset));
+  const long max_rows = first_lines + CountLines(text.substr(split));
   const long num_columns = static_cast<long>(table.names.size());
-  const std::size_t expected_fields = table.names.size();
   table.values.resize(max_rows, num_columns);
-  table.lines.resize(static_cast<std::size_t>(max_rows));
+  std::vector<long> lines(static_cast<std::size_t>(max_rows));
   table.field_gaps.resize(static_cast<std::size_t>(max_rows * num_columns));
-  double* const values = table.values.data();  // column-major: (r, c) at c * max_rows + r
-  std::uint8_t* gaps = table.field_gaps.data();
-
+  const auto sink = [&](long first_row) {
+    RowsOut out;
+    out.first_row = first_row;
+    out.values = table.values.data() + first_row;  // column-major: (r, c) at c * max_rows + r
+    out.stride = max_rows;
+    out.gaps = table.field_gaps.data() + first_row * num_columns;
+    out.lines = lines.data() + first_row;
+    return out;
+  };
+  RowsOut first = sink(0);
   long row = 0;
-  while (offset < text.size()) {
-    const std::size_t plain_next =
-        ParsePlainRow(text, offset, num_columns, values + row, max_rows, gaps);
-    if (plain_next != 0) {
-      gaps += num_columns;
-      offset = plain_next;
-      ++line_number;
-      table.lines[static_cast<std::size_t>(row)] = line_number;
-      ++row;
-      continue;
+  if (split == text.size()) {
+    row = ParseRows(text, offset, line_number, table.names, source, first);
+  } else {
+    RowsOut second = sink(first_lines);
+    const auto [first_rows, second_rows] = ParseHalves(text, offset, split, line_number,
+                                                       first_lines, table.names, source, first,
+                                                       second);
+    // Blank or comment lines in the first half leave a gap before the second half's rows.
+    const long shift = first_lines - first_rows;
+    if (shift > 0 && second_rows > 0) {
+      double* const values = table.values.data();
+      for (long c = 0; c < num_columns; ++c) {
+        std::memmove(values + c * max_rows + first_rows, values + c * max_rows + first_lines,
+                     static_cast<std::size_t>(second_rows) * sizeof(double));
+      }
+      std::memmove(table.field_gaps.data() + first_rows * num_columns,
+                   table.field_gaps.data() + first_lines * num_columns,
+                   static_cast<std::size_t>(second_rows * num_columns));
+      std::memmove(lines.data() + first_rows, lines.data() + first_lines,
+                   static_cast<std::size_t>(second_rows) * sizeof(long));
     }
-    const Line line = NextLine(text, offset);
-    offset = line.next;
-    ++line_number;
-    if (IsSkipped(line.text)) continue;
-
-    const char* const line_begin = line.text.data();
-    const char* const line_end = line_begin + line.text.size();
-    const char* field_begin = line_begin;
-    long previous_position = 1;
-    for (long c = 0; c < num_columns; ++c) {
-      const void* comma =
-          std::memchr(field_begin, ',', static_cast<std::size_t>(line_end - field_begin));
-      const char* const field_end = comma ? static_cast<const char*>(comma) : line_end;
-      if (!comma && c + 1 < num_columns) {
-        ThrowRaggedRow(source, line_number, static_cast<std::size_t>(c + 1), expected_fields);
-      }
-      if (comma && c + 1 == num_columns) {
-        ThrowRaggedRow(source, line_number, CountFields(line.text), expected_fields);
-      }
-      // Trim the blanks around the field.
-      const char* begin = field_begin;
-      const char* end = field_end;
-      while (begin < end && IsBlank(*begin)) ++begin;
-      while (end > begin && IsBlank(end[-1])) --end;
-
-      // Record where the field starts (one byte per cell): its first non-blank character, or for
-      // an empty field the character after the separator.
-      const long position = 1 + ((begin == end ? field_begin : begin) - line_begin);
-      const long gap = c == 0 ? position - 1 : position - previous_position;
-      if (gap < kFarGap) {
-        *gaps++ = static_cast<std::uint8_t>(gap);
-      } else {
-        *gaps++ = static_cast<std::uint8_t>(kFarGap);
-        table.far_fields.push_back({row, static_cast<int>(c), static_cast<int>(position)});
-      }
-      previous_position = position;
-
-      double& value = values[c * max_rows + row];
-      if (begin == end) {
-        value = std::numeric_limits<double>::quiet_NaN();
-        table.empty_cells.push_back({row, static_cast<int>(c)});
-      } else {
-        const NumberStatus status = ParseNumber(begin, end, value);
-        if (status != NumberStatus::kOk) {
-          // A ragged row explains a misplaced field better than the field itself.
-          const std::size_t fields = CountFields(line.text);
-          if (fields != expected_fields) {
-            ThrowRaggedRow(source, line_number, fields, expected_fields);
-          }
-          const std::string_view field(begin, static_cast<std::size_t>(end - begin));
-          std::string what;
-          switch (status) {
-            case NumberStatus::kNotFinite:
-              what = Quoted(field) + " is not a finite number in column '" + table.names[c] +
-                     "'; expected a finite number (leave the field empty for a missing value)";
-              break;
-            case NumberStatus::kOutOfRange:
-              what = Quoted(field) + " is out of the range of a double in column '" +
-                     table.names[c] + "'; expected a magnitude below 1.8e308";
-              break;
-            default:
-              what = "cannot parse " + Quoted(field) + " as a number in column '" + table.names[c] +
-                     "'";
-              break;
-          }
-          ThrowAt(source, line_number, position, what);
-        }
-      }
-      if (comma) field_begin = field_end + 1;
-    }
-    table.lines[static_cast<std::size_t>(row)] = line_number;
-    ++row;
+    for (Table::FarField& far : second.far_fields) far.row -= shift;
+    for (Table::Cell& cell : second.empty_cells) cell.row -= shift;
+    first.far_fields.insert(first.far_fields.end(), second.far_fields.begin(),
+                            second.far_fields.end());
+    first.empty_cells.insert(first.empty_cells.end(), second.empty_cells.begin(),
+                             second.empty_cells.end());
+    row = first_rows + second_rows;
   }
+  table.lines = std::move(lines);
+  table.far_fields = std::move(first.far_fields);
+  table.empty_cells = std::move(first.empty_cells);
   if (row == 0) ThrowAt(source, table.header_line + 1, 1, "no data rows after the header");
 
   if (row < max_rows) {
@@ -548,7 +674,8 @@ void WriteFileAtomically(const std::filesystem::path& requested, std::string_vie
     data += written;
     remaining -= static_cast<std::size_t>(written);
   }
-  if (::fsync(file.get()) != 0) fail("cannot write the file (flushing it to disk)");
+  // fdatasync: the data and the size that reads it back; timestamps need no flush.
+  if (::fdatasync(file.get()) != 0) fail("cannot write the file (flushing it to disk)");
   if (file.Close() != 0) fail("cannot write the file (closing it)");
   if (::rename(temporary.c_str(), path.c_str()) != 0) {
     fail("cannot write the file (renaming '" + temporary.filename().string() + "' over it)");

@@ -5,6 +5,7 @@
 
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <bit>
 #include <boost/test/unit_test.hpp>
 #include <cfloat>
@@ -528,6 +529,69 @@ BOOST_AUTO_TEST_CASE(read_csv_maps_the_file_and_keeps_the_line_limit) {
       }(),
       "empty file"));
   std::filesystem::remove(path);
+}
+
+BOOST_AUTO_TEST_CASE(a_long_text_parsed_in_two_halves_reads_as_one) {
+  // Over 4 MiB of rows is parsed in two halves on two threads. With comment and blank lines,
+  // empty cells and a far field in both halves, the table must be what a row-by-row reading
+  // gives: values, line numbers, empty cells and field positions in file order.
+  std::string text = "# a file with comments\nt,x,y\n";
+  std::vector<long> expected_lines;
+  long line = 2;
+  const long rows = 200000;  // ~4.8 MB
+  for (long r = 0; r < rows; ++r) {
+    if (r % 1000 == 17) {
+      text += "# note\n\n";
+      line += 2;
+    }
+    text += std::to_string(r) + ".125,";
+    if (r % 50000 == 5) {
+      text += ",";  // an empty x
+    } else if (r % 50000 == 6) {
+      text += std::string(300, ' ') + "7,";  // y starts past one byte's range
+    } else {
+      text += "-" + std::to_string(r) + ".5,";
+    }
+    text += (r % 3 ? "1e-3" : "2") + std::string("\n");
+    expected_lines.push_back(++line);
+  }
+  BOOST_TEST_REQUIRE(text.size() > (std::size_t{4} << 20));
+  const sysid::Table table = Parse(text);
+  BOOST_TEST_REQUIRE(table.num_rows() == rows);
+  BOOST_TEST((table.lines == expected_lines));
+  long empty = 0;
+  for (long r = 0; r < rows; ++r) {
+    BOOST_TEST_REQUIRE(table.values(r, 0) == static_cast<double>(r) + 0.125);
+    if (r % 50000 == 5) {
+      BOOST_TEST_REQUIRE(std::isnan(table.values(r, 1)));
+      BOOST_TEST_REQUIRE(table.empty_cells[static_cast<std::size_t>(empty)].row == r);
+      ++empty;
+    } else if (r % 50000 == 6) {
+      BOOST_TEST_REQUIRE(table.values(r, 1) == 7.0);
+      BOOST_TEST_REQUIRE(table.FieldColumn(r, 1) ==
+                         static_cast<int>(std::to_string(r).size() + 5 + 300 + 1));
+    } else {
+      BOOST_TEST_REQUIRE(table.values(r, 1) == -static_cast<double>(r) - 0.5);
+    }
+    BOOST_TEST_REQUIRE(table.values(r, 2) == (r % 3 ? 1e-3 : 2.0));
+  }
+  BOOST_TEST(empty == 4);
+  BOOST_TEST(table.empty_cells.size() == 4u);
+
+  // An error in the second half names its own line; with one in each half, the first is named.
+  std::string second_bad = text;
+  const std::size_t late = second_bad.rfind("\n", second_bad.size() - 100);
+  second_bad.insert(late + 1, "1,abc,2\n");
+  const long late_line = 1 + static_cast<long>(std::count(second_bad.begin(),
+                                                          second_bad.begin() + late + 1, '\n'));
+  BOOST_TEST(Contains(ParseError(second_bad),
+                      "data.csv:" + std::to_string(late_line) + ":3: cannot parse 'abc'"));
+  std::string both_bad = second_bad;
+  both_bad.insert(both_bad.find("100.125,"), "1,2\n");
+  const long early_line = 1 + static_cast<long>(std::count(
+                                  both_bad.begin(), both_bad.begin() + both_bad.find("1,2\n"), '\n'));
+  BOOST_TEST(Contains(ParseError(both_bad),
+                      "data.csv:" + std::to_string(early_line) + ":1: row has 2 fields"));
 }
 
 BOOST_AUTO_TEST_SUITE_END()
