@@ -68,11 +68,14 @@ struct Table {
 /// unreadable file, an empty file, a header without data rows, an empty or duplicated column name,
 /// a field that is not a number (including NaN and Inf), a row with too few or too many fields.
 /// A UTF-8 byte-order mark is an error (it would silently rename the first column).
-/// The file is read whole and then parsed (std::from_chars, no allocation per field): peak memory
-/// is about the file's size plus 8 bytes per value; the table keeps 9 bytes per value (the value
-/// and its field position) and 8 per row.
+/// A regular file is mapped (no copy; a pipe or device is read whole), then parsed: the table
+/// keeps 9 bytes per value (the value and its field position) and 8 per row, and nothing is
+/// allocated per field. Limits: sysid::CurrentInputLimits() (files.hpp).
 Table ReadCsv(const std::filesystem::path& path);
-/// The same on text in memory; `source` names it in messages.
+/// The same on text in memory; `source` names it in messages. Rows of plain numbers (no blanks,
+/// no '+') are read in one std::from_chars pass; any other row goes through the general reader
+/// that gives every message. A text of 4 MiB or more is parsed in two halves on two threads when
+/// the machine has two; the table and the message of the first error in file order are the same.
 Table ParseCsv(std::string_view text, std::string_view source);
 
 /// The shortest decimal text that reads back to exactly `value` (std::to_chars round trip), e.g.
