@@ -1,6 +1,7 @@
 // sindy compare MODEL.json DATA.csv [--horizon K]... [--report DIR] [--json] [--time NAME]
-//   [--episode NAME] [--hold zoh|linear] [--skip N] [--baseline OLD_MODEL.json]: a model against
-//   measurements (one-step, k-step and free-run fit per state; divergence; derivative R²).
+//   [--episode NAME] [--hold zoh|linear] [--skip N] [--baseline OLD_MODEL.json]
+//   [--method auto|erk|bdf|adams]: a model against measurements (one-step, k-step and free-run fit
+//   per state; divergence; derivative R²; the integrator of each free run).
 #include <cmath>
 #include <cstdio>
 #include <iomanip>
@@ -33,6 +34,7 @@ struct CompareArgs {
   double divergence_factor = 1.0;
   std::string derivative = "fd";
   std::string window_integrator = "rk4";
+  std::string method = "auto";
 };
 
 // The model's signals from DATA, with its derived columns recomputed; the time column defaults to
@@ -57,6 +59,26 @@ std::string Cell(double value, int width, int precision) {
     out << std::setprecision(precision) << value;
   } else {
     out << "-";
+  }
+  return out.str();
+}
+
+// The free runs: where each diverged, and (continuous models; discrete ones iterate) the
+// integrator that ran it and why.
+std::string FreeRunLines(const sysid::SparseModel& model, const validation::Comparison& result) {
+  std::ostringstream out;
+  out << "\nfree runs (diverged = left [min - f*range, max + f*range] of the data, f = "
+      << sysid::FormatDouble(result.prediction.divergence_factor)
+      << ", or the integrator failed):\n";
+  for (const validation::FreeRun& run : result.free_runs) {
+    out << "  episode " << sysid::FormatDouble(run.episode_id) << ": "
+        << (run.diverged() ? "diverged at t = " + sysid::FormatDouble(*run.divergence_time)
+                           : std::string("no divergence"));
+    if (model.time() == sysid::TimeKind::kContinuous) {
+      out << "; integrator " << run.method
+          << (run.method_reason.empty() ? "" : " (" + run.method_reason + ")");
+    }
+    out << "\n";
   }
   return out.str();
 }
@@ -120,15 +142,7 @@ std::string HumanReport(const CompareArgs& args, const sysid::SparseModel& model
       out << "\n";
     }
   }
-  out << "\nfree runs (diverged = left [min - f*range, max + f*range] of the data, f = "
-      << sysid::FormatDouble(result.prediction.divergence_factor)
-      << ", or the integrator failed):\n";
-  for (const validation::FreeRun& run : result.free_runs) {
-    out << "  episode " << sysid::FormatDouble(run.episode_id) << ": "
-        << (run.diverged() ? "diverged at t = " + sysid::FormatDouble(*run.divergence_time)
-                           : std::string("no divergence"))
-        << "\n";
-  }
+  out << FreeRunLines(model, result);
   for (const std::string& w : result.warnings) out << "warning: " << w << "\n";
   if (baseline) {
     for (const std::string& w : baseline->warnings) out << "warning (baseline): " << w << "\n";
@@ -156,6 +170,11 @@ validation::CompareOptions ParseOptions(const CompareArgs& args) {
     options.prediction.window_integrator = validation::ParseWindowIntegrator(args.window_integrator);
   } catch (const std::invalid_argument& e) {
     throw UsageError(std::string("--window-integrator ") + e.what());
+  }
+  try {
+    options.prediction.free_run_method = integrators::ParseAdaptiveMethod(args.method);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--method ") + e.what());
   }
   try {
     options.derivative = sysid::ParseDerivativeSpec(args.derivative);
@@ -266,6 +285,10 @@ void AddCompareCommand(CLI::App& app) {
   cmd->add_option("--window-integrator", args->window_integrator,
                   "Stepper of the k-step windows of continuous models: rk4 (8 steps per sample) "
                   "or cvode")
+      ->capture_default_str();
+  cmd->add_option("--method", args->method,
+                  "Integrator of the free runs of continuous models: auto (ERK, or CVODE BDF for a "
+                  "stiff model), erk, bdf or adams")
       ->capture_default_str();
   cmd->callback([args] { RunCompare(*args); });
 }

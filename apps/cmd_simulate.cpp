@@ -1,7 +1,8 @@
 // sindy simulate MODEL.json (--x0 VALUES | --from DATA.csv) [--controls DATA.csv]
-//   [--steps N | --t-end T] [--dt DT] [-o OUT.csv]: free-run simulation of a model. The runs, their
-//   partial results and the free-run error are validation::SimulateRuns (validation/simulation.hpp);
-//   this file parses the options, reads the CSVs, writes the samples and the report.
+//   [--steps N | --t-end T] [--dt DT] [--method auto|erk|bdf|adams] [-o OUT.csv]: free-run
+//   simulation of a model. The runs, their partial results and the free-run error are
+//   validation::SimulateRuns (validation/simulation.hpp); this file parses the options, reads the
+//   CSVs, writes the samples and the report (with the integrator each run used, and why).
 #include <cmath>
 #include <iostream>
 #include <memory>
@@ -33,7 +34,7 @@ struct SimulateArgs {
   double dt = NAN;  // NaN: not given (CheckArguments refuses a NaN typed by the user)
   std::string time;
   std::string episode;
-  std::string method = "bdf";
+  std::string method = "auto";
   std::string hold = "zoh";
   double rtol = 1e-8;
   double atol = 1e-10;
@@ -115,21 +116,51 @@ Inputs ReadInputs(const SimulateArgs& args, const sysid::SparseModel& model) {
 }
 
 // --method, --hold, --rtol, --atol (the tolerances are checked by SimulationOptions::Validate).
-integrators::CvodeOptions IntegratorOptions(const SimulateArgs& args) {
-  integrators::CvodeOptions cvode;
+integrators::AdaptiveOptions IntegratorOptions(const SimulateArgs& args) {
+  integrators::AdaptiveOptions integrator;
   try {
-    cvode.method = integrators::ParseCvodeMethod(args.method);
+    integrator.method = integrators::ParseAdaptiveMethod(args.method);
   } catch (const std::invalid_argument& e) {
     throw UsageError(std::string("--method ") + e.what());
   }
   try {
-    cvode.control_hold = integrators::ParseControlHold(args.hold);
+    integrator.control_hold = integrators::ParseControlHold(args.hold);
   } catch (const std::invalid_argument& e) {
     throw UsageError(std::string("--hold ") + e.what());
   }
-  cvode.relative_tolerance = args.rtol;
-  cvode.absolute_tolerance = args.atol;
-  return cvode;
+  integrator.relative_tolerance = args.rtol;
+  integrator.absolute_tolerance = args.atol;
+  return integrator;
+}
+
+// The integrator of each run and why: the summary line ("integrator: erk (auto: not stiff ...)",
+// one per episode when there are several) and the JSON objects of "runs".
+void RenderMethods(const std::vector<validation::SimulationRun>& runs,
+                   const validation::SimulationOnData& sim, std::ostream& summary,
+                   nlohmann::json& json_runs) {
+  for (std::size_t i = 0; i < sim.runs.size(); ++i) {
+    const integrators::SimulationResult& r = sim.runs[i];
+    json_runs.push_back({{"episode", runs[i].episode},
+                         {"method", r.method},
+                         {"method_reason", r.method_reason},
+                         {"status", integrators::ToString(r.status)},
+                         {"time_reached", r.time_reached},
+                         {"steps", r.steps},
+                         {"rhs_evaluations", r.rhs_evaluations}});
+    if (sim.runs.size() > 1) summary << "episode " << sysid::FormatDouble(runs[i].episode) << ": ";
+    summary << "integrator: " << r.method
+            << (r.method_reason.empty() ? "" : " (" + r.method_reason + ")") << "\n";
+  }
+}
+
+// The method every run used, or "mixed".
+std::string CommonMethod(const validation::SimulationOnData& sim) {
+  std::string method;
+  for (const integrators::SimulationResult& r : sim.runs) {
+    if (method.empty()) method = r.method;
+    if (r.method != method) return "mixed";
+  }
+  return method;
 }
 
 // The free-run error against --from: the summary lines and the JSON object (states scored on at
@@ -150,9 +181,12 @@ void RenderErrors(const SimulateArgs& args, const sysid::SparseModel& model,
   }
 }
 
-void PrintJson(const validation::SimulationOnData& sim, const nlohmann::json& errors) {
+void PrintJson(const validation::SimulationOnData& sim, const nlohmann::json& errors,
+               const nlohmann::json& json_runs) {
   nlohmann::json doc = {{"columns", sim.columns}, {"status", sim.ok() ? "success" : "failure"}};
   if (!errors.empty()) doc["free_run_error"] = errors;
+  doc["method"] = CommonMethod(sim);
+  doc["runs"] = json_runs;
   if (!sim.ok()) doc["message"] = sim.message;
   nlohmann::json rows = nlohmann::json::array();
   for (Eigen::Index r = 0; r < sim.values.rows(); ++r) {
@@ -182,9 +216,11 @@ void RunSimulate(const SimulateArgs& args) {
                                inputs.measured ? &*inputs.measured : nullptr);
 
   nlohmann::json errors = nlohmann::json::object();
+  nlohmann::json json_runs = nlohmann::json::array();
   std::ostringstream summary;
+  RenderMethods(inputs.runs, sim, summary, json_runs);
   RenderErrors(args, model, sim, summary, errors);
-  if (args.json) PrintJson(sim, errors);
+  if (args.json) PrintJson(sim, errors, json_runs);
   // A failed run never replaces an earlier result with its partial one.
   std::string partial_note;
   if (!args.json || !args.output.empty()) {
@@ -213,7 +249,9 @@ const CommandRegistration kRegistration{30, &AddSimulateCommand};
 void AddSimulateCommand(CLI::App& app) {
   auto args = std::make_shared<SimulateArgs>();
   CLI::App* cmd = app.add_subcommand(
-      "simulate", "Free-run simulation of a model (CVODE for continuous, iteration for discrete)");
+      "simulate",
+      "Free-run simulation of a model (adaptive ERK or CVODE for continuous, iteration for "
+      "discrete)");
   cmd->add_option("MODEL", args->model, "Model file (JSON)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--x0", args->x0, "Initial state, comma-separated in the model's state order");
   cmd->add_option("--from", args->from,
@@ -231,13 +269,18 @@ void AddSimulateCommand(CLI::App& app) {
   cmd->add_option("--time", args->time,
                   "Time column of the input CSVs (default: the one the model was fitted with, or t)");
   cmd->add_option("--episode", args->episode, "Episode column of --from");
-  cmd->add_option("--method", args->method, "CVODE method: bdf or adams")->capture_default_str();
+  cmd->add_option("--method", args->method,
+                  "Integrator of continuous models: auto (explicit ERK, or CVODE BDF when the model "
+                  "is stiff), erk (ARKODE Dormand-Prince 5(4)), bdf or adams (CVODE)")
+      ->capture_default_str();
   cmd->add_option("--hold", args->hold,
                   "Control between samples (continuous models): zoh (held, as a sampled system "
                   "applies it) or linear (interpolated, for measured band-limited inputs)")
       ->capture_default_str();
-  cmd->add_option("--rtol", args->rtol, "CVODE relative tolerance")->capture_default_str();
-  cmd->add_option("--atol", args->atol, "CVODE absolute tolerance")->capture_default_str();
+  cmd->add_option("--rtol", args->rtol, "Relative tolerance of the integrator")
+      ->capture_default_str();
+  cmd->add_option("--atol", args->atol, "Absolute tolerance of the integrator")
+      ->capture_default_str();
   cmd->add_option("-o,--output", args->output, "Write the CSV here (default: stdout)");
   cmd->add_flag("--json", args->json, "Print one JSON object with the simulated samples");
   cmd->callback([args] { RunSimulate(*args); });

@@ -1,6 +1,6 @@
 // The hot paths of identification, on synthetic data of a 4-state, 1-control system with a
 // degree-3 polynomial library (56 terms): Θ assembly, the normal equations, the full STLSQ fit, and
-// a 1000-step CVODE simulation of a fitted model. Single thread.
+// a 1000-step simulation of a fitted model (CVODE BDF, ERK and the automatic choice). Single thread.
 //
 //   build/bench/bench_sysid --benchmark_counters_tabular=true
 //
@@ -12,6 +12,7 @@
 #include <chrono>
 #include <map>
 #include <random>
+#include <string>
 
 #include "sysid/fit.hpp"
 
@@ -125,8 +126,14 @@ void BM_StlsqSolveOnly(benchmark::State& state) {
   }
 }
 
-// A 1000-sample CVODE simulation of a 4-state model with a control held over each sample:
-// two coupled damped oscillators with a cubic spring, x' = v, v' = -x - 0.2 v - 0.5 x³ + u, ...
+// A 1000-sample simulation of a 4-state model with a control held over each sample, as
+// `sindy simulate` runs it (SparseModel::Simulate): two coupled damped oscillators with a cubic
+// spring, x' = v, v' = -x - 0.2 v - 0.5 x³ + u, ...
+// Arg 0, the input: 0/1 a new control held over each sample (zero-order hold) at rtol 1e-6 / 1e-8;
+// 2/3 the same controls interpolated linearly (no restarts) at rtol 1e-6 / 1e-8; 4 one control
+// held over the whole run, rtol 1e-6. Arg 1, the method: 0 CVODE BDF, 1 ERK, 2 auto (the default).
+// Counters: steps, rhs_evals, and max_error, the largest deviation of any state at any sample from
+// a CVODE BDF run at rtol 1e-12 (atol 1e-14) of the same case.
 void BM_Simulate1000(benchmark::State& state) {
   const sysid::Library lib = sysid::Library::FromStrings(
       {"a", "b", "c", "d", "u", "a^3", "c^3", "a*c"});
@@ -145,28 +152,34 @@ void BM_Simulate1000(benchmark::State& state) {
   for (int k = 0; k < n; ++k) controls(k, 0) = dist(rng);
   Eigen::VectorXd x0(4);
   x0 << 0.5, 0.0, -0.3, 0.1;
-  // Arg 0/1: a new control held over each sample (zero-order hold) at rtol 1e-6 / 1e-8; arg 2/3:
-  // the same controls interpolated linearly (no restarts) at rtol 1e-6 / 1e-8; arg 4: one control
-  // held over the whole run.
-  integrators::CvodeOptions options;
+  using Method = integrators::AdaptiveOptions::Method;
+  const Method methods[] = {Method::kBdf, Method::kErk, Method::kAuto};
+  integrators::AdaptiveOptions options;
+  options.method = methods[state.range(1)];
   options.relative_tolerance = state.range(0) % 2 == 0 ? 1e-6 : 1e-8;
   options.absolute_tolerance = options.relative_tolerance * 1e-2;
   if (state.range(0) == 2 || state.range(0) == 3) {
     options.control_hold = integrators::ControlHold::kLinear;
   }
   if (state.range(0) == 4) controls.setConstant(0.3);
-  long rhs = 0, steps = 0;
+  integrators::AdaptiveOptions tight = options;
+  tight.method = Method::kBdf;
+  tight.relative_tolerance = 1e-12;
+  tight.absolute_tolerance = 1e-14;
+  const Eigen::MatrixXd reference = model.Simulate(x0, times, controls, tight).states;
+  integrators::SimulationResult result;
   for (auto _ : state) {
-    const auto result = model.Simulate(x0, times, controls, options);
+    result = model.Simulate(x0, times, controls, options);
     benchmark::DoNotOptimize(result.states.data());
-    rhs = result.rhs_evaluations;
-    steps = result.steps;
   }
-  state.counters["rhs_evals"] = static_cast<double>(rhs);
-  state.counters["cvode_steps"] = static_cast<double>(steps);
+  if (!result.ok()) state.SkipWithError(result.message.c_str());
+  state.counters["rhs_evals"] = static_cast<double>(result.rhs_evaluations);
+  state.counters["steps"] = static_cast<double>(result.steps);
+  state.counters["max_error"] = (result.states - reference).cwiseAbs().maxCoeff();
   const char* labels[] = {"zoh, rtol 1e-6", "zoh, rtol 1e-8", "linear, rtol 1e-6",
                           "linear, rtol 1e-8", "constant control, rtol 1e-6"};
-  state.SetLabel(labels[state.range(0)]);
+  state.SetLabel(std::string(labels[state.range(0)]) + ", " +
+                 integrators::ToString(options.method) + " -> " + result.method);
 }
 
 }  // namespace
@@ -176,5 +189,5 @@ BENCHMARK(BM_ThetaAssembly)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchma
 BENCHMARK(BM_NormalEquations)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StlsqFit)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StlsqSolveOnly)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_Simulate1000)->DenseRange(0, 4)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Simulate1000)->ArgsProduct({{0, 1, 2, 3, 4}, {0, 1, 2}})->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

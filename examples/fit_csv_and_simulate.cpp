@@ -1,5 +1,6 @@
-// Fit dx/dt = Θ(x)Ξ from a CSV file, print the equations, then simulate the model with CVODE
-// from the first sample and report the free-run error against the data.
+// Fit dx/dt = Θ(x)Ξ from a CSV file, print the equations, then simulate the model from the first
+// sample (SparseModel::Simulate: explicit Runge–Kutta, or CVODE BDF for a stiff model) and report
+// the integrator it used and the free-run error against the data.
 //
 //   fit_csv_and_simulate DATA.csv x,y,z [THRESHOLD]
 //
@@ -37,7 +38,8 @@ int main(int argc, char** argv) {
     const sysid::FitPipelineResult fit = sysid::RunFitPipeline(data, options, provenance);
     std::cout << fit.model.Equations() << '\n';
 
-    // Free run of the first episode with CVODE (BDF, the model's exact Jacobian).
+    // Free run of the first episode with the default integrator, chosen for this model (the
+    // stiffness test uses the model's exact Jacobian, as CVODE's BDF would).
     const sysid::Episode& episode = data.episodes.front();
     const Eigen::VectorXd x0 = episode.x.row(0).transpose();
     const integrators::SimulationResult run =
@@ -49,7 +51,8 @@ int main(int argc, char** argv) {
     const long k = run.states.rows();
     const double rmse =
         std::sqrt((run.states - episode.x.topRows(k)).squaredNorm() / (k * episode.x.cols()));
-    std::printf("free run over %ld samples: RMSE %.3g (state units)\n", k, rmse);
+    std::printf("free run over %ld samples: RMSE %.3g (state units); integrator %s (%s)\n", k, rmse,
+                run.method.c_str(), run.method_reason.c_str());
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << '\n';
     return 2;

@@ -8,7 +8,9 @@ add_library(sysid ${sysid_sources})
 target_include_directories(sysid PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}> PRIVATE src)
 sindy_library(sysid)
-target_link_libraries(sysid PUBLIC integrators Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)
+# Threads: ParseCsv reads long texts in two halves at once.
+target_link_libraries(sysid PUBLIC integrators Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json
+  Threads::Threads)
 if(NOT SINDY_FUZZ)
   target_link_libraries(sysid PRIVATE Ceres::ceres)
 endif()

@@ -4,8 +4,9 @@ simulated trajectory with the Python module sindy.
 
     PYTHONPATH=build/python python3 examples/python/lorenz.py
 
-1. The true model, written as terms and coefficients, is simulated by CVODE for 10 s from
-   (-8, 8, 27), sampled every 0.002 s (5001 samples): the data.
+1. The true model, written as terms and coefficients, is simulated for 10 s from (-8, 8, 27),
+   sampled every 0.002 s (5001 samples): the data. (The default integrator: not stiff, so the
+   explicit Dormand-Prince 5(4) pair; CVODE BDF for a stiff model.)
 2. sindy.fit identifies it back: degree-2 polynomial library (10 terms per equation), dx/dt by
    fourth-order finite differences, STLSQ threshold 0.1.
 3. The identified equations, the largest coefficient error against the truth, and the free run

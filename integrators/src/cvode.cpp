@@ -19,17 +19,15 @@
 #include <type_traits>
 
 #include "simulation_inputs.hpp"
+#include "sundials_callbacks.hpp"
 
 namespace integrators {
 namespace {
 
-constexpr const char* kWhere = "CvodeIntegrator::Integrate";
+using internal::CallbackData;
 
-// After this many non-finite evaluations within one CVode() call the callbacks stop returning
-// "recoverable" and return "fatal". Each recoverable failure makes CVODE cut its step by 4, so by
-// then the step has long fallen to roundoff: without the cap CVODE would only creep towards the
-// point where f breaks down until max_steps_per_interval runs out.
-constexpr long kMaxNonFiniteRetries = 100;
+constexpr const char* kWhere = "CvodeIntegrator::Integrate";
+static_assert(CV_WARNING == internal::kSundialsWarning);
 
 // CVODE's name for a return flag, e.g. "CV_TOO_MUCH_WORK". CVodeGetReturnFlagName returns a
 // malloc'ed string that the caller frees.
@@ -50,14 +48,8 @@ void CheckSetup(int flag, const char* call) {
   }
 }
 
-// ---- RAII owners of the SUNDIALS handles -------------------------------------------------------
+// ---- RAII owners of the CVODE-only SUNDIALS handles (context and vector: sundials_callbacks) ---
 
-struct ContextDeleter {
-  void operator()(std::remove_pointer_t<SUNContext>* context) const { SUNContext_Free(&context); }
-};
-struct VectorDeleter {
-  void operator()(std::remove_pointer_t<N_Vector>* vector) const { N_VDestroy(vector); }
-};
 struct MatrixDeleter {
   void operator()(std::remove_pointer_t<SUNMatrix>* matrix) const { SUNMatDestroy(matrix); }
 };
@@ -68,58 +60,6 @@ struct CvodeMemoryDeleter {
   void operator()(void* memory) const { CVodeFree(&memory); }
 };
 
-// ---- What the C callbacks see through CVODE's user_data pointer --------------------------------
-
-struct CallbackData {
-  const OdeSystem* system = nullptr;
-  sunindextype state_dim = 0;
-  // The control held over the current interval: a contiguous copy of one row of `controls`.
-  Eigen::VectorXd u;
-  // With linear interpolation the control is recomputed at every evaluation from these.
-  bool linear = false;
-  const Eigen::VectorXd* times = nullptr;
-  const Eigen::MatrixXd* controls = nullptr;
-  Eigen::Index cursor = 0;
-  long rhs_evaluations = 0;
-  // Callbacks that saw a non-finite x, f or ∂f/∂x during the current CVode() call, and the time of
-  // the last one [s].
-  long non_finite_evaluations = 0;
-  double non_finite_time = 0.0;
-  // The first exception thrown by the system; rethrown once CVode() has returned.
-  std::exception_ptr exception;
-  // CVODE's explanation of its last error, from the error handler.
-  std::string solver_message;
-};
-
-// Records a non-finite evaluation at t and returns 1 (recoverable: CVODE retries with a smaller
-// step), or -1 (fatal) once kMaxNonFiniteRetries is reached.
-int NonFinite(CallbackData& data, sunrealtype t) {
-  data.non_finite_time = t;
-  return ++data.non_finite_evaluations < kMaxNonFiniteRetries ? 1 : -1;
-}
-
-// f(t, y) for CVODE. Returns 0 on success, NonFinite() when x or f is not finite, and -1 (fatal)
-// when the system throws; the exception is kept, never allowed to unwind through CVODE's C frames.
-int RhsCallback(sunrealtype t, N_Vector y, N_Vector ydot, void* user_data) noexcept {
-  auto& data = *static_cast<CallbackData*>(user_data);
-  ++data.rhs_evaluations;
-  const Eigen::Map<const Eigen::VectorXd> x(NV_DATA_S(y), data.state_dim);
-  Eigen::Map<Eigen::VectorXd> dxdt(NV_DATA_S(ydot), data.state_dim);
-  if (x.allFinite()) {
-    try {
-      if (data.linear) {
-        InterpolateControl(ControlHold::kLinear, *data.times, *data.controls, t, data.cursor, data.u);
-      }
-      data.system->Rhs(t, x, data.u, dxdt);
-    } catch (...) {
-      data.exception = std::current_exception();
-      return -1;
-    }
-    if (dxdt.allFinite()) return 0;
-  }
-  return NonFinite(data, t);
-}
-
 // ∂f/∂x for CVODE's dense linear solver, written in place into the column-major SUNMatrix.
 // Same return convention as RhsCallback.
 int JacobianCallback(sunrealtype t, N_Vector y, N_Vector /*fy*/, SUNMatrix jacobian,
@@ -129,27 +69,13 @@ int JacobianCallback(sunrealtype t, N_Vector y, N_Vector /*fy*/, SUNMatrix jacob
   const Eigen::Map<const Eigen::VectorXd> x(NV_DATA_S(y), data.state_dim);
   Eigen::Map<Eigen::MatrixXd> dfdx(SM_DATA_D(jacobian), data.state_dim, data.state_dim);
   try {
-    if (data.linear) {
-      InterpolateControl(ControlHold::kLinear, *data.times, *data.controls, t, data.cursor, data.u);
-    }
+    internal::UpdateControl(data, t);
     data.system->Jacobian(t, x, data.u, dfdx);
   } catch (...) {
     data.exception = std::current_exception();
     return -1;
   }
-  return dfdx.allFinite() ? 0 : NonFinite(data, t);
-}
-
-// Keeps CVODE's error text for the result instead of printing it to stderr. Warnings (for
-// example "t + h = t on the next step") do not stop the solver and are dropped.
-void ErrorHandler(int error_code, const char* /*module*/, const char* /*function*/, char* message,
-                  void* user_data) noexcept {
-  if (error_code == CV_WARNING) return;
-  auto& data = *static_cast<CallbackData*>(user_data);
-  try {
-    data.solver_message = message != nullptr ? message : "";
-  } catch (...) {  // out of memory while copying a message: keep the previous one
-  }
+  return dfdx.allFinite() ? 0 : internal::NonFinite(data, t);
 }
 
 // One CVODE solver with its vector, matrix and linear solver, created once per Integrate() call.
@@ -159,20 +85,19 @@ class CvodeSession {
   CvodeSession(const CvodeOptions& options, bool use_jacobian, CallbackData& data, double t0,
                const Eigen::VectorXd& x0) {
     const auto n = static_cast<sunindextype>(x0.size());
-    SUNContext context = nullptr;
-    CheckSetup(SUNContext_Create(nullptr, &context), "SUNContext_Create");
-    context_.reset(context);
-
-    y_.reset(N_VNew_Serial(n, context));
+    context_ = internal::MakeContext();
+    if (!context_) CheckSetup(CV_MEM_FAIL, "SUNContext_Create");
+    SUNContext context = context_.get();
+    y_ = internal::MakeVector(x0, context);
     if (!y_) CheckSetup(CV_MEM_FAIL, "N_VNew_Serial");
-    Eigen::Map<Eigen::VectorXd>(NV_DATA_S(y()), n) = x0;
 
     const int method = options.method == CvodeOptions::Method::kBdf ? CV_BDF : CV_ADAMS;
     memory_.reset(CVodeCreate(method, context));
     if (!memory_) CheckSetup(CV_MEM_FAIL, "CVodeCreate");
     void* memory = memory_.get();
-    CheckSetup(CVodeSetErrHandlerFn(memory, ErrorHandler, &data), "CVodeSetErrHandlerFn");
-    CheckSetup(CVodeInit(memory, RhsCallback, t0, y()), "CVodeInit");
+    CheckSetup(CVodeSetErrHandlerFn(memory, internal::ErrorHandler, &data),
+               "CVodeSetErrHandlerFn");
+    CheckSetup(CVodeInit(memory, internal::RhsCallback, t0, y()), "CVodeInit");
     CheckSetup(CVodeSetUserData(memory, &data), "CVodeSetUserData");
     CheckSetup(CVodeSStolerances(memory, options.relative_tolerance, options.absolute_tolerance),
                "CVodeSStolerances");
@@ -212,8 +137,8 @@ class CvodeSession {
   }
 
  private:
-  std::unique_ptr<std::remove_pointer_t<SUNContext>, ContextDeleter> context_;
-  std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter> y_;
+  internal::ContextOwner context_;
+  internal::VectorOwner y_;
   std::unique_ptr<std::remove_pointer_t<SUNMatrix>, MatrixDeleter> matrix_;
   std::unique_ptr<std::remove_pointer_t<SUNLinearSolver>, LinearSolverDeleter> linear_solver_;
   std::unique_ptr<void, CvodeMemoryDeleter> memory_;
@@ -226,24 +151,8 @@ void CvodeOptions::Validate() const {
     internal::ThrowBadOption("CvodeOptions::method", static_cast<int>(method),
                              "must be Method::kBdf or Method::kAdams");
   }
-  const auto check_tolerance = [](const char* field, double value) {
-    if (!(value > 0.0)) internal::ThrowBadOption(field, value, "must be > 0");
-    if (!std::isfinite(value)) internal::ThrowBadOption(field, value, "must be finite");
-  };
-  check_tolerance("CvodeOptions::relative_tolerance", relative_tolerance);
-  check_tolerance("CvodeOptions::absolute_tolerance", absolute_tolerance);
-  if (max_steps_per_interval <= 0) {
-    internal::ThrowBadOption("CvodeOptions::max_steps_per_interval", max_steps_per_interval,
-                             "must be > 0");
-  }
-  if (!(max_step_size >= 0.0)) {
-    internal::ThrowBadOption("CvodeOptions::max_step_size", max_step_size,
-                             "must be >= 0 (0 means no limit)");
-  }
-  if (!(min_step_relative >= 0.0 && min_step_relative < 1.0)) {
-    internal::ThrowBadOption("CvodeOptions::min_step_relative", min_step_relative,
-                             "must be in [0, 1) (0 means no bound)");
-  }
+  internal::ValidateStepControl("CvodeOptions", relative_tolerance, absolute_tolerance,
+                                max_steps_per_interval, max_step_size, min_step_relative);
 }
 
 CvodeIntegrator::CvodeIntegrator(const CvodeOptions& options) : options_(options) {
@@ -257,28 +166,16 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
   const Eigen::Index num_times = times.size();
   const int n = system.state_dim();
 
-  SimulationResult result;
-  result.times = times;
-  result.states.resize(num_times, n);
-  result.states.row(0) = x0.transpose();
-  result.time_reached = times[0];
+  SimulationResult result = internal::StartResult(ToString(options_.method), times, x0);
   if (num_times == 1) return result;
 
   CallbackData data;
-  data.system = &system;
-  data.state_dim = n;
-  data.u.resize(system.control_dim());
-  internal::CopyControlRow(controls, 0, data.u);
-  data.linear = options_.control_hold == ControlHold::kLinear && system.control_dim() > 0;
-  data.times = &times;
-  data.controls = &controls;
+  internal::InitCallbackData(data, system, times, controls, options_.control_hold);
   const bool use_jacobian = options_.use_jacobian && system.has_jacobian();
   CvodeSession session(options_, use_jacobian, data, times[0], x0);
   double min_step = 0.0;
   if (options_.min_step_relative > 0.0 && num_times > 1) {
-    double shortest = std::numeric_limits<double>::infinity();
-    for (Eigen::Index i = 1; i < num_times; ++i) shortest = std::min(shortest, times[i] - times[i - 1]);
-    min_step = options_.min_step_relative * shortest;
+    min_step = options_.min_step_relative * internal::ShortestInterval(times);
     CheckSetup(CVodeSetMinStep(session.memory(), min_step), "CVodeSetMinStep");
   }
   const Eigen::Map<const Eigen::VectorXd> y(NV_DATA_S(session.y()), n);
@@ -300,12 +197,8 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
   Eigen::Index k = 0;  // the solver stands at times[k] with the state of row k
   while (k + 1 < num_times) {
     // Intervals k .. end-1 hold the same control row: one run, stopped exactly at times[end].
-    Eigen::Index end = k + 1;
-    if (data.linear) {
-      end = num_times - 1;  // a continuous control: one run over the whole grid
-    } else {
-      while (end + 1 < num_times && internal::ControlRowsEqual(controls, k, end)) ++end;
-    }
+    // A continuous control (linear hold) makes one run of the whole grid.
+    const Eigen::Index end = internal::RunEnd(controls, data.linear, k, num_times);
     if (k > 0) {
       // The control jumps at times[k]: restart the multistep history from the state there, so no
       // step or interpolant mixes the two controls.
@@ -359,6 +252,10 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
   result.rhs_evaluations = data.rhs_evaluations;
   result.steps = steps_before_reinit + session.steps();
   return result;
+}
+
+const char* ToString(CvodeOptions::Method method) {
+  return method == CvodeOptions::Method::kBdf ? "bdf" : "adams";
 }
 
 CvodeOptions::Method ParseCvodeMethod(std::string_view text) {

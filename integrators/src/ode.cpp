@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <ostream>
 #include <sstream>
 #include <stdexcept>
@@ -84,6 +85,7 @@ SimulationResult IterateMap(const DiscreteMap& map, const Eigen::VectorXd& x0,
 
   // Iterate into two scratch vectors (x_next never aliases x) and copy each state into its row.
   SimulationResult result;
+  result.method = "map";
   result.times.resize(steps + 1);
   for (long k = 0; k <= steps; ++k) result.times[k] = static_cast<double>(k) * dt;
   result.states.resize(steps + 1, n);
@@ -135,6 +137,37 @@ void CheckControls(const char* caller, int control_dim, const Eigen::MatrixXd& c
       }
     }
   }
+}
+
+void ValidateStepControl(const std::string& type, double relative_tolerance,
+                         double absolute_tolerance, long max_steps_per_interval,
+                         double max_step_size, double min_step_relative) {
+  const auto field = [&type](const char* name) { return type + "::" + name; };
+  const auto check_tolerance = [&field](const char* name, double value) {
+    if (!(value > 0.0)) ThrowBadOption(field(name).c_str(), value, "must be > 0");
+    if (!std::isfinite(value)) ThrowBadOption(field(name).c_str(), value, "must be finite");
+  };
+  check_tolerance("relative_tolerance", relative_tolerance);
+  check_tolerance("absolute_tolerance", absolute_tolerance);
+  if (max_steps_per_interval <= 0) {
+    ThrowBadOption(field("max_steps_per_interval").c_str(), max_steps_per_interval, "must be > 0");
+  }
+  if (!(max_step_size >= 0.0)) {
+    ThrowBadOption(field("max_step_size").c_str(), max_step_size,
+                   "must be >= 0 (0 means no limit)");
+  }
+  if (!(min_step_relative >= 0.0 && min_step_relative < 1.0)) {
+    ThrowBadOption(field("min_step_relative").c_str(), min_step_relative,
+                   "must be in [0, 1) (0 means no bound)");
+  }
+}
+
+double ShortestInterval(const Eigen::VectorXd& times) {
+  double shortest = std::numeric_limits<double>::infinity();
+  for (Eigen::Index i = 1; i < times.size(); ++i) {
+    shortest = std::min(shortest, times[i] - times[i - 1]);
+  }
+  return shortest;
 }
 
 void CheckSimulationInputs(const char* caller, const OdeSystem& system, const Eigen::VectorXd& x0,

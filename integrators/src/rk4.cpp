@@ -47,6 +47,7 @@ SimulationResult Rk4Integrator::Integrate(const OdeSystem& system, const Eigen::
   const int n = system.state_dim();
 
   SimulationResult result;
+  result.method = "rk4";
   result.times = times;
   result.states.resize(num_times, n);
   result.states.row(0) = x0.transpose();

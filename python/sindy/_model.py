@@ -20,17 +20,19 @@ __all__ = ["Model", "SimulationError", "FitWarning", "fit", "load", "diagnose"]
 class SimulationError(RuntimeError):
     """A free-run simulation that ended before the last requested time.
 
-    The message is the integrator's (CVODE's flag and what it means, or the step where the state
-    stopped being finite). ``t`` and ``x`` hold the samples computed before the failure, ``status``
-    is "solver failure" or "non-finite" and ``time_reached`` the last time the integrator reached.
+    The message is the integrator's (its flag, CV_... or ARK_..., and what it means, or the step
+    where the state stopped being finite). ``t`` and ``x`` hold the samples computed before the
+    failure, ``status`` is "solver failure" or "non-finite", ``time_reached`` the last time the
+    integrator reached and ``method`` the integrator that ran ("erk", "bdf", "erk+bdf", ...).
     """
 
-    def __init__(self, message, t, x, status, time_reached):
+    def __init__(self, message, t, x, status, time_reached, method=None):
         super().__init__(message)
         self.t = t
         self.x = x
         self.status = status
         self.time_reached = time_reached
+        self.method = method
 
 
 class FitWarning(UserWarning):
@@ -206,15 +208,20 @@ class Model:
         """d f / d x (states x states) at one point, from the symbolic derivatives of the terms."""
         return self._core.jacobian(x, u)
 
-    def simulate(self, x0, t, u=None, *, rtol=1e-8, atol=1e-10, method="bdf", hold="zoh",
-                 max_steps=10000):
+    def simulate(self, x0, t, u=None, *, rtol=1e-8, atol=1e-10, method="auto", hold="zoh",
+                 max_steps=10000, info=False):
         """Free-run simulation from x0; returns a len(t) x states array.
 
-        Continuous models: CVODE (``method`` "bdf" or "adams", tolerances ``rtol``, ``atol`` [units
-        of x]) at the times t [s], the control row k held over [t_k, t_k+1) (``hold`` "zoh") or
-        interpolated linearly ("linear"); u is len(t) (or len(t) - 1) x controls, or a function
-        u(t). Discrete models: iteration of the map; t is either the sample times (spaced dt) or a
-        number of samples (x0 included).
+        Continuous models: an adaptive integrator (``method`` "auto": explicit Runge-Kutta, ARKODE's
+        Dormand-Prince 5(4), unless the model is stiff, then CVODE BDF; or "erk", "bdf", "adams";
+        tolerances ``rtol``, ``atol`` [units of x]) at the times t [s], the control row k held over
+        [t_k, t_k+1) (``hold`` "zoh") or interpolated linearly ("linear"); u is len(t) (or
+        len(t) - 1) x controls, or a function u(t). Discrete models: iteration of the map; t is
+        either the sample times (spaced dt) or a number of samples (x0 included).
+
+        With ``info=True`` returns ``(states, info)``, info a dict with the integrator that ran
+        ("method": "erk", "bdf", "adams", "erk+bdf" or "map"), why ("method_reason"), and its
+        "steps" and "rhs_evaluations".
 
         Raises SimulationError (a RuntimeError) when the run fails before the last time, with
         the integrator's message and the samples computed before the failure.
@@ -229,13 +236,17 @@ class Model:
                              "also takes a number of samples")
         if callable(u):
             u = np.array([np.atleast_1d(u(tk)) for tk in t], dtype=float)
-        times, states, status, message, reached = self._core.simulate(
+        (times, states, status, message, reached, used, reason, steps,
+         evaluations) = self._core.simulate(
             np.asarray(x0, dtype=float), t, u, float(rtol), float(atol), method, hold,
             int(max_steps))
         if status != "success":
             raise SimulationError(
                 f"simulation failed at t = {reached:.6g} ({len(times)} of {len(t)} samples "
-                f"computed; {status}): {message}", times, states, status, reached)
+                f"computed; {status}): {message}", times, states, status, reached, used)
+        if info:
+            return states, {"method": used, "method_reason": reason, "steps": steps,
+                            "rhs_evaluations": evaluations}
         return states
 
     def score(self, x, t=None, u=None, *, derivative="fd", multioutput="uniform_average"):
@@ -252,13 +263,14 @@ class Model:
         return float(np.mean(values))
 
     def compare(self, x, t=None, u=None, *, horizons=(1, 10, 50), hold="zoh", skip=0,
-                divergence_factor=1.0, derivative="fd", window_integrator="rk4"):
+                divergence_factor=1.0, derivative="fd", window_integrator="rk4", method="auto"):
         """The model against measurements, as ``sindy compare --json`` reports it: per state the
         fit [%] 100 (1 - |y - y_hat| / |y - mean y|) and RMSE of one-step, k-step and free-run
-        prediction, the derivative R^2 of a continuous model, the free runs' divergence."""
+        prediction, the derivative R^2 of a continuous model, the free runs' divergence and the
+        integrator of each (``method``: "auto", "erk", "bdf" or "adams", as in ``simulate``)."""
         xs, ts, us = _episodes(x, t, u, self.dt if self.discrete else None)
         text = _core.compare(self._core, xs, ts, us, [int(h) for h in horizons], hold, int(skip),
-                             float(divergence_factor), derivative, window_integrator)
+                             float(divergence_factor), derivative, window_integrator, method)
         return json.loads(text)
 
     def refine(self, x, t=None, u=None, *, segment=20, loss="none", iterations=100, hold="zoh"):

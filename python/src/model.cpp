@@ -1,5 +1,6 @@
 // sindy._core.Model: a sparse model dx/dt = Θ(x;u)Ξ or x[k+1] = Θ(x[k];u[k])Ξ with its equations,
-// its right-hand side, its free-run simulation (CVODE or iteration) and its model file.
+// its right-hand side, its free-run simulation (adaptive ERK or CVODE, or iteration) and its model
+// file.
 
 #include <cmath>
 #include <nlohmann/json.hpp>
@@ -7,7 +8,7 @@
 #include <stdexcept>
 
 #include "common.hpp"
-#include "integrators/cvode.hpp"
+#include "integrators/adaptive.hpp"
 #include "sysid/csv.hpp"
 #include "sysid/library.hpp"
 
@@ -88,8 +89,9 @@ py::array_t<double> Predict(const ModelHandle& handle, py::handle x, py::handle 
   return ToNumpy(out);
 }
 
-// Free run: returns (times, states, status, message, time_reached). A failure is a result here;
-// the Python layer raises SimulationError (a RuntimeError) carrying the samples computed.
+// Free run: returns (times, states, status, message, time_reached, method, method_reason, steps,
+// rhs_evaluations). A failure is a result here; the Python layer raises SimulationError (a
+// RuntimeError) carrying the samples computed.
 py::tuple Simulate(const ModelHandle& handle, py::handle x0, py::handle t, py::handle u,
                    double rtol, double atol, const std::string& method, const std::string& hold,
                    long max_steps) {
@@ -126,12 +128,12 @@ py::tuple Simulate(const ModelHandle& handle, py::handle x0, py::handle t, py::h
                                 std::to_string(times.size()) + " times need at least " +
                                 std::to_string(needed) + " (row k acts over [t_k, t_k+1))");
   }
-  integrators::CvodeOptions options;
+  integrators::AdaptiveOptions options;
   options.relative_tolerance = rtol;
   options.absolute_tolerance = atol;
   options.max_steps_per_interval = max_steps;
   try {
-    options.method = integrators::ParseCvodeMethod(method);
+    options.method = integrators::ParseAdaptiveMethod(method);
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(std::string("method ") + e.what());
   }
@@ -144,7 +146,8 @@ py::tuple Simulate(const ModelHandle& handle, py::handle x0, py::handle t, py::h
   }
   return py::make_tuple(ToNumpy(result.times), ToNumpy(result.states),
                         std::string(integrators::ToString(result.status)), result.message,
-                        result.time_reached);
+                        result.time_reached, result.method, result.method_reason, result.steps,
+                        result.rhs_evaluations);
 }
 
 }  // namespace
@@ -193,7 +196,7 @@ void BindModel(py::module_& m) {
           },
           py::arg("x"), py::arg("u") = py::none())
       .def("simulate", &Simulate, py::arg("x0"), py::arg("t"), py::arg("u") = py::none(),
-           py::arg("rtol") = 1e-8, py::arg("atol") = 1e-10, py::arg("method") = "bdf",
+           py::arg("rtol") = 1e-8, py::arg("atol") = 1e-10, py::arg("method") = "auto",
            py::arg("hold") = "zoh", py::arg("max_steps") = 10000)
       .def("to_json", [](const ModelHandle& h) { return h.model.ToJson(); })
       .def(

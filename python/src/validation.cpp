@@ -29,7 +29,7 @@ sysid::DerivativeOptions DerivativeFor(const sysid::SparseModel& model, const st
 std::string Compare(const ModelHandle& handle, py::handle xs, py::handle ts, py::handle us,
                     std::vector<int> horizons, const std::string& hold, long skip,
                     double divergence_factor, const std::string& derivative,
-                    const std::string& window_integrator) {
+                    const std::string& window_integrator, const std::string& method) {
   validation::CompareOptions options;
   options.horizons = std::move(horizons);
   for (int horizon : options.horizons) {
@@ -50,6 +50,11 @@ std::string Compare(const ModelHandle& handle, py::handle xs, py::handle ts, py:
     options.prediction.window_integrator = validation::ParseWindowIntegrator(window_integrator);
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(std::string("window_integrator ") + e.what());
+  }
+  try {
+    options.prediction.free_run_method = integrators::ParseAdaptiveMethod(method);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("method ") + e.what());
   }
   options.derivative = sysid::ParseDerivativeSpec(derivative);
   options.Validate();
@@ -116,7 +121,7 @@ std::string Validate(const std::string& env, std::uint64_t seed, double toleranc
 void BindValidation(py::module_& m) {
   m.def("compare", &Compare, py::arg("model"), py::arg("x"), py::arg("t"), py::arg("u"),
         py::arg("horizons"), py::arg("hold"), py::arg("skip"), py::arg("divergence_factor"),
-        py::arg("derivative"), py::arg("window_integrator"));
+        py::arg("derivative"), py::arg("window_integrator"), py::arg("method") = "auto");
   m.def("score", &Score, py::arg("model"), py::arg("x"), py::arg("t"), py::arg("u"),
         py::arg("derivative"));
   m.def("validate", &Validate, py::arg("env"), py::arg("seed"), py::arg("tolerance"));

@@ -504,8 +504,10 @@ Table ParseCsv(std::string_view text, std::string_view source) {
   // Every remaining line may be a row: size the storage for that many, shrink at the end. A long
   // text is parsed in two halves at once, split at a line end (ParseHalves).
   const std::string_view rest = text.substr(offset);
-  const std::size_t half = rest.size() >= kParallelBytes ? rest.find('\n', rest.size() / 2) : rest.npos;
-  const std::size_t split = half == rest.npos || half + 1 == rest.size() ? text.size() : offset + half + 1;
+  const std::size_t half =
+      rest.size() >= kParallelBytes ? rest.find('\n', rest.size() / 2) : rest.npos;
+  const std::size_t split =
+      half == rest.npos || half + 1 == rest.size() ? text.size() : offset + half + 1;
   const long first_lines = CountLines(text.substr(offset, split - offset));
   const long max_rows = first_lines + CountLines(text.substr(split));
   const long num_columns = static_cast<long>(table.names.size());

@@ -280,7 +280,7 @@ std::string SparseModel::Equations(int significant_digits) const {
 integrators::SimulationResult SparseModel::Simulate(const Eigen::VectorXd& x0,
                                                     const Eigen::VectorXd& times,
                                                     const Eigen::MatrixXd& controls,
-                                                    const integrators::CvodeOptions& options) const {
+                                                    const integrators::AdaptiveOptions& options) const {
   if (x0.size() != state_dim()) {
     throw std::invalid_argument("SparseModel::Simulate: x0 has " + std::to_string(x0.size()) +
                                 " entries; the model has " + std::to_string(state_dim()) +
@@ -288,7 +288,7 @@ integrators::SimulationResult SparseModel::Simulate(const Eigen::VectorXd& x0,
   }
   if (time_ == TimeKind::kContinuous) {
     const ModelOde ode(*this);
-    return integrators::CvodeIntegrator(options).Integrate(ode, x0, times, controls);
+    return integrators::AdaptiveIntegrator(options).Integrate(ode, x0, times, controls);
   }
   const long steps = static_cast<long>(times.size()) - 1;
   if (steps < 0) throw std::invalid_argument("SparseModel::Simulate: no sample times");

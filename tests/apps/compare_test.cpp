@@ -69,7 +69,7 @@ BOOST_AUTO_TEST_CASE(json_has_exactly_the_contract_keys_per_state) {
     }
     // Default horizons 1, 10, 50.
     BOOST_TEST((Keys(state.at("k_step")) == std::set<std::string>{"1", "10", "50"}));
-    // The exact model: 100 % to the integrators' accuracy (CVODE rtol 1e-8 over 20 s).
+    // The exact model: 100 % to the integrator's accuracy (rtol 1e-8 over 20 s).
     BOOST_TEST(state["simulation"]["fit_percent"].get<double>() > 99.99);
   }
 
@@ -79,6 +79,40 @@ BOOST_AUTO_TEST_CASE(json_has_exactly_the_contract_keys_per_state) {
   BOOST_TEST_REQUIRE(custom.exit_code == 0, custom.err);
   const nlohmann::json k = nlohmann::json::parse(custom.out)["states"]["x"]["k_step"];
   BOOST_TEST((Keys(k) == std::set<std::string>{"5", "7"}));
+}
+
+// Each free run names its integrator and why: the automatic choice (ERK for this oscillator, whose
+// eigenvalues ±i 1/s do not decay) by default, the one --method asks for otherwise.
+BOOST_AUTO_TEST_CASE(free_runs_name_their_integrator) {
+  const TempDir dir("compare_cli_method");
+  WriteText(dir / "d.csv", OscillatorCsv());
+  SaveOscillator(dir / "m.json", 1.0);
+  const std::string args = "compare " + Quote(dir / "m.json") + " " + Quote(dir / "d.csv");
+  const auto automatic = RunSindy(args + " --json", dir.path());
+  BOOST_TEST_REQUIRE(automatic.exit_code == 0, automatic.err);
+  const nlohmann::json doc = nlohmann::json::parse(automatic.out);
+  BOOST_TEST(doc.at("free_run_method").get<std::string>() == "auto");
+  const nlohmann::json& run = doc.at("free_runs").at(0);
+  BOOST_TEST(run.at("method").get<std::string>() == "erk");
+  const std::string reason = run.at("method_reason").get<std::string>();
+  BOOST_TEST(reason.find("auto: not stiff at t = 0") == 0, reason);
+
+  const auto bdf = RunSindy(args + " --method bdf --json", dir.path());
+  BOOST_TEST_REQUIRE(bdf.exit_code == 0, bdf.err);
+  const nlohmann::json bdf_doc = nlohmann::json::parse(bdf.out);
+  BOOST_TEST(bdf_doc["free_runs"][0]["method"].get<std::string>() == "bdf");
+  BOOST_TEST(bdf_doc["free_runs"][0]["method_reason"].get<std::string>() == "requested");
+  // Both integrators reproduce the exact model's samples (rtol 1e-8 over 20 s).
+  BOOST_TEST(bdf_doc["states"]["x"]["simulation"]["fit_percent"].get<double>() > 99.99);
+
+  const auto human = RunSindy(args, dir.path());
+  BOOST_TEST_REQUIRE(human.exit_code == 0, human.err);
+  BOOST_TEST(human.out.find("no divergence; integrator erk (auto: not stiff") != std::string::npos,
+             human.out);
+  const auto bad = RunSindy(args + " --method rk45", dir.path());
+  BOOST_TEST(bad.exit_code == 2);
+  BOOST_TEST(bad.err.find("--method 'rk45': expected auto, erk, bdf or adams") != std::string::npos,
+             bad.err);
 }
 
 BOOST_AUTO_TEST_CASE(human_report_and_baseline_side_by_side) {

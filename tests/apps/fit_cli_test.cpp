@@ -157,7 +157,8 @@ BOOST_AUTO_TEST_CASE(simulate_from_data_follows_the_measurements) {
   // Held controls and exact derivative columns: the fit is exact to rounding, so the free run
   // differs from the data only by the integrators' errors. CVODE's global error over 1000
   // restarts is ~100x its local tolerance (measured 4e-6 at rtol 1e-8), so rtol 1e-10 is used
-  // and 1e-6 bounds the free-run difference.
+  // and 1e-6 bounds the free-run difference, for the default integrator (ERK here, whose error is
+  // smaller) as for CVODE BDF.
   WriteText(dir / "data.csv", OscillatorCsv(1000, 0.01, /*hold=*/true));
   const auto fit = RunSindy("fit '" + (dir / "data.csv").string() +
                                 "' --state x,v --control u --derivative-columns dx,dv "
@@ -178,6 +179,61 @@ BOOST_AUTO_TEST_CASE(simulate_from_data_follows_the_measurements) {
     worst = std::max(worst, std::abs(simulated.values(r, 1) - measured.values(r, 1)));
   }
   BOOST_TEST(worst < 1e-6);
+}
+
+// The integrator of every run and why: in the summary ("integrator: erk (auto: ...)") and in the
+// JSON ("method", "runs"). --method keeps bdf and adams (CVODE, as before) and adds erk and auto.
+BOOST_AUTO_TEST_CASE(simulate_names_the_integrator_it_used) {
+  TempDir dir;
+  // x' = v, v' = −4x − 0.5v + 2u (eigenvalues −0.25 ± 1.98i 1/s): not stiff.
+  WriteText(dir / "m.json", R"({"format": "sindy-model", "version": 1, "time": "continuous",
+    "dt": 0.01, "state": ["x", "v"], "control": [], "terms": ["x", "v"],
+    "coefficients": [[0, 1], [-4, -0.5]]})");
+  const std::string model = "simulate '" + (dir / "m.json").string() + "' --x0 1,0 --t-end 2 ";
+  const auto text = RunSindy(model + "-o '" + (dir / "sim.csv").string() + "'", dir.path());
+  BOOST_TEST_REQUIRE(text.exit_code == 0, text.err);
+  BOOST_TEST(text.out.find("integrator: erk (auto: not stiff at t = 0: stiffness index") == 0,
+             text.out);
+  const std::map<std::string, std::string> expected = {
+      {"auto", "erk"}, {"erk", "erk"}, {"bdf", "bdf"}, {"adams", "adams"}};
+  std::map<std::string, nlohmann::json> rows;
+  for (const auto& [option, method] : expected) {
+    const auto run = RunSindy(model + "--method " + option + " --json", dir.path());
+    BOOST_TEST_REQUIRE(run.exit_code == 0, run.err);
+    const auto doc = nlohmann::json::parse(run.out);
+    BOOST_TEST(doc.at("method").get<std::string>() == method, option);
+    const nlohmann::json& info = doc.at("runs").at(0);
+    BOOST_TEST(info.at("method").get<std::string>() == method, option);
+    BOOST_TEST((info.at("method_reason").get<std::string>() == "requested") == (option != "auto"));
+    BOOST_TEST(info.at("status").get<std::string>() == "success");
+    BOOST_TEST(info.at("steps").get<long>() > 0);
+    BOOST_TEST(info.at("rhs_evaluations").get<long>() > 0);
+    rows[option] = doc.at("rows");
+  }
+  // Four integrators, one solution: at rtol 1e-8 over 2 s they agree to ~1e-7 (|x| <= 1).
+  for (const char* option : {"erk", "bdf", "adams"}) {
+    for (std::size_t r = 0; r < rows["auto"].size(); ++r) {
+      BOOST_TEST(std::abs(rows[option][r][1].get<double>() - rows["auto"][r][1].get<double>()) <
+                 1e-6);
+    }
+  }
+  const auto bad = RunSindy(model + "--method rk45", dir.path());
+  BOOST_TEST(bad.exit_code == 2);
+  BOOST_TEST(bad.err.find("--method 'rk45': expected auto, erk, bdf or adams") != std::string::npos,
+             bad.err);
+
+  // A stiff model (eigenvalues −1 and −1e5 1/s, sampled at 0.01 s): auto takes CVODE's BDF.
+  WriteText(dir / "stiff.json", R"({"format": "sindy-model", "version": 1, "time": "continuous",
+    "dt": 0.01, "state": ["a", "b"], "control": [], "terms": ["a", "b"],
+    "coefficients": [[-1, 0], [100000, -100000]]})");
+  const auto stiff = RunSindy("simulate '" + (dir / "stiff.json").string() +
+                                  "' --x0 1,0 --t-end 1 --json",
+                              dir.path());
+  BOOST_TEST_REQUIRE(stiff.exit_code == 0, stiff.err);
+  const auto stiff_doc = nlohmann::json::parse(stiff.out);
+  BOOST_TEST(stiff_doc.at("method").get<std::string>() == "bdf");
+  const std::string reason = stiff_doc["runs"][0]["method_reason"].get<std::string>();
+  BOOST_TEST(reason.find("auto: stiff at t = 0: stiffness index 303 > 10") == 0, reason);
 }
 
 BOOST_AUTO_TEST_CASE(simulate_reports_a_blow_up_with_the_time_and_keeps_the_samples) {

@@ -88,8 +88,9 @@ BOOST_AUTO_TEST_CASE(a_continuous_model_with_a_finite_escape_time_stops_there) {
   for (Eigen::Index k = 0; k < 10; ++k) {
     const double t = table.values(k, 0);
     BOOST_TEST(t == 0.1 * static_cast<double>(k), boost::test_tools::tolerance(1e-12));
-    // CVODE's local error control; the error grows with x^2 toward the singularity (4e-6 at
-    // t = 0.9 when this was written); 1e-3 is far below the 10x change over the last samples.
+    // The integrator's local error control; the error grows with x^2 toward the singularity (4e-6
+    // at t = 0.9 with CVODE BDF, 2e-9 with the default ERK, whose failure after t = 0.9 makes BDF
+    // repeat the last stretch); 1e-3 is far below the 10x change over the last samples.
     BOOST_TEST(table.values(k, 1) == 1.0 / (1.0 - t), boost::test_tools::tolerance(1e-3));
   }
 }

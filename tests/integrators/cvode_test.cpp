@@ -140,6 +140,10 @@ BOOST_AUTO_TEST_CASE(exponential_decay_matches_closed_form_for_bdf_and_adams) {
       BOOST_TEST(error < 1e-8);
       BOOST_TEST(result.rhs_evaluations > 0);
       BOOST_TEST(result.steps > 0);
+      // The result names its method, as ToString and ParseCvodeMethod spell it.
+      BOOST_TEST(result.method == integrators::ToString(method));
+      BOOST_TEST((integrators::ParseCvodeMethod(result.method) == method));
+      BOOST_TEST(result.method_reason.empty());
     }
   }
 }

@@ -11,6 +11,8 @@
 #include <stdexcept>
 #include <vector>
 
+#include "integrators/adaptive.hpp"
+#include "integrators/arkode.hpp"
 #include "integrators/cvode.hpp"
 #include "integrators/rk4.hpp"
 #include "test_util.hpp"
@@ -67,9 +69,19 @@ struct NamedIntegrator {
 std::vector<NamedIntegrator> AllIntegrators() {
   integrators::CvodeOptions adams;
   adams.method = integrators::CvodeOptions::Method::kAdams;
-  return {{"CvodeIntegrator::Integrate", std::make_shared<integrators::CvodeIntegrator>()},
-          {"CvodeIntegrator::Integrate", std::make_shared<integrators::CvodeIntegrator>(adams)},
-          {"Rk4Integrator::Integrate", std::make_shared<integrators::Rk4Integrator>()}};
+  std::vector<NamedIntegrator> all = {
+      {"CvodeIntegrator::Integrate", std::make_shared<integrators::CvodeIntegrator>()},
+      {"CvodeIntegrator::Integrate", std::make_shared<integrators::CvodeIntegrator>(adams)},
+      {"ErkIntegrator::Integrate", std::make_shared<integrators::ErkIntegrator>()},
+      {"Rk4Integrator::Integrate", std::make_shared<integrators::Rk4Integrator>()}};
+  using Method = integrators::AdaptiveOptions::Method;
+  for (const auto method : {Method::kAuto, Method::kErk, Method::kBdf, Method::kAdams}) {
+    integrators::AdaptiveOptions options;
+    options.method = method;
+    all.push_back({"AdaptiveIntegrator::Integrate",
+                   std::make_shared<integrators::AdaptiveIntegrator>(options)});
+  }
+  return all;
 }
 
 }  // namespace

@@ -36,8 +36,8 @@ def on_library(model, terms, coefficients):
 
 @pytest.fixture(scope="session")
 def lorenz():
-    """(t, x): 10 s of the true Lorenz system from (-8, 8, 27), CVODE at rtol = atol = 1e-12,
-    sampled every 2 ms (5001 samples), as scripts/demo simulates it."""
+    """(t, x): 10 s of the true Lorenz system from (-8, 8, 27), the default integrator (ERK: not
+    stiff) at rtol = atol = 1e-12, sampled every 2 ms (5001 samples), as scripts/demo simulates it."""
     t = np.arange(5001) * LORENZ_DT
     return t, lorenz_truth().simulate([-8.0, 8.0, 27.0], t, rtol=1e-12, atol=1e-12)
 

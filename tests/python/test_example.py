@@ -44,7 +44,8 @@ def test_the_tool_simulates_a_model_saved_from_python(tmp_path, lorenz, cli):
     assert result.returncode == 0, result.stderr
     data = np.genfromtxt(out, delimiter=",", names=True)
     mine = model.simulate([-8.0, 8.0, 27.0], data["t"])
-    # The same CVODE settings (rtol 1e-8, atol 1e-10) on the same model: the same trajectory.
+    # The same integrator and settings (auto, rtol 1e-8, atol 1e-10) on the same model: the same
+    # trajectory.
     np.testing.assert_allclose(np.column_stack([data["x"], data["y"], data["z"]]), mine,
                                rtol=0, atol=1e-9)
 

@@ -13,17 +13,40 @@ from conftest import LORENZ_DT, lorenz_truth, run, write_csv
 
 
 def test_simulate_matches_the_closed_form_of_a_linear_decay():
-    # x' = -2 x, x(0) = 1: x(t) = exp(-2 t). CVODE controls the local error per step (rtol, atol);
-    # the global error of this stable scalar ODE stays within a few times rtol of |x| <= 1
-    # (measured: 4.2e-8 at the defaults rtol 1e-8, atol 1e-10; 9.7e-12 at 1e-12, 1e-14), so the
-    # bounds are 25x and 100x rtol.
+    # x' = -2 x, x(0) = 1: x(t) = exp(-2 t). The integrator controls the local error per step
+    # (rtol, atol); the global error of this stable scalar ODE stays within a few times rtol of
+    # |x| <= 1, so the bounds are 25x and 100x rtol. Measured: the default (ERK for this non-stiff
+    # model) 6.9e-10 at rtol 1e-8, atol 1e-10 and 2.8e-14 at 1e-12, 1e-14; CVODE BDF 4.2e-8 and
+    # 9.7e-12.
     model = sindy.Model(terms=["x"], coefficients=[[-2.0]], state_names=["x"])
     t = np.linspace(0.0, 3.0, 61)
-    x = model.simulate([1.0], t)
-    assert x.shape == (61, 1)
-    np.testing.assert_allclose(x[:, 0], np.exp(-2.0 * t), rtol=0, atol=25 * 1e-8)
-    tight = model.simulate([1.0], t, rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(tight[:, 0], np.exp(-2.0 * t), rtol=0, atol=100 * 1e-12)
+    for method in ("auto", "bdf"):
+        x = model.simulate([1.0], t, method=method)
+        assert x.shape == (61, 1)
+        np.testing.assert_allclose(x[:, 0], np.exp(-2.0 * t), rtol=0, atol=25 * 1e-8)
+        tight = model.simulate([1.0], t, rtol=1e-12, atol=1e-14, method=method)
+        np.testing.assert_allclose(tight[:, 0], np.exp(-2.0 * t), rtol=0, atol=100 * 1e-12)
+
+
+def test_simulate_reports_the_integrator_it_chose():
+    # Not stiff (one eigenvalue, -2 1/s, at 0.05 s samples): the explicit method, and why.
+    decay = sindy.Model(terms=["x"], coefficients=[[-2.0]], state_names=["x"])
+    t = np.linspace(0.0, 3.0, 61)
+    x, info = decay.simulate([1.0], t, info=True)
+    assert info["method"] == "erk"
+    assert info["method_reason"].startswith("auto: not stiff at t = 0")
+    assert info["steps"] > 0 and info["rhs_evaluations"] > 0
+    np.testing.assert_array_equal(x, decay.simulate([1.0], t))
+    _, requested = decay.simulate([1.0], t, method="adams", info=True)
+    assert (requested["method"], requested["method_reason"]) == ("adams", "requested")
+    # Stiff (eigenvalues -1 and -1e5 1/s at 0.01 s samples): CVODE's BDF.
+    stiff = sindy.Model(terms=["a", "b"], coefficients=[[-1.0, 0.0], [1e5, -1e5]],
+                        state_names=["a", "b"])
+    _, info = stiff.simulate([1.0, 0.0], np.linspace(0.0, 1.0, 101), info=True)
+    assert info["method"] == "bdf"
+    assert info["method_reason"].startswith("auto: stiff at t = 0: stiffness index 303 > 10")
+    with pytest.raises(ValueError, match="method 'rk45': expected auto, erk, bdf or adams"):
+        decay.simulate([1.0], t, method="rk45")
 
 
 def test_simulate_holds_the_control_over_each_interval():
@@ -113,6 +136,12 @@ def test_save_load_round_trip_and_the_tool_reads_the_file(tmp_path, lorenz, cli)
     state = mine["states"]["x"]
     assert state["one_step"]["fit_percent"] > 99.99 and state["simulation"]["rmse"] < 1e-3
     assert set(state["k_step"]) == {"1", "10", "50"}
+    # The free run's integrator, as the tool reports it: the automatic choice (ERK), or the one
+    # asked for.
+    assert mine["free_run_method"] == "auto" and mine["free_runs"][0]["method"] == "erk"
+    bdf = model.compare(x[:1500], t=t[:1500], method="bdf")
+    assert bdf["free_runs"][0]["method"] == "bdf"
+    assert bdf["free_runs"][0]["method_reason"] == "requested"
 
 
 def test_a_model_file_of_the_tool_loads(tmp_path, cli):

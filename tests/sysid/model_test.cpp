@@ -151,8 +151,8 @@ BOOST_AUTO_TEST_CASE(discrete_simulation_iterates_the_map) {
 }
 
 BOOST_AUTO_TEST_CASE(continuous_simulation_matches_the_small_angle_closed_form) {
-  // θ'' = -ω² θ (only the linear term): θ(t) = θ0 cos(ωt). CVODE at rtol 1e-10 over 2 s keeps the
-  // global error far below 1e-7.
+  // θ'' = -ω² θ (only the linear term): θ(t) = θ0 cos(ωt). The default integrator (auto: ERK for
+  // this non-stiff model) at rtol 1e-10 over 2 s keeps the global error far below 1e-7.
   const sysid::Library lib = sysid::Library::FromStrings({"theta", "theta_dot"});
   Eigen::MatrixXd xi(2, 2);
   xi << 0.0, -4.0, 1.0, 0.0;
@@ -161,11 +161,12 @@ BOOST_AUTO_TEST_CASE(continuous_simulation_matches_the_small_angle_closed_form) 
   Eigen::VectorXd x0(2);
   x0 << 0.2, 0.0;
   const Eigen::VectorXd times = Eigen::VectorXd::LinSpaced(201, 0.0, 2.0);
-  integrators::CvodeOptions options;
+  integrators::AdaptiveOptions options;
   options.relative_tolerance = 1e-10;
   options.absolute_tolerance = 1e-12;
   const auto result = model.Simulate(x0, times, Eigen::MatrixXd(201, 0), options);
   BOOST_TEST(result.ok());
+  BOOST_TEST(result.method == "erk");
   for (Eigen::Index k = 0; k < times.size(); ++k) {
     BOOST_TEST(std::abs(result.states(k, 0) - 0.2 * std::cos(2.0 * times[k])) < 1e-7);
   }

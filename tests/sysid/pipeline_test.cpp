@@ -15,14 +15,14 @@ namespace {
 
 // x' = v, v' = −4 x − 0.5 v + 2 u: three episodes of 400 samples at dt = 0.01 s from different
 // initial states, the force u constant within each (so dx/dt is smooth and fd4 differentiates it
-// to O(dt⁴)), simulated by CVODE at rtol 1e-10 from the true model.
+// to O(dt⁴)), simulated at rtol 1e-10 from the true model (the default integrator: ERK).
 sysid::Trajectory ForcedOscillator() {
   Eigen::MatrixXd xi = Eigen::MatrixXd::Zero(3, 2);
   xi(1, 0) = 1.0;                                  // x' = v
   xi(0, 1) = -4.0, xi(1, 1) = -0.5, xi(2, 1) = 2.0;  // v' = −4x − 0.5v + 2u
   const sysid::SparseModel truth(sysid::TimeKind::kContinuous, 0.01, {"x", "v"}, {"u"},
                                  sysid::Library::FromStrings({"x", "v", "u"}), xi);
-  integrators::CvodeOptions tight;
+  integrators::AdaptiveOptions tight;
   tight.relative_tolerance = 1e-10;
   tight.absolute_tolerance = 1e-12;
   sysid::Trajectory data;
@@ -67,7 +67,7 @@ BOOST_AUTO_TEST_SUITE(pipeline)
 
 // The default library (poly:2 over x, v, u: 10 terms) and STLSQ give the true support and
 // coefficients. Tolerance 1e-5 absolute: fd4's truncation error at dt = 0.01 on a signal with
-// frequency 2 rad/s is ~(2·0.01)⁴/30 relative, and CVODE's error is 1e-10.
+// frequency 2 rad/s is ~(2·0.01)⁴/30 relative, and the simulation's error is ~1e-10.
 BOOST_AUTO_TEST_CASE(recovers_the_oscillator_and_records_what_it_did) {
   const sysid::Trajectory data = ForcedOscillator();
   sysid::Provenance given;

@@ -55,7 +55,8 @@ validation::CompareOptions Fd4Options() {
 BOOST_AUTO_TEST_SUITE(compare)
 
 // The exact model: every fit is 100 % up to the integrators' accuracy (RK4 with h/8 = 0.00625:
-// local error ~1e-13; CVODE at rtol 1e-8 over 400 s of oscillation: ~1e-6 of phase), no warning.
+// local error ~1e-13; the free run's integrator, ERK here, at rtol 1e-8 over 400 s of oscillation:
+// ~1e-6 of phase at most), no warning.
 BOOST_AUTO_TEST_CASE(exact_model_scores_100_percent_without_warnings) {
   const sysid::Trajectory data = OscillatorData();
   const validation::Comparison result = validation::Compare(Oscillator(1.0), data, Fd4Options());

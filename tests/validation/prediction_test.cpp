@@ -260,7 +260,7 @@ BOOST_AUTO_TEST_CASE(integrator_failure_counts_as_divergence) {
   BOOST_TEST(*run.divergence_time <= 1.0 + 1e-9);
   BOOST_TEST(*run.divergence_sample == 10);  // t = 1.0 was never reached
   BOOST_TEST(std::isnan(run.states(10, 0)));
-  // The samples before the blow-up follow 1/(1 − t) (CVODE tolerances 1e-8 relative).
+  // The samples before the blow-up follow 1/(1 − t) (the integrator's tolerances, 1e-8 relative).
   BOOST_TEST(run.states(5, 0) == 2.0, boost::test_tools::tolerance(1e-6));
 }
 

@@ -86,8 +86,9 @@ BOOST_AUTO_TEST_CASE(a_discrete_model_reproduces_its_own_data_exactly) {
   BOOST_TEST(sim.error[0].samples == 11 + 8);  // sample 0 of each episode is never scored
 }
 
-// dx/dt = -2x against x(t) = exp(-2t): CVODE at rtol 1e-10 is within 1e-8 of the closed form
-// (its global error is ~100x the local tolerance), and the error summary says so.
+// dx/dt = -2x against x(t) = exp(-2t): the default integrator (ERK for this non-stiff model) at
+// rtol 1e-10 is within 1e-8 of the closed form (so would CVODE BDF be, whose global error is ~100x
+// the local tolerance), and the error summary says so.
 BOOST_AUTO_TEST_CASE(a_continuous_free_run_follows_the_closed_form) {
   Eigen::MatrixXd xi(1, 1);
   xi << -2.0;
@@ -265,7 +266,8 @@ BOOST_AUTO_TEST_CASE(a_continuous_escape_stops_before_the_singularity) {
   BOOST_TEST_REQUIRE(sim.values.rows() == 10);  // t = 0, ..., 0.9
   for (long k = 0; k < 10; ++k) {
     const double t = sim.values(k, 0);
-    // CVODE's local error control near the singularity (see tests/apps/simulate_blowup_test.cpp).
+    // The integrator's local error control near the singularity (see
+    // tests/apps/simulate_blowup_test.cpp).
     BOOST_TEST(sim.values(k, 1) == 1.0 / (1.0 - t), boost::test_tools::tolerance(1e-3));
   }
   BOOST_TEST(sim.message.find("stopped at t = ") != std::string::npos, sim.message);

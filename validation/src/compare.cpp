@@ -216,7 +216,9 @@ std::string ComparisonJson(const Comparison& comparison) {
                     {"diverged", run.diverged()},
                     {"divergence_time", run.diverged() ? Number(*run.divergence_time)
                                                        : nlohmann::json(nullptr)},
-                    {"status", integrators::ToString(run.status)}});
+                    {"status", integrators::ToString(run.status)},
+                    {"method", run.method},
+                    {"method_reason", run.method_reason}});
   }
   nlohmann::json doc = {
       {"states", states},
@@ -226,6 +228,7 @@ std::string ComparisonJson(const Comparison& comparison) {
       {"hold", integrators::ToString(comparison.prediction.control_hold)},
       {"divergence_factor", comparison.prediction.divergence_factor},
       {"window_integrator", ToString(comparison.prediction.window_integrator)},
+      {"free_run_method", integrators::ToString(comparison.prediction.free_run_method)},
       {"failed_windows", comparison.failed_windows},
       {"derivative_method", comparison.derivative_method.empty()
                                 ? nlohmann::json(nullptr)

@@ -6,7 +6,6 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "integrators/cvode.hpp"
 #include "integrators/rk4.hpp"
 
 namespace validation {
@@ -34,12 +33,16 @@ void CheckSignals(const sysid::SparseModel& model, const sysid::Trajectory& data
   }
 }
 
-integrators::CvodeOptions MakeCvodeOptions(const PredictionOptions& options) {
-  integrators::CvodeOptions cvode;
-  cvode.relative_tolerance = options.relative_tolerance;
-  cvode.absolute_tolerance = options.absolute_tolerance;
-  cvode.control_hold = options.control_hold;
-  return cvode;
+// The integrator options of a continuous model's runs with `method`: the free runs take
+// options.free_run_method, the CVODE windows BDF.
+integrators::AdaptiveOptions SimulationOptionsFor(const PredictionOptions& options,
+                                                  integrators::AdaptiveOptions::Method method) {
+  integrators::AdaptiveOptions simulation;
+  simulation.method = method;
+  simulation.relative_tolerance = options.relative_tolerance;
+  simulation.absolute_tolerance = options.absolute_tolerance;
+  simulation.control_hold = options.control_hold;
+  return simulation;
 }
 
 bool AllFinite(const std::vector<double>& values) {
@@ -174,6 +177,7 @@ void PredictionOptions::Validate() const {
   if (rk4_substeps < 1) fail("rk4_substeps", rk4_substeps, ">= 1");
   if (!(relative_tolerance > 0.0)) fail("relative_tolerance", relative_tolerance, "> 0");
   if (!(absolute_tolerance > 0.0)) fail("absolute_tolerance", absolute_tolerance, "> 0");
+  SimulationOptionsFor(*this, free_run_method).Validate();  // the method
 }
 
 KStepPredictions PredictKStep(const sysid::SparseModel& model, const sysid::Trajectory& data,
@@ -192,7 +196,8 @@ KStepPredictions PredictKStep(const sysid::SparseModel& model, const sysid::Traj
   const int max_horizon = *std::max_element(horizons.begin(), horizons.end());
   const bool use_cvode = model.time() == sysid::TimeKind::kContinuous &&
                          options.window_integrator == WindowIntegrator::kCvode;
-  const integrators::CvodeOptions cvode = MakeCvodeOptions(options);
+  const integrators::AdaptiveOptions cvode =
+      SimulationOptionsFor(options, integrators::AdaptiveOptions::Method::kBdf);
 
   KStepPredictions result;
   result.horizons = horizons;
@@ -254,7 +259,8 @@ std::vector<FreeRun> SimulateEpisodes(const sysid::SparseModel& model,
     low = lo - options.divergence_factor * (hi - lo);
     high = hi + options.divergence_factor * (hi - lo);
   }
-  const integrators::CvodeOptions cvode = MakeCvodeOptions(options);
+  const integrators::AdaptiveOptions simulation =
+      SimulationOptionsFor(options, options.free_run_method);
   std::vector<FreeRun> runs;
   for (const sysid::Episode& episode : data.episodes) {
     FreeRun run;
@@ -266,11 +272,13 @@ std::vector<FreeRun> SimulateEpisodes(const sysid::SparseModel& model,
       continue;
     }
     const integrators::SimulationResult sim =
-        model.Simulate(episode.x.row(0).transpose(), episode.t, episode.u, cvode);
+        model.Simulate(episode.x.row(0).transpose(), episode.t, episode.u, simulation);
     const long reached = std::min<long>(sim.states.rows(), num);
     run.states.topRows(reached) = sim.states.topRows(reached);
     run.status = sim.status;
     run.message = sim.message;
+    run.method = sim.method;
+    run.method_reason = sim.method_reason;
     // The first sample outside the band, else the integrator's failure.
     for (long k = 0; k < reached && !run.diverged(); ++k) {
       for (int s = 0; s < n; ++s) {

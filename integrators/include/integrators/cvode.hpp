@@ -36,6 +36,8 @@ struct CvodeOptions {
   void Validate() const;
 };
 
+/// "bdf" or "adams" (what ParseCvodeMethod reads, and SimulationResult::method reports).
+const char* ToString(CvodeOptions::Method method);
 /// "bdf" or "adams"; throws std::invalid_argument "'x': expected bdf or adams".
 CvodeOptions::Method ParseCvodeMethod(std::string_view text);
 

@@ -25,7 +25,8 @@ class OdeSystem {
   virtual void Rhs(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                    const Eigen::Ref<const Eigen::VectorXd>& u,
                    Eigen::Ref<Eigen::VectorXd> dxdt) const = 0;
-  /// True when Jacobian() is implemented; CVODE then uses it instead of finite differences.
+  /// True when Jacobian() is implemented; CVODE and the stiffness estimate (adaptive.hpp) then use
+  /// it instead of finite differences.
   virtual bool has_jacobian() const { return false; }
   /// Writes ∂f/∂x (n × n, already allocated) at (t, x, u). Only called when has_jacobian().
   virtual void Jacobian(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
@@ -79,8 +80,9 @@ enum class ControlHold {
   kZeroOrder,
   /// u(t) = u_k + (t − t_k)/(t_{k+1} − t_k)·(u_{k+1} − u_k): the better reconstruction of a
   /// band-limited input that was only measured at the samples (recorded laboratory data). The
-  /// right-hand side stays continuous, so CVODE runs without restarts. After the last sample the
-  /// last control row is held.
+  /// right-hand side stays continuous, so CVODE runs without restarts (ERK stops at each sample,
+  /// where the slope bends, but needs no restart either). After the last sample the last control
+  /// row is held.
   kLinear,
 };
 const char* ToString(ControlHold hold);  // "zoh", "linear"
@@ -99,7 +101,7 @@ void InterpolateControl(ControlHold hold, const Eigen::VectorXd& times,
 /// computed before the failure.
 enum class SimulationStatus {
   kSuccess,        // every requested time was reached
-  kSolverFailure,  // the integrator gave up (CVODE flag in `message`, e.g. CV_TOO_MUCH_WORK)
+  kSolverFailure,  // the integrator gave up (its flag in `message`, e.g. CV_TOO_MUCH_WORK)
   kNonFinite,      // the state or the right-hand side became NaN or infinite
 };
 const char* ToString(SimulationStatus status);  // "success", "solver failure", "non-finite"
@@ -119,6 +121,16 @@ struct SimulationResult {
   /// Right-hand-side evaluations and internal steps taken (cost accounting for benchmarks).
   long rhs_evaluations = 0;
   long steps = 0;
+  /// The method that computed the states: "erk" (ARKODE's explicit Dormand–Prince 5(4)), "bdf" or
+  /// "adams" (CVODE), "rk4" (fixed-step), "map" (IterateMap), or "erk+bdf" when an automatic
+  /// choice began with ERK and continued with BDF once the model turned stiff (AdaptiveIntegrator,
+  /// integrators/adaptive.hpp).
+  std::string method;
+  /// Why that method: "requested" when the caller named it, the stiffness estimate that decided
+  /// an automatic choice ("auto: not stiff at t = 0: stiffness index 0.0103 <= 10, spectral
+  /// radius 3.4 1/s (analytic Jacobian)"), empty from an integrator that has no choice to make
+  /// (CvodeIntegrator, ErkIntegrator, RK4, maps).
+  std::string method_reason;
   bool ok() const { return status == SimulationStatus::kSuccess; }
 };
 

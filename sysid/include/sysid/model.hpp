@@ -9,7 +9,7 @@
 #include <string_view>
 #include <vector>
 
-#include "integrators/cvode.hpp"
+#include "integrators/adaptive.hpp"
 #include "integrators/ode.hpp"
 #include "sysid/expression.hpp"
 #include "sysid/library.hpp"
@@ -55,13 +55,16 @@ class SparseModel {
   /// with `significant_digits` digits per coefficient (x' is dx/dt, or x[k+1] for a discrete model).
   std::string Equations(int significant_digits = 6) const;
 
-  /// Free-run simulation from x0. Continuous: CVODE at `times` (strictly increasing), controls
-  /// K × m held over each interval. Discrete: iteration over the rows of `controls` (times only
-  /// label the samples: t_k = times[0] + k·dt). The result holds every sample computed before a
-  /// failure (see integrators::SimulationResult).
+  /// Free-run simulation from x0. Continuous: integrators::AdaptiveIntegrator at `times`
+  /// (strictly increasing), controls K × m held over each interval (or interpolated, as `options`
+  /// say); by default the method is chosen per model (explicit ERK, or CVODE BDF when the model is
+  /// stiff: integrators/adaptive.hpp) and reported in the result's `method` and `method_reason`.
+  /// Discrete: iteration over the rows of `controls` (times only label the samples: t_k =
+  /// times[0] + k·dt; method "map"). The result holds every sample computed before a failure (see
+  /// integrators::SimulationResult).
   integrators::SimulationResult Simulate(const Eigen::VectorXd& x0, const Eigen::VectorXd& times,
                                          const Eigen::MatrixXd& controls,
-                                         const integrators::CvodeOptions& options = {}) const;
+                                         const integrators::AdaptiveOptions& options = {}) const;
 
   /// The model as a vector field for the integrators (continuous models; the Jacobian included).
   /// The model must outlive it.

@@ -72,8 +72,9 @@ Comparison Compare(const sysid::SparseModel& model, const sysid::Trajectory& dat
 
 /// The JSON object text of CLI.md: {"states": {NAME: {"one_step": {"fit_percent", "rmse",
 /// "samples"}, "k_step": {"10": {...}, ...}, "simulation": {...}, "derivative_r_squared": R or
-/// null}}, "free_runs": [{"episode", "diverged", "divergence_time", "status"}], "warnings": [...],
-/// ...}. Non-finite numbers are written as null.
+/// null}}, "free_runs": [{"episode", "diverged", "divergence_time", "status", "method",
+/// "method_reason"}], "free_run_method", "warnings": [...], ...}. Non-finite numbers are written as
+/// null.
 std::string ComparisonJson(const Comparison& comparison);
 
 /// What WriteReport produced.

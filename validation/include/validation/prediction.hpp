@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "integrators/adaptive.hpp"
 #include "integrators/ode.hpp"
 #include "sysid/derivative.hpp"
 #include "sysid/metrics.hpp"
@@ -37,9 +38,10 @@ enum class WindowIntegrator {
   /// Fixed-step RK4 written in place (no allocation per window), `rk4_substeps` steps per sample
   /// interval. The fast choice for many windows.
   kRk4,
-  /// One CVODE call per window (SparseModel::Simulate): the reference. On the Silverbox test
-  /// file (21688 windows of 50 samples) it took ~66 s of CPU against ~1 s for kRk4 (8 sub-steps),
-  /// and the one-step RMSEs of the two agreed to 1.2e-5 (relative).
+  /// One CVODE BDF call per window (SparseModel::Simulate with method kBdf, whatever
+  /// PredictionOptions::free_run_method says): the reference. On the Silverbox test file (21688
+  /// windows of 50 samples) it took ~66 s of CPU against ~1 s for kRk4 (8 sub-steps), and the
+  /// one-step RMSEs of the two agreed to 1.2e-5 (relative).
   kCvode,
 };
 const char* ToString(WindowIntegrator integrator);  // "rk4", "cvode"
@@ -62,8 +64,10 @@ struct PredictionOptions {
   WindowIntegrator window_integrator = WindowIntegrator::kRk4;
   /// RK4 steps per sample interval in k-step windows; >= 1.
   int rk4_substeps = 8;
-  /// Tolerances of the CVODE free runs and CVODE windows (control_hold is overwritten by the
-  /// field above).
+  /// The method of the free runs of continuous models (SimulateEpisodes, SparseModel::Simulate):
+  /// auto by default, explicit ERK unless the model is stiff (integrators/adaptive.hpp).
+  integrators::AdaptiveOptions::Method free_run_method = integrators::AdaptiveOptions::Method::kAuto;
+  /// Tolerances of the free runs and CVODE windows (dimensionless, units of x).
   double relative_tolerance = 1e-8;
   double absolute_tolerance = 1e-10;
   /// Throws std::invalid_argument naming the first field that is out of range.
@@ -97,6 +101,10 @@ struct FreeRun {
   Eigen::MatrixXd states;
   integrators::SimulationStatus status = integrators::SimulationStatus::kSuccess;
   std::string message;  // the integrator's message on failure
+  /// The method that ran and why (integrators::SimulationResult::method and method_reason):
+  /// "erk", "bdf", "erk+bdf", ... for a continuous model, "map" for a discrete one.
+  std::string method;
+  std::string method_reason;
   /// When the run diverged (left the band of PredictionOptions::divergence_factor or the
   /// integrator failed): the time of the first such sample [s] (for a failure, the time the
   /// integrator reached) and its index.
@@ -105,8 +113,9 @@ struct FreeRun {
   bool diverged() const { return divergence_time.has_value(); }
 };
 
-/// Free runs of every episode (CVODE for continuous models, with options.control_hold and the
-/// tolerances; iteration for discrete ones). Throws as PredictKStep does.
+/// Free runs of every episode (SparseModel::Simulate with options.free_run_method, control_hold
+/// and the tolerances for continuous models; iteration for discrete ones). Throws as
+/// PredictKStep does.
 std::vector<FreeRun> SimulateEpisodes(const sysid::SparseModel& model,
                                       const sysid::Trajectory& data,
                                       const PredictionOptions& options = {});

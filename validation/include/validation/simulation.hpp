@@ -17,7 +17,7 @@
 #include <string>
 #include <vector>
 
-#include "integrators/cvode.hpp"
+#include "integrators/adaptive.hpp"
 #include "integrators/ode.hpp"
 #include "sysid/model.hpp"
 #include "sysid/trajectory.hpp"
@@ -38,11 +38,13 @@ struct SimulationOptions {
   /// Free-run error against measured data: the first `skip` samples of each episode are left
   /// out (a start-up window); negative: no error is computed at all.
   long skip = 0;
-  /// CVODE for continuous models: method, tolerances, control hold (discrete models iterate).
-  integrators::CvodeOptions integrator;
+  /// The integrator of continuous models (discrete models iterate): the method (auto by default:
+  /// explicit ERK, or CVODE BDF for a stiff model, integrators/adaptive.hpp), tolerances, control
+  /// hold. Each run's result says which method ran (SimulationResult::method, method_reason).
+  integrators::AdaptiveOptions integrator;
   /// Throws std::invalid_argument naming the first field that is out of range: "give at most one
   /// of --steps and --t-end", "--steps 0: must be >= 1", "--dt 0: must be a finite number > 0",
-  /// "--rtol/--atol: ..." (integrators::CvodeOptions::Validate).
+  /// "--rtol/--atol: ..." (integrators::AdaptiveOptions::Validate).
   void Validate() const;
 };
 

@@ -1,0 +1,70 @@
+#include "sundials_callbacks.hpp"
+
+#include "simulation_inputs.hpp"
+
+namespace integrators::internal {
+
+ContextOwner MakeContext() {
+  SUNContext context = nullptr;
+  if (SUNContext_Create(nullptr, &context) != 0) return ContextOwner();
+  return ContextOwner(context);
+}
+
+VectorOwner MakeVector(const Eigen::VectorXd& x, SUNContext context) {
+  const auto n = static_cast<sunindextype>(x.size());
+  VectorOwner vector(N_VNew_Serial(n, context));
+  if (vector) Eigen::Map<Eigen::VectorXd>(NV_DATA_S(vector.get()), n) = x;
+  return vector;
+}
+
+void InitCallbackData(CallbackData& data, const OdeSystem& system, const Eigen::VectorXd& times,
+                      const Eigen::MatrixXd& controls, ControlHold hold) {
+  data.system = &system;
+  data.state_dim = system.state_dim();
+  data.u.resize(system.control_dim());
+  CopyControlRow(controls, 0, data.u);
+  data.linear = hold == ControlHold::kLinear && system.control_dim() > 0;
+  data.times = &times;
+  data.controls = &controls;
+}
+
+int NonFinite(CallbackData& data, sunrealtype t) {
+  data.non_finite_time = t;
+  return ++data.non_finite_evaluations < kMaxNonFiniteRetries ? 1 : -1;
+}
+
+void UpdateControl(CallbackData& data, sunrealtype t) {
+  if (data.linear) {
+    InterpolateControl(ControlHold::kLinear, *data.times, *data.controls, t, data.cursor, data.u);
+  }
+}
+
+int RhsCallback(sunrealtype t, N_Vector y, N_Vector ydot, void* user_data) noexcept {
+  auto& data = *static_cast<CallbackData*>(user_data);
+  ++data.rhs_evaluations;
+  const Eigen::Map<const Eigen::VectorXd> x(NV_DATA_S(y), data.state_dim);
+  Eigen::Map<Eigen::VectorXd> dxdt(NV_DATA_S(ydot), data.state_dim);
+  if (x.allFinite()) {
+    try {
+      UpdateControl(data, t);
+      data.system->Rhs(t, x, data.u, dxdt);
+    } catch (...) {
+      data.exception = std::current_exception();
+      return -1;
+    }
+    if (dxdt.allFinite()) return 0;
+  }
+  return NonFinite(data, t);
+}
+
+void ErrorHandler(int error_code, const char* /*module*/, const char* /*function*/, char* message,
+                  void* user_data) noexcept {
+  if (error_code == kSundialsWarning) return;
+  auto& data = *static_cast<CallbackData*>(user_data);
+  try {
+    data.solver_message = message != nullptr ? message : "";
+  } catch (...) {  // out of memory while copying a message: keep the previous one
+  }
+}
+
+}  // namespace integrators::internal

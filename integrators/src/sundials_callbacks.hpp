@@ -1,0 +1,90 @@
+#pragma once
+// What CVODE (cvode.cpp) and ARKODE's ERKStep (arkode.cpp) share: owners of the SUNDIALS context
+// and serial vector, the data their C callbacks see through the user_data pointer, the
+// right-hand-side callback and the error handler. Private to the integrators library; no header
+// in include/ sees SUNDIALS.
+
+#include <nvector/nvector_serial.h>
+#include <sundials/sundials_context.h>
+
+#include <Eigen/Core>
+#include <exception>
+#include <memory>
+#include <string>
+#include <type_traits>
+
+#include "integrators/ode.hpp"
+
+namespace integrators::internal {
+
+// After this many non-finite evaluations within one output interval the callbacks stop returning
+// "recoverable" and return "fatal". Each recoverable failure cuts the step by 4 (CVODE does it
+// itself; the ERK integrator does it by restarting from the last accepted step), so by then the
+// step has long fallen to roundoff: without the cap the solver would only creep towards the point
+// where f breaks down until max_steps_per_interval runs out.
+inline constexpr long kMaxNonFiniteRetries = 100;
+
+// Both solvers report warnings with this code (CV_WARNING and ARK_WARNING are both 99; each .cpp
+// checks its own with a static_assert). Warnings do not stop the solver.
+inline constexpr int kSundialsWarning = 99;
+
+struct ContextDeleter {
+  void operator()(std::remove_pointer_t<SUNContext>* context) const { SUNContext_Free(&context); }
+};
+struct VectorDeleter {
+  void operator()(std::remove_pointer_t<N_Vector>* vector) const { N_VDestroy(vector); }
+};
+using ContextOwner = std::unique_ptr<std::remove_pointer_t<SUNContext>, ContextDeleter>;
+using VectorOwner = std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter>;
+
+/// A new SUNDIALS context, or nullptr when SUNContext_Create fails.
+ContextOwner MakeContext();
+/// A serial vector holding x, or nullptr when the allocation fails.
+VectorOwner MakeVector(const Eigen::VectorXd& x, SUNContext context);
+
+/// What the C callbacks see through the solver's user_data pointer.
+struct CallbackData {
+  const OdeSystem* system = nullptr;
+  sunindextype state_dim = 0;
+  // The control held over the current interval: a contiguous copy of one row of `controls`.
+  Eigen::VectorXd u;
+  // With linear interpolation the control is recomputed at every evaluation from these.
+  bool linear = false;
+  const Eigen::VectorXd* times = nullptr;
+  const Eigen::MatrixXd* controls = nullptr;
+  Eigen::Index cursor = 0;
+  long rhs_evaluations = 0;
+  // Callbacks that saw a non-finite x, f or ∂f/∂x during the current output interval, and the time
+  // of the last one [s].
+  long non_finite_evaluations = 0;
+  double non_finite_time = 0.0;
+  // The first exception thrown by the system; rethrown once the solver has returned.
+  std::exception_ptr exception;
+  // The solver's explanation of its last error, from the error handler.
+  std::string solver_message;
+};
+
+/// Points `data` at the system, the grid and the controls, with the control of row 0 held (or,
+/// for a controlled system under ControlHold::kLinear, interpolated at every evaluation).
+void InitCallbackData(CallbackData& data, const OdeSystem& system, const Eigen::VectorXd& times,
+                      const Eigen::MatrixXd& controls, ControlHold hold);
+
+/// Records a non-finite evaluation at t and returns 1 (recoverable: retry with a smaller step), or
+/// -1 (fatal) once kMaxNonFiniteRetries is reached.
+int NonFinite(CallbackData& data, sunrealtype t);
+
+/// Sets data.u to the control at t when it is interpolated linearly (a held control is set by the
+/// integrator at each restart instead).
+void UpdateControl(CallbackData& data, sunrealtype t);
+
+/// f(t, y) for CVODE and ERKStep (CVRhsFn and ARKRhsFn have this signature). Returns 0 on success,
+/// NonFinite() when x or f is not finite, and -1 (fatal) when the system throws; the exception is
+/// kept in data.exception, never allowed to unwind through the solver's C frames.
+int RhsCallback(sunrealtype t, N_Vector y, N_Vector ydot, void* user_data) noexcept;
+
+/// Keeps the solver's error text in data.solver_message instead of printing it to stderr; drops
+/// warnings (e.g. "t + h = t on the next step"). CVErrHandlerFn / ARKErrHandlerFn.
+void ErrorHandler(int error_code, const char* module, const char* function, char* message,
+                  void* user_data) noexcept;
+
+}  // namespace integrators::internal
