@@ -110,7 +110,7 @@ void BM_Scan(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(Scan(text, out));
   state.SetBytesProcessed(state.iterations() * static_cast<long>(text.size()));
 }
-BENCHMARK(BM_Scan)->Arg(100'000)->Arg(1'000'000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Scan)->Arg(38'000)->Arg(100'000)->Arg(1'000'000)->Unit(benchmark::kMillisecond);
 
 void BM_ParseCsv(benchmark::State& state) {
   const long rows = state.range(0);
@@ -124,7 +124,8 @@ void BM_ParseCsv(benchmark::State& state) {
   }
   SetRates(state, rows, seconds / static_cast<double>(state.iterations()));
 }
-BENCHMARK(BM_ParseCsv)->Arg(100'000)->Arg(1'000'000)->UseRealTime()->Unit(benchmark::kMillisecond);
+// 38,000 rows (3.95 MB) stay under ParseCsv's 4 MiB split: its one-thread rate.
+BENCHMARK(BM_ParseCsv)->Arg(38'000)->Arg(100'000)->Arg(1'000'000)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 void BM_ReadCsv(benchmark::State& state) {
   const long rows = state.range(0);

@@ -10,7 +10,7 @@
 //
 // Counters: updates/s; GFLOP/s, the arithmetic rate implied by the GEMM work of one update
 // (counted from the layer sizes below); of_gemm, that rate as a share of the 256 × 256 × 256 float
-// GEMM rate (the shape of the hidden layers), measured once per run before the benchmarks
+// GEMM rate (the shape of the hidden layers), measured in the same loop, between the updates
 // (gemm_GFLOP/s); BM_GemmFloat shows the same rate as its own row.
 #include <benchmark/benchmark.h>
 
@@ -31,35 +31,6 @@ double ForwardFlops(const std::vector<int>& sizes, int batch) {
   double flops = 0.0;
   for (std::size_t l = 0; l + 1 < sizes.size(); ++l) flops += 2.0 * batch * sizes[l] * sizes[l + 1];
   return flops;
-}
-
-// The float GEMM rate of this machine at the hidden layers' shape (256 × 256 × 256): the best of
-// five timings of 50 products, so that a benchmark's share of it is against the machine's limit.
-double GemmFloatFlopsPerSecond() {
-  static const double rate = [] {
-    const int n = 256;
-    std::mt19937_64 rng(3);
-    std::normal_distribution<float> normal(0.0f, 1.0f);
-    Eigen::MatrixXf a(n, n), b(n, n), c(n, n);
-    for (long i = 0; i < a.size(); ++i) {
-      a.data()[i] = normal(rng);
-      b.data()[i] = normal(rng);
-    }
-    c.noalias() = a * b;  // warm up
-    double best = 0.0;
-    for (int rep = 0; rep < 5; ++rep) {
-      const auto start = std::chrono::steady_clock::now();
-      for (int i = 0; i < 50; ++i) {
-        c.noalias() = a * b;
-        benchmark::DoNotOptimize(c.data());
-      }
-      const double seconds =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      best = std::max(best, 50 * 2.0 * n * n * n / seconds);
-    }
-    return best;
-  }();
-  return rate;
 }
 
 // One Sac::Update: actor forward on o' and on o (2 F_a), the two target critics (2 F_c), the two
@@ -99,22 +70,42 @@ void BM_SacUpdate(benchmark::State& state) {
   std::mt19937_64 rng(2);
   rl::ReplayBuffer buffer = RandomBuffer(3, false, rng);
   rl::Batch batch;
+  // The machine's speed drifts by 10-20% over seconds here (a shared virtual machine), so the
+  // GEMM rate the update is compared with is measured in the same loop: after every update, one
+  // product to bring its operands back into the cache (untimed), then two timed 256 × 256 × 256
+  // products, at the hot-cache rate BM_GemmFloat measures.
+  Eigen::MatrixXf a = Eigen::MatrixXf::Random(256, 256), b = Eigen::MatrixXf::Random(256, 256);
+  Eigen::MatrixXf c(256, 256);
   double seconds = 0.0;
+  double gemm_seconds = 0.0;
   for (auto _ : state) {
     const auto start = std::chrono::steady_clock::now();
     buffer.Sample(batch_size, rng, batch);
     benchmark::DoNotOptimize(agent.Update(batch));
-    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const auto between_update = std::chrono::steady_clock::now();
+    c.noalias() = a * b;  // untimed: brings a, b and c back into the cache the update used
+    benchmark::DoNotOptimize(c.data());
+    const auto between = std::chrono::steady_clock::now();
+    for (int k = 0; k < 2; ++k) {
+      c.noalias() = a * b;
+      benchmark::DoNotOptimize(c.data());
+    }
+    const auto end = std::chrono::steady_clock::now();
+    const double update_seconds = std::chrono::duration<double>(between_update - start).count();
+    seconds += update_seconds;
+    gemm_seconds += std::chrono::duration<double>(end - between).count();
+    state.SetIterationTime(update_seconds);
   }
+  const double gemm_rate =
+      2.0 * 2.0 * 256.0 * 256.0 * 256.0 * static_cast<double>(state.iterations()) / gemm_seconds;
   const double flops = UpdateFlops(3, 1, hidden, batch_size);
-  state.counters["updates/s"] = benchmark::Counter(1.0, benchmark::Counter::kIsIterationInvariantRate);
-  state.counters["GFLOP/s"] =
-      benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
   const double per_update = seconds / static_cast<double>(state.iterations());
-  state.counters["of_gemm"] = flops / per_update / GemmFloatFlopsPerSecond();
-  state.counters["gemm_GFLOP/s"] = GemmFloatFlopsPerSecond() * 1e-9;
+  state.counters["updates/s"] = 1.0 / per_update;
+  state.counters["GFLOP/s"] = flops / per_update * 1e-9;
+  state.counters["of_gemm"] = flops / per_update / gemm_rate;
+  state.counters["gemm_GFLOP/s"] = gemm_rate * 1e-9;
 }
-BENCHMARK(BM_SacUpdate)->Args({256, 256})->Args({64, 256})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SacUpdate)->Args({256, 256})->Args({64, 256})->UseManualTime()->Unit(benchmark::kMillisecond);
 
 // `sindy train --env Pendulum-v1 --agent sac` end to end, after its learning_starts: each training
 // step is an env step, an action from the actor (batch 1), a replay insertion and one update at
@@ -137,16 +128,27 @@ double TrainSeconds(long steps, long learning_starts) {
 void BM_SacTrainStep(benchmark::State& state) {
   constexpr long kStarts = 256;
   constexpr long kUpdated = 500;
+  Eigen::MatrixXf a = Eigen::MatrixXf::Random(256, 256), b = Eigen::MatrixXf::Random(256, 256);
+  Eigen::MatrixXf c(256, 256);
   double updated_seconds = 0.0;
+  double gemm_seconds = 0.0;
   for (auto _ : state) {
     const double with_updates = TrainSeconds(kStarts + kUpdated, kStarts);
     const double without = TrainSeconds(kStarts, kStarts);
     updated_seconds += with_updates - without;
     state.SetIterationTime(with_updates);
+    const auto start = std::chrono::steady_clock::now();  // the GEMM rate of the same moment
+    for (int k = 0; k < 200; ++k) {
+      c.noalias() = a * b;
+      benchmark::DoNotOptimize(c.data());
+    }
+    gemm_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
-  const double per_step = updated_seconds / static_cast<double>(state.iterations() * kUpdated);
+  const double iterations = static_cast<double>(state.iterations());
+  const double gemm_rate = 200.0 * 2.0 * 256.0 * 256.0 * 256.0 * iterations / gemm_seconds;
+  const double per_step = updated_seconds / (iterations * kUpdated);
   state.counters["steps/s"] = 1.0 / per_step;
-  state.counters["of_gemm"] = UpdateFlops(3, 1, 256, 256) / per_step / GemmFloatFlopsPerSecond();
+  state.counters["of_gemm"] = UpdateFlops(3, 1, 256, 256) / per_step / gemm_rate;
 }
 BENCHMARK(BM_SacTrainStep)->UseManualTime()->Iterations(3)->Unit(benchmark::kMillisecond);
 
@@ -230,7 +232,6 @@ BENCHMARK(BM_GemmFloat)->Arg(256)->Arg(512);
 
 int main(int argc, char** argv) {
   sysid::TuneHeapForLargeArrays();  // as `sindy train` does; see sysid/memory.hpp
-  GemmFloatFlopsPerSecond();  // the machine's limit, before any benchmark runs
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

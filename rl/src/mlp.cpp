@@ -70,15 +70,16 @@ const MatrixF& Mlp::Forward(const Eigen::Ref<const MatrixF>& input) {
   for (int l = 0; l < num_layers(); ++l) {
     MatrixF& z = (l + 1 < num_layers()) ? inputs_[l + 1] : output_;
     z.resize(sizes_[l + 1], input.cols());
-    z.noalias() = weight(l) * inputs_[l];
-    // The bias and the activation in one pass over Z.
-    const auto b = bias(l).array();
-    if (l + 1 == num_layers()) {
-      z.colwise() += bias(l);
-    } else if (activation_ == Activation::kRelu) {
-      z.array() = (z.array().colwise() + b).max(0.0f);
-    } else {
-      z.array() = (z.array().colwise() + b).tanh();
+    // Z starts as the bias in every column and the product is added to it: the product's own
+    // zero fill of Z becomes the bias, one pass over Z fewer.
+    z.colwise() = bias(l);
+    z.noalias() += weight(l) * inputs_[l];
+    if (l + 1 < num_layers()) {
+      if (activation_ == Activation::kRelu) {
+        z = z.cwiseMax(0.0f);
+      } else {
+        z = z.array().tanh().matrix();
+      }
     }
   }
   return output_;
