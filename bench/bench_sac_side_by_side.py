@@ -112,7 +112,7 @@ def torch_updates_per_second(seconds, torch):
 
 
 def project_updates_per_second(bench_rl, seconds):
-    out = subprocess.run([bench_rl, "--benchmark_filter=BM_SacUpdate/256/256$",
+    out = subprocess.run([bench_rl, "--benchmark_filter=BM_SacUpdate/256/256",
                           f"--benchmark_min_time={seconds}", "--benchmark_format=json"],
                          check=True, capture_output=True, text=True).stdout
     run = json.loads(out)["benchmarks"][0]
