@@ -29,21 +29,13 @@ static_assert(ARK_WARNING == internal::kSundialsWarning);
 // fraction of the step that failed (CVODE's own factor for a recoverable failure).
 constexpr double kNonFiniteStepCut = 0.25;
 
-// ARKODE's name for a return flag, e.g. "ARK_TOO_MUCH_WORK" (a malloc'ed string).
+// ARKODE's name for a return flag, e.g. "ARK_TOO_MUCH_WORK".
 std::string FlagName(int flag) {
-  char* name = ERKStepGetReturnFlagName(flag);
-  std::string text = name != nullptr ? name : "ARK_UNKNOWN";
-  std::free(name);
-  return text;
+  return internal::ReturnFlagName(ERKStepGetReturnFlagName, flag, "ARK_UNKNOWN");
 }
 
-// Throws std::runtime_error when a setup call fails: only for lack of memory or a bug of ours.
 void CheckSetup(int flag, const char* call) {
-  if (flag < 0) {
-    std::ostringstream message;
-    message << kWhere << ": " << call << " failed with " << FlagName(flag);
-    throw std::runtime_error(message.str());
-  }
+  if (flag < 0) internal::CheckSetupFlag(flag, call, kWhere, FlagName(flag));
 }
 
 struct ErkMemoryDeleter {

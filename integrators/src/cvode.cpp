@@ -29,23 +29,13 @@ using internal::CallbackData;
 constexpr const char* kWhere = "CvodeIntegrator::Integrate";
 static_assert(CV_WARNING == internal::kSundialsWarning);
 
-// CVODE's name for a return flag, e.g. "CV_TOO_MUCH_WORK". CVodeGetReturnFlagName returns a
-// malloc'ed string that the caller frees.
+// CVODE's name for a return flag, e.g. "CV_TOO_MUCH_WORK".
 std::string FlagName(int flag) {
-  char* name = CVodeGetReturnFlagName(flag);
-  std::string text = name != nullptr ? name : "CV_UNKNOWN";
-  std::free(name);
-  return text;
+  return internal::ReturnFlagName(CVodeGetReturnFlagName, flag, "CV_UNKNOWN");
 }
 
-// Throws std::runtime_error when a setup call fails. Setup only fails for lack of memory or a bug
-// of ours (the options and sizes were checked), never because of the dynamics.
 void CheckSetup(int flag, const char* call) {
-  if (flag < 0) {
-    std::ostringstream message;
-    message << kWhere << ": " << call << " failed with " << FlagName(flag);
-    throw std::runtime_error(message.str());
-  }
+  if (flag < 0) internal::CheckSetupFlag(flag, call, kWhere, FlagName(flag));
 }
 
 // ---- RAII owners of the CVODE-only SUNDIALS handles (context and vector: sundials_callbacks) ---

@@ -1,5 +1,9 @@
 #include "sundials_callbacks.hpp"
 
+#include <cstdlib>
+#include <sstream>
+#include <stdexcept>
+
 #include "simulation_inputs.hpp"
 
 namespace integrators::internal {
@@ -65,6 +69,20 @@ void ErrorHandler(int error_code, const char* /*module*/, const char* /*function
     data.solver_message = message != nullptr ? message : "";
   } catch (...) {  // out of memory while copying a message: keep the previous one
   }
+}
+
+std::string ReturnFlagName(char* (*name_of)(long int), int flag, const char* unknown) {
+  char* name = name_of(flag);
+  std::string text = name != nullptr ? name : unknown;
+  std::free(name);
+  return text;
+}
+
+void CheckSetupFlag(int flag, const char* call, const char* where, const std::string& flag_name) {
+  if (flag >= 0) return;
+  std::ostringstream message;
+  message << where << ": " << call << " failed with " << flag_name;
+  throw std::runtime_error(message.str());
 }
 
 }  // namespace integrators::internal

@@ -42,6 +42,16 @@ ContextOwner MakeContext();
 /// A serial vector holding x, or nullptr when the allocation fails.
 VectorOwner MakeVector(const Eigen::VectorXd& x, SUNContext context);
 
+/// A solver's name for one of its return flags, e.g. "CV_TOO_MUCH_WORK" from
+/// CVodeGetReturnFlagName or "ARK_TOO_MUCH_WORK" from ERKStepGetReturnFlagName (both return a
+/// malloc'ed string, freed here); `unknown` when there is none.
+std::string ReturnFlagName(char* (*name_of)(long int), int flag, const char* unknown);
+
+/// Throws std::runtime_error "<where>: <call> failed with <flag name>" when a setup call returned
+/// a negative flag. Setup only fails for lack of memory or a bug of ours (the options and sizes
+/// were checked), never because of the dynamics.
+void CheckSetupFlag(int flag, const char* call, const char* where, const std::string& flag_name);
+
 /// What the C callbacks see through the solver's user_data pointer.
 struct CallbackData {
   const OdeSystem* system = nullptr;
