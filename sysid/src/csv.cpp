@@ -193,7 +193,7 @@ std::size_t ParsePlainRow(std::string_view text, std::size_t begin, long num_col
     if (*after == '\n') return static_cast<std::size_t>(after + 1 - text.data());
     if (*after == '\r') {
       // CheckTextEncoding has ensured that a CR is followed by LF or ends the text.
-      return static_cast<std::size_t>(std::min(after + 2, end) - text.data());
+      return std::min(static_cast<std::size_t>(after - text.data()) + 2, text.size());
     }
     return 0;
   }
