@@ -24,8 +24,9 @@ struct HeapPolicy {
 ///   that a first touch maps 2 MiB instead of 4 KiB (76 -> 46 ms for 20 MiB here). This is address
 ///   space, not memory: pages are resident only once used.
 /// Linux with glibc only; elsewhere (and under sanitizers) it does nothing. The memory kept is
-/// returned when the process ends, so call it in programs (the `sindy` command, benchmarks,
-/// training runs), not in code that lives inside someone else's long-running process.
+/// returned when the process ends, so it suits programs (the `sindy` command, benchmarks). A
+/// training run (rl::TrainingRun::Run) sets it too, also inside Python (`sindy.train`), where it
+/// holds for the rest of the interpreter's life, as that function's documentation says.
 HeapPolicy TuneHeapForLargeArrays();
 
 }  // namespace sysid
