@@ -12,9 +12,8 @@ namespace sysid::internal {
 
 /// A whole input file within `limits`, with the same checks and messages as ReadFileBounded.
 /// A regular file is mapped read-only (mmap with MAP_POPULATE: the page cache's pages are mapped
-/// in one call, with no zero-filled buffer and no copy; for a 12 MB CSV that is ~6 ms instead of
-/// ~45 ms of read() into fresh memory on a virtual machine, where every first touch of a page
-/// traps). A pipe, a device or an empty file is read by ReadFileBounded. The view is valid while
+/// in one call, with no zero-filled buffer and no copy into fresh memory, whose every first touch
+/// traps on a virtual machine). A pipe, a device or an empty file is read by ReadFileBounded. The view is valid while
 /// the object lives. Another process truncating the file while it is mapped would fault the
 /// reader (SIGBUS), as for any memory-mapped reader; files are read once, right after mapping.
 class FileText {

@@ -17,11 +17,11 @@ struct HeapPolicy {
 /// - blocks up to 32 MiB (glibc's maximum) come from the heap instead of a mapping of their own,
 ///   and up to 512 MiB of freed heap is kept: the next large array reuses pages already touched
 ///   instead of faulting in fresh ones. On the virtual machines the benchmarks run on, the first
-///   touch of a page costs 2.7 ms per MiB, more than parsing a MiB of CSV; Eigen's matrix
-///   product also frees and remakes its packing buffers on every call (3-4x the cost of a SAC
-///   update at 256 × 256 without this).
+///   touch of a page costs more than parsing the CSV that fills it; Eigen's matrix product also
+///   frees and remakes its packing buffers on every call (bench_rl's SAC update is several times
+///   slower without this).
 /// - 128 MiB of heap address space is reserved at once and marked for transparent huge pages, so
-///   that a first touch maps 2 MiB instead of 4 KiB (76 -> 46 ms for 20 MiB here). This is address
+///   that a first touch maps 2 MiB instead of 4 KiB. This is address
 ///   space, not memory: pages are resident only once used.
 /// Linux with glibc only; elsewhere (and under sanitizers) it does nothing. The memory kept is
 /// returned when the process ends, so it suits programs (the `sindy` command, benchmarks). A
