@@ -32,7 +32,7 @@ struct CompareArgs {
   long skip = 0;
   std::string baseline;
   double divergence_factor = 1.0;
-  std::string derivative = "fd";
+  std::string derivative = "auto";
   std::string window_integrator = "rk4";
   std::string method = "auto";
 };
@@ -280,7 +280,8 @@ void AddCompareCommand(CLI::App& app) {
                   "A free run diverged once a state leaves [min - f*range, max + f*range] of the data")
       ->capture_default_str();
   cmd->add_option("--derivative", args->derivative,
-                  "Derivative method of the derivative R^2 when the model file records none")
+                  "Derivative method of the derivative R^2 when the model file records none: auto, "
+                  "fd (= fd2), fd2, fd4, savgol:WINDOW:ORDER")
       ->capture_default_str();
   cmd->add_option("--window-integrator", args->window_integrator,
                   "Stepper of the k-step windows of continuous models: rk4 (8 steps per sample) "

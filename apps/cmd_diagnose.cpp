@@ -35,7 +35,7 @@ struct DiagnoseArgs {
   std::string report;
   std::string time;
   std::string episode;
-  std::string derivative = "fd";
+  std::string derivative = "auto";
   int bins = 5;
   int max_lag = 25;
   int max_delay = 5;
@@ -346,7 +346,8 @@ void AddDiagnoseCommand(CLI::App& app) {
                   "Time column (default: the model's provenance.time_column, else t)");
   cmd->add_option("--episode", args->episode, "Episode column");
   cmd->add_option("--derivative", args->derivative,
-                  "dx/dt method when the model file records none: fd, fd4, savgol:W:O")
+                  "dx/dt method when the model file records none: auto, fd (= fd2), fd2, fd4, "
+                  "savgol:WINDOW:ORDER")
       ->capture_default_str();
   cmd->add_option("--bins", args->bins, "Quantile bins per variable")->capture_default_str();
   cmd->add_option("--max-lag", args->max_lag, "Correlogram lags -L..L [samples]")

@@ -1,5 +1,7 @@
 // sindy fit DATA.csv --state NAMES [--control NAMES] [--discrete] [--library SPEC]... [--term EXPR]...
-//   [--threshold T] [--alpha A] [--derivative fd|fd4|savgol:W:O] [--derive NEW=d(COLUMN)]...
+//   [--threshold T] [--threshold-noise Z] [--alpha A] [--derivative auto|fd|fd2|fd4|savgol:W:O]
+//   [--weak [--weak-radius R] [--weak-degree P] [--weak-count K] [--weak-response F]
+//   [--weak-hold zoh|linear]] [--derive NEW=d(COLUMN)]...
 //   [--ensemble N [--ensemble-seed S]] [--refine [--refine-segment S] [--refine-loss SPEC]]
 //   -o MODEL.json
 #include <charconv>
@@ -30,7 +32,14 @@ struct FitArgs {
   int max_iterations = 20;
   bool normalize = false;
   bool no_unbias = false;
-  std::string derivative = "fd";
+  std::string derivative = "auto";
+  double threshold_noise = 0.0;
+  bool weak = false;
+  double weak_radius = 0.0;
+  int weak_degree = 8;
+  int weak_count = 0;
+  double weak_response = 0.1;
+  std::string weak_hold = "zoh";
   std::vector<std::string> derive;
   std::vector<std::string> derivative_columns;
   std::string time = "t";
@@ -75,11 +84,19 @@ sysid::FitPipelineOptions PipelineOptions(const FitArgs& args) {
   if (options.method == sysid::FitMethod::kBestSubset && args.ensemble != 0) {
     throw UsageError("--ensemble bags STLSQ fits; it cannot be combined with --method best-subset");
   }
+  options.stlsq.noise_threshold = args.threshold_noise;
+  options.weak = args.weak;
+  options.weak_form.radius = args.weak_radius;
+  options.weak_form.degree = args.weak_degree;
+  options.weak_form.per_episode = args.weak_count;
+  options.weak_form.corner_response = args.weak_response;
+  options.weak_form.hold = ParseHoldOption(args.weak_hold, "--weak-hold");
   try {
     options.derivative = sysid::ParseDerivativeSpec(args.derivative);
     options.Validate();
   } catch (const std::invalid_argument& e) {
-    throw UsageError(std::string("--threshold/--alpha/--derivative/--max-terms/--rank-tolerance: ") +
+    throw UsageError(std::string("--threshold/--threshold-noise/--alpha/--derivative/--max-terms/"
+                                 "--rank-tolerance/--weak-*: ") +
                      e.what());
   }
   p.libraries = args.libraries;
@@ -187,12 +204,23 @@ std::string FitReport(const FitArgs& args, const sysid::FitPipelineOptions& opti
   const sysid::FitResult& fit = result.fit;
   std::ostringstream report;
   report << (args.discrete ? "Discrete" : "Continuous") << " model from " << fit.num_samples
-         << " samples in " << result.num_episodes << " episode(s); library of "
+         << (fit.weak ? " weak rows" : " samples") << " in " << result.num_episodes << " episode(s); library of "
          << result.library.size() << " terms, " << fit.model.num_nonzero() << " of "
          << result.library.size() * fit.model.state_dim() << " coefficients non-zero";
   if (args.discrete) report << "; dt = " << sysid::FormatDouble(fit.model.dt()) << " s";
-  report << "\n"
-         << (args.discrete ? "(x[k+1] is the next sample)\n" : "(x' is dx/dt)\n")
+  report << "\nnoise estimate (sigma as a share of each state's spread): "
+         << fit.noise.Describe(fit.model.state_names()) << '\n';
+  if (fit.weak) {
+    report << "weak form: " << fit.num_samples << " test functions of degree "
+           << options.fit.weak_form.degree << ", radius " << fit.weak->radius_reason << '\n';
+  } else if (!args.discrete) {
+    report << "derivative: "
+           << (fit.derivative.options.method == sysid::DerivativeOptions::Method::kAuto
+                   ? std::string("given columns")
+                   : sysid::ToString(fit.derivative.options) + " (" + fit.derivative.reason + ")")
+           << '\n';
+  }
+  report << (args.discrete ? "(x[k+1] is the next sample)\n" : "(x' is dx/dt)\n")
          << fit.model.Equations() << "R^2:";
   for (int k = 0; k < fit.model.state_dim(); ++k) {
     report << ' ' << fit.model.state_names()[k] << ' ' << fit.r_squared[k];
@@ -311,7 +339,7 @@ void AddFitCommand(CLI::App& app) {
                   "Library SPEC, repeatable: poly:D[:VARS], polync:D[:VARS], trig:K[:VARS], "
                   "paper:pendulum, paper:mountaincar, paper:cartpole (default poly:2)");
   cmd->add_option("--term", args->terms, "An extra candidate term (expression), repeatable");
-  cmd->add_option("--threshold", args->threshold,
+  CLI::Option* threshold = cmd->add_option("--threshold", args->threshold,
                   "STLSQ threshold: |xi| below it is set to 0 (the paper: 0.0009)")
       ->capture_default_str();
   cmd->add_option("--alpha", args->alpha, "Ridge weight alpha")->capture_default_str();
@@ -336,8 +364,41 @@ void AddFitCommand(CLI::App& app) {
   cmd->add_flag("--no-unbias", args->no_unbias,
                 "Keep the ridge coefficients (default: refit the support by least squares)");
   cmd->add_option("--derivative", args->derivative,
-                  "dx/dt estimate for continuous fits: fd (2nd order), fd4, savgol:WINDOW:ORDER")
+                  "dx/dt estimate for continuous fits: auto (fd4 on clean uniform samples, fd2 on "
+                  "clean non-uniform ones, savgol with a window matched to the estimated noise "
+                  "otherwise), fd (= fd2, 2nd order, non-uniform times), fd2, fd4 (4th order, "
+                  "uniform times), savgol:WINDOW:ORDER (Savitzky-Golay)")
       ->capture_default_str();
+  cmd->add_option("--threshold-noise", args->threshold_noise,
+                  "Also cut a term whose coefficient is within Z standard errors of zero, the "
+                  "errors computed from the estimated measurement noise (0: off; with it, "
+                  "--threshold defaults to 0)")
+      ->capture_default_str();
+  CLI::Option* weak = cmd->add_flag(
+      "--weak", args->weak,
+      "Weak form: integrate the equations against test functions instead of differentiating "
+      "the data (robust to measurement noise; continuous fits)");
+  cmd->add_option("--weak-radius", args->weak_radius,
+                  "Support radius of the test functions [s] (0: from the data's noise spectrum)")
+      ->capture_default_str()
+      ->needs(weak);
+  cmd->add_option("--weak-degree", args->weak_degree,
+                  "Test function (1 - s^2)^P: its degree P (2..32)")
+      ->capture_default_str()
+      ->needs(weak);
+  cmd->add_option("--weak-count", args->weak_count,
+                  "Test functions per episode (0: one every radius/4)")
+      ->capture_default_str()
+      ->needs(weak);
+  cmd->add_option("--weak-response", args->weak_response,
+                  "Automatic radius: the test functions' frequency response at the data's corner "
+                  "frequency, in (0, 1)")
+      ->capture_default_str()
+      ->needs(weak);
+  cmd->add_option("--weak-hold", args->weak_hold,
+                  "Controls between samples in the integrals: zoh (held) or linear")
+      ->capture_default_str()
+      ->needs(weak);
   cmd->add_option("--derive", args->derive,
                   "NEW=d(COLUMN): add column NEW, the time derivative of COLUMN (repeatable)");
   cmd->add_option("--derivative-columns", args->derivative_columns,
@@ -350,7 +411,11 @@ void AddFitCommand(CLI::App& app) {
   cmd->add_option("-o,--output", args->output, "Write the model (JSON) here");
   cmd->add_flag("--json", args->json, "Print one JSON object instead of the report");
   AddRefineAndEnsembleOptions(cmd, *args);
-  cmd->callback([args] { RunFit(*args); });
+  cmd->callback([args, threshold] {
+    // A noise-relative threshold alone, unless the absolute one is given as well.
+    if (args->threshold_noise > 0.0 && threshold->count() == 0) args->threshold = 0.0;
+    RunFit(*args);
+  });
 }
 
 }  // namespace app

@@ -15,7 +15,8 @@ from . import _core
 from ._core import __version__
 from ._envs import (Box, Discrete, Env, EnvSpec, ModelEnv, envs, make, make_model_env, record,
                     true_model)
-from ._model import FitWarning, Model, SimulationError, diagnose, fit, load
+from ._model import (FitWarning, Model, SimulationError, diagnose, estimate_noise, fit,
+                     load)
 from ._train import TrainResult, aggregate_sweep, train, validate
 
 # An installed package carries the MJCF model of InvertedPendulum-v4 in sindy/models: point the
@@ -26,5 +27,6 @@ if "SINDY_MODEL_DIR" not in _os.environ and _os.path.isdir(_models):
     _os.environ["SINDY_MODEL_DIR"] = _models
 
 __all__ = ["Box", "Discrete", "Env", "EnvSpec", "FitWarning", "Model", "ModelEnv",
-           "SimulationError", "TrainResult", "aggregate_sweep", "diagnose", "envs", "fit", "load", "make",
+           "SimulationError", "TrainResult", "aggregate_sweep", "diagnose", "envs", "estimate_noise",
+           "fit", "load", "make",
            "make_model_env", "record", "train", "true_model", "validate", "__version__"]

@@ -249,7 +249,7 @@ class Model:
                             "rhs_evaluations": evaluations}
         return states
 
-    def score(self, x, t=None, u=None, *, derivative="fd", multioutput="uniform_average"):
+    def score(self, x, t=None, u=None, *, derivative="auto", multioutput="uniform_average"):
         """R^2 of the model's right-hand side against the regression target on data:
         1 - sum((y - f)^2) / sum((y - mean y)^2) with y = dx/dt (from the differentiator the model
         records, else ``derivative``) or x[k+1]. The mean over states ("uniform_average", as
@@ -263,7 +263,7 @@ class Model:
         return float(np.mean(values))
 
     def compare(self, x, t=None, u=None, *, horizons=(1, 10, 50), hold="zoh", skip=0,
-                divergence_factor=1.0, derivative="fd", window_integrator="rk4", method="auto"):
+                divergence_factor=1.0, derivative="auto", window_integrator="rk4", method="auto"):
         """The model against measurements, as ``sindy compare --json`` reports it: per state the
         fit [%] 100 (1 - |y - y_hat| / |y - mean y|) and RMSE of one-step, k-step and free-run
         prediction, the derivative R^2 of a continuous model, the free runs' divergence and the
@@ -310,10 +310,11 @@ def load(path):
 
 def fit(x, t=None, u=None, *, library=None, terms=None, threshold=0.1, alpha=0.05,
         method="stlsq", max_terms=5, criterion="bic", normalize=False, discrete=False,
-        derivative="fd", feature_names=None, control_names=None, ensemble=0, ensemble_seed=0,
+        derivative="auto", feature_names=None, control_names=None, ensemble=0, ensemble_seed=0,
         refine=False, x_dot=None, max_iterations=20, unbias=True, rank_tolerance=1e-10,
         allow_rank_deficient=False, refine_segment=20, refine_loss="none", refine_iterations=100,
-        refine_hold="zoh"):
+        refine_hold="zoh", threshold_noise=0.0, weak=False, weak_radius=0.0, weak_degree=8,
+        weak_count=0, weak_response=0.1, weak_hold="zoh"):
     """Fits a sparse model to trajectories, as ``sindy fit`` does.
 
     x: samples x states, or a list of such arrays (episodes). t: the sampling interval [s], the
@@ -326,8 +327,13 @@ def fit(x, t=None, u=None, *, library=None, terms=None, threshold=0.1, alpha=0.0
     threshold / alpha / max_iterations / normalize / unbias: STLSQ (|xi| below threshold is set
     to 0, ridge alpha). method "best-subset": every support of up to max_terms terms per equation,
     the best by criterion "bic" or "aicc". discrete: fit x[k+1] over consecutive samples.
-    derivative: dx/dt estimate of a continuous fit ("fd", "fd2", "fd4", "savgol:W:O"), or give
-    x_dot (same layout as x). feature_names / control_names: variable names (default x0, x1, ...
+    derivative: dx/dt estimate of a continuous fit ("auto", the default, chooses from the sampling
+    and the estimated noise; "fd" = "fd2", "fd4", "savgol:W:O"), or give x_dot (same layout as
+    x). threshold_noise=Z: also cut terms within Z standard errors of zero, the errors from the
+    estimated measurement noise (as ``--threshold-noise``). weak=True: the weak form
+    (``--weak``): integrals against test functions instead of derivatives, for noisy data;
+    weak_radius [s] (0: automatic), weak_degree, weak_count (per episode, 0: automatic),
+    weak_response and weak_hold ("zoh" or "linear") as ``--weak-*``. feature_names / control_names: variable names (default x0, x1, ...
     and u0, ...). ensemble=N: N bootstrap STLSQ fits, the model is their median where a term's
     inclusion probability is >= 0.5 (ensemble_seed seeds the draws). refine: re-estimate the
     non-zero coefficients on the multi-step prediction error (refine_segment, refine_loss,
@@ -356,14 +362,29 @@ def fit(x, t=None, u=None, *, library=None, terms=None, threshold=0.1, alpha=0.0
         list(terms), float(threshold), float(alpha), int(max_iterations), bool(normalize),
         bool(unbias), method, int(max_terms), criterion, float(rank_tolerance), bool(discrete),
         derivative, bool(allow_rank_deficient), int(ensemble), int(ensemble_seed), bool(refine),
-        int(refine_segment), refine_loss, int(refine_iterations), refine_hold)
+        int(refine_segment), refine_loss, int(refine_iterations), refine_hold,
+        float(threshold_noise), bool(weak), float(weak_radius), int(weak_degree), int(weak_count),
+        float(weak_response), weak_hold)
     for message in messages:
         warnings.warn(message, FitWarning, stacklevel=2)
     return Model._wrap(core)
 
 
+def estimate_noise(x, t):
+    """The measurement-noise estimate of each column of x (``sindy fit`` prints it).
+
+    x: samples x states, or a list of such arrays (episodes); t: the sampling interval or the
+    times, as for fit. Returns a dict of arrays, one entry per state: "sigma" (the noise's
+    standard deviation, from the median 6th difference), "relative" (sigma over the state's
+    standard deviation), "signal_std", "corner_frequency" [Hz] (where the spectrum meets the
+    noise), and the floats "step" [s] and "nyquist" [Hz].
+    """
+    xs, ts, _ = _episodes(x, t, None)
+    return _core.estimate_noise(xs, ts)
+
+
 def diagnose(model, x, t=None, u=None, *, bins=5, max_lag=25, max_delay=5, terms=(),
-             criterion="bic", residual="auto", hold="zoh", derivative="fd"):
+             criterion="bic", residual="auto", hold="zoh", derivative="auto"):
     """Where ``model`` fails on the data and which physical effect is missing (``sindy diagnose``).
 
     Returns a dict: "residuals" per equation (RMS residual and target RMS, the findings in words,

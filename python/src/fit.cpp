@@ -4,6 +4,7 @@
 // saved from Python reads like one the tool wrote.
 
 #include "sysid/fit.hpp"
+#include "sysid/noise.hpp"
 #include "sysid/pipeline.hpp"
 
 #include <charconv>
@@ -90,9 +91,22 @@ py::tuple Fit(py::handle xs, py::handle ts, py::handle us, py::handle x_dot,
               double rank_tolerance, bool discrete, const std::string& derivative,
               bool allow_rank_deficient, int ensemble_models, std::uint64_t ensemble_seed,
               bool refine, int refine_segment, const std::string& refine_loss,
-              int refine_iterations, const std::string& refine_hold) {
+              int refine_iterations, const std::string& refine_hold, double threshold_noise,
+              bool weak, double weak_radius, int weak_degree, int weak_count,
+              double weak_response, const std::string& weak_hold) {
   // Options first, as `sindy fit` checks them, before any data is read.
   sysid::FitOptions options;
+  options.stlsq.noise_threshold = threshold_noise;
+  options.weak = weak;
+  options.weak_form.radius = weak_radius;
+  options.weak_form.degree = weak_degree;
+  options.weak_form.per_episode = weak_count;
+  options.weak_form.corner_response = weak_response;
+  try {
+    options.weak_form.hold = integrators::ParseControlHold(weak_hold);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("weak_hold ") + e.what());
+  }
   options.time = discrete ? sysid::TimeKind::kDiscrete : sysid::TimeKind::kContinuous;
   options.stlsq.threshold = threshold;
   options.stlsq.alpha = alpha;
@@ -169,6 +183,23 @@ py::tuple Fit(py::handle xs, py::handle ts, py::handle us, py::handle x_dot,
                         result->warnings);
 }
 
+// sysid::EstimateNoise as a dict of per-state arrays.
+py::dict EstimateNoise(py::handle xs, py::handle ts) {
+  EpisodeArrays arrays = ReadEpisodes(xs, ts, py::none(), -1, 0, "x");
+  const long n = arrays.x.front().cols();
+  const sysid::Trajectory trajectory =
+      MakeTrajectory(std::move(arrays), NumberedNames("x", n), {}, "x");
+  const sysid::NoiseEstimate estimate = sysid::EstimateNoise(trajectory);
+  py::dict out;
+  out["sigma"] = ToNumpy(estimate.sigma);
+  out["relative"] = ToNumpy(estimate.relative);
+  out["signal_std"] = ToNumpy(estimate.signal_std);
+  out["corner_frequency"] = ToNumpy(estimate.corner_frequency);
+  out["step"] = estimate.step;
+  out["nyquist"] = estimate.nyquist;
+  return out;
+}
+
 // Model.refine: the model's non-zero coefficients refined on new data; its metadata gains the
 // "refine" block (and keeps the earlier coefficients in "stlsq_coefficients" if it had none).
 ModelHandle Refine(const ModelHandle& handle, py::handle xs, py::handle ts, py::handle us,
@@ -220,8 +251,12 @@ void BindFit(py::module_& m) {
         py::arg("rank_tolerance"), py::arg("discrete"), py::arg("derivative"),
         py::arg("allow_rank_deficient"), py::arg("ensemble"), py::arg("ensemble_seed"),
         py::arg("refine"), py::arg("refine_segment"), py::arg("refine_loss"),
-        py::arg("refine_iterations"), py::arg("refine_hold"),
+        py::arg("refine_iterations"), py::arg("refine_hold"), py::arg("threshold_noise"),
+        py::arg("weak"), py::arg("weak_radius"), py::arg("weak_degree"), py::arg("weak_count"),
+        py::arg("weak_response"), py::arg("weak_hold"),
         "The fit of `sindy fit` on episodes given as lists of arrays (see sindy.fit).");
+  m.def("estimate_noise", &EstimateNoise, py::arg("x"), py::arg("t"),
+        "sysid::EstimateNoise on episodes given as lists of arrays (see sindy.estimate_noise).");
   m.def("refine", &Refine, py::arg("model"), py::arg("x"), py::arg("t"), py::arg("u"),
         py::arg("segment"), py::arg("loss"), py::arg("iterations"), py::arg("hold"));
   m.def("_fit_loop_seconds", &FitLoopSeconds, py::arg("x"), py::arg("dt"), py::arg("library"),

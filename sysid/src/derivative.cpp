@@ -1,9 +1,13 @@
 #include "sysid/derivative.hpp"
 
+#include "sysid/noise.hpp"
+
 #include <Eigen/QR>
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <limits>
+#include <numbers>
 #include <sstream>
 #include <stdexcept>
 
@@ -67,6 +71,8 @@ const char* MethodName(Method method) {
       return "fd4";
     case Method::kSavitzkyGolay:
       return "savgol";
+    case Method::kAuto:
+      return "auto";
   }
   return "?";
 }
@@ -247,14 +253,21 @@ int DerivativeOptions::MinimumSamples() const {
       return 5;
     case Method::kSavitzkyGolay:
       return window;
+    case Method::kAuto:
+      return 3;  // fd2 when nothing longer fits
   }
   return 3;
 }
 
 DerivativeOptions ParseDerivativeSpec(std::string_view spec) {
   const std::string expected =
-      "--derivative '" + std::string(spec) + "': expected fd, fd2, fd4 or savgol:WINDOW:ORDER";
+      "--derivative '" + std::string(spec) +
+      "': expected auto, fd, fd2, fd4 or savgol:WINDOW:ORDER";
   DerivativeOptions options;
+  if (spec == "auto") {
+    options.method = Method::kAuto;
+    return options;
+  }
   if (spec == "fd" || spec == "fd2") {
     options.method = Method::kFiniteDifference2;
     return options;
@@ -291,10 +304,180 @@ std::string ToString(const DerivativeOptions& options) {
          std::to_string(options.order);
 }
 
+namespace {
+
+// (t, y) as a one-episode trajectory, for ChooseDerivative.
+Trajectory OneSegment(const Eigen::VectorXd& t, const Eigen::MatrixXd& y) {
+  Trajectory trajectory;
+  trajectory.source = "data";
+  for (Eigen::Index j = 0; j < y.cols(); ++j) {
+    std::string name = "y";
+    name += std::to_string(j);
+    trajectory.state_names.push_back(std::move(name));
+  }
+  Episode episode;
+  episode.t = t;
+  episode.x = y;
+  episode.u.resize(y.rows(), 0);
+  trajectory.episodes.push_back(std::move(episode));
+  return trajectory;
+}
+
+}  // namespace
+
+namespace {
+
+// The interior weights c_1..c_M of a uniform-step differentiator in units of 1/h (the stencil is
+// antisymmetric, c_{−j} = −c_j): x'(t_i) ≈ Σ_j c_j (x_{i+j} − x_{i−j}) / h.
+std::vector<double> InteriorWeights(const DerivativeOptions& options) {
+  switch (options.method) {
+    case Method::kFiniteDifference2:
+      return {0.5};
+    case Method::kFiniteDifference4:
+      return {8.0 / 12.0, -1.0 / 12.0};
+    case Method::kSavitzkyGolay: {
+      // The slope at 0 of the least-squares polynomial of degree q through offsets −M..M, in the
+      // scaled offset u = j/M: c_j = [(AᵀA)⁻¹Aᵀ]_{1,j} / M, A_{jk} = u_j^k.
+      const int m = options.window / 2, q = options.order;
+      Eigen::MatrixXd a(2 * m + 1, q + 1);
+      for (int j = -m; j <= m; ++j) {
+        const double u = static_cast<double>(j) / m;
+        double power = 1.0;
+        for (int k = 0; k <= q; ++k, power *= u) a(j + m, k) = power;
+      }
+      const Eigen::MatrixXd solve = (a.transpose() * a).ldlt().solve(a.transpose());
+      std::vector<double> c(static_cast<std::size_t>(m));
+      for (int j = 1; j <= m; ++j) c[static_cast<std::size_t>(j - 1)] = solve(1, j + m) / m;
+      return c;
+    }
+    case Method::kAuto:
+      break;
+  }
+  return {};
+}
+
+// The predicted mean-square error of the derivative of every state, relative to the mean square
+// of the derivative itself, summed over the states: per band, the filter's bias on the signal
+// |ω − 2Σ c_j sin(jωh)/h|²·S plus the white noise it passes, σ²·2Σc_j²/h² per DFT bin.
+double PredictedError(const std::vector<double>& c, double h,
+                      const std::vector<BandSpectrum>& spectra) {
+  double noise_gain = 0.0;
+  for (double w : c) noise_gain += 2.0 * w * w;
+  noise_gain /= h * h;
+  double total = 0.0;
+  for (const BandSpectrum& s : spectra) {
+    double bias = 0.0, power = 0.0;
+    for (Eigen::Index b = 0; b < s.frequency.size(); ++b) {
+      if (s.signal[b] == 0.0) continue;
+      const double omega = 2.0 * std::numbers::pi * s.frequency[b];
+      // sin(jx) by the recurrence sin((j+1)x) = 2cos(x)·sin(jx) − sin((j−1)x).
+      const double x = omega * h, two_cos = 2.0 * std::cos(x);
+      double previous = 0.0, current = std::sin(x), response = 0.0;
+      for (double w : c) {
+        response += w * current;
+        const double next = two_cos * current - previous;
+        previous = current;
+        current = next;
+      }
+      const double error = omega - 2.0 * response / h;
+      bias += error * error * s.signal[b];
+      power += omega * omega * s.signal[b];
+    }
+    if (power > 0.0) total += (bias + noise_gain * s.sigma * s.sigma * s.bins.sum()) / power;
+  }
+  return total;
+}
+
+}  // namespace
+
+DerivativeChoice ChooseDerivative(const Trajectory& trajectory, DerivativeUse use) {
+  DerivativeChoice choice;
+  choice.options.method = Method::kFiniteDifference2;
+  long shortest = 0;
+  bool uniform = true;
+  for (const Episode& e : trajectory.episodes) {
+    const long n = e.num_samples();
+    shortest = shortest == 0 ? n : std::min(shortest, n);
+    if (n >= 2 && CheckUniformSteps(e.t, kFd4StepTolerance).first_irregular != 0) uniform = false;
+  }
+  if (shortest < 3 || trajectory.state_dim() == 0) {
+    choice.reason = "too few samples to choose: fd2";
+    return choice;
+  }
+  const NoiseEstimate noise = EstimateNoise(trajectory);
+  int noisiest = 0;
+  for (int j = 1; j < trajectory.state_dim(); ++j) {
+    if (noise.relative[j] > noise.relative[noisiest]) noisiest = j;
+  }
+  std::ostringstream reason;
+  reason.precision(3);
+  reason << "noise " << 100.0 * noise.relative[noisiest] << "% of the signal (state "
+         << trajectory.state_names[static_cast<std::size_t>(noisiest)] << ")";
+  std::vector<BandSpectrum> spectra;
+  for (int j = 0; j < trajectory.state_dim(); ++j) {
+    BandSpectrum spectrum = StateSpectrum(trajectory, j, noise);
+    if (spectrum.frequency.size() == 0) continue;  // no episode long enough for a spectrum
+    spectra.push_back(std::move(spectrum));
+  }
+  const bool target = use == DerivativeUse::kRegressionTarget;
+  const bool clean = noise.relative[noisiest] <= kCleanNoiseLevel;
+  if (clean || spectra.empty() || target) {
+    const bool fd4 = uniform && shortest >= 5;
+    choice.options.method = fd4 ? Method::kFiniteDifference4 : Method::kFiniteDifference2;
+    reason << (clean ? ", clean"
+               : spectra.empty() ? ", episodes too short for a spectrum"
+                                 : ", a fit's target: the least-biased stencil (smoothing the "
+                                   "target but not the library terms biases the coefficients; "
+                                   "--weak is the method for noisy data)")
+           << ", " << (uniform ? "uniform" : "non-uniform") << " sampling";
+    if (uniform && !fd4) reason << ", episodes of " << shortest << " samples";
+    reason << ": " << ToString(choice.options);
+    choice.reason = reason.str();
+    return choice;
+  }
+  // Candidates: fd2, fd4 (uniform sampling only) and Savitzky-Golay of degree 3 and 5 on a
+  // geometric ladder of windows that fit the shortest episode.
+  std::vector<DerivativeOptions> candidates;
+  DerivativeOptions candidate;
+  candidate.method = Method::kFiniteDifference2;
+  candidates.push_back(candidate);
+  if (uniform && shortest >= 5) {
+    candidate.method = Method::kFiniteDifference4;
+    candidates.push_back(candidate);
+  }
+  for (int window : {5, 7, 9, 11, 13, 15, 19, 23, 27, 31, 37, 43, 51, 61, 71, 81, 95, 111, 131,
+                     151, 181, 211, 251, 301, 361, 431, 501}) {
+    if (window > shortest) break;
+    for (int order : {3, 5}) {
+      if (order >= window - 1) continue;
+      candidate.method = Method::kSavitzkyGolay;
+      candidate.window = window;
+      candidate.order = order;
+      candidates.push_back(candidate);
+    }
+  }
+  double best = std::numeric_limits<double>::infinity();
+  for (const DerivativeOptions& option : candidates) {
+    const double error = PredictedError(InteriorWeights(option), noise.step, spectra);
+    if (error < best) {
+      best = error;
+      choice.options = option;
+    }
+  }
+  reason << ": " << ToString(choice.options) << ", the least predicted derivative error ("
+         << std::sqrt(best / static_cast<double>(spectra.size())) * 100.0
+         << "% rms) among fd2, fd4 and Savitzky-Golay windows";
+  choice.reason = reason.str();
+  return choice;
+}
+
 Eigen::MatrixXd Differentiate(const Eigen::VectorXd& t, const Eigen::MatrixXd& y,
                               const DerivativeOptions& options) {
   options.Validate();
   CheckSamples("Differentiate", t, y, options);
+  if (options.method == Method::kAuto) {
+    return Differentiate(t, y, ChooseDerivative(OneSegment(t, y), DerivativeUse::kSignal).options);
+  }
   switch (options.method) {
     case Method::kFiniteDifference2:
       return FiniteDifference2(t, y);
@@ -313,21 +496,62 @@ Eigen::MatrixXd Differentiate(const Eigen::VectorXd& t, const Eigen::MatrixXd& y
     }
     case Method::kSavitzkyGolay:
       return SavitzkyGolay(t, y, options.window, options.order, /*derivative=*/1);
+    case Method::kAuto:
+      break;
   }
   return {};
+}
+
+Eigen::SparseMatrix<double> DifferentiationMatrix(const Eigen::VectorXd& t,
+                                                  const DerivativeOptions& options) {
+  if (options.method == Method::kAuto) {
+    throw std::invalid_argument("DifferentiationMatrix: choose the method first (not auto)");
+  }
+  const long n = t.size();
+  // Row i's stencil is the `width` consecutive samples from first(i): centred inside, the first
+  // or last `width` samples at the ends, for every method.
+  const long width = options.method == Method::kFiniteDifference2   ? 3
+                     : options.method == Method::kFiniteDifference4 ? 5
+                                                                    : options.window;
+  const long half = width / 2;
+  const auto first = [&](long i) { return std::clamp(i - half, 0L, std::max(n - width, 0L)); };
+  const long combs = std::min(width, n);
+  Eigen::MatrixXd impulses = Eigen::MatrixXd::Zero(n, combs);
+  for (long i = 0; i < n; ++i) impulses(i, i % combs) = 1.0;
+  const Eigen::MatrixXd d = Differentiate(t, impulses, options);
+  std::vector<Eigen::Triplet<double>> entries;
+  entries.reserve(static_cast<std::size_t>(n * width));
+  for (long i = 0; i < n; ++i) {
+    const long lo = first(i), hi = std::min(lo + width, n);
+    for (long j = lo; j < hi; ++j) {
+      const double value = d(i, j % combs);
+      if (value != 0.0) entries.emplace_back(i, j, value);
+    }
+  }
+  Eigen::SparseMatrix<double> matrix(n, n);
+  matrix.setFromTriplets(entries.begin(), entries.end());
+  return matrix;
 }
 
 Eigen::MatrixXd Smooth(const Eigen::VectorXd& t, const Eigen::MatrixXd& y,
                        const DerivativeOptions& options) {
   options.Validate();
+  if (options.method == Method::kAuto) {
+    CheckSamples("Smooth", t, y, options);
+    return Smooth(t, y, ChooseDerivative(OneSegment(t, y), DerivativeUse::kSignal).options);
+  }
   if (options.method != Method::kSavitzkyGolay) return y;
   CheckSamples("Smooth", t, y, options);
   return SavitzkyGolay(t, y, options.window, options.order, /*derivative=*/0);
 }
 
 std::vector<Eigen::MatrixXd> StateDerivatives(const Trajectory& trajectory,
-                                              const DerivativeOptions& options) {
-  options.Validate();
+                                              const DerivativeOptions& requested,
+                                              DerivativeUse use) {
+  requested.Validate();
+  const DerivativeOptions options = requested.method == Method::kAuto
+                                        ? ChooseDerivative(trajectory, use).options
+                                        : requested;
   // "path:line: " of sample k of an episode ("path: " without source lines).
   const auto where = [&trajectory](const Episode& episode, long k) {
     std::ostringstream text;

@@ -60,8 +60,17 @@ EnsembleResult FitEnsemble(const Trajectory& trajectory, const Library& library,
   // The fit on all the data: its checks (finite terms, rank) apply to the ensemble as well.
   FitResult full = FitModel(trajectory, library, fit_options, derivatives);
 
-  const RegressionData data = BuildRegression(trajectory, fit_options, derivatives);
-  const Eigen::MatrixXd theta = EvaluateLibrary(library, Variables(trajectory), data.inputs);
+  // The rows the full fit solved: samples of Θ and dx/dt (or x[k+1]), or the weak form's rows,
+  // which are resampled like samples.
+  Eigen::MatrixXd theta, targets;
+  if (full.weak) {
+    theta = full.weak->design;
+    targets = full.weak->targets;
+  } else {
+    RegressionData data = BuildRegression(trajectory, fit_options, derivatives);
+    theta = EvaluateLibrary(library, Variables(trajectory), data.inputs);
+    targets = std::move(data.targets);
+  }
   const long num_rows = theta.rows();
   const int num_terms = library.size();
   const int n = trajectory.state_dim();
@@ -85,7 +94,7 @@ EnsembleResult FitEnsemble(const Trajectory& trajectory, const Library& library,
     for (long draw = 0; draw < sample_size; ++draw) counts[UniformIndex(engine, num_rows)] += 1.0;
     const Eigen::ArrayXd root = counts.array().sqrt();
     scaled_theta = (theta.array().colwise() * root).matrix();
-    scaled_targets = (data.targets.array().colwise() * root).matrix();
+    scaled_targets = (targets.array().colwise() * root).matrix();
     NormalEquations all;
     all.gram.setZero(num_terms, num_terms);
     all.gram.selfadjointView<Eigen::Lower>().rankUpdate(scaled_theta.transpose());
@@ -93,6 +102,10 @@ EnsembleResult FitEnsemble(const Trajectory& trajectory, const Library& library,
     all.moment = scaled_theta.transpose() * scaled_targets;
     all.target_power = scaled_targets.colwise().squaredNorm().transpose();
     all.num_samples = sample_size;
+    // Noise-relative thresholds: the full data's noise Gram matrix stands for each bootstrap
+    // sample's (the draws keep the number of rows, so the sums keep their scale).
+    all.noise_gram = full.noise_gram;
+    all.noise_sigma = full.noise.sigma;
 
     // Library bagging: a partial Fisher-Yates shuffle picks the offered terms.
     for (int i = 0; i < num_terms; ++i) order[i] = i;
@@ -115,6 +128,10 @@ EnsembleResult FitEnsemble(const Trajectory& trajectory, const Library& library,
       sub.moment = all.moment(subset, Eigen::all);
       sub.target_power = all.target_power;
       sub.num_samples = all.num_samples;
+      if (all.noise_gram.size() > 0) {
+        sub.noise_gram = all.noise_gram(subset, subset);
+        sub.noise_sigma = all.noise_sigma;
+      }
       const Eigen::MatrixXd sub_xi = FitStlsq(sub, fit_options.stlsq).coefficients;
       for (int k = 0; k < terms_offered; ++k) xi.row(subset[k]) = sub_xi.row(k);
     }

@@ -6,6 +6,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "sysid/expression.hpp"
+
 namespace sysid {
 
 namespace {
@@ -44,6 +46,19 @@ void FitOptions::Validate() const {
   stlsq.Validate();
   if (method == FitMethod::kBestSubset) subset.Validate();
   if (time == TimeKind::kContinuous) derivative.Validate();
+  if (weak) {
+    if (time == TimeKind::kDiscrete) {
+      throw std::invalid_argument(
+          "--weak: the weak form fits a continuous model (dx/dt); it cannot be combined with "
+          "--discrete");
+    }
+    weak_form.Validate();
+  }
+  if (stlsq.noise_threshold > 0.0 && method == FitMethod::kBestSubset) {
+    throw std::invalid_argument(
+        "--threshold-noise thresholds STLSQ's coefficients; best-subset selection chooses its "
+        "supports by --criterion (use --method stlsq)");
+  }
 }
 
 RegressionData BuildRegression(const Trajectory& trajectory, const FitOptions& options,
@@ -63,13 +78,17 @@ RegressionData BuildRegression(const Trajectory& trajectory, const FitOptions& o
   if (options.time == TimeKind::kContinuous) {
     data.dt = MedianStep(trajectory);
     if (derivatives == nullptr) {
-      computed = StateDerivatives(trajectory, options.derivative);
+      data.derivative = options.derivative.method == DerivativeOptions::Method::kAuto
+                            ? ChooseDerivative(trajectory)
+                            : DerivativeChoice{options.derivative, "requested"};
+      computed = StateDerivatives(trajectory, data.derivative.options);
       derivatives = &computed;
     } else if (derivatives->size() != trajectory.episodes.size()) {
       throw std::invalid_argument("BuildRegression: " + std::to_string(derivatives->size()) +
                                   " derivative matrices for " +
                                   std::to_string(trajectory.episodes.size()) + " episodes");
     }
+    if (computed.empty()) data.derivative.reason = "given derivative columns";
   } else {
     data.dt = UniformTimeStep(trajectory);
   }
@@ -146,33 +165,126 @@ void CheckSamplingMatches(const SparseModel& model, const Trajectory& data) {
   }
 }
 
+namespace {
+
+// The regression a fit solves: the normal equations, and the rows themselves when the weak form
+// or best-subset selection needs them.
+struct Regression {
+  NormalEquations normal;
+  Eigen::MatrixXd design;   // weak form: the K × F weak rows; else empty
+  Eigen::MatrixXd targets;  // the targets of the rows
+  Eigen::MatrixXd inputs;   // strong form: the samples Θ is evaluated on
+  double dt = 0.0;
+  DerivativeChoice derivative;
+  std::optional<WeakSystem> weak;
+};
+
+// NormalEquations::noise_gram of a strong fit: per episode, C += (MᵀΘ)ᵀ(MᵀΘ) with M the
+// differentiation matrix (continuous), or C = ΘᵀΘ (discrete: the targets are samples, M selects).
+Eigen::MatrixXd NoiseGram(const Trajectory& trajectory, const Library& library,
+                          const FitOptions& options, const RegressionData& data) {
+  const std::vector<std::string> variables = Variables(trajectory);
+  const CompiledExpressions compiled(library.terms(), variables);
+  Eigen::MatrixXd gram = Eigen::MatrixXd::Zero(library.size(), library.size());
+  long row = 0;
+  for (const Episode& e : trajectory.episodes) {
+    const long count = options.time == TimeKind::kDiscrete ? std::max<long>(e.num_samples() - 1, 0)
+                                                           : e.num_samples();
+    if (count == 0) continue;
+    Eigen::MatrixXd theta;
+    compiled.EvaluateColumns(data.inputs.middleRows(row, count), theta);
+    if (options.time == TimeKind::kDiscrete) {
+      gram.noalias() += theta.transpose() * theta;
+    } else {
+      const Eigen::SparseMatrix<double> m = DifferentiationMatrix(e.t, data.derivative.options);
+      const Eigen::MatrixXd h = Eigen::SparseMatrix<double>(m.transpose()) * theta;
+      gram.noalias() += h.transpose() * h;
+    }
+    row += count;
+  }
+  return gram;
+}
+
+Regression BuildFitRegression(const Trajectory& trajectory, const Library& library,
+                              const FitOptions& options,
+                              const std::vector<Eigen::MatrixXd>* derivatives) {
+  options.Validate();
+  Regression r;
+  if (options.weak) {
+    if (derivatives != nullptr) {
+      throw std::invalid_argument(
+          "--weak integrates the measured states; it cannot use given derivative columns");
+    }
+    r.weak = BuildWeakSystem(trajectory, library, options.weak_form);
+    r.normal = FormNormalEquations(r.weak->design, r.weak->targets);
+    if (options.stlsq.noise_threshold > 0.0) {
+      r.normal.noise_gram = r.weak->noise_gram;
+      r.normal.noise_sigma = r.weak->noise.sigma;
+    }
+    r.design = r.weak->design;
+    r.targets = r.weak->targets;
+    r.dt = MedianStep(trajectory);
+    return r;
+  }
+  RegressionData data = BuildRegression(trajectory, options, derivatives);
+  r.normal = AssembleNormalEquations(library, Variables(trajectory), data.inputs, data.targets);
+  if (options.stlsq.noise_threshold > 0.0) {
+    if (derivatives != nullptr) {
+      throw std::invalid_argument(
+          "--threshold-noise: the noise of given derivative columns is unknown; let the fit "
+          "differentiate the states (--derivative) or use --weak");
+    }
+    r.normal.noise_sigma = EstimateNoise(trajectory).sigma;
+    r.normal.noise_gram = NoiseGram(trajectory, library, options, data);
+  }
+  r.inputs = std::move(data.inputs);
+  r.targets = std::move(data.targets);
+  r.dt = data.dt;
+  r.derivative = std::move(data.derivative);
+  return r;
+}
+
+// Names the first term that is not finite on the data (log of a negative value, 1/0, overflow),
+// or the overflow, for a Gram matrix that is not finite.
+[[noreturn]] void ThrowNotFinite(const Trajectory& trajectory, const Library& library,
+                                 const Eigen::MatrixXd& inputs) {
+  const Eigen::MatrixXd theta = EvaluateLibrary(library, Variables(trajectory), inputs);
+  for (int j = 0; j < library.size(); ++j) {
+    for (Eigen::Index i = 0; i < theta.rows(); ++i) {
+      if (!std::isfinite(theta(i, j))) {
+        std::ostringstream message;
+        message << trajectory.source << ": the term '" << library.terms()[j].ToString()
+                << "' is " << theta(i, j) << " at regression sample " << i
+                << "; every term must be finite on the data";
+        throw std::runtime_error(message.str());
+      }
+    }
+  }
+  throw std::runtime_error(trajectory.source +
+                           ": the library's Gram matrix overflowed; rescale the data");
+}
+
+Eigen::MatrixXd StackedInputs(const Trajectory& trajectory) {
+  const Eigen::MatrixXd x = trajectory.StackedStates();
+  const Eigen::MatrixXd u = trajectory.StackedControls();
+  Eigen::MatrixXd inputs(x.rows(), x.cols() + u.cols());
+  inputs << x, u;
+  return inputs;
+}
+
+}  // namespace
+
 FitResult FitModel(const Trajectory& trajectory, const Library& library, const FitOptions& options,
                    const std::vector<Eigen::MatrixXd>* derivatives) {
   for (const std::string& name : trajectory.state_names) RequireValidVariableName(name, "state");
   for (const std::string& name : trajectory.control_names) {
     RequireValidVariableName(name, "control");
   }
-  const RegressionData data = BuildRegression(trajectory, options, derivatives);
+  Regression data = BuildFitRegression(trajectory, library, options, derivatives);
   const std::vector<std::string> variables = Variables(trajectory);
-  const NormalEquations normal =
-      AssembleNormalEquations(library, variables, data.inputs, data.targets);
+  const NormalEquations& normal = data.normal;
   if (!normal.gram.allFinite()) {
-    // A term that is not finite on the data (log of a negative value, 1/0, overflow) would make
-    // the fit NaN: name the term and the first sample.
-    const Eigen::MatrixXd theta = EvaluateLibrary(library, variables, data.inputs);
-    for (int j = 0; j < library.size(); ++j) {
-      for (Eigen::Index i = 0; i < theta.rows(); ++i) {
-        if (!std::isfinite(theta(i, j))) {
-          std::ostringstream message;
-          message << trajectory.source << ": the term '" << library.terms()[j].ToString()
-                  << "' is " << theta(i, j) << " at regression sample " << i
-                  << "; every term must be finite on the data";
-          throw std::runtime_error(message.str());
-        }
-      }
-    }
-    throw std::runtime_error(trajectory.source +
-                             ": the library's Gram matrix overflowed; rescale the data");
+    ThrowNotFinite(trajectory, library, options.weak ? StackedInputs(trajectory) : data.inputs);
   }
   StlsqResult stlsq = FitStlsq(normal, options.stlsq);
   const std::vector<std::string> names = library.names();
@@ -181,9 +293,9 @@ FitResult FitModel(const Trajectory& trajectory, const Library& library, const F
   if (subset) {
     // The conditioning report stays STLSQ's (of the whole library); the coefficients and the
     // residuals are the selection's.
-    const SubsetSelectionResult selection =
-        SelectBestSubsets(EvaluateLibrary(library, variables, data.inputs), data.targets,
-                          options.subset);
+    const SubsetSelectionResult selection = SelectBestSubsets(
+        options.weak ? data.design : EvaluateLibrary(library, variables, data.inputs),
+        data.targets, options.subset);
     stlsq.coefficients = selection.coefficients;
     stlsq.residual_sum_of_squares = selection.residual_sum_of_squares;
     stlsq.iterations = 0;
@@ -200,7 +312,8 @@ FitResult FitModel(const Trajectory& trajectory, const Library& library, const F
     const std::string description = DescribeCollinearity(stlsq.conditioning, names);
     std::ostringstream message;
     message << "the library (" << library.size() << " terms) is rank-deficient on "
-            << trajectory.source << " (" << normal.num_samples << " samples, numerical rank "
+            << trajectory.source << " (" << normal.num_samples
+            << (options.weak ? " weak rows" : " samples") << ", numerical rank "
             << stlsq.conditioning.rank << "): " << description;
     if (!options.allow_rank_deficient) {
       throw std::runtime_error(message.str() +
@@ -219,9 +332,24 @@ FitResult FitModel(const Trajectory& trajectory, const Library& library, const F
   if (stlsq.status == StlsqStatus::kMaxIterations) {
     warnings.push_back("STLSQ stopped at max_iterations without a stable support");
   }
+  if (data.weak && data.weak->skipped_episodes > 0) {
+    warnings.push_back(std::to_string(data.weak->skipped_episodes) +
+                       " episode(s) shorter than the weak form's support 2r = " +
+                       FormatDouble(2.0 * data.weak->radius) + " s were not used");
+  }
   FitResult result{SparseModel(options.time, data.dt, trajectory.state_names,
                                trajectory.control_names, library, stlsq.coefficients),
-                   std::move(stlsq), normal.num_samples, Eigen::VectorXd(), std::move(warnings)};
+                   std::move(stlsq),
+                   normal.num_samples,
+                   Eigen::VectorXd(),
+                   std::move(warnings),
+                   {},
+                   {},
+                   std::nullopt,
+                   normal.noise_gram};
+  result.noise = data.weak ? data.weak->noise : EstimateNoise(trajectory);
+  result.derivative = std::move(data.derivative);
+  result.weak = std::move(data.weak);
   result.r_squared.resize(trajectory.state_dim());
   for (int k = 0; k < trajectory.state_dim(); ++k) {
     const double mean = data.targets.col(k).mean();
@@ -244,7 +372,8 @@ void AddDerivedColumn(Table& table, const std::string& name, const std::string& 
   columns.time = layout.time;
   columns.episode = layout.episode;
   const Trajectory trajectory = MakeTrajectory(table, columns);
-  const std::vector<Eigen::MatrixXd> d = StateDerivatives(trajectory, derivative);
+  const std::vector<Eigen::MatrixXd> d =
+      StateDerivatives(trajectory, derivative, DerivativeUse::kSignal);
   Eigen::MatrixXd values(table.values.rows(), table.values.cols() + 1);
   values.leftCols(table.values.cols()) = table.values;
   long row = 0;

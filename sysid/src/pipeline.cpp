@@ -29,6 +29,27 @@ json FitMetrics(const FitResult& fit) {
     metrics["r_squared"][fit.model.state_names()[k]] = fit.r_squared[k];
   }
   if (!std::isfinite(fit.stlsq.conditioning.condition_number)) metrics["condition_number"] = nullptr;
+  for (int k = 0; k < fit.model.state_dim(); ++k) {
+    const std::string& name = fit.model.state_names()[k];
+    metrics["noise"][name] = {{"sigma", fit.noise.sigma[k]},
+                              {"relative", fit.noise.relative[k]},
+                              {"corner_frequency", fit.noise.corner_frequency[k]}};
+  }
+  if (fit.model.time() == TimeKind::kContinuous && !fit.weak) {
+    metrics["derivative"] = {{"used", fit.derivative.options.method ==
+                                              DerivativeOptions::Method::kAuto
+                                          ? "given"
+                                          : ToString(fit.derivative.options)},
+                             {"reason", fit.derivative.reason}};
+  }
+  if (fit.weak) {
+    json per_episode = json::array();
+    for (long k : fit.weak->test_functions) per_episode.push_back(k);
+    metrics["weak"] = {{"radius", fit.weak->radius},
+                       {"radius_reason", fit.weak->radius_reason},
+                       {"test_functions", per_episode},
+                       {"skipped_episodes", fit.weak->skipped_episodes}};
+  }
   return metrics;
 }
 
@@ -170,6 +191,13 @@ FitPipelineResult RunFitPipeline(const Trajectory& trajectory, const FitPipeline
   provenance.normalize_columns = options.fit.stlsq.normalize_columns;
   provenance.unbias = options.fit.stlsq.unbias;
   provenance.derivative = discrete ? "none" : ToString(options.fit.derivative);
+  if (!discrete) provenance.formulation = options.fit.weak ? "weak" : "strong";
+  if (fit.weak) {
+    const WeakFormOptions& w = options.fit.weak_form;
+    provenance.weak = Provenance::Weak{w.degree,          fit.weak->radius,
+                                       w.radius,          w.per_episode,
+                                       w.corner_response, integrators::ToString(w.hold)};
+  }
 
   json metadata = {{"provenance", json::parse(ProvenanceJson(provenance))},
                    {"fit", FitMetrics(fit)},

@@ -41,6 +41,7 @@ bool Provenance::empty() const {
   return command.empty() && argv.empty() && data.empty() && samples < 0 && episodes < 0 &&
          library.empty() && extra_terms.empty() && method.empty() && !threshold && !alpha &&
          !max_terms && criterion.empty() && !normalize_columns && !unbias && derivative.empty() &&
+         formulation.empty() && !weak &&
          derived_columns.empty() && time_column.empty() && env.empty() && !seed;
 }
 
@@ -74,6 +75,28 @@ Provenance ParseProvenance(std::string_view metadata_json) {
   ReadNumber(o, "normalize_columns", p.normalize_columns);
   ReadNumber(o, "unbias", p.unbias);
   ReadString(o, "derivative", p.derivative);
+  ReadString(o, "formulation", p.formulation);
+  if (o.contains("weak") && o["weak"].is_object()) {
+    const json& w = o["weak"];
+    Provenance::Weak weak;
+    std::optional<int> integer;
+    std::optional<double> number;
+    ReadNumber(w, "degree", integer);
+    weak.degree = integer.value_or(0);
+    integer.reset();
+    ReadNumber(w, "per_episode", integer);
+    weak.per_episode = integer.value_or(0);
+    ReadNumber(w, "radius", number);
+    weak.radius = number.value_or(0.0);
+    number.reset();
+    ReadNumber(w, "requested_radius", number);
+    weak.requested_radius = number.value_or(0.0);
+    number.reset();
+    ReadNumber(w, "corner_response", number);
+    weak.corner_response = number.value_or(0.0);
+    ReadString(w, "hold", weak.hold);
+    p.weak = weak;
+  }
   if (o.contains("derived_columns") && o["derived_columns"].is_array()) {
     for (const json& d : o["derived_columns"]) {
       if (!d.is_object()) continue;
@@ -110,6 +133,15 @@ std::string ProvenanceJson(const Provenance& p) {
   if (p.normalize_columns) o["normalize_columns"] = *p.normalize_columns;
   if (p.unbias) o["unbias"] = *p.unbias;
   if (!p.derivative.empty()) o["derivative"] = p.derivative;
+  if (!p.formulation.empty()) o["formulation"] = p.formulation;
+  if (p.weak) {
+    o["weak"] = {{"degree", p.weak->degree},
+                 {"radius", p.weak->radius},
+                 {"requested_radius", p.weak->requested_radius},
+                 {"per_episode", p.weak->per_episode},
+                 {"corner_response", p.weak->corner_response},
+                 {"hold", p.weak->hold}};
+  }
   if (!p.derived_columns.empty() || !p.library.empty()) {
     json derived = json::array();
     for (const DerivedColumn& d : p.derived_columns) {

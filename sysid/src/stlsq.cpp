@@ -118,6 +118,9 @@ void StlsqOptions::Validate() const {
   if (!(threshold >= 0.0) || !std::isfinite(threshold)) fail("threshold", threshold, ">= 0");
   if (!(alpha >= 0.0) || !std::isfinite(alpha)) fail("alpha", alpha, ">= 0");
   if (max_iterations < 1) fail("max_iterations", max_iterations, ">= 1");
+  if (!(noise_threshold >= 0.0) || !std::isfinite(noise_threshold)) {
+    fail("noise_threshold", noise_threshold, ">= 0");
+  }
   if (!(rank_tolerance > 0.0 && rank_tolerance < 1.0)) {
     fail("rank_tolerance", rank_tolerance, "in (0, 1)");
   }
@@ -220,6 +223,13 @@ StlsqResult FitStlsq(const NormalEquations& normal, const StlsqOptions& options)
   if (normal.gram.cols() != f || normal.moment.rows() != f || normal.target_power.size() != n) {
     throw std::invalid_argument("FitStlsq: the normal equations have inconsistent sizes");
   }
+  const bool by_noise = options.noise_threshold > 0.0;
+  if (by_noise && (normal.noise_gram.rows() != f || normal.noise_gram.cols() != f ||
+                   normal.noise_sigma.size() != n)) {
+    throw std::invalid_argument(
+        "FitStlsq: a noise-relative threshold needs the noise Gram matrix and the noise level of "
+        "every target");
+  }
   StlsqResult result;
   result.coefficients = Eigen::MatrixXd::Zero(f, n);
   result.residual_sum_of_squares = Eigen::VectorXd::Zero(n);
@@ -239,6 +249,39 @@ StlsqResult FitStlsq(const NormalEquations& normal, const StlsqOptions& options)
   Eigen::VectorXd threshold_scale =
       options.normalize_columns ? Eigen::VectorXd::Ones(f) : Eigen::VectorXd(scale.cwiseInverse());
   const Eigen::VectorXd no_ridge = Eigen::VectorXd::Zero(f);
+  const Eigen::MatrixXd noise_g =
+      by_noise ? Eigen::MatrixXd(scale.cwiseInverse().asDiagonal() * normal.noise_gram *
+                                 scale.cwiseInverse().asDiagonal())
+               : Eigen::MatrixXd();
+  // The next support: the terms of `support` whose scaled coefficient passes the threshold and,
+  // with noise_threshold, lies at least Z standard errors from zero, the standard errors of the
+  // least-squares fit on `support` (matrix g_S + ridge): σ²·diag(A⁻¹ C_S A⁻¹).
+  const auto next_support = [&](const std::vector<char>& support, const Eigen::VectorXd& xi,
+                                const Eigen::VectorXd& threshold_scale, double sigma,
+                                const Eigen::VectorXd& ridge_used) {
+    std::vector<char> next(static_cast<std::size_t>(f), 0);
+    for (Eigen::Index k = 0; k < f; ++k) {
+      next[static_cast<std::size_t>(k)] = support[static_cast<std::size_t>(k)] &&
+                                          std::abs(xi[k] * threshold_scale[k]) >= options.threshold;
+    }
+    if (!by_noise) return next;
+    const std::vector<int> idx = Indices(support);
+    if (idx.empty()) return next;
+    Eigen::MatrixXd a = g(idx, idx);
+    a.diagonal() += ridge_used(idx);
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(a);
+    if (ldlt.info() != Eigen::Success) return next;
+    const Eigen::MatrixXd a_inv_c = ldlt.solve(noise_g(idx, idx));
+    const Eigen::MatrixXd covariance = ldlt.solve(a_inv_c.transpose());
+    for (std::size_t k = 0; k < idx.size(); ++k) {
+      const double se = sigma * std::sqrt(std::max(covariance(static_cast<Eigen::Index>(k),
+                                                              static_cast<Eigen::Index>(k)), 0.0));
+      if (std::abs(xi[idx[k]]) < options.noise_threshold * se) {
+        next[static_cast<std::size_t>(idx[k])] = 0;
+      }
+    }
+    return next;
+  };
 
   bool all_converged = true;
   for (Eigen::Index j = 0; j < n; ++j) {
@@ -246,6 +289,7 @@ StlsqResult FitStlsq(const NormalEquations& normal, const StlsqOptions& options)
       const double target_norm = std::sqrt(std::max(normal.target_power[j], 0.0));
       threshold_scale.setConstant(target_norm > 0.0 ? 1.0 / target_norm : 1.0);
     }
+    const double sigma = by_noise ? normal.noise_sigma[j] : 0.0;
     std::vector<char> support(static_cast<std::size_t>(f), 1);
     for (int z : result.conditioning.zero_columns) support[static_cast<std::size_t>(z)] = 0;
     Eigen::VectorXd xi = SolveScaled(g, b.col(j), support, ridge);
@@ -253,11 +297,7 @@ StlsqResult FitStlsq(const NormalEquations& normal, const StlsqOptions& options)
     int iteration = 0;
     while (iteration < options.max_iterations) {
       ++iteration;
-      std::vector<char> next(static_cast<std::size_t>(f), 0);
-      for (Eigen::Index k = 0; k < f; ++k) {
-        next[static_cast<std::size_t>(k)] = support[static_cast<std::size_t>(k)] &&
-                                            std::abs(xi[k] * threshold_scale[k]) >= options.threshold;
-      }
+      std::vector<char> next = next_support(support, xi, threshold_scale, sigma, ridge);
       if (next == support) {
         converged = true;
         break;
@@ -279,11 +319,7 @@ StlsqResult FitStlsq(const NormalEquations& normal, const StlsqOptions& options)
         if (!unbiased.allFinite()) break;
         xi.setZero();
         for (std::size_t k = 0; k < idx.size(); ++k) xi[idx[k]] = unbiased[static_cast<Eigen::Index>(k)];
-        std::vector<char> next(static_cast<std::size_t>(f), 0);
-        for (Eigen::Index k = 0; k < f; ++k) {
-          next[static_cast<std::size_t>(k)] = support[static_cast<std::size_t>(k)] &&
-                                              std::abs(xi[k] * threshold_scale[k]) >= options.threshold;
-        }
+        std::vector<char> next = next_support(support, xi, threshold_scale, sigma, no_ridge);
         if (next == support) break;
         support = std::move(next);
         xi = SolveScaled(g, b.col(j), support, no_ridge);

@@ -30,7 +30,7 @@ def test_non_finite_values_name_the_row_and_column():
     (dict(t=0.1, feature_names=["a", "b", "c"]), r"feature_names: 3 names for 2 state columns"),
     (dict(t=0.1, feature_names=["1a", "b"]), r"feature_names '1a': not a valid variable name"),
     (dict(t=0.1, method="lasso"), r"--method 'lasso': expected stlsq or best-subset"),
-    (dict(t=0.1, derivative="fd3"), r"--derivative 'fd3': expected fd, fd2, fd4"),
+    (dict(t=0.1, derivative="fd3"), r"--derivative 'fd3': expected auto, fd, fd2, fd4"),
     (dict(t=0.1, criterion="aic"), r"criterion 'aic': expected bic or aicc"),
     (dict(t=0.1, terms=["sin("]), r"terms: cannot parse term 'sin\('"),
     (dict(t=0.1, threshold=-1.0), r"threshold"),

@@ -5,11 +5,14 @@
 
 #include <boost/test/unit_test.hpp>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <stdexcept>
 #include <string>
 
+#include "sysid/fit.hpp"
+#include "sysid/noisy_systems.hpp"
 #include "test_util.hpp"
 
 namespace {
@@ -18,7 +21,11 @@ using sysid::DerivativeOptions;
 using Method = sysid::DerivativeOptions::Method;
 using test_util::MessageContains;
 
-DerivativeOptions Fd2() { return {}; }
+DerivativeOptions Fd2() {
+  DerivativeOptions options;
+  options.method = Method::kFiniteDifference2;
+  return options;
+}
 
 DerivativeOptions Fd4() {
   DerivativeOptions options;
@@ -126,7 +133,9 @@ BOOST_AUTO_TEST_CASE(parses_and_prints_the_cli_spec) {
   BOOST_TEST((savgol.method == Method::kSavitzkyGolay));
   BOOST_TEST(savgol.window == 11);
   BOOST_TEST(savgol.order == 4);
-  for (const std::string spec : {"fd2", "fd4", "savgol:11:4"}) {
+  BOOST_TEST((sysid::ParseDerivativeSpec("auto").method == Method::kAuto));
+  BOOST_TEST((DerivativeOptions().method == Method::kAuto));  // the default
+  for (const std::string spec : {"auto", "fd2", "fd4", "savgol:11:4"}) {
     BOOST_TEST(sysid::ToString(sysid::ParseDerivativeSpec(spec)) == spec);
   }
   for (const std::string spec :
@@ -134,7 +143,7 @@ BOOST_AUTO_TEST_CASE(parses_and_prints_the_cli_spec) {
     BOOST_TEST_CONTEXT("spec '" << spec << "'") {
       BOOST_CHECK_EXCEPTION(sysid::ParseDerivativeSpec(spec), std::invalid_argument,
                             MessageContains("--derivative '" + spec +
-                                            "': expected fd, fd2, fd4 or savgol:WINDOW:ORDER"));
+                                            "': expected auto, fd, fd2, fd4 or savgol:WINDOW:ORDER"));
     }
   }
   BOOST_CHECK_EXCEPTION(
@@ -373,6 +382,154 @@ BOOST_AUTO_TEST_CASE(state_derivatives_name_the_short_episode_and_its_line) {
                         MessageContains("data.csv:5: episode 0 is not uniformly sampled: the step "
                                         "from t = 2 to 3.5 is 1.5"));
   BOOST_CHECK_NO_THROW(sysid::StateDerivatives(uneven, SavGol(5, 2)));
+}
+
+BOOST_AUTO_TEST_CASE(the_differentiation_matrix_is_the_method) {
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> jitter(-0.3, 0.3), value(-1.0, 1.0);
+  Eigen::VectorXd uniform = UniformTimes(60, 0.1);
+  Eigen::VectorXd irregular = uniform;
+  for (Eigen::Index k = 1; k < irregular.size(); ++k) irregular[k] += 0.1 * jitter(rng);
+  Eigen::MatrixXd y(60, 3);
+  for (Eigen::Index i = 0; i < y.size(); ++i) y.data()[i] = value(rng);
+  const std::vector<std::pair<DerivativeOptions, const Eigen::VectorXd*>> cases = {
+      {Fd2(), &uniform}, {Fd2(), &irregular}, {Fd4(), &uniform},
+      {SavGol(9, 3), &uniform}, {SavGol(11, 5), &irregular}};
+  for (const auto& [options, t] : cases) {
+    BOOST_TEST_INFO(sysid::ToString(options) << (t == &uniform ? " uniform" : " irregular"));
+    const Eigen::SparseMatrix<double> d = sysid::DifferentiationMatrix(*t, options);
+    const Eigen::MatrixXd direct = sysid::Differentiate(*t, y, options);
+    // The same arithmetic up to the order of the sums.
+    BOOST_TEST((Eigen::MatrixXd(d * y) - direct).cwiseAbs().maxCoeff() <
+               1e-12 * (1.0 + direct.cwiseAbs().maxCoeff()));
+  }
+  DerivativeOptions automatic;
+  BOOST_CHECK_EXCEPTION(sysid::DifferentiationMatrix(uniform, automatic), std::invalid_argument,
+                        MessageContains("not auto"));
+}
+
+BOOST_AUTO_TEST_CASE(auto_reads_the_sampling_and_the_noise) {
+  using sysid::DerivativeUse;
+  // Clean and uniform: fd4. Clean and non-uniform: fd2.
+  const sysid::Trajectory lorenz = noisy_systems::Lorenz();
+  BOOST_TEST((sysid::ChooseDerivative(lorenz).options.method == Method::kFiniteDifference4));
+  sysid::Trajectory jittered = lorenz;
+  jittered.episodes[0].t[10] += 1e-4;
+  const sysid::DerivativeChoice non_uniform = sysid::ChooseDerivative(jittered);
+  BOOST_TEST((non_uniform.options.method == Method::kFiniteDifference2));
+  BOOST_TEST(non_uniform.reason.find("non-uniform") != std::string::npos, non_uniform.reason);
+  // Noisy: a fit's targets keep the least-biased stencil; a derived signal gets a Savitzky-Golay
+  // window that widens with the noise.
+  int previous = 0;
+  for (double level : {0.01, 0.05, 0.2}) {
+    const sysid::Trajectory noisy = noisy_systems::WithNoise(lorenz, level, 1);
+    const sysid::DerivativeChoice target = sysid::ChooseDerivative(noisy);
+    const sysid::DerivativeChoice signal = sysid::ChooseDerivative(noisy, DerivativeUse::kSignal);
+    BOOST_TEST_INFO(level << ": " << target.reason << " / " << signal.reason);
+    BOOST_TEST((target.options.method == Method::kFiniteDifference4));
+    BOOST_TEST((signal.options.method == Method::kSavitzkyGolay));
+    BOOST_TEST(signal.options.window >= previous);
+    previous = signal.options.window;
+  }
+  // Too short for anything but fd2.
+  sysid::Trajectory tiny = lorenz;
+  for (sysid::Episode& e : tiny.episodes) {
+    e.t.conservativeResize(4);
+    e.x.conservativeResize(4, 3);
+    e.u.conservativeResize(4, 0);
+  }
+  BOOST_TEST((sysid::ChooseDerivative(tiny).options.method == Method::kFiniteDifference2));
+}
+
+// The automatic choice against every fixed one, by the coefficients a fit gets with it: never
+// much worse than the best, on clean and on noisy data of two systems.
+BOOST_AUTO_TEST_CASE(auto_is_never_much_worse_than_the_best_fixed_choice) {
+  struct System {
+    const char* name;
+    sysid::Trajectory data;
+    std::vector<noisy_systems::TrueTerm> truth;
+    double threshold;
+  };
+  const std::vector<System> systems = {
+      {"lorenz", noisy_systems::Lorenz(), noisy_systems::LorenzTruth(), 0.5},
+      {"oscillator", noisy_systems::ForcedOscillator(), noisy_systems::OscillatorTruth(), 0.1}};
+  const std::vector<std::string> fixed = {"fd2", "fd4", "savgol:9:3", "savgol:21:3", "savgol:41:3",
+                                          "savgol:81:3", "savgol:21:5", "savgol:61:5"};
+  for (const System& system : systems) {
+    const sysid::Library library =
+        sysid::LibraryFromSpec("poly:2", system.data.state_names, system.data.control_names);
+    for (double level : {0.0, 0.01, 0.05}) {
+      // The Frobenius error averaged over 3 noise draws, for each method.
+      const auto error = [&](const DerivativeOptions& derivative) {
+        double sum = 0.0;
+        for (std::uint64_t seed : {11, 12, 13}) {
+          sysid::FitOptions options;
+          options.derivative = derivative;
+          options.stlsq.threshold = system.threshold;
+          const sysid::Trajectory data = noisy_systems::WithNoise(system.data, level, seed);
+          sum += noisy_systems::ScoreModel(sysid::FitModel(data, library, options).model,
+                                           system.truth)
+                     .frobenius_relative;
+          if (level == 0.0) return sum;
+        }
+        return sum / 3.0;
+      };
+      double best = std::numeric_limits<double>::infinity();
+      std::string best_name;
+      for (const std::string& spec : fixed) {
+        const double e = error(sysid::ParseDerivativeSpec(spec));
+        if (e < best) {
+          best = e;
+          best_name = spec;
+        }
+      }
+      const double automatic = error(DerivativeOptions());
+      BOOST_TEST_MESSAGE(system.name << " " << level * 100 << "%: auto " << automatic << ", best "
+                                     << best_name << " " << best);
+      BOOST_TEST_INFO(system.name << " at " << level);
+      // "Much worse": over 3x the best fixed method's error plus 0.2%, the spread between the
+      // fixed methods' errors at 1% noise where every one keeps the right support (0.1-0.3% on
+      // Lorenz); clean data get no allowance but 1e-6 relative.
+      BOOST_TEST(automatic <= (level == 0.0 ? std::max(best, 1e-6) : 3.0 * best + 2e-3));
+    }
+  }
+}
+
+// As a signal (a --derive column), the automatic choice against the measured error of every
+// candidate on Lorenz: the derivative itself, sample by sample, against the true dx/dt.
+BOOST_AUTO_TEST_CASE(auto_as_a_signal_is_near_the_best_window) {
+  const sysid::Trajectory clean = noisy_systems::Lorenz();
+  const sysid::Episode& e0 = clean.episodes[0];
+  Eigen::MatrixXd truth(e0.x.rows(), 3);
+  for (Eigen::Index i = 0; i < truth.rows(); ++i) {
+    const double x = e0.x(i, 0), y = e0.x(i, 1), z = e0.x(i, 2);
+    truth.row(i) << 10.0 * (y - x), x * (28.0 - z) - y, x * y - 8.0 / 3.0 * z;
+  }
+  const auto error = [&](const Eigen::MatrixXd& d) {
+    return std::sqrt((d - truth).squaredNorm() / truth.squaredNorm());
+  };
+  for (double level : {0.01, 0.05}) {
+    sysid::Trajectory noisy = noisy_systems::WithNoise(clean, level, 6);
+    noisy.episodes.resize(1);
+    const Eigen::VectorXd& t = noisy.episodes[0].t;
+    const Eigen::MatrixXd& x = noisy.episodes[0].x;
+    double best = std::numeric_limits<double>::infinity();
+    for (int window = 5; window <= 301; window += 8) {
+      for (int order : {3, 5}) {
+        if (order < window - 1) best = std::min(best, error(sysid::Differentiate(t, x, SavGol(window, order))));
+      }
+    }
+    best = std::min({best, error(sysid::Differentiate(t, x, Fd2())), error(sysid::Differentiate(t, x, Fd4()))});
+    const sysid::DerivativeChoice choice = sysid::ChooseDerivative(noisy, sysid::DerivativeUse::kSignal);
+    const double automatic = error(sysid::Differentiate(t, x, DerivativeOptions()));
+    BOOST_TEST_MESSAGE(level * 100 << "%: auto " << automatic << " (" << choice.reason << "), best "
+                                   << best);
+    // The same rule on the same data: Differentiate's auto is this choice.
+    BOOST_TEST(automatic == error(sysid::Differentiate(t, x, choice.options)));
+    // Within 30% of the best of 78 candidates (the predicted error ignores the ends' one-sided
+    // stencils and the spread of the periodogram).
+    BOOST_TEST(automatic <= 1.3 * best);
+  }
 }
 
 BOOST_AUTO_TEST_SUITE_END()

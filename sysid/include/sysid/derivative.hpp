@@ -2,6 +2,7 @@
 // Numerical differentiation of sampled signals, for continuous-time fits dx/dt = Θ(x;u)Ξ.
 
 #include <Eigen/Core>
+#include <Eigen/SparseCore>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -32,8 +33,12 @@ struct DerivativeOptions {
     /// in the window, O(N·window) in all; on non-uniform times each window is fitted on its own
     /// times (in t scaled to [−1, 1] for conditioning). Needs `window` samples.
     kSavitzkyGolay,
+    /// Chosen from the data by ChooseDerivative (below): fd4 on clean uniform samples, fd2 on
+    /// clean non-uniform ones, Savitzky-Golay with a window matched to the noise otherwise.
+    /// The default: `--derivative auto`.
+    kAuto,
   };
-  Method method = Method::kFiniteDifference2;
+  Method method = Method::kAuto;
   /// Savitzky-Golay window length (samples); odd, ≥ 3, > order.
   int window = 9;
   /// Savitzky-Golay polynomial degree; 1 ≤ order ≤ 10.
@@ -46,29 +51,80 @@ struct DerivativeOptions {
   int MinimumSamples() const;
 };
 
-/// Parses the CLI form: "fd" (= fd2), "fd2", "fd4", "savgol:WINDOW:ORDER". Throws
-/// std::invalid_argument "--derivative 'x': expected fd, fd2, fd4 or savgol:WINDOW:ORDER".
+/// Parses the CLI form: "auto", "fd" (= fd2), "fd2", "fd4", "savgol:WINDOW:ORDER". Throws
+/// std::invalid_argument "--derivative 'x': expected auto, fd, fd2, fd4 or savgol:WINDOW:ORDER".
 DerivativeOptions ParseDerivativeSpec(std::string_view spec);
 /// The inverse of ParseDerivativeSpec (for model provenance).
 std::string ToString(const DerivativeOptions& options);
+
+/// The differentiator `--derivative auto` uses on some data, and why.
+struct DerivativeChoice {
+  DerivativeOptions options;  // never kAuto
+  /// "noise 4.9% of the signal (state x), corner 5.1 Hz of 250 Hz: savgol:41:3" and the like.
+  std::string reason;
+};
+/// Relative noise level (NoiseEstimate::relative, the largest over the states) at or below which
+/// data count as clean: print rounding to 6 significant digits and simulation error sit below it,
+/// and there fd4's truncation error, not noise, limits the derivative.
+inline constexpr double kCleanNoiseLevel = 1e-5;
+/// What the derivative is for: the error that matters differs.
+enum class DerivativeUse {
+  /// The targets of a least-squares fit over all the samples (BuildRegression): the fit averages
+  /// the derivative's noise but not its smoothing bias.
+  kRegressionTarget,
+  /// A signal used sample by sample (`--derive` columns, Differentiate): every sample's error
+  /// counts.
+  kSignal,
+};
+/// The rule, from the sampling and sysid::EstimateNoise:
+///  - clean data (relative noise ≤ kCleanNoiseLevel), episodes too short for a spectrum, or the
+///    targets of a fit (kRegressionTarget) at any noise level: fd4 when every episode is
+///    uniformly sampled (steps within 1e-6) with ≥ 5 samples, else fd2. A fit's targets are not
+///    smoothed: the fit averages their noise over all samples, but smoothing the targets and not
+///    the library terms biases the coefficients. Measured (derivative_test, Lorenz at 5% noise,
+///    3 draws): Savitzky-Golay windows of 9 to 81 samples all lose the −1 on y in y' (its
+///    estimate falls to about −0.76 with a 41-sample window) where fd4 keeps it; fd4 is the best
+///    or within 3x of the best fixed choice on Lorenz and a forced oscillator from 0 to 5% noise.
+///    For noisy data the weak form (sysid/weak.hpp) is the method.
+///  - a signal used sample by sample (kSignal) on noisy data: the candidate with the least
+///    predicted mean-square error among fd2, fd4 (uniform sampling) and Savitzky-Golay of degree
+///    3 and 5 on a ladder of windows from 5 to 501 that fit the shortest episode. The prediction
+///    uses each state's spectrum (StateSpectrum): per band, the filter's bias on the signal,
+///    |ω − H(ω)|²·S(ω) (H the filter's response on a uniform grid at the median step), plus the
+///    white noise it passes, σ²·Σc²; relative to the derivative's power Σω²S and summed over the
+///    states (derivative_test checks the choice against the measured errors of every candidate).
+/// An empty trajectory gives fd2.
+DerivativeChoice ChooseDerivative(const Trajectory& trajectory,
+                                  DerivativeUse use = DerivativeUse::kRegressionTarget);
 
 /// dy/dt of each column of y (N × c) sampled at t (N, strictly increasing) [units of y per s].
 /// Throws std::invalid_argument for invalid options, t.size() != y.rows(), N <
 /// options.MinimumSamples(), times that are not finite and strictly increasing, or, for fd4,
 /// sampling that is not uniform.
+/// kAuto chooses on (t, y) alone (ChooseDerivative).
 Eigen::MatrixXd Differentiate(const Eigen::VectorXd& t, const Eigen::MatrixXd& y,
                               const DerivativeOptions& options);
+
+/// The matrix D (N × N, banded) with Differentiate(t, y, options) = D·y for every y: every method
+/// is linear in the samples. Found by differentiating P = stencil-width combs of unit impulses at
+/// once (row i's stencil holds exactly one impulse of each comb). kAuto is refused (choose first).
+/// Used for the noise standard errors of noise-relative thresholds. Cost: one differentiation of
+/// an N × P matrix.
+Eigen::SparseMatrix<double> DifferentiationMatrix(const Eigen::VectorXd& t,
+                                                  const DerivativeOptions& options);
 
 /// Savitzky-Golay smoothed values (the fitted polynomial at t_i) of each column; other methods
 /// return y unchanged. Throws as Differentiate does (for Savitzky-Golay).
 Eigen::MatrixXd Smooth(const Eigen::VectorXd& t, const Eigen::MatrixXd& y,
                        const DerivativeOptions& options);
 
-/// dx/dt of every episode's states, one matrix per episode. Throws std::runtime_error
+/// dx/dt of every episode's states, one matrix per episode; kAuto chooses once for the whole
+/// trajectory. Throws std::runtime_error
 /// "path:line: episode <id> has N samples; <method> needs at least M" for a short episode (the
 /// line of its first row), and for fd4 "path:line: episode <id> is not uniformly sampled: ..."
 /// (the line where the step differs); std::invalid_argument for invalid options.
 std::vector<Eigen::MatrixXd> StateDerivatives(const Trajectory& trajectory,
-                                              const DerivativeOptions& options);
+                                              const DerivativeOptions& options,
+                                              DerivativeUse use = DerivativeUse::kRegressionTarget);
 
 }  // namespace sysid

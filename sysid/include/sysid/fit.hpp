@@ -15,6 +15,7 @@
 #include "sysid/selection.hpp"
 #include "sysid/stlsq.hpp"
 #include "sysid/trajectory.hpp"
+#include "sysid/weak.hpp"
 
 namespace sysid {
 
@@ -46,6 +47,11 @@ struct FitOptions {
   /// Fit even when the library is rank-deficient on the data (the support is then not unique;
   /// the report still names the collinear terms).
   bool allow_rank_deficient = false;
+  /// The weak form (sysid/weak.hpp, `--weak`): rows are integrals against test functions instead
+  /// of samples of a numerical derivative; `derivative` is then unused. Continuous fits only.
+  bool weak = false;
+  WeakFormOptions weak_form;
+  /// Throws std::invalid_argument naming the option at fault (also for a weak discrete fit).
   void Validate() const;
 };
 
@@ -54,6 +60,9 @@ struct RegressionData {
   Eigen::MatrixXd inputs;   // N × (n + m): states then controls, one row per sample
   Eigen::MatrixXd targets;  // N × n: dx/dt or x[k+1]
   double dt = 0.0;          // sampling interval (uniform for discrete; median for continuous) [s]
+  /// The differentiator used for a continuous fit without given derivatives (options.derivative,
+  /// or what `auto` chose, with the reason); kAuto otherwise.
+  DerivativeChoice derivative;
 };
 
 /// Builds the regression rows of every episode. `derivatives` (one N_e × n matrix per episode)
@@ -77,11 +86,21 @@ NormalEquations AssembleNormalEquations(const Library& library,
 struct FitResult {
   SparseModel model;
   StlsqResult stlsq;
+  /// Regression rows: samples (strong form) or test functions (weak form).
   long num_samples = 0;
-  /// R² of each state's regression on the fitting data: 1 − RSS/Σ(y − ȳ)².
+  /// R² of each state's regression on the fitting data: 1 − RSS/Σ(y − ȳ)² (of the weak rows for a
+  /// weak fit).
   Eigen::VectorXd r_squared;
   /// Human-readable warnings (ill-conditioning, iteration limit); empty when all is well.
   std::vector<std::string> warnings;
+  /// The measurement-noise estimate of each state (sysid/noise.hpp).
+  NoiseEstimate noise;
+  /// Continuous strong fits: the differentiator used and why (given derivatives: kAuto, "given").
+  DerivativeChoice derivative;
+  /// Weak fits: the system solved (radius, test functions per episode, the reason for the radius).
+  std::optional<WeakSystem> weak;
+  /// With a noise-relative threshold: NormalEquations::noise_gram of the fit (else empty).
+  Eigen::MatrixXd noise_gram;
 };
 
 /// The whole fit. With FitMethod::kBestSubset a rank-deficient library is fitted (with a warning):

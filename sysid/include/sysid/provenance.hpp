@@ -42,8 +42,23 @@ struct Provenance {
   std::string criterion;  // "bic", "aicc"
   std::optional<bool> normalize_columns;
   std::optional<bool> unbias;
-  /// The differentiator of a continuous fit (a derivative spec), or "none" for a discrete one.
+  /// The differentiator of a continuous fit (a derivative spec, "auto" included), or "none" for a
+  /// discrete one.
   std::string derivative;
+  /// "strong" (dx/dt from `derivative`) or "weak" (`--weak`, sysid/weak.hpp) for continuous fits.
+  std::string formulation;
+  /// The weak form's test functions: degree p, the radius used [s], the radius requested (0:
+  /// automatic), test functions per episode (0: automatic), the response at the corner frequency
+  /// and the control hold ("zoh", "linear").
+  struct Weak {
+    int degree = 0;
+    double radius = 0.0;
+    double requested_radius = 0.0;
+    int per_episode = 0;
+    double corner_response = 0.0;
+    std::string hold;
+  };
+  std::optional<Weak> weak;
   std::vector<DerivedColumn> derived_columns;
   /// The data's time column.
   std::string time_column;

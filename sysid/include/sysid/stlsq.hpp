@@ -16,6 +16,14 @@ struct NormalEquations {
   Eigen::MatrixXd moment;        // B = ΘᵀY
   Eigen::VectorXd target_power;  // diag(YᵀY): Σ y², per target column
   long num_samples = 0;          // N
+  /// For noise-relative thresholds (StlsqOptions::noise_threshold), else empty. The targets are a
+  /// linear map M of the measured states (M: differentiation, or the weak form's φ'-integrals),
+  /// so white noise of standard deviation σ_j on state j puts σ_j·Mε on target j, and
+  /// Θᵀ(target noise) has covariance σ_j²·C with C = (MᵀΘ)ᵀ(MᵀΘ) (F × F, noise_gram). The
+  /// coefficients on a support S then have covariance σ_j²·G_S⁻¹C_S G_S⁻¹ (noise in Θ itself
+  /// neglected: first order in σ).
+  Eigen::MatrixXd noise_gram;
+  Eigen::VectorXd noise_sigma;   // σ_j per target column
   /// Adds the rows of a block (θ_block: r × F, y_block: r × n) to the sums.
   void Accumulate(const Eigen::Ref<const Eigen::MatrixXd>& theta_block,
                   const Eigen::Ref<const Eigen::MatrixXd>& y_block);
@@ -50,6 +58,12 @@ struct StlsqOptions {
   /// A library whose normalised Gram matrix has λ_min/λ_max below this is reported as
   /// rank-deficient (κ(Θ) above 1/√tolerance); (0, 1).
   double rank_tolerance = 1e-12;
+  /// Noise-relative threshold Z (0: off). A term is also cut when its coefficient lies within Z
+  /// standard errors of zero, the standard errors computed on the current support from the noise
+  /// level of the data (NormalEquations::noise_gram and noise_sigma, which must then be set):
+  /// Z = 3 keeps what the measurement noise alone would produce less than 0.3% of the time.
+  /// Applied together with `threshold` (set that to 0 to threshold by noise alone). ≥ 0.
+  double noise_threshold = 0.0;
   /// Throws std::invalid_argument naming the first field that is out of range.
   void Validate() const;
 };
