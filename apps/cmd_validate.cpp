@@ -60,25 +60,42 @@ std::string Short(double value) {
   return out.str();
 }
 
-// `--noise-table`: the markdown table of validation::NoiseRobustness.
+// `--noise-table`: the markdown tables of validation::NoiseRobustness and NoiseSeedStudy.
 void PrintNoiseTable(std::uint64_t seed) {
   const std::vector<validation::NoiseRow> rows = validation::NoiseRobustness(seed);
   std::cout << "Coefficient error against measurement noise (Gaussian, sigma = level x the state's "
                "standard deviation; seed "
             << seed
             << "). max err = max |Xi - Xi*| over all entries; rel. err = ||Xi - Xi*||_F / "
-               "||Xi*||_F; support = true terms found / spurious / missed.\n\n"
-            << "| system | derivative | recipe | noise | max err | rel. err | support |\n"
-            << "|---|---|---|---|---|---|---|\n";
+               "||Xi*||_F; worst = max over the true terms of |xi - xi*| / |xi*|; support = true "
+               "terms found / spurious / missed.\n\n"
+            << "| system | derivative | recipe | noise | max err | rel. err | worst | support |\n"
+            << "|---|---|---|---|---|---|---|---|\n";
   for (const validation::NoiseRow& row : rows) {
     std::cout << "| " << row.system << " | " << row.derivative << " | " << row.recipe << " | "
               << Short(100.0 * row.noise) << "% | ";
     if (row.failed) {
-      std::cout << "fit failed | | " << row.note << " |\n";
+      std::cout << "fit failed | | | " << row.note << " |\n";
     } else {
-      std::cout << Short(row.max_error) << " | " << Short(row.relative_error) << " | " << row.found
-                << "/" << row.spurious << "/" << row.missed << " |\n";
+      std::cout << Short(row.max_error) << " | " << Short(row.relative_error) << " | "
+                << Short(100.0 * row.worst_relative) << "% | " << row.found << "/" << row.spurious
+                << "/" << row.missed << " |\n";
     }
+  }
+  const std::vector<validation::NoiseSummaryRow> study = validation::NoiseSeedStudy(5);
+  std::cout << "\nThe spread over 5 noise draws (seeds fixed in the code): draws with the right "
+               "support, and the median and largest over the draws of the worst relative "
+               "coefficient error (a dropped term counts as 100%) and of rel. err.\n\n"
+            << "| system | method | recipe | noise | right support | worst, median | worst, max "
+               "| rel. err, median | rel. err, max |\n"
+            << "|---|---|---|---|---|---|---|---|---|\n";
+  for (const validation::NoiseSummaryRow& row : study) {
+    std::cout << "| " << row.system << " | " << row.method << " | " << row.recipe << " | "
+              << Short(100.0 * row.noise) << "% | " << row.support_right << "/" << row.draws
+              << " | " << Short(100.0 * row.worst_relative_median) << "% | "
+              << Short(100.0 * row.worst_relative_max) << "% | "
+              << Short(100.0 * row.relative_error_median) << "% | "
+              << Short(100.0 * row.relative_error_max) << "% |\n";
   }
 }
 

@@ -1,6 +1,7 @@
 // The hot paths of identification, on synthetic data of a 4-state, 1-control system with a
 // degree-3 polynomial library (56 terms): Θ assembly, the normal equations, the full STLSQ fit, and
-// a 1000-step simulation of a fitted model (CVODE BDF, ERK and the automatic choice). Single thread.
+// a 1000-step simulation of a fitted model (CVODE BDF, ERK and the automatic choice), and the weak
+// form's fit against the strong form's on 10^5 samples of Lorenz. Single thread.
 //
 //   build/bench/bench_sysid --benchmark_counters_tabular=true
 //
@@ -14,6 +15,7 @@
 #include <random>
 #include <string>
 
+#include "integrators/rk4.hpp"
 #include "sysid/fit.hpp"
 
 namespace {
@@ -114,6 +116,73 @@ void BM_StlsqFit(benchmark::State& state) {
   state.counters["of_gemm"] = rate / GemmFlopsPerSecond();
 }
 
+// 10^5 samples of Lorenz (dt = 0.001 s, one 100 s trajectory, RK4 with 4 steps per sample) with
+// 1% measurement noise: what the weak form is for.
+const sysid::Trajectory& LorenzRecording() {
+  static const sysid::Trajectory data = [] {
+    const integrators::FunctionOde lorenz(
+        3, 0,
+        [](double, const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::Ref<const Eigen::VectorXd>&,
+           Eigen::Ref<Eigen::VectorXd> dxdt) {
+          dxdt[0] = 10.0 * (x[1] - x[0]);
+          dxdt[1] = x[0] * (28.0 - x[2]) - x[1];
+          dxdt[2] = x[0] * x[1] - 8.0 / 3.0 * x[2];
+        });
+    const long n = 100000;
+    const Eigen::VectorXd times = Eigen::VectorXd::LinSpaced(n, 0.0, 0.001 * (n - 1));
+    integrators::Rk4Options rk4;
+    rk4.max_step = 0.00025;
+    const auto run = integrators::Rk4Integrator(rk4).Integrate(
+        lorenz, Eigen::Vector3d(-8.0, 7.0, 27.0), times, Eigen::MatrixXd(n, 0));
+    sysid::Trajectory t;
+    t.source = "lorenz";
+    t.state_names = {"x", "y", "z"};
+    sysid::Episode e;
+    e.t = run.times;
+    e.x = run.states;
+    e.u.resize(n, 0);
+    std::mt19937_64 rng(2);
+    std::normal_distribution<double> noise(0.0, 0.08);  // ~1% of each state's spread
+    for (Eigen::Index i = 0; i < e.x.size(); ++i) e.x.data()[i] += noise(rng);
+    t.episodes.push_back(std::move(e));
+    return t;
+  }();
+  return data;
+}
+
+// The strong form (fd4, as --derivative auto picks it here) and the weak form (its defaults) on
+// the same 10^5 samples, timed alternately in one loop so that both see the same machine state.
+// Arg: the library's degree (poly:2 = 10 terms, poly:3 = 20, poly:4 = 35).
+void BM_WeakVsStrong(benchmark::State& state) {
+  const sysid::Trajectory& data = LorenzRecording();
+  const sysid::Library library =
+      sysid::LibraryFromSpec("poly:" + std::to_string(state.range(0)), data.state_names, {});
+  sysid::FitOptions strong;
+  strong.derivative = sysid::ParseDerivativeSpec("fd4");
+  strong.stlsq.threshold = 0.5;
+  sysid::FitOptions weak = strong;
+  weak.weak = true;
+  double strong_seconds = 0.0, weak_seconds = 0.0;
+  long rows = 0;
+  for (auto _ : state) {
+    auto start = std::chrono::steady_clock::now();
+    const auto s = sysid::FitModel(data, library, strong);
+    benchmark::DoNotOptimize(s.model.coefficients().data());
+    auto middle = std::chrono::steady_clock::now();
+    const auto w = sysid::FitModel(data, library, weak);
+    benchmark::DoNotOptimize(w.model.coefficients().data());
+    auto end = std::chrono::steady_clock::now();
+    strong_seconds += std::chrono::duration<double>(middle - start).count();
+    weak_seconds += std::chrono::duration<double>(end - middle).count();
+    rows = w.num_samples;
+  }
+  const double iterations = static_cast<double>(state.iterations());
+  state.counters["strong_ms"] = 1e3 * strong_seconds / iterations;
+  state.counters["weak_ms"] = 1e3 * weak_seconds / iterations;
+  state.counters["weak/strong"] = weak_seconds / strong_seconds;
+  state.counters["weak_rows"] = static_cast<double>(rows);
+}
+
 // STLSQ alone, from precomputed normal equations: the cost that does not grow with N.
 void BM_StlsqSolveOnly(benchmark::State& state) {
   const Synthetic& s = Data(10000);
@@ -189,5 +258,6 @@ BENCHMARK(BM_ThetaAssembly)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchma
 BENCHMARK(BM_NormalEquations)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StlsqFit)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StlsqSolveOnly)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_WeakVsStrong)->DenseRange(2, 4)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Simulate1000)->ArgsProduct({{0, 1, 2, 3, 4}, {0, 1, 2}})->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

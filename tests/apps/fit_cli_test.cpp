@@ -4,6 +4,8 @@
 #include <cmath>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <array>
+#include <random>
 #include <sstream>
 
 #include "sysid/csv.hpp"
@@ -56,9 +58,108 @@ std::string OscillatorCsv(int rows, double dt, bool hold = false) {
   return csv.str();
 }
 
+// OscillatorCsv's rows with Gaussian noise of `level` times each state's standard deviation on x
+// and v (seeded); t and u stay exact.
+std::string NoisyOscillatorCsv(int rows, double dt, double level, unsigned seed) {
+  const std::string clean = OscillatorCsv(rows, dt);
+  std::istringstream in(clean);
+  std::string header;
+  std::getline(in, header);
+  std::vector<std::array<double, 4>> values;
+  for (std::string line; std::getline(in, line);) {
+    std::array<double, 4> row{};
+    std::istringstream fields(line);
+    for (double& value : row) {
+      std::string field;
+      std::getline(fields, field, ',');
+      value = std::stod(field);
+    }
+    values.push_back(row);
+  }
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  for (int column : {1, 2}) {
+    double mean = 0.0, squares = 0.0;
+    for (const auto& row : values) mean += row[column];
+    mean /= static_cast<double>(values.size());
+    for (const auto& row : values) squares += (row[column] - mean) * (row[column] - mean);
+    const double std = std::sqrt(squares / static_cast<double>(values.size()));
+    for (auto& row : values) row[column] += level * std * normal(rng);
+  }
+  std::ostringstream out;
+  out << header << '\n';
+  for (const auto& row : values) {
+    out << sysid::FormatDouble(row[0]) << ',' << sysid::FormatDouble(row[1]) << ','
+        << sysid::FormatDouble(row[2]) << ',' << sysid::FormatDouble(row[3]) << '\n';
+  }
+  return out.str();
+}
+
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(fit_cli)
+
+// `--weak` on 5% noise: the report names the noise estimate and the test functions, the model
+// file records the weak form, and the coefficients are those of the true system.
+BOOST_AUTO_TEST_CASE(a_weak_fit_of_noisy_data_from_the_command_line) {
+  TempDir dir;
+  WriteText(dir / "data.csv", NoisyOscillatorCsv(4000, 0.01, 0.05, 3));
+  const std::string data = "'" + (dir / "data.csv").string() + "'";
+  const auto fit = RunSindy("fit " + data + " --state x,v --control u --library poly:2 --weak "
+                            "--weak-hold linear --threshold 0.1 -o '" + (dir / "m.json").string() + "'",
+                            dir.path());
+  BOOST_TEST_REQUIRE(fit.exit_code == 0, fit.err);
+  BOOST_TEST(fit.out.find("noise estimate") != std::string::npos, fit.out);
+  BOOST_TEST(fit.out.find("weak form: ") != std::string::npos, fit.out);
+  BOOST_TEST(fit.out.find("weak rows") != std::string::npos, fit.out);
+  const sysid::SparseModel model = sysid::SparseModel::Load(dir / "m.json");
+  // 40 s at 5% noise: the weak form's error is about 0.2% of each coefficient (sysid weak_test:
+  // 0.24% at the worst of 5 seeds on the forced oscillator); 2% leaves room for the draw.
+  const auto coefficient = [&](const std::string& term, int state) {
+    return model.coefficients()(model.library().IndexOf(term), state);
+  };
+  BOOST_TEST(std::abs(coefficient("v", 0) - 1.0) < 0.02);
+  BOOST_TEST(std::abs(coefficient("x", 1) + 4.0) < 0.08);
+  BOOST_TEST(std::abs(coefficient("v", 1) + 0.5) < 0.01);
+  BOOST_TEST(std::abs(coefficient("u", 1) - 2.0) < 0.04);
+  BOOST_TEST(model.num_nonzero() == 4);
+  BOOST_TEST(model.provenance().formulation == "weak");
+  BOOST_REQUIRE(model.provenance().weak.has_value());
+  BOOST_TEST(model.provenance().weak->radius > 0.0);
+  BOOST_TEST(model.provenance().weak->hold == "linear");
+  const auto meta = nlohmann::json::parse(model.metadata_json());
+  // The printed estimate: 5% of v's spread, to the estimator's few % (4000 samples).
+  BOOST_TEST(std::abs(meta["fit"]["noise"]["v"]["relative"].get<double>() / 0.05 - 1.0) < 0.1);
+  BOOST_TEST(meta["fit"]["weak"]["test_functions"].size() == 1u);
+
+  // The default differentiator on the clean recording: fd4, and the report says why.
+  WriteText(dir / "clean.csv", OscillatorCsv(500, 0.01));
+  const auto strong = RunSindy("fit '" + (dir / "clean.csv").string() +
+                               "' --state x,v --control u --threshold 0.05", dir.path());
+  BOOST_TEST_REQUIRE(strong.exit_code == 0, strong.err);
+  BOOST_TEST(strong.out.find("derivative: fd4 (") != std::string::npos, strong.out);
+
+  // Bad combinations are usage errors naming the option.
+  const auto discrete = RunSindy("fit " + data + " --state x,v --control u --weak --discrete", dir.path());
+  BOOST_TEST(discrete.exit_code == 2);
+  BOOST_TEST(discrete.err.find("--weak") != std::string::npos, discrete.err);
+  const auto radius = RunSindy("fit " + data + " --state x,v --weak-radius 0.5", dir.path());
+  BOOST_TEST(radius.exit_code == 2);
+  BOOST_TEST(radius.err.find("--weak-radius") != std::string::npos, radius.err);
+  const auto subset = RunSindy("fit " + data + " --state x,v --method best-subset --threshold-noise 3",
+                               dir.path());
+  BOOST_TEST(subset.exit_code == 2);
+  BOOST_TEST(subset.err.find("--threshold-noise") != std::string::npos, subset.err);
+  const auto hold = RunSindy("fit " + data + " --state x,v --weak --weak-hold cubic", dir.path());
+  BOOST_TEST(hold.exit_code == 2);
+  BOOST_TEST(hold.err.find("--weak-hold") != std::string::npos, hold.err);
+  // --help lists every derivative method and the weak form's options.
+  const auto help = RunSindy("fit --help", dir.path());
+  for (const char* word : {"auto", "fd2", "fd4", "savgol:WINDOW:ORDER", "--weak", "--weak-radius",
+                           "--threshold-noise"}) {
+    BOOST_TEST(help.out.find(word) != std::string::npos, word);
+  }
+}
 
 // 100 steps of MountainCarContinuous-v0 with random actions: the paper's 18-term library is
 // rank-deficient on them (numerical rank 10), so STLSQ is refused; best-subset selection fits

@@ -17,6 +17,7 @@
 #include "integrators/rk4.hpp"
 #include "sysid/fit.hpp"
 #include "sysid/library.hpp"
+#include "sysid/noise.hpp"
 #include "sysid/selection.hpp"
 #include "sysid/trajectory.hpp"
 
@@ -92,8 +93,10 @@ bool AtLimit(const envs::EnvSpec& spec, const Eigen::Ref<const Eigen::VectorXd>&
 
 // The fitting rollout as a trajectory, split into episodes at the transitions that reached a
 // clip or wall (those transitions are dropped).
+// With `margin` (one per state), a transition counts as reaching a bound when its state pushed
+// outward by the margin does: how a user finds the clipped transitions in measured, noisy states.
 sysid::Trajectory FittingTrajectory(const Rollout& rollout, const envs::EnvSpec& spec,
-                                    Coverage& coverage) {
+                                    Coverage& coverage, const Eigen::VectorXd* margin = nullptr) {
   sysid::Trajectory trajectory;
   trajectory.source = spec.id + " fitting rollout";
   trajectory.state_names = spec.state_names;
@@ -123,7 +126,11 @@ sysid::Trajectory FittingTrajectory(const Rollout& rollout, const envs::EnvSpec&
     segment.clear();
   };
   for (int k = 0; k < rollout.length(); ++k) {
-    if (AtLimit(spec, rollout.x.row(k + 1).transpose())) {
+    Eigen::VectorXd next = rollout.x.row(k + 1).transpose();
+    if (margin != nullptr) {
+      for (int i = 0; i < n; ++i) next[i] += (next[i] >= 0.0 ? 1.0 : -1.0) * (*margin)[i];
+    }
+    if (AtLimit(spec, next)) {
       ++coverage.excluded;
       flush();
       continue;
@@ -515,47 +522,181 @@ Eigen::MatrixXd AddNoise(const Eigen::MatrixXd& x, double level, std::mt19937_64
 void ScoreRow(const Eigen::MatrixXd& recovered, const Eigen::MatrixXd& truth, NoiseRow& row) {
   row.max_error = (recovered - truth).cwiseAbs().maxCoeff();
   row.relative_error = (recovered - truth).norm() / truth.norm();
+  row.worst_relative = 0.0;
   for (int i = 0; i < truth.rows(); ++i) {
     for (int j = 0; j < truth.cols(); ++j) {
       const bool t = truth(i, j) != 0.0, r = recovered(i, j) != 0.0;
       row.found += t && r;
       row.spurious += !t && r;
       row.missed += t && !r;
+      if (t) {
+        row.worst_relative = std::max(row.worst_relative,
+                                      std::abs(recovered(i, j) - truth(i, j)) / std::abs(truth(i, j)));
+      }
     }
   }
 }
 
-// Fits one trajectory by both recipes and appends their rows: STLSQ with `threshold` and ridge
-// 0.05, and best-subset selection (sysid::FitModel, FitMethod::kBestSubset) with `subset`.
+// One fit of a recipe ("paper": STLSQ with `threshold` and ridge 0.05; "best-subset": with
+// `subset`), scored into `row`; an automatic differentiator is named with what it chose.
+void FitRecipe(const sysid::Trajectory& data, const sysid::Library& library,
+               const sysid::FitOptions& base, double threshold,
+               const sysid::SubsetSelectionOptions& subset, const Eigen::MatrixXd& truth,
+               const std::string& recipe, NoiseRow& row) {
+  row.recipe = recipe;
+  try {
+    sysid::FitOptions options = base;
+    options.stlsq.threshold = threshold;
+    options.stlsq.alpha = 0.05;
+    options.allow_rank_deficient = true;
+    if (recipe == "best-subset") {
+      options.method = sysid::FitMethod::kBestSubset;
+      options.subset = subset;
+    }
+    const sysid::FitResult fit = sysid::FitModel(data, library, options);
+    if (!options.weak && options.time == sysid::TimeKind::kContinuous &&
+        base.derivative.method == sysid::DerivativeOptions::Method::kAuto) {
+      row.derivative = "auto (" + sysid::ToString(fit.derivative.options) + ")";
+    }
+    ScoreRow(fit.model.coefficients(), truth, row);
+  } catch (const std::exception& e) {
+    row.failed = true;
+    row.note = e.what();
+  }
+}
+
+// Fits one trajectory by both recipes and appends their rows.
 void FitBoth(const sysid::Trajectory& data, const sysid::Library& library,
              const sysid::FitOptions& base, double threshold,
              const sysid::SubsetSelectionOptions& subset, const Eigen::MatrixXd& truth,
              NoiseRow row, std::vector<NoiseRow>& rows) {
   for (const char* recipe : {"paper", "best-subset"}) {
     NoiseRow out = row;
-    out.recipe = recipe;
-    try {
-      sysid::FitOptions options = base;
-      options.stlsq.threshold = threshold;
-      options.stlsq.alpha = 0.05;
-      options.allow_rank_deficient = true;
-      if (out.recipe != "paper") {
-        options.method = sysid::FitMethod::kBestSubset;
-        options.subset = subset;
-      }
-      ScoreRow(sysid::FitModel(data, library, options).model.coefficients(), truth, out);
-    } catch (const std::exception& e) {
-      out.failed = true;
-      out.note = e.what();
-    }
+    FitRecipe(data, library, base, threshold, subset, truth, recipe, out);
     rows.push_back(out);
   }
+}
+
+// A recorded system with its true coefficients on a library.
+struct KnownSystem {
+  sysid::Trajectory clean;
+  sysid::Library library;
+  Eigen::MatrixXd truth;
+};
+
+// Lorenz: two trajectories of 10 s sampled every 0.002 s (RK4 with 8 steps per sample).
+KnownSystem Lorenz() {
+  integrators::FunctionOde lorenz(
+      3, 0,
+      [](double, const Eigen::Ref<const Eigen::VectorXd>& x,
+         const Eigen::Ref<const Eigen::VectorXd>&, Eigen::Ref<Eigen::VectorXd> dxdt) {
+        dxdt[0] = 10.0 * (x[1] - x[0]);
+        dxdt[1] = x[0] * (28.0 - x[2]) - x[1];
+        dxdt[2] = x[0] * x[1] - 8.0 / 3.0 * x[2];
+      });
+  const int samples = 5001;
+  const Eigen::VectorXd times = Eigen::VectorXd::LinSpaced(samples, 0.0, 10.0);
+  integrators::Rk4Options rk4;
+  rk4.max_step = 2.5e-4;
+  KnownSystem system;
+  system.clean.source = "Lorenz";
+  system.clean.state_names = {"x", "y", "z"};
+  for (const Eigen::Vector3d& x0 : {Eigen::Vector3d(-8.0, 7.0, 27.0), Eigen::Vector3d(2.0, -3.0, 15.0)}) {
+    const integrators::SimulationResult run =
+        integrators::Rk4Integrator(rk4).Integrate(lorenz, x0, times, Eigen::MatrixXd(samples, 0));
+    sysid::Episode episode;
+    episode.t = run.times;
+    episode.x = run.states;
+    episode.u.resize(samples, 0);
+    episode.id = static_cast<double>(system.clean.episodes.size());
+    system.clean.episodes.push_back(std::move(episode));
+  }
+  system.library = sysid::LibraryFromSpec("poly:2", system.clean.state_names, {});
+  const sysid::Library& l = system.library;
+  system.truth = Eigen::MatrixXd::Zero(l.size(), 3);
+  system.truth(l.IndexOf("x"), 0) = -10.0;
+  system.truth(l.IndexOf("y"), 0) = 10.0;
+  system.truth(l.IndexOf("x"), 1) = 28.0;
+  system.truth(l.IndexOf("y"), 1) = -1.0;
+  system.truth(l.IndexOf("x*z"), 1) = -1.0;
+  system.truth(l.IndexOf("z"), 2) = -8.0 / 3.0;
+  system.truth(l.IndexOf("x*y"), 2) = 1.0;
+  return system;
+}
+
+// x' = v, v' = −4x − 0.5v + 2u under a force held for 0.25 s at levels uniform in [−1, 1]
+// (seed 5): two episodes of 20 s sampled every 0.01 s, RK4 with 10 steps per sample.
+KnownSystem ForcedOscillator() {
+  integrators::FunctionOde oscillator(
+      2, 1,
+      [](double, const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::Ref<const Eigen::VectorXd>& u,
+         Eigen::Ref<Eigen::VectorXd> dxdt) {
+        dxdt[0] = x[1];
+        dxdt[1] = -4.0 * x[0] - 0.5 * x[1] + 2.0 * u[0];
+      });
+  const int samples = 2001;
+  const Eigen::VectorXd times = Eigen::VectorXd::LinSpaced(samples, 0.0, 20.0);
+  integrators::Rk4Options rk4;
+  rk4.max_step = 1e-3;
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> level(-1.0, 1.0);
+  KnownSystem system;
+  system.clean.source = "forced oscillator";
+  system.clean.state_names = {"x", "v"};
+  system.clean.control_names = {"u"};
+  for (int e = 0; e < 2; ++e) {
+    Eigen::MatrixXd u(samples, 1);
+    double held = level(rng);
+    for (int k = 0; k < samples; ++k) {
+      if (k % 25 == 0) held = level(rng);
+      u(k, 0) = held;
+    }
+    const integrators::SimulationResult run = integrators::Rk4Integrator(rk4).Integrate(
+        oscillator, Eigen::Vector2d(e == 0 ? 1.0 : -0.5, 0.0), times, u);
+    sysid::Episode episode;
+    episode.t = run.times;
+    episode.x = run.states;
+    episode.u = u;
+    episode.id = e;
+    system.clean.episodes.push_back(std::move(episode));
+  }
+  system.library = sysid::LibraryFromSpec("poly:2", system.clean.state_names, {"u"});
+  const sysid::Library& l = system.library;
+  system.truth = Eigen::MatrixXd::Zero(l.size(), 2);
+  system.truth(l.IndexOf("v"), 0) = 1.0;
+  system.truth(l.IndexOf("x"), 1) = -4.0;
+  system.truth(l.IndexOf("v"), 1) = -0.5;
+  system.truth(l.IndexOf("u"), 1) = 2.0;
+  return system;
+}
+
+// The trajectory with noise of σ = level·std(x_i) over all its samples, drawn from `rng`.
+sysid::Trajectory WithNoise(const sysid::Trajectory& clean, double level, std::mt19937_64& rng) {
+  sysid::Trajectory noisy = clean;
+  if (level == 0.0) return noisy;
+  const Eigen::MatrixXd all = clean.StackedStates();
+  const Eigen::RowVectorXd mean = all.colwise().mean();
+  const Eigen::RowVectorXd sd =
+      ((all.rowwise() - mean).colwise().squaredNorm() / static_cast<double>(all.rows())).cwiseSqrt();
+  std::normal_distribution<double> normal(0.0, 1.0);
+  for (sysid::Episode& e : noisy.episodes) {
+    for (Eigen::Index j = 0; j < e.x.cols(); ++j) {
+      for (Eigen::Index i = 0; i < e.x.rows(); ++i) e.x(i, j) += level * sd[j] * normal(rng);
+    }
+  }
+  return noisy;
+}
+
+double Median(std::vector<double> values) {
+  std::sort(values.begin(), values.end());
+  const std::size_t n = values.size();
+  return n == 0 ? 0.0 : (n % 2 == 1 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]));
 }
 
 }  // namespace
 
 std::vector<NoiseRow> NoiseRobustness(std::uint64_t seed) {
-  const std::vector<double> levels = {0.0, 0.001, 0.01, 0.05};
+  const std::vector<double> levels = {0.0, 0.001, 0.01, 0.05, 0.1, 0.2};
   std::vector<NoiseRow> rows;
   std::mt19937_64 rng(seed ^ 0x6e6f697365ULL);
 
@@ -579,15 +720,10 @@ std::vector<NoiseRow> NoiseRobustness(std::uint64_t seed) {
     for (double level : levels) {
       Rollout noisy = clean;
       noisy.x = AddNoise(clean.x, level, rng);
-      // Clip transitions found on the clean states, then the noisy states fitted.
+      // The clipped transitions as a user finds them: measured states within 3σ̂ of a bound.
+      const Eigen::VectorXd margin = 3.0 * sysid::EstimateNoiseLevel(noisy.x);
       Coverage coverage;
-      sysid::Trajectory data = FittingTrajectory(clean, spec, coverage);
-      for (sysid::Episode& episode : data.episodes) {
-        for (Eigen::Index r = 0; r < episode.x.rows(); ++r) {
-          const int k = static_cast<int>(std::lround(episode.t[r] / spec.dt));
-          episode.x.row(r) = noisy.x.row(k);
-        }
-      }
+      const sysid::Trajectory data = FittingTrajectory(noisy, spec, coverage, &margin);
       NoiseRow row;
       row.system = "Pendulum-v1 (discrete, R = " + std::to_string(steps) + ")";
       row.derivative = "none";
@@ -599,59 +735,86 @@ std::vector<NoiseRow> NoiseRobustness(std::uint64_t seed) {
     }
   }
 
-  // Lorenz, continuous.
-  integrators::FunctionOde lorenz(
-      3, 0,
-      [](double, const Eigen::Ref<const Eigen::VectorXd>& x,
-         const Eigen::Ref<const Eigen::VectorXd>&, Eigen::Ref<Eigen::VectorXd> dxdt) {
-        dxdt[0] = 10.0 * (x[1] - x[0]);
-        dxdt[1] = x[0] * (28.0 - x[2]) - x[1];
-        dxdt[2] = x[0] * x[1] - 8.0 / 3.0 * x[2];
-      });
-  const int samples = 5001;
-  const Eigen::VectorXd times = Eigen::VectorXd::LinSpaced(samples, 0.0, 10.0);
-  integrators::Rk4Options rk4;
-  rk4.max_step = 2.5e-4;
-  Eigen::VectorXd x0(3);
-  x0 << -8.0, 7.0, 27.0;
-  const integrators::SimulationResult simulation =
-      integrators::Rk4Integrator(rk4).Integrate(lorenz, x0, times, Eigen::MatrixXd(samples, 0));
-  const std::vector<std::string> names = {"x", "y", "z"};
-  const sysid::Library lorenz_library = sysid::LibraryFromSpec("poly:2", names, {});
-  Eigen::MatrixXd lorenz_truth = Eigen::MatrixXd::Zero(lorenz_library.size(), 3);
-  lorenz_truth(lorenz_library.IndexOf("x"), 0) = -10.0;
-  lorenz_truth(lorenz_library.IndexOf("y"), 0) = 10.0;
-  lorenz_truth(lorenz_library.IndexOf("x"), 1) = 28.0;
-  lorenz_truth(lorenz_library.IndexOf("y"), 1) = -1.0;
-  lorenz_truth(lorenz_library.IndexOf("x*z"), 1) = -1.0;
-  lorenz_truth(lorenz_library.IndexOf("z"), 2) = -8.0 / 3.0;
-  lorenz_truth(lorenz_library.IndexOf("x*y"), 2) = 1.0;
-  // Best-subset for Lorenz: supports of up to 5 terms (the default), threshold 0.1 as STLSQ's,
-  // and the gate's rank tolerance.
+  // Lorenz, continuous. Best-subset: supports of up to 5 terms (the default), threshold 0.1 as
+  // STLSQ's, and the gate's rank tolerance.
+  const KnownSystem lorenz = Lorenz();
   sysid::SubsetSelectionOptions lorenz_subset;
   lorenz_subset.threshold = 0.1;
   lorenz_subset.rank_tolerance = protocol.subset_rank_tolerance;
   for (double level : levels) {
-    sysid::Trajectory data;
-    data.source = "Lorenz";
-    data.state_names = names;
-    sysid::Episode episode;
-    episode.t = simulation.times;
-    episode.x = AddNoise(simulation.states, level, rng);
-    episode.u.resize(samples, 0);
-    data.episodes.push_back(episode);
-    for (const char* method : {"fd2", "fd4", "savgol:9:3", "savgol:25:3"}) {
+    const sysid::Trajectory data = WithNoise(lorenz.clean, level, rng);
+    for (const char* method : {"fd2", "fd4", "savgol:9:3", "savgol:25:3", "auto", "weak"}) {
       NoiseRow row;
       row.system = "Lorenz (continuous)";
       row.noise = level;
       sysid::FitOptions options;
       options.time = sysid::TimeKind::kContinuous;
-      options.derivative = sysid::ParseDerivativeSpec(method);
-      row.derivative = method;
-      FitBoth(data, lorenz_library, options, 0.1, lorenz_subset, lorenz_truth, row, rows);
+      if (std::string(method) == "weak") {
+        options.weak = true;
+        row.derivative = "weak form";
+      } else {
+        options.derivative = sysid::ParseDerivativeSpec(method);
+        row.derivative = method;
+      }
+      FitBoth(data, lorenz.library, options, 0.1, lorenz_subset, lorenz.truth, row, rows);
     }
   }
   return rows;
+}
+
+std::vector<NoiseSummaryRow> NoiseSeedStudy(int seeds) {
+  struct Recipe {
+    std::string name;
+    double threshold, noise_threshold;
+    bool subset;
+  };
+  const std::vector<std::pair<std::string, KnownSystem>> systems = {
+      {"Lorenz", Lorenz()}, {"forced oscillator", ForcedOscillator()}};
+  std::vector<NoiseSummaryRow> out;
+  for (const auto& [name, system] : systems) {
+    const bool lorenz = name == "Lorenz";
+    const std::vector<Recipe> recipes = {
+        {"STLSQ 0.1", 0.1, 0.0, false},
+        {lorenz ? "STLSQ 0.5 + 3 SE" : "STLSQ 0.1 + 3 SE", lorenz ? 0.5 : 0.1, 3.0, false},
+        {"best-subset", 0.1, 0.0, true}};
+    sysid::SubsetSelectionOptions subset;
+    subset.threshold = 0.1;
+    for (double level : {0.01, 0.05, 0.1, 0.2}) {
+      // The same draws for every method and recipe.
+      std::vector<sysid::Trajectory> draws;
+      for (int d = 0; d < seeds; ++d) {
+        std::mt19937_64 rng(0x5eed0000ULL + static_cast<std::uint64_t>(d));
+        draws.push_back(WithNoise(system.clean, level, rng));
+      }
+      for (const char* method : {"auto", "weak form"}) {
+        for (const Recipe& recipe : recipes) {
+          NoiseSummaryRow row{name, method, recipe.name, level, seeds};
+          std::vector<double> worst, frobenius;
+          for (const sysid::Trajectory& data : draws) {
+            sysid::FitOptions options;
+            options.weak = std::string(method) == "weak form";
+            options.stlsq.noise_threshold = recipe.noise_threshold;
+            NoiseRow scored;
+            FitRecipe(data, system.library, options, recipe.threshold, subset, system.truth,
+                      recipe.subset ? "best-subset" : "paper", scored);
+            if (scored.failed) continue;
+            row.support_right += scored.spurious == 0 && scored.missed == 0;
+            // A dropped term counts as 100% off.
+            worst.push_back(scored.missed > 0 ? 1.0 : scored.worst_relative);
+            frobenius.push_back(scored.relative_error);
+          }
+          row.draws = static_cast<int>(worst.size());
+          row.worst_relative_median = Median(worst);
+          row.relative_error_median = Median(frobenius);
+          row.worst_relative_max = worst.empty() ? 0.0 : *std::max_element(worst.begin(), worst.end());
+          row.relative_error_max =
+              frobenius.empty() ? 0.0 : *std::max_element(frobenius.begin(), frobenius.end());
+          out.push_back(row);
+        }
+      }
+    }
+  }
+  return out;
 }
 
 namespace {

@@ -160,30 +160,57 @@ ModelCheck CheckModel(const sysid::SparseModel& model, std::string_view env,
 
 namespace validation {
 
-/// One row of the noise-robustness table: a system, a fitting recipe and derivative method, and a
-/// measurement-noise level, with the coefficient errors and the support recovered.
+/// One row of the noise-robustness table: a system, a fitting recipe and derivative method (or the
+/// weak form), and a measurement-noise level, with the coefficient errors and the support
+/// recovered.
 struct NoiseRow {
   std::string system;      // "Pendulum-v1 (discrete, R = 20)", "Lorenz (continuous)", ...
   std::string recipe;      // "paper" (STLSQ) or "best-subset"
-  std::string derivative;  // "none" for discrete fits; else sysid::ToString(DerivativeOptions)
+  /// "none" for discrete fits; else sysid::ToString(DerivativeOptions) ("auto" with what it chose
+  /// in parentheses), or "weak form".
+  std::string derivative;
   double noise = 0.0;      // σ as a fraction of each state's standard deviation
   /// max |Ξ − Ξ*| over every entry, and the relative Frobenius norm ‖Ξ − Ξ*‖_F / ‖Ξ*‖_F.
   double max_error = 0.0;
   double relative_error = 0.0;
+  /// max over the true terms of |ξ − ξ*|/|ξ*| (1 for a term that was dropped).
+  double worst_relative = 0.0;
   int found = 0, spurious = 0, missed = 0;  // against the true support
   bool failed = false;  // the fit threw (e.g. too few samples); the message is in `note`
   std::string note;
 };
 
 /// The noise-robustness study for the README: Gaussian measurement noise of σ = level · std(x_i)
-/// (levels 0, 0.001, 0.01, 0.05) added to every measured state, then
+/// (levels 0, 0.001, 0.01, 0.05, 0.1, 0.2) added to every measured state, then
 ///  - Pendulum-v1, discrete, the paper's library: the R = 20 rollout of ValidateEnv and a
-///    200-step one; recipes paper and best-subset (threshold 0.0009). Clipped transitions are
-///    dropped using the noise-free state (where the clip acts).
-///  - Lorenz (σ = 10, ρ = 28, β = 8/3, x0 = (−8, 7, 27)), continuous, poly:2, 0 ≤ t ≤ 10 sampled
-///    every 0.002 (RK4, step 2.5e-4); derivative methods fd2, fd4, savgol:9:3, savgol:25:3;
+///    200-step one; recipes paper and best-subset (threshold 0.0009). The transitions that reach
+///    the velocity clip are dropped as a user would find them, on the measured states: those
+///    whose measured state lies within 3σ̂ of a bound (σ̂ from sysid::EstimateNoiseLevel on the
+///    measured rollout).
+///  - Lorenz (σ = 10, ρ = 28, β = 8/3), continuous, poly:2, two trajectories from (−8, 7, 27) and
+///    (2, −3, 15), 0 ≤ t ≤ 10 sampled every 0.002 (RK4, step 2.5e-4); derivative methods fd2,
+///    fd4, savgol:9:3, savgol:25:3, auto, and the weak form (sysid/weak.hpp, its defaults);
 ///    recipes paper (STLSQ threshold 0.1, ridge 0.05) and best-subset (threshold 0.1).
-/// Every noise draw comes from `seed`. Takes a few seconds.
+/// Every noise draw comes from `seed`. Takes about a minute.
 std::vector<NoiseRow> NoiseRobustness(std::uint64_t seed = 0);
+
+/// The spread over noise draws: per system, method, recipe and level, the rows of NoiseRobustness
+/// for `seeds` draws summarised.
+struct NoiseSummaryRow {
+  std::string system, method, recipe;
+  double noise = 0.0;
+  int draws = 0;
+  int support_right = 0;  // draws with every true term and no other
+  double worst_relative_median = 0.0, worst_relative_max = 0.0;
+  double relative_error_median = 0.0, relative_error_max = 0.0;
+};
+
+/// Lorenz (as in NoiseRobustness) and the forced oscillator x' = v, v' = −4x − 0.5v + 2u (u held
+/// for 0.25 s at seeded uniform levels in [−1, 1], two 20 s episodes sampled every 0.01 s),
+/// noise levels 0.01, 0.05, 0.1, 0.2, draws 0..seeds−1; the strong form with the automatic
+/// differentiator and the weak form; recipes "STLSQ 0.1" (threshold 0.1), "STLSQ 0.5 + 3 SE"
+/// (threshold 0.5 and the noise-relative threshold of 3 standard errors, Lorenz) or "STLSQ 0.1 +
+/// 3 SE" (oscillator), and best-subset (threshold 0.1).
+std::vector<NoiseSummaryRow> NoiseSeedStudy(int seeds = 5);
 
 }  // namespace validation
