@@ -215,7 +215,8 @@ Regression BuildFitRegression(const Trajectory& trajectory, const Library& libra
       throw std::invalid_argument(
           "--weak integrates the measured states; it cannot use given derivative columns");
     }
-    r.weak = BuildWeakSystem(trajectory, library, options.weak_form);
+    r.weak = BuildWeakSystem(trajectory, library, options.weak_form,
+                             options.stlsq.noise_threshold > 0.0);
     r.normal = FormNormalEquations(r.weak->design, r.weak->targets);
     if (options.stlsq.noise_threshold > 0.0) {
       r.normal.noise_gram = r.weak->noise_gram;

@@ -1,6 +1,5 @@
 #include "sysid/weak.hpp"
 
-#include <Eigen/SparseCore>
 
 #include <algorithm>
 #include <cmath>
@@ -12,8 +11,6 @@
 
 namespace sysid {
 namespace {
-
-constexpr long kBlockRows = 512;
 
 std::string Number(double value) {
   std::ostringstream text;
@@ -179,8 +176,58 @@ double ChooseWeakRadius(const Trajectory& trajectory, const NoiseEstimate& noise
   return radius;
 }
 
+namespace {
+
+// (1 − s²)^p and its s-derivative −2ps(1 − s²)^(p−1) by repeated squaring (p ≤ 32).
+inline void Bump(double s, int p, double* value, double* slope) {
+  const double base = 1.0 - s * s;
+  double below = 1.0, power = base;  // base^(p−1) accumulated in `below`
+  for (int e = p - 1; e > 0; e >>= 1) {
+    if (e & 1) below *= power;
+    power *= power;
+  }
+  *value = below * base;
+  *slope = -2.0 * p * s * below;
+}
+
+// The quadrature weights of one test function on the samples [first, last) of an episode:
+// v (φ-weights of Θ at (x_i, u_i)), right (zero-order hold: φ-weights of Θ at (x_{i+1}, u_i),
+// at index i for interval i) and d (−φ'-weights of x), each divided by ∫φ and times `scale`.
+struct RowWeights {
+  long first = 0, last = 0;
+  std::vector<double> v, right, d;
+};
+
+void FillWeights(const Episode& e, const Eigen::VectorXd& trapezoid, const TestFunction& phi,
+                 bool held, double scale, RowWeights& w) {
+  const double* t = e.t.data();
+  const long samples = e.num_samples();
+  w.first = std::upper_bound(t, t + samples, phi.center - phi.radius) - t;
+  w.last = std::lower_bound(t, t + samples, phi.center + phi.radius) - t;
+  const long count = w.last - w.first;
+  w.v.assign(static_cast<std::size_t>(count), 0.0);
+  w.d.assign(static_cast<std::size_t>(count), 0.0);
+  if (held) w.right.assign(static_cast<std::size_t>(count + 1), 0.0);
+  const double normal = scale / phi.Integral();
+  for (long i = w.first; i < w.last; ++i) {
+    const std::size_t j = static_cast<std::size_t>(i - w.first);
+    double value = 0.0, slope = 0.0;
+    Bump((t[i] - phi.center) / phi.radius, phi.degree, &value, &slope);
+    w.d[j] = -normal * trapezoid[i] * slope / phi.radius;
+    if (!held) {
+      w.v[j] = normal * trapezoid[i] * value;
+    } else {
+      // Interval i (t_i to t_{i+1}) holds u_i: its right end, x_{i+1}, is evaluated with u_i.
+      if (i + 1 < samples) w.v[j] = normal * 0.5 * (t[i + 1] - t[i]) * value;
+      if (i >= 1) w.right[j] = normal * 0.5 * (t[i] - t[i - 1]) * value;  // interval i − 1
+    }
+  }
+}
+
+}  // namespace
+
 WeakSystem BuildWeakSystem(const Trajectory& trajectory, const Library& library,
-                           const WeakFormOptions& options) {
+                           const WeakFormOptions& options, bool noise_gram) {
   options.Validate();
   const int n = trajectory.state_dim();
   const int m = trajectory.control_dim();
@@ -213,72 +260,89 @@ WeakSystem BuildWeakSystem(const Trajectory& trajectory, const Library& library,
   }
   system.design.resize(total, terms);
   system.targets.resize(total, n);
-  system.noise_gram = Eigen::MatrixXd::Zero(terms, terms);
+  if (noise_gram) system.noise_gram = Eigen::MatrixXd::Zero(terms, terms);
 
+  // Θ is evaluated on the samples a chunk of consecutive test functions covers, then each row is
+  // a weighted sum of Θ's rows: a banded product, with Θ never stored for the whole episode.
+  constexpr long kChunkRows = 4096;
+  Eigen::MatrixXd inputs, theta, theta_right;
+  std::vector<RowWeights> weights;
   long row = 0;
-  Eigen::MatrixXd block(kBlockRows, terms);
-  Eigen::MatrixXd shifted;  // (x_{i+1}, u_i) for the zero-order hold
   for (std::size_t index = 0; index < trajectory.episodes.size(); ++index) {
     const Episode& e = trajectory.episodes[index];
     const std::vector<double>& c = centres[index];
     const long k_e = static_cast<long>(c.size());
     if (k_e == 0) continue;
     const long samples = e.num_samples();
-    const Eigen::VectorXd w = TrapezoidWeights(e.t);
-    // V (φ-weights for Θ) and D (φ'-weights for x), K_e × N_e, column-major so that a block of
-    // samples is a block of columns. Under the zero-order hold, V holds the left ends of the
-    // intervals (x_i, u_i) and V_right the right ends (x_{i+1}, u_i) of interval i.
-    std::vector<Eigen::Triplet<double>> v_entries, right_entries, d_entries;
+    const Eigen::VectorXd trapezoid = TrapezoidWeights(e.t);
+    const double scale = std::sqrt(static_cast<double>(samples) / static_cast<double>(k_e));
+    weights.resize(static_cast<std::size_t>(k_e));
     for (long k = 0; k < k_e; ++k) {
       TestFunction phi;
       phi.center = c[static_cast<std::size_t>(k)];
       phi.radius = system.radius;
       phi.degree = options.degree;
-      const double scale =
-          std::sqrt(static_cast<double>(samples) / static_cast<double>(k_e)) / phi.Integral();
-      const double* begin = e.t.data();
-      const long first = std::upper_bound(begin, begin + samples, phi.center - phi.radius) - begin;
-      const long last = std::lower_bound(begin, begin + samples, phi.center + phi.radius) - begin;
-      for (long i = first; i < last; ++i) {
-        const double value = phi.Value(e.t[i]);
-        d_entries.emplace_back(k, i, -scale * w[i] * phi.Derivative(e.t[i]));
-        if (!held) {
-          v_entries.emplace_back(k, i, scale * w[i] * value);
-        } else {
-          if (i + 1 < samples) v_entries.emplace_back(k, i, scale * 0.5 * (e.t[i + 1] - e.t[i]) * value);
-          if (i >= 1) right_entries.emplace_back(k, i - 1, scale * 0.5 * (e.t[i] - e.t[i - 1]) * value);
+      RowWeights& w = weights[static_cast<std::size_t>(k)];
+      FillWeights(e, trapezoid, phi, held, scale, w);
+      Eigen::Map<const Eigen::RowVectorXd> d(w.d.data(), static_cast<Eigen::Index>(w.d.size()));
+      system.targets.row(row + k).noalias() = d * e.x.middleRows(w.first, w.last - w.first);
+    }
+    for (long k0 = 0; k0 < k_e;) {
+      // The chunk: test functions k0.. whose samples fit in kChunkRows rows from the first's.
+      // From one sample before the first support: the interval that ends at its first sample.
+      const long lo = std::max(0L, weights[static_cast<std::size_t>(k0)].first - 1);
+      long k1 = k0 + 1;
+      while (k1 < k_e && weights[static_cast<std::size_t>(k1)].last + 1 - lo <= kChunkRows) ++k1;
+      const long hi = std::min(samples, weights[static_cast<std::size_t>(k1 - 1)].last + 1);
+      const long count = hi - lo;
+      inputs.resize(count, n + m);
+      inputs.leftCols(n) = e.x.middleRows(lo, count);
+      if (m > 0) inputs.rightCols(m) = e.u.middleRows(lo, count);
+      compiled.EvaluateColumns(inputs, theta);
+      if (held) {
+        // (x_{i+1}, u_i) for i = lo..hi−1 (the last row repeats: its weight is 0).
+        const long shifted = std::min(count, samples - 1 - lo);
+        inputs.topLeftCorner(shifted, n) = e.x.middleRows(lo + 1, shifted);
+        compiled.EvaluateColumns(inputs, theta_right);
+      }
+      for (long k = k0; k < k1; ++k) {
+        const RowWeights& w = weights[static_cast<std::size_t>(k)];
+        const long length = w.last - w.first;
+        Eigen::Map<const Eigen::RowVectorXd> v(w.v.data(), length);
+        auto out = system.design.row(row + k);
+        out.noalias() = v * theta.middleRows(w.first - lo, length);
+        if (held) {
+          // right[j] belongs to interval first + j − 1 (theta_right's row first + j − 1 − lo);
+          // right[0] is 0 when first = 0 (no interval before the episode).
+          Eigen::Map<const Eigen::RowVectorXd> r(w.right.data() + 1, length - 1);
+          if (length > 1) out.noalias() += r * theta_right.middleRows(w.first - lo, length - 1);
+          if (w.first > lo) out.noalias() += w.right[0] * theta_right.row(w.first - 1 - lo);
+        }
+      }
+      k0 = k1;
+    }
+    if (noise_gram) {
+      // C = designᵀ·(D·Dᵀ)·design, with D·Dᵀ banded: the rows whose supports overlap.
+      for (long k = 0; k < k_e; ++k) {
+        const RowWeights& a = weights[static_cast<std::size_t>(k)];
+        for (long l = k; l < k_e; ++l) {
+          const RowWeights& b = weights[static_cast<std::size_t>(l)];
+          if (b.first >= a.last) break;
+          double dot = 0.0;
+          for (long i = b.first; i < a.last; ++i) {
+            dot += a.d[static_cast<std::size_t>(i - a.first)] * b.d[static_cast<std::size_t>(i - b.first)];
+          }
+          if (dot == 0.0) continue;
+          const auto ga = system.design.row(row + k).transpose();
+          const auto gb = system.design.row(row + l);
+          if (l == k) {
+            system.noise_gram.noalias() += dot * ga * gb;
+          } else {
+            system.noise_gram.noalias() += dot * (ga * gb + gb.transpose() * ga.transpose());
+          }
         }
       }
     }
-    Eigen::SparseMatrix<double> v(k_e, samples), d(k_e, samples), right(k_e, samples);
-    v.setFromTriplets(v_entries.begin(), v_entries.end());
-    d.setFromTriplets(d_entries.begin(), d_entries.end());
-    if (held) right.setFromTriplets(right_entries.begin(), right_entries.end());
-    system.targets.middleRows(row, k_e) = d * e.x;
-
-    Eigen::MatrixXd inputs(samples, n + m);
-    inputs.leftCols(n) = e.x;
-    if (m > 0) inputs.rightCols(m) = e.u;
-    if (held) {
-      shifted.resize(samples, n + m);
-      shifted.topLeftCorner(samples - 1, n) = e.x.bottomRows(samples - 1);
-      shifted.topRightCorner(samples - 1, m) = e.u.topRows(samples - 1);
-      shifted.row(samples - 1) = inputs.row(samples - 1);  // weight 0: no interval after it
-    }
-    auto rows = system.design.middleRows(row, k_e);
-    rows.setZero();
-    for (long begin = 0; begin < samples; begin += kBlockRows) {
-      const long count = std::min(kBlockRows, samples - begin);
-      compiled.EvaluateBlock(inputs, begin, count, block.topRows(count));
-      rows.noalias() += v.middleCols(begin, count) * block.topRows(count);
-      if (held) {
-        compiled.EvaluateBlock(shifted, begin, count, block.topRows(count));
-        rows.noalias() += right.middleCols(begin, count) * block.topRows(count);
-      }
-    }
-    // D·Dᵀ is banded (supports overlap about 8 deep), so C costs O(K·F²) and not O(N·F²).
-    const Eigen::SparseMatrix<double> ddt = d * Eigen::SparseMatrix<double>(d.transpose());
-    system.noise_gram.noalias() += rows.transpose() * (ddt * rows);
     row += k_e;
   }
   return system;

@@ -651,8 +651,10 @@ KnownSystem ForcedOscillator() {
       if (k % 25 == 0) held = level(rng);
       u(k, 0) = held;
     }
-    const integrators::SimulationResult run = integrators::Rk4Integrator(rk4).Integrate(
-        oscillator, Eigen::Vector2d(e == 0 ? 1.0 : -0.5, 0.0), times, u);
+    Eigen::VectorXd x0(2);
+    x0 << (e == 0 ? 1.0 : -0.5), 0.0;
+    const integrators::SimulationResult run =
+        integrators::Rk4Integrator(rk4).Integrate(oscillator, x0, times, u);
     sysid::Episode episode;
     episode.t = run.times;
     episode.x = run.states;

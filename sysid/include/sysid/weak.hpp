@@ -75,9 +75,9 @@ struct WeakSystem {
   Eigen::MatrixXd design;
   /// K × n: −∫φ_k' x dt / ∫φ_k dt, the average of dx/dt under φ_k, with the same factor.
   Eigen::MatrixXd targets;
-  /// F × F: designᵀ·D·Dᵀ·design, D the φ'-weights that make the targets (targets = D·x), so that
-  /// white measurement noise of σ on a state gives designᵀ(target noise) the covariance σ²·C
-  /// (NormalEquations::noise_gram).
+  /// F × F, when asked for: designᵀ·D·Dᵀ·design, D the φ'-weights that make the targets
+  /// (targets = D·x), so that white measurement noise of σ on a state gives designᵀ(target noise)
+  /// the covariance σ²·C (NormalEquations::noise_gram). Empty otherwise.
   Eigen::MatrixXd noise_gram;
   double radius = 0.0;                    // r used [s]
   std::vector<long> test_functions;       // K_e per episode (0 for an episode shorter than 2r)
@@ -92,11 +92,12 @@ struct WeakSystem {
 double ChooseWeakRadius(const Trajectory& trajectory, const NoiseEstimate& noise,
                         const WeakFormOptions& options, std::string* reason = nullptr);
 
-/// Builds the weak rows of every episode. Θ is evaluated in blocks and multiplied into the rows as
-/// it goes (a banded product, O(N·F·8) beyond the library evaluation, memory O(K·F)). Throws
-/// std::runtime_error naming the source when no episode is long enough for a test function or the
-/// rows are fewer than the library's terms, and for non-finite library values.
+/// Builds the weak rows of every episode. Θ is evaluated on chunks of about 4096 samples and
+/// multiplied into the rows as it goes (a banded product, about 8·N·F multiply-adds with the
+/// default spacing beyond the library evaluation; memory O(K·F + 4096·F)). With `noise_gram` also
+/// WeakSystem::noise_gram (O(K·F²) more). Throws std::runtime_error naming the source when no
+/// episode is long enough for a test function or the rows are fewer than the library's terms.
 WeakSystem BuildWeakSystem(const Trajectory& trajectory, const Library& library,
-                           const WeakFormOptions& options);
+                           const WeakFormOptions& options, bool noise_gram = false);
 
 }  // namespace sysid
