@@ -150,3 +150,32 @@ def test_best_subset_fits_the_mountaincar_map_from_100_steps_where_stlsq_cannot(
             assert abs(model.coefficients[k, j] - expected) < 5e-5, (state, term)
             assert (model.coefficients[k, j] == 0.0) == (expected == 0.0), (state, term)
     assert model.metadata["provenance"]["method"] == "best-subset"
+
+
+def test_weak_form_on_noisy_lorenz_and_the_noise_estimate(lorenz):
+    # 5% Gaussian noise on each state (seeded). The weak form keeps the support and the
+    # coefficients within 5% (sysid weak_test: 4.4% worst at 5% noise on its own draw; the
+    # README's 5-draw spread: at most 2.5%); the strong form with the same thresholds is
+    # further off in the norm of the coefficients.
+    t, x = lorenz
+    rng = np.random.default_rng(4)
+    noisy = x + 0.05 * x.std(axis=0) * rng.standard_normal(x.shape)
+    estimate = sindy.estimate_noise(noisy, LORENZ_DT)
+    # The 6th-difference estimate of 5%: its spread on ~5000 samples is ~3%.
+    np.testing.assert_allclose(estimate["relative"], 0.05, rtol=0.15)
+    assert estimate["step"] == pytest.approx(LORENZ_DT)
+    assert estimate["corner_frequency"].shape == (3,)
+    weak = sindy.fit(noisy, t=LORENZ_DT, library="poly:2", weak=True, threshold=0.5,
+                     threshold_noise=3, feature_names=["x", "y", "z"])
+    expected = on_library(weak, LORENZ_TERMS, LORENZ_COEFFICIENTS)
+    assert np.array_equal(weak.coefficients != 0, expected != 0)
+    nonzero = expected != 0
+    assert np.max(np.abs(weak.coefficients[nonzero] / expected[nonzero] - 1)) < 0.05
+    strong = sindy.fit(noisy, t=LORENZ_DT, library="poly:2", threshold=0.5,
+                       feature_names=["x", "y", "z"])
+    assert (np.linalg.norm(weak.coefficients - expected)
+            < np.linalg.norm(strong.coefficients - expected))
+    with pytest.raises(ValueError, match="weak_hold 'cubic': expected zoh or linear"):
+        sindy.fit(noisy, t=LORENZ_DT, weak=True, weak_hold="cubic")
+    with pytest.raises(ValueError, match="--weak"):
+        sindy.fit(noisy, t=LORENZ_DT, weak=True, discrete=True)
