@@ -391,6 +391,11 @@ double PredictedError(const std::vector<double>& c, double h,
 }  // namespace
 
 DerivativeChoice ChooseDerivative(const Trajectory& trajectory, DerivativeUse use) {
+  return ChooseDerivative(trajectory, use, EstimateNoise(trajectory));
+}
+
+DerivativeChoice ChooseDerivative(const Trajectory& trajectory, DerivativeUse use,
+                                  const NoiseEstimate& noise) {
   DerivativeChoice choice;
   choice.options.method = Method::kFiniteDifference2;
   long shortest = 0;
@@ -404,7 +409,6 @@ DerivativeChoice ChooseDerivative(const Trajectory& trajectory, DerivativeUse us
     choice.reason = "too few samples to choose: fd2";
     return choice;
   }
-  const NoiseEstimate noise = EstimateNoise(trajectory);
   int noisiest = 0;
   for (int j = 1; j < trajectory.state_dim(); ++j) {
     if (noise.relative[j] > noise.relative[noisiest]) noisiest = j;
@@ -413,15 +417,17 @@ DerivativeChoice ChooseDerivative(const Trajectory& trajectory, DerivativeUse us
   reason.precision(3);
   reason << "noise " << 100.0 * noise.relative[noisiest] << "% of the signal (state "
          << trajectory.state_names[static_cast<std::size_t>(noisiest)] << ")";
-  std::vector<BandSpectrum> spectra;
-  for (int j = 0; j < trajectory.state_dim(); ++j) {
-    BandSpectrum spectrum = StateSpectrum(trajectory, j, noise);
-    if (spectrum.frequency.size() == 0) continue;  // no episode long enough for a spectrum
-    spectra.push_back(std::move(spectrum));
-  }
   const bool target = use == DerivativeUse::kRegressionTarget;
   const bool clean = noise.relative[noisiest] <= kCleanNoiseLevel;
-  if (clean || spectra.empty() || target) {
+  std::vector<BandSpectrum> spectra;  // only a noisy signal needs them
+  if (!clean && !target) {
+    for (int j = 0; j < trajectory.state_dim(); ++j) {
+      BandSpectrum spectrum = StateSpectrum(trajectory, j, noise);
+      if (spectrum.frequency.size() == 0) continue;  // no episode long enough for a spectrum
+      spectra.push_back(std::move(spectrum));
+    }
+  }
+  if (clean || target || spectra.empty()) {
     const bool fd4 = uniform && shortest >= 5;
     choice.options.method = fd4 ? Method::kFiniteDifference4 : Method::kFiniteDifference2;
     reason << (clean ? ", clean"

@@ -176,6 +176,7 @@ struct Regression {
   Eigen::MatrixXd inputs;   // strong form: the samples Θ is evaluated on
   double dt = 0.0;
   DerivativeChoice derivative;
+  NoiseEstimate noise;
   std::optional<WeakSystem> weak;
 };
 
@@ -225,9 +226,20 @@ Regression BuildFitRegression(const Trajectory& trajectory, const Library& libra
     r.design = r.weak->design;
     r.targets = r.weak->targets;
     r.dt = MedianStep(trajectory);
+    r.noise = r.weak->noise;
     return r;
   }
-  RegressionData data = BuildRegression(trajectory, options, derivatives);
+  // One noise estimate serves the automatic differentiator and the report.
+  r.noise = EstimateNoise(trajectory);
+  FitOptions resolved = options;
+  DerivativeChoice choice;
+  if (options.time == TimeKind::kContinuous && derivatives == nullptr &&
+      options.derivative.method == DerivativeOptions::Method::kAuto) {
+    choice = ChooseDerivative(trajectory, DerivativeUse::kRegressionTarget, r.noise);
+    resolved.derivative = choice.options;
+  }
+  RegressionData data = BuildRegression(trajectory, resolved, derivatives);
+  if (!choice.reason.empty()) data.derivative = std::move(choice);
   r.normal = AssembleNormalEquations(library, Variables(trajectory), data.inputs, data.targets);
   if (options.stlsq.noise_threshold > 0.0) {
     if (derivatives != nullptr) {
@@ -235,7 +247,7 @@ Regression BuildFitRegression(const Trajectory& trajectory, const Library& libra
           "--threshold-noise: the noise of given derivative columns is unknown; let the fit "
           "differentiate the states (--derivative) or use --weak");
     }
-    r.normal.noise_sigma = EstimateNoise(trajectory).sigma;
+    r.normal.noise_sigma = r.noise.sigma;
     r.normal.noise_gram = NoiseGram(trajectory, library, options, data);
   }
   r.inputs = std::move(data.inputs);
@@ -348,7 +360,7 @@ FitResult FitModel(const Trajectory& trajectory, const Library& library, const F
                    {},
                    std::nullopt,
                    normal.noise_gram};
-  result.noise = data.weak ? data.weak->noise : EstimateNoise(trajectory);
+  result.noise = std::move(data.noise);
   result.derivative = std::move(data.derivative);
   result.weak = std::move(data.weak);
   result.r_squared.resize(trajectory.state_dim());

@@ -1,6 +1,5 @@
 #include "sysid/weak.hpp"
 
-
 #include <algorithm>
 #include <cmath>
 #include <numbers>

@@ -7,6 +7,7 @@
 #include <string_view>
 #include <vector>
 
+#include "sysid/noise.hpp"
 #include "sysid/trajectory.hpp"
 
 namespace sysid {
@@ -96,6 +97,9 @@ enum class DerivativeUse {
 /// An empty trajectory gives fd2.
 DerivativeChoice ChooseDerivative(const Trajectory& trajectory,
                                   DerivativeUse use = DerivativeUse::kRegressionTarget);
+/// The same with the trajectory's noise estimate (sysid::EstimateNoise) computed already.
+DerivativeChoice ChooseDerivative(const Trajectory& trajectory, DerivativeUse use,
+                                  const NoiseEstimate& noise);
 
 /// dy/dt of each column of y (N × c) sampled at t (N, strictly increasing) [units of y per s].
 /// Throws std::invalid_argument for invalid options, t.size() != y.rows(), N <
