@@ -26,8 +26,8 @@
 #include <string>
 #include <vector>
 
+#include "bench_main.hpp"
 #include "sysid/csv.hpp"
-#include "sysid/memory.hpp"
 
 namespace {
 
@@ -161,11 +161,4 @@ BENCHMARK(BM_FormatCsv)->Arg(100'000)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  sysid::TuneHeapForLargeArrays();  // as the `sindy` command does (sysid/memory.hpp)
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}
+int main(int argc, char** argv) { return bench::RunWithToolHeapPolicy(argc, argv); }

@@ -19,10 +19,10 @@
 #include <chrono>
 #include <random>
 
+#include "bench_main.hpp"
 #include "envs/env.hpp"
 #include "rl/dyna.hpp"
 #include "rl/sac.hpp"
-#include "sysid/memory.hpp"
 
 namespace {
 
@@ -230,11 +230,4 @@ BENCHMARK(BM_GemmFloat)->Arg(256)->Arg(512);
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  sysid::TuneHeapForLargeArrays();  // as `sindy train` does; see sysid/memory.hpp
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}
+int main(int argc, char** argv) { return bench::RunWithToolHeapPolicy(argc, argv); }

@@ -15,9 +15,9 @@
 #include <random>
 #include <string>
 
+#include "bench_main.hpp"
 #include "integrators/rk4.hpp"
 #include "sysid/fit.hpp"
-#include "sysid/memory.hpp"
 
 namespace {
 
@@ -261,11 +261,4 @@ BENCHMARK(BM_StlsqFit)->Arg(10000)->Arg(100000)->Arg(1000000)->Unit(benchmark::k
 BENCHMARK(BM_StlsqSolveOnly)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_WeakVsStrong)->DenseRange(2, 4)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Simulate1000)->ArgsProduct({{0, 1, 2, 3, 4}, {0, 1, 2}})->Unit(benchmark::kMillisecond);
-int main(int argc, char** argv) {
-  sysid::TuneHeapForLargeArrays();  // as the `sindy` command does (sysid/memory.hpp)
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}
+int main(int argc, char** argv) { return bench::RunWithToolHeapPolicy(argc, argv); }

@@ -396,6 +396,10 @@ DerivativeChoice ChooseDerivative(const Trajectory& trajectory, DerivativeUse us
 
 DerivativeChoice ChooseDerivative(const Trajectory& trajectory, DerivativeUse use,
                                   const NoiseEstimate& noise) {
+  if (use == DerivativeUse::kSignal && noise.corner_frequency.size() == 0 &&
+      trajectory.state_dim() > 0) {
+    return ChooseDerivative(trajectory, use, EstimateNoise(trajectory));  // the spectra are needed
+  }
   DerivativeChoice choice;
   choice.options.method = Method::kFiniteDifference2;
   long shortest = 0;

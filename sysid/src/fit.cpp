@@ -229,8 +229,9 @@ Regression BuildFitRegression(const Trajectory& trajectory, const Library& libra
     r.noise = r.weak->noise;
     return r;
   }
-  // One noise estimate serves the automatic differentiator and the report.
-  r.noise = EstimateNoise(trajectory);
+  // One noise estimate serves the automatic differentiator and the report; a fit's targets need
+  // only the levels (ChooseDerivative, kRegressionTarget), not the spectra.
+  r.noise = EstimateNoise(trajectory, /*spectra=*/false);
   FitOptions resolved = options;
   DerivativeChoice choice;
   if (options.time == TimeKind::kContinuous && derivatives == nullptr &&

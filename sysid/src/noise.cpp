@@ -159,7 +159,9 @@ BandSpectrum StateSpectrum(const Trajectory& trajectory, int state, const NoiseE
     const double noise_power = floor * out.bins[b];
     const double margin = 3.0 * floor * std::sqrt(2.0 * std::max(out.bins[b], 1.0));
     const double f = (b + 0.5) * (noise.nyquist / bands);
-    const bool above = f > noise.corner_frequency[state] || out.signal[b] <= noise_power + margin;
+    const double corner = state < noise.corner_frequency.size() ? noise.corner_frequency[state]
+                                                                : noise.nyquist;
+    const bool above = f > corner || out.signal[b] <= noise_power + margin;
     out.signal[b] = above ? 0.0 : out.signal[b] - noise_power;
   }
   out.frequency = (Eigen::VectorXd::LinSpaced(bands, 0.0, bands - 1.0).array() + 0.5) *
@@ -178,13 +180,13 @@ Eigen::VectorXd EstimateNoiseLevel(const Eigen::MatrixXd& y) {
   return sigma;
 }
 
-NoiseEstimate EstimateNoise(const Trajectory& trajectory) {
+NoiseEstimate EstimateNoise(const Trajectory& trajectory, bool spectra) {
   const int n = trajectory.state_dim();
   NoiseEstimate estimate;
   estimate.sigma = Eigen::VectorXd::Zero(n);
   estimate.signal_std = Eigen::VectorXd::Zero(n);
   estimate.relative = Eigen::VectorXd::Zero(n);
-  estimate.corner_frequency = Eigen::VectorXd::Zero(n);
+  if (spectra) estimate.corner_frequency = Eigen::VectorXd::Zero(n);
   std::vector<double> steps;
   for (const Episode& e : trajectory.episodes) {
     for (Eigen::Index k = 1; k < e.t.size(); ++k) steps.push_back(e.t[k] - e.t[k - 1]);
@@ -210,6 +212,7 @@ NoiseEstimate EstimateNoise(const Trajectory& trajectory) {
     }
     estimate.relative[j] =
         estimate.signal_std[j] > 0.0 ? estimate.sigma[j] / estimate.signal_std[j] : 0.0;
+    if (!spectra) continue;
     std::vector<double> corners;
     for (const Episode& e : trajectory.episodes) {
       if (e.num_samples() < kMinSpectrumSamples) continue;
@@ -227,8 +230,8 @@ std::string NoiseEstimate::Describe(const std::vector<std::string>& state_names)
     if (j > 0) text << "; ";
     text << (static_cast<std::size_t>(j) < state_names.size() ? state_names[static_cast<std::size_t>(j)]
                                                                : "x" + std::to_string(j))
-         << ": " << 100.0 * relative[j] << "% (sigma " << sigma[j] << "), corner "
-         << corner_frequency[j] << " Hz";
+         << ": " << 100.0 * relative[j] << "% (sigma " << sigma[j] << ")";
+    if (j < corner_frequency.size()) text << ", corner " << corner_frequency[j] << " Hz";
   }
   return text.str();
 }

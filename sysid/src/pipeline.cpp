@@ -31,9 +31,10 @@ json FitMetrics(const FitResult& fit) {
   if (!std::isfinite(fit.stlsq.conditioning.condition_number)) metrics["condition_number"] = nullptr;
   for (int k = 0; k < fit.model.state_dim(); ++k) {
     const std::string& name = fit.model.state_names()[k];
-    metrics["noise"][name] = {{"sigma", fit.noise.sigma[k]},
-                              {"relative", fit.noise.relative[k]},
-                              {"corner_frequency", fit.noise.corner_frequency[k]}};
+    metrics["noise"][name] = {{"sigma", fit.noise.sigma[k]}, {"relative", fit.noise.relative[k]}};
+    if (k < fit.noise.corner_frequency.size()) {
+      metrics["noise"][name]["corner_frequency"] = fit.noise.corner_frequency[k];
+    }
   }
   if (fit.model.time() == TimeKind::kContinuous && !fit.weak) {
     metrics["derivative"] = {{"used", fit.derivative.options.method ==

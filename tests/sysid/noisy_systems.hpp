@@ -24,8 +24,8 @@ struct TrueTerm {
 
 // Lorenz (σ = 10, ρ = 28, β = 8/3): two trajectories from (−8, 7, 27) and (2, −3, 15), 0 ≤ t ≤ 10
 // sampled every 0.002 s (5001 samples each), RK4 with 8 steps per sample (error ~1e-9).
-inline sysid::Trajectory Lorenz() {
-  const integrators::FunctionOde lorenz(
+inline integrators::FunctionOde LorenzOde() {
+  return integrators::FunctionOde(
       3, 0,
       [](double, const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::Ref<const Eigen::VectorXd>&,
          Eigen::Ref<Eigen::VectorXd> dxdt) {
@@ -33,6 +33,10 @@ inline sysid::Trajectory Lorenz() {
         dxdt[1] = x[0] * (28.0 - x[2]) - x[1];
         dxdt[2] = x[0] * x[1] - 8.0 / 3.0 * x[2];
       });
+}
+
+inline sysid::Trajectory Lorenz() {
+  const integrators::FunctionOde lorenz = LorenzOde();
   sysid::Trajectory trajectory;
   trajectory.source = "lorenz";
   trajectory.state_names = {"x", "y", "z"};

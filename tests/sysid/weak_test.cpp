@@ -272,14 +272,7 @@ BOOST_AUTO_TEST_CASE(non_uniform_times_are_integrated_on_their_own_steps) {
   sysid::Trajectory data = noisy_systems::Lorenz();
   std::mt19937_64 rng(4);
   std::uniform_real_distribution<double> jitter(-0.1, 0.1);
-  const integrators::FunctionOde lorenz(
-      3, 0,
-      [](double, const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::Ref<const Eigen::VectorXd>&,
-         Eigen::Ref<Eigen::VectorXd> dxdt) {
-        dxdt[0] = 10.0 * (x[1] - x[0]);
-        dxdt[1] = x[0] * (28.0 - x[2]) - x[1];
-        dxdt[2] = x[0] * x[1] - 8.0 / 3.0 * x[2];
-      });
+  const integrators::FunctionOde lorenz = noisy_systems::LorenzOde();
   integrators::Rk4Options rk4;
   rk4.max_step = 0.002 / 8.0;
   for (sysid::Episode& e : data.episodes) {

@@ -28,11 +28,13 @@ struct NoiseEstimate {
   /// above kCornerFactor times the white-noise floor σ²·Σw² [Hz]; the Nyquist frequency when the
   /// signal stays above the floor everywhere (clean data). The median over the episodes with at
   /// least kMinSpectrumSamples samples; the sampling is taken to be uniform at the median step.
+  /// Empty when the estimate was made without spectra (EstimateNoise's `spectra = false`).
   Eigen::VectorXd corner_frequency;
   /// Median sampling step [s] and the Nyquist frequency 1/(2·step) [Hz].
   double step = 0.0;
   double nyquist = 0.0;
-  /// "x: 1.02% (σ 0.081), corner 6.3 Hz; y: ..." for reports.
+  /// "x: 1.02% (sigma 0.081), corner 6.3 Hz; y: ..." for reports (without the corners when they
+  /// were not estimated).
   std::string Describe(const std::vector<std::string>& state_names) const;
 };
 
@@ -65,7 +67,8 @@ BandSpectrum StateSpectrum(const Trajectory& trajectory, int state, const NoiseE
 Eigen::VectorXd EstimateNoiseLevel(const Eigen::MatrixXd& y);
 
 /// The estimate for the states of a trajectory (all episodes). A trajectory without samples gives
-/// zeros.
-NoiseEstimate EstimateNoise(const Trajectory& trajectory);
+/// zeros. `spectra = false` skips the corner frequencies (one FFT per state and episode, most of
+/// the cost: a strong fit needs only the levels).
+NoiseEstimate EstimateNoise(const Trajectory& trajectory, bool spectra = true);
 
 }  // namespace sysid
