@@ -42,6 +42,8 @@ endif()
 # The command-line tests run build/sindy as a user would.
 sindy_add_tests(apps ${SINDY_LIBRARIES})
 add_dependencies(apps_tests sindy)
+# 1 in sanitizer builds: the tests that only check numbers, and take minutes there, are skipped.
+target_compile_definitions(apps_tests PRIVATE SINDY_SANITIZED=$<BOOL:${SINDY_SANITIZE}>)
 
 # The installed package, used by a separate project (examples/) through find_package(sindy).
 # Not in sanitizer builds: the examples would have to link the sanitizer runtimes too.

@@ -117,7 +117,10 @@ BOOST_AUTO_TEST_CASE(report_dir_gets_markdown_and_plot_data) {
 // last digit differently: well-posed fits (rel. err < 0.5) must agree to 2% with the same
 // support; fits that fell apart (rel. err >= 0.5, ill-conditioned and sensitive to rounding)
 // must still have fallen apart.
-BOOST_AUTO_TEST_CASE(the_noise_table_in_the_docs_is_what_the_code_computes) {
+// Not under the sanitizers: there the table takes minutes (40x), and its code paths are checked
+// for memory errors by sysid.weak, sysid.noise and validation.accuracy already.
+BOOST_AUTO_TEST_CASE(the_noise_table_in_the_docs_is_what_the_code_computes,
+                     *boost::unit_test::enable_if<!SINDY_SANITIZED>()) {
   TempDir dir;
   const auto result = RunSindy("validate --noise-table", dir.path());
   BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
