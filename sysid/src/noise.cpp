@@ -59,37 +59,55 @@ long SmoothLength(long n) {
   return best;
 }
 
-// The Hann periodogram of y (n samples, the centred smooth length of them) normalised by Σw²,
-// bins 0..length/2; `length` receives the number of samples used.
-std::vector<double> Periodogram(const double* y, long n, long* used) {
-  const long length = SmoothLength(n);
-  const long start = (n - length) / 2;
-  double mean = 0.0;
-  for (long i = 0; i < length; ++i) mean += y[start + i];
-  mean /= static_cast<double>(length);
-  std::vector<double> windowed(static_cast<std::size_t>(length));
-  double window_power = 0.0;
-  for (long i = 0; i < length; ++i) {
-    const double w = 0.5 - 0.5 * std::cos(2.0 * std::numbers::pi * static_cast<double>(i) /
-                                          static_cast<double>(length - 1));
-    windowed[static_cast<std::size_t>(i)] = w * (y[start + i] - mean);
-    window_power += w * w;
+// The Hann periodogram of a series normalised by Σw², bins 0..length/2, on the centred smooth
+// length of its samples. One per series length: the window and the FFT's twiddle factors are
+// made once and reused for every state of an episode.
+class Periodogram {
+ public:
+  explicit Periodogram(long n) : length_(SmoothLength(n)), window_(static_cast<std::size_t>(length_)) {
+    fft_.SetFlag(Eigen::FFT<double>::HalfSpectrum);
+    // w_i = (1 − cos(2πi/(L−1)))/2, the cosine by rotation (no cos per sample).
+    const double angle = 2.0 * std::numbers::pi / static_cast<double>(std::max<long>(length_ - 1, 1));
+    const std::complex<double> step(std::cos(angle), std::sin(angle));
+    std::complex<double> phase(1.0, 0.0);
+    for (long i = 0; i < length_; ++i) {
+      window_[static_cast<std::size_t>(i)] = 0.5 - 0.5 * phase.real();
+      power_ += window_[static_cast<std::size_t>(i)] * window_[static_cast<std::size_t>(i)];
+      phase *= step;
+      if (i % 1024 == 1023) phase /= std::abs(phase);  // keep |phase| = 1 against rounding
+    }
   }
-  Eigen::FFT<double> fft;
-  std::vector<std::complex<double>> spectrum;
-  fft.fwd(spectrum, windowed);
-  std::vector<double> power(static_cast<std::size_t>(length / 2) + 1);
-  for (std::size_t k = 0; k < power.size(); ++k) power[k] = std::norm(spectrum[k]) / window_power;
-  *used = length;
-  return power;
-}
+  long length() const { return length_; }
+  // The periodogram of y (n samples, the length this was made for).
+  const std::vector<double>& operator()(const double* y, long n) {
+    const long start = (n - length_) / 2;
+    double mean = 0.0;
+    for (long i = 0; i < length_; ++i) mean += y[start + i];
+    mean /= static_cast<double>(length_);
+    windowed_.resize(static_cast<std::size_t>(length_));
+    for (long i = 0; i < length_; ++i) {
+      windowed_[static_cast<std::size_t>(i)] = window_[static_cast<std::size_t>(i)] * (y[start + i] - mean);
+    }
+    fft_.fwd(spectrum_, windowed_);
+    result_.resize(static_cast<std::size_t>(length_ / 2) + 1);
+    for (std::size_t k = 0; k < result_.size(); ++k) result_[k] = std::norm(spectrum_[k]) / power_;
+    return result_;
+  }
+
+ private:
+  long length_;
+  std::vector<double> window_, windowed_, result_;
+  std::vector<std::complex<double>> spectrum_;
+  double power_ = 0.0;
+  Eigen::FFT<double> fft_;
+};
 
 // The highest frequency bin whose band-averaged Hann periodogram of y (n samples) exceeds
 // kCornerFactor times the white-noise floor of standard deviation sigma, as a fraction of the
 // Nyquist frequency (1 when the whole band is above).
-double CornerFraction(const double* y, long n, double sigma) {
-  long length = 0;
-  const std::vector<double> power = Periodogram(y, n, &length);
+double CornerFraction(Periodogram& periodogram, const double* y, long n, double sigma) {
+  const long length = periodogram.length();
+  const std::vector<double>& power = periodogram(y, n);
   const long bins = length / 2;  // bins 1..bins, bin `bins` at the Nyquist frequency
   std::vector<double> cumulative(static_cast<std::size_t>(bins) + 1, 0.0);
   for (long k = 1; k <= bins; ++k) {
@@ -130,8 +148,9 @@ BandSpectrum StateSpectrum(const Trajectory& trajectory, int state, const NoiseE
   const double floor = out.sigma * out.sigma;
   for (const Episode& e : trajectory.episodes) {
     if (e.num_samples() < kMinSpectrumSamples) continue;
-    long used = 0;
-    const std::vector<double> power = Periodogram(e.x.col(state).data(), e.num_samples(), &used);
+    Periodogram periodogram(e.num_samples());
+    const long used = periodogram.length();
+    const std::vector<double>& power = periodogram(e.x.col(state).data(), e.num_samples());
     const long half = static_cast<long>(power.size()) - 1;
     const double share = static_cast<double>(used);
     // Bin k (1..half) lies at k/half of the Nyquist frequency; the 2 counts the negative
@@ -212,13 +231,20 @@ NoiseEstimate EstimateNoise(const Trajectory& trajectory, bool spectra) {
     }
     estimate.relative[j] =
         estimate.signal_std[j] > 0.0 ? estimate.sigma[j] / estimate.signal_std[j] : 0.0;
-    if (!spectra) continue;
-    std::vector<double> corners;
-    for (const Episode& e : trajectory.episodes) {
-      if (e.num_samples() < kMinSpectrumSamples) continue;
-      corners.push_back(CornerFraction(e.x.col(j).data(), e.num_samples(), estimate.sigma[j]));
+  }
+  if (!spectra) return estimate;
+  std::vector<std::vector<double>> corners(static_cast<std::size_t>(n));
+  for (const Episode& e : trajectory.episodes) {
+    if (e.num_samples() < kMinSpectrumSamples) continue;
+    Periodogram periodogram(e.num_samples());
+    for (int j = 0; j < n; ++j) {
+      corners[static_cast<std::size_t>(j)].push_back(
+          CornerFraction(periodogram, e.x.col(j).data(), e.num_samples(), estimate.sigma[j]));
     }
-    estimate.corner_frequency[j] = (corners.empty() ? 1.0 : Median(corners)) * estimate.nyquist;
+  }
+  for (int j = 0; j < n; ++j) {
+    const std::vector<double>& c = corners[static_cast<std::size_t>(j)];
+    estimate.corner_frequency[j] = (c.empty() ? 1.0 : Median(c)) * estimate.nyquist;
   }
   return estimate;
 }
@@ -228,9 +254,12 @@ std::string NoiseEstimate::Describe(const std::vector<std::string>& state_names)
   text.precision(3);
   for (Eigen::Index j = 0; j < sigma.size(); ++j) {
     if (j > 0) text << "; ";
-    text << (static_cast<std::size_t>(j) < state_names.size() ? state_names[static_cast<std::size_t>(j)]
-                                                               : "x" + std::to_string(j))
-         << ": " << 100.0 * relative[j] << "% (sigma " << sigma[j] << ")";
+    if (static_cast<std::size_t>(j) < state_names.size()) {
+      text << state_names[static_cast<std::size_t>(j)];
+    } else {
+      text << 'x' << j;
+    }
+    text << ": " << 100.0 * relative[j] << "% (sigma " << sigma[j] << ")";
     if (j < corner_frequency.size()) text << ", corner " << corner_frequency[j] << " Hz";
   }
   return text.str();
