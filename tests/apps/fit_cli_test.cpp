@@ -113,8 +113,9 @@ BOOST_AUTO_TEST_CASE(a_weak_fit_of_noisy_data_from_the_command_line) {
   BOOST_TEST(fit.out.find("weak form: ") != std::string::npos, fit.out);
   BOOST_TEST(fit.out.find("weak rows") != std::string::npos, fit.out);
   const sysid::SparseModel model = sysid::SparseModel::Load(dir / "m.json");
-  // 40 s at 5% noise: the weak form's error is about 0.2% of each coefficient (sysid weak_test:
-  // 0.24% at the worst of 5 seeds on the forced oscillator); 2% leaves room for the draw.
+  // 40 s at 5% noise: the weak form's error is well under 1% of each coefficient (the forced
+  // oscillator of docs/results/noise_robustness.md, 5 draws at 5%: at most 0.65%); 2% leaves
+  // room for this draw (a smooth input here).
   const auto coefficient = [&](const std::string& term, int state) {
     return model.coefficients()(model.library().IndexOf(term), state);
   };

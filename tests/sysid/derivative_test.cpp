@@ -478,6 +478,7 @@ BOOST_AUTO_TEST_CASE(auto_is_never_much_worse_than_the_best_fixed_choice) {
       std::string best_name;
       for (const std::string& spec : fixed) {
         const double e = error(sysid::ParseDerivativeSpec(spec));
+        BOOST_TEST_MESSAGE("  " << system.name << " " << level * 100 << "%, " << spec << ": " << e);
         if (e < best) {
           best = e;
           best_name = spec;

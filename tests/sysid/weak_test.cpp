@@ -218,10 +218,11 @@ BOOST_AUTO_TEST_CASE(lorenz_at_zero_to_twenty_percent_noise) {
   const sysid::FitOptions weak = WeakOptions(0.5, 3.0);
   sysid::FitOptions strong;
   strong.stlsq.threshold = 0.5;
-  // Worst-coefficient bounds per level: over 5 seeds (README table and docs/results) the weak
-  // form's worst relative error grows linearly with the noise, about 1.1x the level at the
-  // worst seed (the −1 on y in y' is the hardest: y and x are nearly collinear); the bounds
-  // allow 1.5x the level, and the Frobenius error 0.1x the level (5 seeds: at most 0.06x).
+  // Worst-coefficient bounds per level: the weak form's worst relative error grows linearly with
+  // the noise (the −1 on y in y' is the hardest: y and x are nearly collinear). Over the 5 draws
+  // of docs/results/noise_robustness.md it is at most 0.63x the level, this test's draw reaches
+  // 0.96x at 10%; the bounds allow 1.5x, and the Frobenius error 0.1x the level (the 5 draws: at
+  // most 0.055x).
   for (double level : {0.0, 0.01, 0.05, 0.1}) {
     const sysid::Trajectory data = noisy_systems::WithNoise(clean, level, 21);
     const Score w = FitAndScore(data, "poly:2", weak, noisy_systems::LorenzTruth());
@@ -237,9 +238,9 @@ BOOST_AUTO_TEST_CASE(lorenz_at_zero_to_twenty_percent_noise) {
     BOOST_TEST(w.frobenius_relative <= std::max(1e-8, 0.1 * level));
     if (level >= 0.05) BOOST_TEST(w.frobenius_relative < s.frobenius_relative);
   }
-  // 20%: the support may lose the −1 on y (2 of 5 seeds keep every term), but the weak form
-  // stays within 10% in the Frobenius norm (5 seeds: at most 5%), several times closer than the
-  // strong form.
+  // 20%: the support may lose the −1 on y (3 of the docs' 5 draws keep every term), but the weak
+  // form stays within 10% in the Frobenius norm (the docs' draws: median 1.4%, 10.4% for one
+  // that lost the term; this draw 2.1%), several times closer than the strong form.
   const sysid::Trajectory data = noisy_systems::WithNoise(clean, 0.2, 21);
   const Score w = FitAndScore(data, "poly:2", weak, noisy_systems::LorenzTruth());
   const Score s = FitAndScore(data, "poly:2", strong, noisy_systems::LorenzTruth());
@@ -260,7 +261,8 @@ BOOST_AUTO_TEST_CASE(a_forced_oscillator_with_control_at_zero_to_twenty_percent_
     BOOST_TEST_INFO("noise " << level);
     BOOST_TEST(w.support_right());
     // Clean: the zero-order-hold quadrature's O(h²) error (h = 0.01 s) is what remains.
-    // Noisy: linear in the level, 0.5x at the worst of 5 seeds; 1x allowed.
+    // Noisy: about linear in the level, at most 0.22x of it over the docs' 5 draws (0.13x at
+    // 10-20%); 1x allowed.
     BOOST_TEST(w.worst_relative <= std::max(2e-3, 1.0 * level));
   }
 }

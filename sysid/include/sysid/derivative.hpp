@@ -61,7 +61,8 @@ std::string ToString(const DerivativeOptions& options);
 /// The differentiator `--derivative auto` uses on some data, and why.
 struct DerivativeChoice {
   DerivativeOptions options;  // never kAuto
-  /// "noise 4.9% of the signal (state x), corner 5.1 Hz of 250 Hz: savgol:41:3" and the like.
+  /// "noise 4.95% of the signal (state z), a fit's target: the least-biased stencil (...), uniform
+  /// sampling: fd4" and the like.
   std::string reason;
 };
 /// Relative noise level (NoiseEstimate::relative, the largest over the states) at or below which
@@ -82,10 +83,10 @@ enum class DerivativeUse {
 ///    targets of a fit (kRegressionTarget) at any noise level: fd4 when every episode is
 ///    uniformly sampled (steps within 1e-6) with ≥ 5 samples, else fd2. A fit's targets are not
 ///    smoothed: the fit averages their noise over all samples, but smoothing the targets and not
-///    the library terms biases the coefficients. Measured (derivative_test, Lorenz at 5% noise,
-///    3 draws): Savitzky-Golay windows of 9 to 81 samples all lose the −1 on y in y' (its
-///    estimate falls to about −0.76 with a 41-sample window) where fd4 keeps it; fd4 is the best
-///    or within 3x of the best fixed choice on Lorenz and a forced oscillator from 0 to 5% noise.
+///    the library terms biases the coefficients. Measured (derivative_test, which prints every
+///    fixed method's error: 3 draws of Lorenz and of a forced oscillator at 0, 1 and 5% noise):
+///    on Lorenz at 5% every Savitzky-Golay window from 9 to 81 samples is several times further
+///    off than fd4, and fd4 is the best or within 3x of the best fixed choice everywhere.
 ///    For noisy data the weak form (sysid/weak.hpp) is the method.
 ///  - a signal used sample by sample (kSignal) on noisy data: the candidate with the least
 ///    predicted mean-square error among fd2, fd4 (uniform sampling) and Savitzky-Golay of degree
