@@ -78,19 +78,34 @@ std::vector<double> Centres(const Episode& e, double radius, int per_episode) {
   return centres;
 }
 
+// (1 − s²)^p and its s-derivative −2ps(1 − s²)^(p−1) by repeated squaring (p ≤ 32).
+inline void Bump(double s, int p, double* value, double* slope) {
+  const double base = 1.0 - s * s;
+  double below = 1.0, power = base;  // base^(p−1) accumulated in `below`
+  for (int e = p - 1; e > 0; e >>= 1) {
+    if (e & 1) below *= power;
+    power *= power;
+  }
+  *value = below * base;
+  *slope = -2.0 * p * s * below;
+}
+
 }  // namespace
 
 double TestFunction::Value(double t) const {
   const double s = (t - center) / radius;
   if (!(std::abs(s) < 1.0)) return 0.0;
-  return std::pow(1.0 - s * s, degree);
+  double value = 0.0, slope = 0.0;
+  Bump(s, degree, &value, &slope);
+  return value;
 }
 
 double TestFunction::Derivative(double t) const {
   const double s = (t - center) / radius;
   if (!(std::abs(s) < 1.0)) return 0.0;
-  // d/dt (1 − s²)^p = p(1 − s²)^(p−1)·(−2s)/r.
-  return -2.0 * degree * s * std::pow(1.0 - s * s, degree - 1) / radius;
+  double value = 0.0, slope = 0.0;  // d/dt (1 − s²)^p = −2ps(1 − s²)^(p−1)/r
+  Bump(s, degree, &value, &slope);
+  return slope / radius;
 }
 
 double TestFunction::Integral() const {
@@ -177,18 +192,6 @@ double ChooseWeakRadius(const Trajectory& trajectory, const NoiseEstimate& noise
 
 namespace {
 
-// (1 − s²)^p and its s-derivative −2ps(1 − s²)^(p−1) by repeated squaring (p ≤ 32).
-inline void Bump(double s, int p, double* value, double* slope) {
-  const double base = 1.0 - s * s;
-  double below = 1.0, power = base;  // base^(p−1) accumulated in `below`
-  for (int e = p - 1; e > 0; e >>= 1) {
-    if (e & 1) below *= power;
-    power *= power;
-  }
-  *value = below * base;
-  *slope = -2.0 * p * s * below;
-}
-
 // The quadrature weights of one test function on the samples [first, last) of an episode:
 // v (φ-weights of Θ at (x_i, u_i)), right (zero-order hold: φ-weights of Θ at (x_{i+1}, u_i),
 // at index i for interval i) and d (−φ'-weights of x), each divided by ∫φ and times `scale`.
@@ -232,7 +235,8 @@ WeakSystem BuildWeakSystem(const Trajectory& trajectory, const Library& library,
   const int m = trajectory.control_dim();
   const int terms = library.size();
   WeakSystem system;
-  system.noise = EstimateNoise(trajectory);
+  // The spectra (corner frequencies) only matter for the automatic radius.
+  system.noise = EstimateNoise(trajectory, /*spectra=*/options.radius == 0.0);
   system.radius = ChooseWeakRadius(trajectory, system.noise, options, &system.radius_reason);
   std::vector<std::string> variables = trajectory.state_names;
   variables.insert(variables.end(), trajectory.control_names.begin(),
