@@ -83,10 +83,12 @@ std::string FreeRunLines(const sysid::SparseModel& model, const validation::Comp
   return out.str();
 }
 
-// One table per state; with a baseline, its numbers beside the model's.
+// One table per state; with a baseline, its numbers beside the model's, both scored on the samples
+// where both predictions exist (validation::CompareWithBaseline). A '*' after a count marks a row
+// where that is fewer samples than a model has alone; the own scores follow the table.
 std::string HumanReport(const CompareArgs& args, const sysid::SparseModel& model,
                         const sysid::Trajectory& data, const validation::Comparison& result,
-                        const validation::Comparison* baseline) {
+                        const validation::BaselineComparison* paired) {
   std::ostringstream out;
   out << (model.time() == sysid::TimeKind::kContinuous ? "Continuous" : "Discrete") << " model "
       << args.model << " against " << args.data << ": " << data.num_samples() << " samples in "
@@ -98,54 +100,77 @@ std::string HumanReport(const CompareArgs& args, const sysid::SparseModel& model
     out << "; k-step windows by " << validation::ToString(result.prediction.window_integrator);
   }
   out << "\n";
-  if (baseline) out << "baseline: " << args.baseline << "\n";
+  if (paired) {
+    out << "baseline: " << args.baseline
+        << "; both models are scored on the same samples, those where both predictions exist\n";
+  }
   for (std::size_t s = 0; s < result.states.size(); ++s) {
-    const validation::StateComparison& state = result.states[s];
-    const validation::StateComparison* old = nullptr;
-    if (baseline) {
-      for (const auto& b : baseline->states) {
-        if (b.name == state.name) old = &b;
+    const validation::StateComparison& own = result.states[s];
+    const validation::PairedState* pair = nullptr;
+    const validation::StateComparison* own_old = nullptr;
+    if (paired) {
+      for (const auto& p : paired->states) {
+        if (p.name == own.name) pair = &p;
+      }
+      for (const auto& b : paired->baseline.states) {
+        if (b.name == own.name) own_old = &b;
       }
     }
+    // The model's metrics of the table: on the common samples beside a baseline, else its own.
+    const validation::StateComparison& state = pair ? pair->model : own;
     out << "\n" << state.name << "\n  " << std::left << std::setw(12) << "prediction" << std::right
         << std::setw(12) << "fit [%]" << std::setw(14) << "RMSE";
-    if (old) out << std::setw(14) << "base fit [%]" << std::setw(14) << "base RMSE";
+    if (pair) out << std::setw(14) << "base fit [%]" << std::setw(14) << "base RMSE";
     out << std::setw(10) << "samples" << "\n";
+    std::ostringstream footnotes;
+    // m and b: the paired metrics; own_m and own_b: each model's alone.
     auto line = [&](const std::string& label, const validation::ErrorMetrics& m,
-                    const validation::ErrorMetrics* b) {
+                    const validation::ErrorMetrics* b, const validation::ErrorMetrics& own_m,
+                    const validation::ErrorMetrics* own_b) {
       out << "  " << std::left << std::setw(12) << label << std::right
           << Cell(m.fit_percent, 12, 5) << Cell(m.rmse, 14, 5);
-      if (old) {
-        out << (b ? Cell(b->fit_percent, 14, 5) + Cell(b->rmse, 14, 5)
-                  : std::string(14, ' ') + std::string(14, ' '));
+      bool fewer = false;
+      if (b) {
+        out << Cell(b->fit_percent, 14, 5) + Cell(b->rmse, 14, 5);
+        fewer = own_b && (own_m.samples != m.samples || own_b->samples != b->samples);
       }
-      out << std::setw(10) << m.samples << "\n";
+      out << std::setw(10) << m.samples << (fewer ? "*" : "") << "\n";
+      if (fewer) {
+        footnotes << "  * " << label << ": " << m.samples
+                  << " samples where both predictions exist; alone the model scores fit "
+                  << Cell(own_m.fit_percent, 0, 5) << " %, RMSE " << Cell(own_m.rmse, 0, 5)
+                  << " on " << own_m.samples << " samples, the baseline fit "
+                  << Cell(own_b->fit_percent, 0, 5) << " %, RMSE " << Cell(own_b->rmse, 0, 5)
+                  << " on " << own_b->samples << "\n";
+      }
     };
-    line("one-step", state.one_step, old ? &old->one_step : nullptr);
+    line("one-step", state.one_step, pair ? &pair->baseline.one_step : nullptr, own.one_step,
+         own_old ? &own_old->one_step : nullptr);
     for (std::size_t h = 0; h < result.horizons.size(); ++h) {
-      const validation::ErrorMetrics* b = nullptr;
-      if (old) {
-        for (std::size_t g = 0; g < baseline->horizons.size(); ++g) {
-          if (baseline->horizons[g] == result.horizons[h]) b = &old->k_step[g];
-        }
-      }
-      line(std::to_string(result.horizons[h]) + "-step", state.k_step[h], b);
+      line(std::to_string(result.horizons[h]) + "-step", state.k_step[h],
+           pair ? &pair->baseline.k_step[h] : nullptr, own.k_step[h],
+           own_old ? &own_old->k_step[h] : nullptr);
     }
-    line("free run", state.simulation, old ? &old->simulation : nullptr);
+    line("free run", state.simulation, pair ? &pair->baseline.simulation : nullptr,
+         own.simulation, own_old ? &own_old->simulation : nullptr);
+    out << footnotes.str();
     if (std::isfinite(state.derivative_r_squared)) {
       out << "  derivative R^2 " << std::setprecision(6) << state.derivative_r_squared << " ("
           << result.derivative_method
           << (result.derivative_method_recorded ? ", from the model file" : ", --derivative") << ")";
-      if (old && std::isfinite(old->derivative_r_squared)) {
-        out << "; baseline " << old->derivative_r_squared;
+      if (pair && std::isfinite(pair->baseline.derivative_r_squared)) {
+        out << "; baseline " << pair->baseline.derivative_r_squared;
       }
       out << "\n";
     }
   }
   out << FreeRunLines(model, result);
   for (const std::string& w : result.warnings) out << "warning: " << w << "\n";
-  if (baseline) {
-    for (const std::string& w : baseline->warnings) out << "warning (baseline): " << w << "\n";
+  if (paired) {
+    for (const std::string& w : paired->baseline.warnings) {
+      out << "warning (baseline): " << w << "\n";
+    }
+    for (const std::string& note : paired->notes) out << "note: " << note << "\n";
   }
   return out.str();
 }
@@ -201,13 +226,15 @@ void RunCompare(const CompareArgs& args) {
   }
   // The report directory is refused (if it is not ours) before the work, nothing written.
   if (!args.report.empty()) sysid::ReportDirectory::Check(args.report);
-  const validation::Comparison result = validation::Compare(model, data, options);
-
-  std::optional<validation::Comparison> baseline;
+  // With a baseline, both models are scored on the samples where both predictions exist.
+  std::optional<validation::BaselineComparison> paired;
   if (!args.baseline.empty()) {
     const sysid::SparseModel old = sysid::SparseModel::Load(args.baseline);
-    baseline = validation::Compare(old, ReadData(args.data, old, args), options);
+    paired = validation::CompareWithBaseline(model, data, old, ReadData(args.data, old, args),
+                                             options);
   }
+  const validation::Comparison result =
+      paired ? paired->model : validation::Compare(model, data, options);
 
   std::string report_note;
   if (!args.report.empty()) {
@@ -218,19 +245,16 @@ void RunCompare(const CompareArgs& args) {
   }
 
   if (args.json) {
-    nlohmann::json doc = nlohmann::json::parse(validation::ComparisonJson(result));
+    nlohmann::json doc = nlohmann::json::parse(paired ? validation::BaselineComparisonJson(*paired)
+                                                      : validation::ComparisonJson(result));
     doc["model"] = args.model;
     doc["data"] = args.data;
-    if (baseline) {
-      nlohmann::json old = nlohmann::json::parse(validation::ComparisonJson(*baseline));
-      old["model"] = args.baseline;
-      doc["baseline"] = old;
-    }
+    if (paired) doc["baseline"]["model"] = args.baseline;
     if (!args.report.empty()) doc["report"] = args.report;
     std::cout << doc.dump(2) << '\n';
     if (!report_note.empty()) std::cerr << report_note << '\n';
   } else {
-    std::cout << HumanReport(args, model, data, result, baseline ? &*baseline : nullptr);
+    std::cout << HumanReport(args, model, data, result, paired ? &*paired : nullptr);
     if (!report_note.empty()) std::cout << report_note << '\n';
   }
   std::cout.flush();
@@ -274,7 +298,8 @@ void AddCompareCommand(CLI::App& app) {
                   "Samples left out of every metric at the start of each episode")
       ->capture_default_str();
   cmd->add_option("--baseline", args->baseline,
-                  "A second model file whose metrics are shown beside the model's")
+                  "A second model file whose metrics are shown beside the model's, both scored "
+                  "on the samples where both predictions exist")
       ->check(CLI::ExistingFile);
   cmd->add_option("--divergence-factor", args->divergence_factor,
                   "A free run diverged once a state leaves [min - f*range, max + f*range] of the data")

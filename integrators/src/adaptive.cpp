@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "erk_run.hpp"
+#include "integrators/switching.hpp"
 #include "simulation_inputs.hpp"
 
 namespace integrators {
@@ -279,6 +280,30 @@ SimulationResult AdaptiveIntegrator::IntegrateAuto(const OdeSystem& system,
     SimulationResult result = internal::IntegrateErk(system, x0, times, controls,
                                                      options_.ToErk(), nullptr).result;
     result.method_reason = "auto: a single sample time, nothing to integrate";
+    return result;
+  }
+  if (system.switch_dim() > 0) {
+    // Event location needs CVODE's root finding (integrators/switching.hpp): BDF when stiff,
+    // else Adams, CVODE's method for non-stiff problems. The stiffness is that of the field in
+    // the modes at the start (differences across a switching surface would see a jump).
+    SwitchingModes modes(system);
+    Eigen::VectorXd u0(system.control_dim());
+    Eigen::Index cursor = 0;
+    InterpolateControl(options_.control_hold, times, controls, times[0], cursor, u0);
+    modes.Reset(times[0], x0, u0);
+    const ModalSystem modal(system, modes);
+    StiffnessWatch watch(modal, times, controls, options_);
+    const StiffnessEstimate start = watch.Estimate(0, x0, MedianInterval(times));
+    const bool stiff = watch.Stiff(start);
+    const CvodeIntegrator cvode(
+        options_.ToCvode(stiff ? CvodeOptions::Method::kBdf : CvodeOptions::Method::kAdams));
+    SimulationResult result = cvode.Integrate(system, x0, times, controls);
+    result.rhs_evaluations += watch.rhs_evaluations();
+    result.method_reason = "auto: " + std::to_string(system.switch_dim()) +
+                           " switching function" + (system.switch_dim() == 1 ? "" : "s") +
+                           " (sign/abs terms): CVODE with event location, " +
+                           (stiff ? "BDF" : "Adams") + " (" + (stiff ? "stiff" : "not stiff") +
+                           " at t = " + Time(times[0]) + ": " + watch.Describe(start) + ")";
     return result;
   }
   StiffnessWatch watch(system, times, controls, options_);

@@ -13,6 +13,8 @@
 #include <exception>
 #include <iomanip>
 #include <memory>
+#include <optional>
+#include <vector>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -66,6 +68,21 @@ int JacobianCallback(sunrealtype t, N_Vector y, N_Vector /*fy*/, SUNMatrix jacob
     return -1;
   }
   return dfdx.allFinite() ? 0 : internal::NonFinite(data, t);
+}
+
+// The event functions of SwitchingModes for CVODE's root finding (CVRootFn). Same return
+// convention as RhsCallback.
+int RootCallback(sunrealtype t, N_Vector y, sunrealtype* gout, void* user_data) noexcept {
+  auto& data = *static_cast<CallbackData*>(user_data);
+  const Eigen::Map<const Eigen::VectorXd> x(NV_DATA_S(y), data.state_dim);
+  try {
+    internal::UpdateControl(data, t);
+    data.modes->EventFunctions(t, x, data.u, gout);
+  } catch (...) {
+    data.exception = std::current_exception();
+    return -1;
+  }
+  return 0;
 }
 
 // One CVODE solver with its vector, matrix and linear solver, created once per Integrate() call.
@@ -161,8 +178,32 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
 
   CallbackData data;
   internal::InitCallbackData(data, system, times, controls, options_.control_hold);
+  // A system with switching functions: CVODE integrates it in its current modes and locates the
+  // events with its root finding (integrators/switching.hpp).
+  std::optional<SwitchingModes> modes;
+  std::optional<ModalSystem> modal;
+  if (system.switch_dim() > 0) {
+    modes.emplace(system);
+    internal::UpdateControl(data, times[0]);
+    modes->Reset(times[0], x0, data.u);
+    modal.emplace(system, *modes);
+    data.system = &*modal;
+    data.modes = &*modes;
+  }
   const bool use_jacobian = options_.use_jacobian && system.has_jacobian();
   CvodeSession session(options_, use_jacobian, data, times[0], x0);
+  std::vector<int> roots_found;
+  const auto set_directions = [&] {
+    std::vector<int> directions = modes->directions();
+    CheckSetup(CVodeSetRootDirection(session.memory(), directions.data()),
+               "CVodeSetRootDirection");
+  };
+  if (modes) {
+    CheckSetup(CVodeRootInit(session.memory(), modes->num_event_functions(), RootCallback),
+               "CVodeRootInit");
+    roots_found.assign(static_cast<std::size_t>(modes->num_event_functions()), 0);
+    set_directions();
+  }
   double min_step = 0.0;
   if (options_.min_step_relative > 0.0 && num_times > 1) {
     min_step = options_.min_step_relative * internal::ShortestInterval(times);
@@ -195,6 +236,10 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
       steps_before_reinit += session.steps();
       const sunrealtype initial_step = session.ReusableInitialStep();
       internal::CopyControlRow(controls, k, data.u);
+      if (modes) {
+        modes->Update(times[k], y, data.u);
+        set_directions();
+      }
       CheckSetup(CVodeReInit(session.memory(), times[k], session.y()), "CVodeReInit");
       CheckSetup(CVodeSetInitStep(session.memory(), initial_step), "CVodeSetInitStep");
     }
@@ -204,8 +249,37 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
     for (Eigen::Index i = k + 1; i <= end; ++i) {
       sunrealtype t_returned = times[i - 1];
       data.non_finite_evaluations = 0;
-      const int flag = CVode(session.memory(), times[i], session.y(), &t_returned, CV_NORMAL);
+      int flag = CVode(session.memory(), times[i], session.y(), &t_returned, CV_NORMAL);
       if (data.exception) std::rethrow_exception(data.exception);
+      // Events: change the modes at the located time and restart there, until times[i].
+      long events = 0;
+      while (flag == CV_ROOT_RETURN) {
+        if (++events > SwitchingModes::kMaxEventsPerInterval) {
+          std::ostringstream message;
+          message << std::setprecision(10) << "CV_TOO_MANY_EVENTS: more than "
+                  << SwitchingModes::kMaxEventsPerInterval << " switching events between t = "
+                  << times[i - 1] << " and t = " << times[i]
+                  << " (the model chatters across a switching surface; last: "
+                  << modes->last_event() << ")";
+          return fail(SimulationStatus::kSolverFailure, t_returned, i, message.str());
+        }
+        CheckSetup(CVodeGetRootInfo(session.memory(), roots_found.data()), "CVodeGetRootInfo");
+        internal::UpdateControl(data, t_returned);
+        modes->OnEvent(t_returned, y, data.u, roots_found.data());
+        // A root this close to the sample is the sample: CVODE cannot restart to reach it.
+        const double gap = times[i] - t_returned;
+        if (gap <= 8.0 * std::numeric_limits<double>::epsilon() *
+                       std::max({std::abs(times[i]), std::abs(t_returned), 1.0})) {
+          flag = CV_SUCCESS;
+          break;
+        }
+        steps_before_reinit += session.steps();
+        CheckSetup(CVodeReInit(session.memory(), t_returned, session.y()), "CVodeReInit");
+        set_directions();
+        CheckSetup(CVodeSetStopTime(session.memory(), times[end]), "CVodeSetStopTime");
+        flag = CVode(session.memory(), times[i], session.y(), &t_returned, CV_NORMAL);
+        if (data.exception) std::rethrow_exception(data.exception);
+      }
       if (flag < 0) {
         // Non-finite evaluations in the failed interval are what drove CVODE to give up, whichever
         // flag it ends with (repeated failures, convergence failures, or too much work).

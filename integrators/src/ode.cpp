@@ -21,6 +21,45 @@ void OdeSystem::Jacobian(double /*t*/, const Eigen::Ref<const Eigen::VectorXd>& 
       "override both Jacobian() and has_jacobian()");
 }
 
+void OdeSystem::Switches(double /*t*/, const Eigen::Ref<const Eigen::VectorXd>& /*x*/,
+                         const Eigen::Ref<const Eigen::VectorXd>& /*u*/,
+                         Eigen::Ref<Eigen::VectorXd> /*g*/) const {
+  throw std::logic_error(
+      "OdeSystem::Switches: this system declares no switching functions (switch_dim() is 0)");
+}
+
+void OdeSystem::SwitchJacobian(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                               const Eigen::Ref<const Eigen::VectorXd>& u,
+                               Eigen::Ref<Eigen::MatrixXd> dg_dx) const {
+  const int q = switch_dim();
+  Eigen::VectorXd g0(q), g1(q);
+  Eigen::VectorXd shifted = x;
+  Switches(t, x, u, g0);
+  const double root_epsilon = std::sqrt(std::numeric_limits<double>::epsilon());
+  for (Eigen::Index j = 0; j < x.size(); ++j) {
+    const double delta = root_epsilon * std::max(std::abs(x[j]), 1.0);
+    shifted[j] = x[j] + delta;
+    Switches(t, shifted, u, g1);
+    dg_dx.col(j) = (g1 - g0) / (shifted[j] - x[j]);
+    shifted[j] = x[j];
+  }
+}
+
+void OdeSystem::RhsInMode(double /*t*/, const Eigen::Ref<const Eigen::VectorXd>& /*x*/,
+                          const Eigen::Ref<const Eigen::VectorXd>& /*u*/,
+                          const Eigen::Ref<const Eigen::VectorXd>& /*mode*/,
+                          Eigen::Ref<Eigen::VectorXd> /*dxdt*/) const {
+  throw std::logic_error(
+      "OdeSystem::RhsInMode: this system declares no switching functions (switch_dim() is 0)");
+}
+
+void OdeSystem::JacobianInMode(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                               const Eigen::Ref<const Eigen::VectorXd>& u,
+                               const Eigen::Ref<const Eigen::VectorXd>& /*mode*/,
+                               Eigen::Ref<Eigen::MatrixXd> jacobian) const {
+  Jacobian(t, x, u, jacobian);
+}
+
 FunctionOde::FunctionOde(int state_dim, int control_dim, RhsFunction rhs, JacobianFunction jacobian)
     : state_dim_(state_dim),
       control_dim_(control_dim),

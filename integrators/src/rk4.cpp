@@ -1,8 +1,10 @@
 #include "integrators/rk4.hpp"
 
 #include <cmath>
+#include <optional>
 #include <sstream>
 
+#include "integrators/switching.hpp"
 #include "simulation_inputs.hpp"
 
 namespace integrators {
@@ -79,9 +81,32 @@ SimulationResult Rk4Integrator::Integrate(const OdeSystem& system, const Eigen::
   };
 
   const bool linear = options_.control_hold == ControlHold::kLinear && system.control_dim() > 0;
+  // Switching functions under a held control: each step with event location
+  // (integrators/switching.hpp). Under a linear hold the steps stay plain.
+  std::optional<SwitchingModes> modes;
+  if (system.switch_dim() > 0 && !linear) modes.emplace(system);
   Eigen::Index cursor = 0;
   for (Eigen::Index k = 0; k + 1 < num_times; ++k) {
     internal::CopyControlRow(controls, k, u);
+    if (modes) {
+      if (k == 0) {
+        modes->Reset(times[0], x, u);
+      } else {
+        modes->Update(times[k], x, u);
+      }
+      const double interval = times[k + 1] - times[k];
+      const long num_steps = NumSubsteps(interval, options_.max_step, k);
+      const double h = interval / static_cast<double>(num_steps);
+      for (long j = 0; j < num_steps; ++j) {
+        const double t = times[k] + static_cast<double>(j) * h;
+        if (!Rk4StepWithEvents(*modes, t, h, x, u) || !x.allFinite()) return fail(k + 1, t, 0);
+        ++result.steps;
+      }
+      result.rhs_evaluations = modes->rhs_evaluations();
+      result.time_reached = times[k + 1];
+      result.states.row(k + 1) = x.transpose();
+      continue;
+    }
     const double t_start = times[k];
     const double interval = times[k + 1] - t_start;
     const long num_steps = NumSubsteps(interval, options_.max_step, k);

@@ -14,6 +14,7 @@
 #include <type_traits>
 
 #include "integrators/ode.hpp"
+#include "integrators/switching.hpp"
 
 namespace integrators::internal {
 
@@ -72,6 +73,9 @@ struct CallbackData {
   std::exception_ptr exception;
   // The solver's explanation of its last error, from the error handler.
   std::string solver_message;
+  // The modes of a system with switching functions (CVODE's root function evaluates its event
+  // functions); null for a smooth system.
+  SwitchingModes* modes = nullptr;
 };
 
 /// Points `data` at the system, the grid and the controls, with the control of row 0 held (or,

@@ -18,10 +18,12 @@ using Method = DerivativeOptions::Method;
 
 // Largest Savitzky-Golay degree accepted: beyond it the local fits gain nothing and lose digits.
 constexpr int kMaxOrder = 10;
-// fd4 accepts steps within this relative distance of the mean step.
-constexpr double kFd4StepTolerance = 1e-6;
-// Savitzky-Golay uses its precomputed weights when the steps agree this closely (otherwise it fits
-// each window on its own times, which is exact but slower).
+// fd4 and Savitzky-Golay use their uniform-step weights (fd4: the formulas in units of the mean
+// step h; Savitzky-Golay: weights computed once) when every step is within this of the mean step,
+// relative; otherwise each sample gets weights from its own times, exact but slower. Ignoring a
+// deviation δ·h of every step moves fd4's nodes by at most 2δh, an error of at most
+// Σ|w|·2δh·|x'| = (18/12h)·2δh·|x'| = 3δ|x'| inside: 3e-9 of the slope here, below the digits
+// that sampled data carry.
 constexpr double kUniformWeightsTolerance = 1e-9;
 
 // The weights w of the derivative at z of the polynomial through (nodes[j], f_j), j < count:
@@ -61,6 +63,69 @@ StepCheck CheckUniformSteps(const Eigen::VectorXd& t, double relative_tolerance)
     }
   }
   return check;
+}
+
+// The weights of the derivative at node `at` of the polynomial through (nodes[j], f_j), j < count
+// (distinct nodes s_j): InterpolantDerivativeWeights at z = s_at, in O(count²) operations:
+//   w_j = Π_{i≠j,at} (s_at − s_i) / Π_{i≠j} (s_j − s_i)  (j ≠ at),  w_at = Σ_{k≠at} 1/(s_at − s_k).
+// The error is f⁽ⁿ⁾(ξ)/n! · Π_{j≠at} (s_at − s_j), n = count: O(h⁴) for 5 nodes steps h apart.
+void NodeDerivativeWeights(const double* nodes, int count, int at, double* weights) {
+  weights[at] = 0.0;
+  for (int j = 0; j < count; ++j) {
+    if (j == at) continue;
+    weights[at] += 1.0 / (nodes[at] - nodes[j]);
+    double numerator = 1.0, denominator = nodes[j] - nodes[at];
+    for (int i = 0; i < count; ++i) {
+      if (i == j || i == at) continue;
+      numerator *= nodes[at] - nodes[i];
+      denominator *= nodes[j] - nodes[i];
+    }
+    weights[j] = numerator / denominator;
+  }
+}
+
+// The timestamp jitter of t (N ≥ 2): max_k |Δt_k − Δt_med| / Δt_med over the steps
+// Δt_k = t_k − t_{k−1}, Δt_med their median, and the k of the first largest deviation.
+struct Jitter {
+  double median_step = 0.0;
+  double relative = 0.0;
+  long worst = 0;  // 0 when N < 2
+};
+
+Jitter MeasureJitter(const Eigen::VectorXd& t) {
+  Jitter jitter;
+  const long n = t.size();
+  if (n < 2) return jitter;
+  std::vector<double> steps(static_cast<std::size_t>(n - 1));
+  for (long k = 1; k < n; ++k) steps[static_cast<std::size_t>(k - 1)] = t(k) - t(k - 1);
+  std::vector<double> sorted = steps;
+  const std::size_t middle = sorted.size() / 2;
+  std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(middle),
+                   sorted.end());
+  jitter.median_step = sorted[middle];
+  if (sorted.size() % 2 == 0) {
+    const double below = *std::max_element(sorted.begin(),
+                                           sorted.begin() + static_cast<std::ptrdiff_t>(middle));
+    jitter.median_step = 0.5 * (jitter.median_step + below);
+  }
+  double largest = -1.0;
+  for (long k = 1; k < n; ++k) {
+    const double deviation = std::abs(steps[static_cast<std::size_t>(k - 1)] - jitter.median_step);
+    if (deviation > largest) {
+      largest = deviation;
+      jitter.worst = k;
+    }
+  }
+  jitter.relative = largest / jitter.median_step;
+  return jitter;
+}
+
+// Three significant digits, for jitter levels in messages.
+std::string Digits3(double value) {
+  std::ostringstream out;
+  out.precision(3);
+  out << value;
+  return out.str();
 }
 
 const char* MethodName(Method method) {
@@ -164,6 +229,26 @@ Eigen::MatrixXd FiniteDifference4(const Eigen::VectorXd& t, const Eigen::MatrixX
     }
     dydt.row(position) = start;
     dydt.row(n - 1 - position) = end;
+  }
+  return dydt;
+}
+
+// Fourth order on any times: at each t_i the derivative of the quartic through the five samples
+// of its stencil (centred inside, the first or last five at the ends, as FiniteDifference4), with
+// weights from their actual times relative to t_i (so no digits are lost to a large t).
+Eigen::MatrixXd FiniteDifference4OnTimes(const Eigen::VectorXd& t, const Eigen::MatrixXd& y) {
+  const long n = t.size();
+  Eigen::MatrixXd dydt(n, y.cols());
+  double nodes[5], weights[5];
+  for (long i = 0; i < n; ++i) {
+    const long first = std::clamp<long>(i - 2, 0, n - 5);
+    for (int j = 0; j < 5; ++j) nodes[j] = t(first + j) - t(i);
+    NodeDerivativeWeights(nodes, 5, static_cast<int>(i - first), weights);
+    for (Eigen::Index c = 0; c < y.cols(); ++c) {
+      double sum = 0.0;
+      for (int j = 0; j < 5; ++j) sum += weights[j] * y(first + j, c);
+      dydt(i, c) = sum;
+    }
   }
   return dydt;
 }
@@ -403,12 +488,14 @@ DerivativeChoice ChooseDerivative(const Trajectory& trajectory, DerivativeUse us
   DerivativeChoice choice;
   choice.options.method = Method::kFiniteDifference2;
   long shortest = 0;
-  bool uniform = true;
+  double jitter = 0.0;  // the largest of the episodes' (MeasureJitter)
   for (const Episode& e : trajectory.episodes) {
     const long n = e.num_samples();
     shortest = shortest == 0 ? n : std::min(shortest, n);
-    if (n >= 2 && CheckUniformSteps(e.t, kFd4StepTolerance).first_irregular != 0) uniform = false;
+    if (n >= 2) jitter = std::max(jitter, MeasureJitter(e.t).relative);
   }
+  // Uniform as fd4 takes it: timestamp jitter within kFd4MaxJitter.
+  const bool uniform = jitter <= kFd4MaxJitter;
   if (shortest < 3 || trajectory.state_dim() == 0) {
     choice.reason = "too few samples to choose: fd2";
     return choice;
@@ -440,13 +527,17 @@ DerivativeChoice ChooseDerivative(const Trajectory& trajectory, DerivativeUse us
                                    "target but not the library terms biases the coefficients; "
                                    "--weak is the method for noisy data)")
            << ", " << (uniform ? "uniform" : "non-uniform") << " sampling";
+    if (jitter > kUniformWeightsTolerance) {
+      reason << " (timestamp jitter " << Digits3(jitter) << (uniform ? " <= " : " > ")
+             << Digits3(kFd4MaxJitter) << ", the most fd4 accepts)";
+    }
     if (uniform && !fd4) reason << ", episodes of " << shortest << " samples";
     reason << ": " << ToString(choice.options);
     choice.reason = reason.str();
     return choice;
   }
-  // Candidates: fd2, fd4 (uniform sampling only) and Savitzky-Golay of degree 3 and 5 on a
-  // geometric ladder of windows that fit the shortest episode.
+  // Candidates: fd2, fd4 (timestamp jitter within kFd4MaxJitter only) and Savitzky-Golay of
+  // degree 3 and 5 on a geometric ladder of windows that fit the shortest episode.
   std::vector<DerivativeOptions> candidates;
   DerivativeOptions candidate;
   candidate.method = Method::kFiniteDifference2;
@@ -492,17 +583,22 @@ Eigen::MatrixXd Differentiate(const Eigen::VectorXd& t, const Eigen::MatrixXd& y
     case Method::kFiniteDifference2:
       return FiniteDifference2(t, y);
     case Method::kFiniteDifference4: {
-      const StepCheck steps = CheckUniformSteps(t, kFd4StepTolerance);
-      if (steps.first_irregular != 0) {
-        const long k = steps.first_irregular;
+      const Jitter jitter = MeasureJitter(t);
+      if (!(jitter.relative <= kFd4MaxJitter)) {
+        const long k = jitter.worst;
         std::ostringstream message;
-        message << "Differentiate: fd4 needs uniform sampling, but the step from t(" << k - 1
+        message << "Differentiate: fd4 accepts timestamp jitter up to " << Digits3(kFd4MaxJitter)
+                << " (max |step - median step| / median step), but these times have "
+                << Digits3(jitter.relative) << ": the step from t(" << k - 1
                 << ") = " << FormatDouble(t(k - 1)) << " to t(" << k << ") = " << FormatDouble(t(k))
-                << " is " << FormatDouble(t(k) - t(k - 1)) << " and the mean step is "
-                << FormatDouble(steps.mean_step) << "; use fd2 or savgol on non-uniform times";
+                << " is " << FormatDouble(t(k) - t(k - 1)) << " and the median step is "
+                << FormatDouble(jitter.median_step)
+                << "; use fd2 (any spacing) or savgol:WINDOW:ORDER (fitted on each window's times)";
         throw std::invalid_argument(message.str());
       }
-      return FiniteDifference4(t, y, steps.mean_step);
+      const StepCheck steps = CheckUniformSteps(t, kUniformWeightsTolerance);
+      if (steps.first_irregular == 0) return FiniteDifference4(t, y, steps.mean_step);
+      return FiniteDifference4OnTimes(t, y);
     }
     case Method::kSavitzkyGolay:
       return SavitzkyGolay(t, y, options.window, options.order, /*derivative=*/1);
@@ -584,16 +680,19 @@ std::vector<Eigen::MatrixXd> StateDerivatives(const Trajectory& trajectory,
       throw std::runtime_error(message.str());
     }
     if (options.method == Method::kFiniteDifference4) {
-      const StepCheck steps = CheckUniformSteps(episode.t, kFd4StepTolerance);
-      if (steps.first_irregular != 0) {
-        const long k = steps.first_irregular;
+      const Jitter jitter = MeasureJitter(episode.t);
+      if (!(jitter.relative <= kFd4MaxJitter)) {
+        const long k = jitter.worst;
         std::ostringstream message;
         message << where(episode, k) << "episode " << FormatDouble(episode.id)
-                << " is not uniformly sampled: the step from t = " << FormatDouble(episode.t(k - 1))
-                << " to " << FormatDouble(episode.t(k)) << " is "
-                << FormatDouble(episode.t(k) - episode.t(k - 1)) << ", the mean step "
-                << FormatDouble(steps.mean_step) << "; fd4 needs uniform sampling (use fd2 or "
-                << "savgol)";
+                << " is not uniformly sampled: timestamp jitter " << Digits3(jitter.relative)
+                << " (the step from t = " << FormatDouble(episode.t(k - 1)) << " to "
+                << FormatDouble(episode.t(k)) << " is "
+                << FormatDouble(episode.t(k) - episode.t(k - 1)) << ", the median step "
+                << FormatDouble(jitter.median_step) << "); fd4 accepts at most "
+                << Digits3(kFd4MaxJitter)
+                << " (max |step - median step| / median step): use fd2 (any spacing) or "
+                   "savgol:WINDOW:ORDER (fitted on each window's times)";
         throw std::runtime_error(message.str());
       }
     }

@@ -475,9 +475,27 @@ class Parser {
 using Instruction = CompiledExpressions::Instruction;
 using Op = Instruction::Op;
 
+// Whether the tree uses a variable among the first `limit` of `variables`.
+bool UsesVariableBelow(const Expression::Node& n, const std::vector<std::string>& variables,
+                       int limit) {
+  if (n.kind == ExprKind::kVariable) {
+    const auto it = std::find(variables.begin(), variables.end(), n.name);
+    return it != variables.end() && (it - variables.begin()) < limit;
+  }
+  return (n.a && UsesVariableBelow(*n.a, variables, limit)) ||
+         (n.b && UsesVariableBelow(*n.b, variables, limit));
+}
+
+// The registered switching arguments while compiling (CompiledExpressions turns them into
+// Expressions).
+struct SwitchNodes {
+  int num_state_variables = 0;
+  std::vector<NodePtr> arguments;
+};
+
 void Emit(const Expression::Node& n, const std::vector<std::string>& variables,
           std::vector<Instruction>& program, int& depth, int& max_depth,
-          const std::string& term_text) {
+          const std::string& term_text, SwitchNodes* switches = nullptr) {
   auto push = [&](Instruction ins) {
     program.push_back(ins);
     ++depth;
@@ -497,17 +515,27 @@ void Emit(const Expression::Node& n, const std::vector<std::string>& variables,
       return;
     }
     case ExprKind::kNegate:
-      Emit(*n.a, variables, program, depth, max_depth, term_text);
+      Emit(*n.a, variables, program, depth, max_depth, term_text, switches);
       program.push_back({Op::kNegate});
       return;
     case ExprKind::kFunction:
-      Emit(*n.a, variables, program, depth, max_depth, term_text);
+      Emit(*n.a, variables, program, depth, max_depth, term_text, switches);
+      if (switches != nullptr &&
+          (n.function == ExprFunction::kSign || n.function == ExprFunction::kAbs) &&
+          UsesVariableBelow(*n.a, variables, switches->num_state_variables)) {
+        auto& known = switches->arguments;
+        auto it = std::find_if(known.begin(), known.end(),
+                               [&](const NodePtr& g) { return Equal(g, n.a); });
+        if (it == known.end()) it = known.insert(known.end(), n.a);
+        program.push_back({Op::kFunction, n.function, 1 + static_cast<int>(it - known.begin())});
+        return;
+      }
       program.push_back({Op::kFunction, n.function});
       return;
     case ExprKind::kPower:
       if (n.b->kind == ExprKind::kNumber && n.b->value == std::floor(n.b->value) &&
           std::abs(n.b->value) <= 64) {
-        Emit(*n.a, variables, program, depth, max_depth, term_text);
+        Emit(*n.a, variables, program, depth, max_depth, term_text, switches);
         const int exponent = static_cast<int>(n.b->value);
         if (exponent == 2) {
           program.push_back({Op::kSquare});
@@ -521,8 +549,8 @@ void Emit(const Expression::Node& n, const std::vector<std::string>& variables,
       break;
     default: break;
   }
-  Emit(*n.a, variables, program, depth, max_depth, term_text);
-  Emit(*n.b, variables, program, depth, max_depth, term_text);
+  Emit(*n.a, variables, program, depth, max_depth, term_text, switches);
+  Emit(*n.b, variables, program, depth, max_depth, term_text, switches);
   Op op = Op::kAdd;
   switch (n.kind) {
     case ExprKind::kAdd: op = Op::kAdd; break;
@@ -636,16 +664,28 @@ const char* ToString(ExprFunction function) {
 }
 
 CompiledExpressions::CompiledExpressions(const std::vector<Expression>& expressions,
-                                         const std::vector<std::string>& variables)
+                                         const std::vector<std::string>& variables,
+                                         SwitchRegistry* switches)
     : num_variables_(static_cast<int>(variables.size())) {
+  SwitchNodes nodes;
+  if (switches != nullptr) {
+    nodes.num_state_variables = switches->num_state_variables;
+    for (const Expression& g : switches->arguments) nodes.arguments.push_back(g.node_);
+  }
   programs_.reserve(expressions.size());
   for (const Expression& e : expressions) {
     std::vector<Instruction> program;
     int depth = 0;
     int max_depth = 1;
-    Emit(*e.node_, variables, program, depth, max_depth, e.ToString());
+    Emit(*e.node_, variables, program, depth, max_depth, e.ToString(),
+         switches != nullptr ? &nodes : nullptr);
     max_stack_ = std::max(max_stack_, max_depth);
     programs_.push_back(std::move(program));
+  }
+  if (switches != nullptr) {
+    for (std::size_t i = switches->arguments.size(); i < nodes.arguments.size(); ++i) {
+      switches->arguments.push_back(Expression(nodes.arguments[i]));
+    }
   }
 }
 
@@ -711,6 +751,11 @@ void CompiledExpressions::EvaluateBlock(const Eigen::Ref<const Eigen::MatrixXd>&
 }
 
 void CompiledExpressions::EvaluatePoint(const double* point, double* out) const {
+  EvaluatePointInMode(point, nullptr, out);
+}
+
+void CompiledExpressions::EvaluatePointInMode(const double* point, const double* mode,
+                                              double* out) const {
   std::array<double, 64> fixed{};
   std::vector<double> dynamic;
   double* stack = fixed.data();
@@ -733,7 +778,14 @@ void CompiledExpressions::EvaluatePoint(const double* point, double* out) const 
         case Op::kSquare: stack[top] = stack[top] * stack[top]; break;
         case Op::kCube: stack[top] = stack[top] * stack[top] * stack[top]; break;
         case Op::kIntPower: stack[top] = IntPower(stack[top], ins.index); break;
-        case Op::kFunction: stack[top] = ApplyFunction(ins.function, stack[top]); break;
+        case Op::kFunction:
+          if (mode != nullptr && ins.index > 0) {
+            const double s = mode[ins.index - 1];
+            stack[top] = ins.function == ExprFunction::kSign ? s : s * stack[top];
+          } else {
+            stack[top] = ApplyFunction(ins.function, stack[top]);
+          }
+          break;
       }
     }
     out[j] = stack[0];

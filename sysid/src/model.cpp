@@ -72,6 +72,29 @@ class ModelOde final : public integrators::OdeSystem {
                 Eigen::Ref<Eigen::MatrixXd> jacobian) const override {
     model_.Jacobian(x.data(), u.data(), jacobian);
   }
+  int switch_dim() const override { return model_.switch_dim(); }
+  void Switches(double, const Eigen::Ref<const Eigen::VectorXd>& x,
+                const Eigen::Ref<const Eigen::VectorXd>& u,
+                Eigen::Ref<Eigen::VectorXd> g) const override {
+    model_.EvaluateSwitches(x.data(), u.data(), g.data());
+  }
+  void SwitchJacobian(double, const Eigen::Ref<const Eigen::VectorXd>& x,
+                      const Eigen::Ref<const Eigen::VectorXd>& u,
+                      Eigen::Ref<Eigen::MatrixXd> dg_dx) const override {
+    model_.SwitchJacobian(x.data(), u.data(), dg_dx);
+  }
+  void RhsInMode(double, const Eigen::Ref<const Eigen::VectorXd>& x,
+                 const Eigen::Ref<const Eigen::VectorXd>& u,
+                 const Eigen::Ref<const Eigen::VectorXd>& mode,
+                 Eigen::Ref<Eigen::VectorXd> dxdt) const override {
+    model_.EvaluateInMode(x.data(), u.data(), mode.data(), dxdt.data());
+  }
+  void JacobianInMode(double, const Eigen::Ref<const Eigen::VectorXd>& x,
+                      const Eigen::Ref<const Eigen::VectorXd>& u,
+                      const Eigen::Ref<const Eigen::VectorXd>& mode,
+                      Eigen::Ref<Eigen::MatrixXd> jacobian) const override {
+    model_.JacobianInMode(x.data(), u.data(), mode.data(), jacobian);
+  }
 
  private:
   const SparseModel& model_;
@@ -174,8 +197,86 @@ void SparseModel::Compile() {
     active_coefficients_.row(static_cast<Eigen::Index>(a)) = coefficients_.row(active_[a]);
     for (const std::string& state : state_names_) derivatives.push_back(term.Derivative(state));
   }
-  active_terms_ = CompiledExpressions(active_terms, variables);
-  active_derivatives_ = CompiledExpressions(derivatives, variables);
+  switches_ = SwitchRegistry{state_dim(), {}};
+  if (time_ == TimeKind::kContinuous) {
+    active_terms_ = CompiledExpressions(active_terms, variables, &switches_);
+    active_derivatives_ = CompiledExpressions(derivatives, variables, &switches_);
+  } else {  // a map has no events: its terms are evaluated as they are
+    active_terms_ = CompiledExpressions(active_terms, variables);
+    active_derivatives_ = CompiledExpressions(derivatives, variables);
+  }
+  std::vector<Expression> gradients;
+  for (const Expression& g : switches_.arguments) {
+    for (const std::string& state : state_names_) gradients.push_back(g.Derivative(state));
+  }
+  switch_values_ = CompiledExpressions(switches_.arguments, variables);
+  switch_gradients_ = CompiledExpressions(gradients, variables);
+}
+
+void SparseModel::EvaluateSwitches(const double* x, const double* u, double* g) const {
+  const int n = state_dim();
+  const int m = control_dim();
+  std::vector<double>& scratch = Scratch(static_cast<std::size_t>(n + m));
+  std::copy(x, x + n, scratch.data());
+  std::copy(u, u + m, scratch.data() + n);
+  switch_values_.EvaluatePoint(scratch.data(), g);
+}
+
+void SparseModel::SwitchJacobian(const double* x, const double* u,
+                                 Eigen::Ref<Eigen::MatrixXd> out) const {
+  const int n = state_dim();
+  const int m = control_dim();
+  const int q = switch_dim();
+  std::vector<double>& scratch =
+      Scratch(static_cast<std::size_t>(n + m) + static_cast<std::size_t>(q * n));
+  std::copy(x, x + n, scratch.data());
+  std::copy(u, u + m, scratch.data() + n);
+  double* values = scratch.data() + n + m;
+  switch_gradients_.EvaluatePoint(scratch.data(), values);
+  for (int i = 0; i < q; ++i) {
+    for (int k = 0; k < n; ++k) out(i, k) = values[i * n + k];
+  }
+}
+
+void SparseModel::EvaluateInMode(const double* x, const double* u, const double* mode,
+                                 double* out) const {
+  const int n = state_dim();
+  const int m = control_dim();
+  const std::size_t a = active_.size();
+  std::vector<double>& scratch = Scratch(static_cast<std::size_t>(n + m) + a);
+  double* point = scratch.data();
+  double* values = point + n + m;
+  for (int i = 0; i < n; ++i) point[i] = x[i];
+  for (int i = 0; i < m; ++i) point[n + i] = u[i];
+  active_terms_.EvaluatePointInMode(point, mode, values);
+  for (int k = 0; k < n; ++k) {
+    double sum = 0.0;
+    for (std::size_t i = 0; i < a; ++i) {
+      sum += values[i] * active_coefficients_(static_cast<Eigen::Index>(i), k);
+    }
+    out[k] = sum;
+  }
+}
+
+void SparseModel::JacobianInMode(const double* x, const double* u, const double* mode,
+                                 Eigen::Ref<Eigen::MatrixXd> out) const {
+  const int n = state_dim();
+  const int m = control_dim();
+  const std::size_t a = active_.size();
+  std::vector<double>& scratch = Scratch(static_cast<std::size_t>(n + m) + a * n);
+  double* point = scratch.data();
+  double* values = point + n + m;
+  for (int i = 0; i < n; ++i) point[i] = x[i];
+  for (int i = 0; i < m; ++i) point[n + i] = u[i];
+  active_derivatives_.EvaluatePointInMode(point, mode, values);
+  out.setZero();
+  for (std::size_t t = 0; t < a; ++t) {
+    for (int k = 0; k < n; ++k) {
+      const double d = values[t * static_cast<std::size_t>(n) + static_cast<std::size_t>(k)];
+      if (d == 0.0) continue;
+      for (int i = 0; i < n; ++i) out(i, k) += active_coefficients_(static_cast<Eigen::Index>(t), i) * d;
+    }
+  }
 }
 
 int SparseModel::num_nonzero() const {

@@ -4,9 +4,12 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -89,6 +92,18 @@ std::string Rounded(double value) {
 
 std::string HorizonKey(int horizon) { return std::to_string(horizon); }
 
+// {"one_step", "k_step": {"10": ...}, "simulation", "derivative_r_squared"} of one state.
+nlohmann::json StateJson(const StateComparison& state, const std::vector<int>& horizons) {
+  nlohmann::json k_step = nlohmann::json::object();
+  for (std::size_t h = 0; h < horizons.size(); ++h) {
+    k_step[HorizonKey(horizons[h])] = MetricsJson(state.k_step[h]);
+  }
+  return {{"one_step", MetricsJson(state.one_step)},
+          {"k_step", k_step},
+          {"simulation", MetricsJson(state.simulation)},
+          {"derivative_r_squared", Number(state.derivative_r_squared)}};
+}
+
 }  // namespace
 
 void CompareOptions::Validate() const {
@@ -118,11 +133,22 @@ bool Comparison::any_diverged() const {
   return false;
 }
 
-Comparison Compare(const sysid::SparseModel& model, const sysid::Trajectory& data,
-                   const CompareOptions& options) {
+namespace {
+
+// A comparison with the k-step predictions it scored (its one-step predictions and free runs are
+// in the Comparison), so that CompareWithBaseline can rescore them on common samples.
+struct ScoredComparison {
+  Comparison comparison;
+  std::vector<std::vector<Eigen::MatrixXd>> k_step;  // [horizon][episode], N_e × n each
+};
+
+ScoredComparison CompareKeepingPredictions(const sysid::SparseModel& model,
+                                           const sysid::Trajectory& data,
+                                           const CompareOptions& options) {
   options.Validate();
   sysid::CheckSamplingMatches(model, data);
-  Comparison result;
+  ScoredComparison scored;
+  Comparison& result = scored.comparison;
   result.time = model.time();
   result.horizons = options.horizons;
   result.prediction = options.prediction;
@@ -132,13 +158,14 @@ Comparison Compare(const sysid::SparseModel& model, const sysid::Trajectory& dat
   // One pass of windows serves one-step and every k-step horizon.
   std::vector<int> horizons = options.horizons;
   horizons.push_back(1);
-  const KStepPredictions windows = PredictKStep(model, data, horizons, options.prediction);
+  KStepPredictions windows = PredictKStep(model, data, horizons, options.prediction);
   result.failed_windows = windows.failed_windows;
   result.one_step = windows.predicted.back();
   const std::vector<ErrorMetrics> one_step = ScorePredictions(data, result.one_step, skip);
   std::vector<std::vector<ErrorMetrics>> k_step;
   for (std::size_t h = 0; h < options.horizons.size(); ++h) {
     k_step.push_back(ScorePredictions(data, windows.predicted[h], skip));
+    scored.k_step.push_back(std::move(windows.predicted[h]));
   }
 
   result.free_runs = SimulateEpisodes(model, data, options.prediction);
@@ -195,20 +222,20 @@ Comparison Compare(const sysid::SparseModel& model, const sysid::Trajectory& dat
                               " k-step windows ended early (non-finite state or solver failure); "
                               "their samples are not scored");
   }
-  return result;
+  return scored;
+}
+
+}  // namespace
+
+Comparison Compare(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                   const CompareOptions& options) {
+  return CompareKeepingPredictions(model, data, options).comparison;
 }
 
 std::string ComparisonJson(const Comparison& comparison) {
   nlohmann::json states = nlohmann::json::object();
   for (const StateComparison& state : comparison.states) {
-    nlohmann::json k_step = nlohmann::json::object();
-    for (std::size_t h = 0; h < comparison.horizons.size(); ++h) {
-      k_step[HorizonKey(comparison.horizons[h])] = MetricsJson(state.k_step[h]);
-    }
-    states[state.name] = {{"one_step", MetricsJson(state.one_step)},
-                          {"k_step", k_step},
-                          {"simulation", MetricsJson(state.simulation)},
-                          {"derivative_r_squared", Number(state.derivative_r_squared)}};
+    states[state.name] = StateJson(state, comparison.horizons);
   }
   nlohmann::json runs = nlohmann::json::array();
   for (const FreeRun& run : comparison.free_runs) {
@@ -235,6 +262,218 @@ std::string ComparisonJson(const Comparison& comparison) {
                                 : nlohmann::json(comparison.derivative_method)},
       {"warnings", comparison.warnings},
   };
+  return doc.dump();
+}
+
+const char* ToString(ComparedModel which) {
+  switch (which) {
+    case ComparedModel::kModel:
+      return "model";
+    case ComparedModel::kBaseline:
+      return "baseline";
+  }
+  return "?";
+}
+
+namespace {
+
+// Throws unless the model's data and the baseline's hold the same samples (the same CSV rows read
+// twice, each with its model's columns): same episodes, same sample times.
+void CheckSameSamples(const sysid::Trajectory& data, const sysid::Trajectory& baseline_data) {
+  const std::string where = "CompareWithBaseline: ";
+  const std::string why = "; both models must be scored on the same samples";
+  if (data.episodes.size() != baseline_data.episodes.size()) {
+    throw std::invalid_argument(where + "the baseline's data has " +
+                                std::to_string(baseline_data.episodes.size()) +
+                                " episodes but the model's has " +
+                                std::to_string(data.episodes.size()) + why);
+  }
+  for (std::size_t e = 0; e < data.episodes.size(); ++e) {
+    const sysid::Episode& episode = data.episodes[e];
+    const sysid::Episode& other = baseline_data.episodes[e];
+    if (episode.num_samples() != other.num_samples()) {
+      throw std::invalid_argument(where + "episode " + sysid::FormatDouble(episode.id) +
+                                  " of the baseline's data has " +
+                                  std::to_string(other.num_samples()) +
+                                  " samples but the model's has " +
+                                  std::to_string(episode.num_samples()) + why);
+    }
+    for (long k = 0; k < episode.num_samples(); ++k) {
+      if (episode.t[k] != other.t[k]) {
+        throw std::invalid_argument(where + "sample " + std::to_string(k) + " of episode " +
+                                    sysid::FormatDouble(episode.id) + " is at t = " +
+                                    sysid::FormatDouble(episode.t[k]) + " for the model but t = " +
+                                    sysid::FormatDouble(other.t[k]) + " for the baseline" + why);
+      }
+    }
+  }
+}
+
+// The column of each of `names` in `others`, -1 where absent.
+std::vector<int> Partners(const std::vector<std::string>& names,
+                          const std::vector<std::string>& others) {
+  std::vector<int> partners;
+  for (const std::string& name : names) {
+    const auto it = std::find(others.begin(), others.end(), name);
+    partners.push_back(it == others.end() ? -1 : static_cast<int>(it - others.begin()));
+  }
+  return partners;
+}
+
+// `predicted` (one N_e × n matrix per episode) with NaN wherever the partner column of `other`
+// (partners[s] for column s; -1: none, the column is kept) is not finite: ScorePredictions then
+// skips exactly the samples that the other model cannot be scored on.
+std::vector<Eigen::MatrixXd> MaskedBy(const std::vector<Eigen::MatrixXd>& predicted,
+                                      const std::vector<Eigen::MatrixXd>& other,
+                                      const std::vector<int>& partners) {
+  assert(predicted.size() == other.size());
+  std::vector<Eigen::MatrixXd> masked = predicted;
+  for (std::size_t e = 0; e < masked.size(); ++e) {
+    assert(masked[e].rows() == other[e].rows());
+    for (Eigen::Index s = 0; s < masked[e].cols(); ++s) {
+      if (partners[s] < 0) continue;
+      for (Eigen::Index k = 0; k < masked[e].rows(); ++k) {
+        if (!std::isfinite(other[e](k, partners[s]))) masked[e](k, s) = kNaN;
+      }
+    }
+  }
+  return masked;
+}
+
+std::vector<Eigen::MatrixXd> FreeRunStates(const Comparison& comparison) {
+  std::vector<Eigen::MatrixXd> states;
+  for (const FreeRun& run : comparison.free_runs) states.push_back(run.states);
+  return states;
+}
+
+// Every metric of both models with each prediction masked by the other's: entry s of the result
+// for column s of `own` (the model whose metrics these are).
+std::vector<StateComparison> ScoreOnCommonSamples(const ScoredComparison& own,
+                                                  const ScoredComparison& other,
+                                                  const std::vector<int>& partners,
+                                                  const sysid::Trajectory& data, long skip) {
+  const std::vector<ErrorMetrics> one_step = ScorePredictions(
+      data, MaskedBy(own.comparison.one_step, other.comparison.one_step, partners), skip);
+  std::vector<std::vector<ErrorMetrics>> k_step;
+  for (std::size_t h = 0; h < own.k_step.size(); ++h) {
+    k_step.push_back(
+        ScorePredictions(data, MaskedBy(own.k_step[h], other.k_step[h], partners), skip));
+  }
+  const std::vector<ErrorMetrics> simulation = ScorePredictions(
+      data, MaskedBy(FreeRunStates(own.comparison), FreeRunStates(other.comparison), partners),
+      skip);
+  std::vector<StateComparison> states = own.comparison.states;
+  for (std::size_t s = 0; s < states.size(); ++s) {
+    states[s].one_step = one_step[s];
+    for (std::size_t h = 0; h < k_step.size(); ++h) states[s].k_step[h] = k_step[h][s];
+    states[s].simulation = simulation[s];
+  }
+  return states;
+}
+
+// The first row of `run` with a non-finite state, if it ends before the episode.
+std::optional<EarlyStop> FindEarlyStop(const FreeRun& run, const sysid::Episode& episode,
+                                       ComparedModel which) {
+  long reached = 0;
+  while (reached < run.states.rows() && run.states.row(reached).allFinite()) ++reached;
+  if (reached >= episode.num_samples()) return std::nullopt;
+  EarlyStop stop;
+  stop.which = which;
+  stop.episode_id = run.episode_id;
+  stop.samples_reached = reached;
+  stop.episode_samples = episode.num_samples();
+  if (reached > 0) stop.last_time = episode.t[reached - 1];
+  stop.status = run.status;
+  return stop;
+}
+
+std::string EarlyStopNote(const EarlyStop& stop) {
+  std::ostringstream note;
+  note << "the " << ToString(stop.which) << "'s free run of episode "
+       << sysid::FormatDouble(stop.episode_id) << " stopped early";
+  if (stop.samples_reached > 0) note << " after t = " << sysid::FormatDouble(stop.last_time);
+  note << " (a finite state in " << stop.samples_reached << " of its " << stop.episode_samples
+       << " samples";
+  if (stop.status != integrators::SimulationStatus::kSuccess) {
+    note << "; " << integrators::ToString(stop.status);
+  }
+  note << "): the free runs of both models are scored only up to there in this episode";
+  return note.str();
+}
+
+// ComparisonJson(own) with the paired metrics in "states" and the own ones in "own_states".
+nlohmann::json SideJson(const Comparison& own, const std::vector<PairedState>& paired,
+                        ComparedModel which) {
+  nlohmann::json doc = nlohmann::json::parse(ComparisonJson(own));
+  doc["own_states"] = doc["states"];
+  for (const PairedState& state : paired) {
+    doc["states"][state.name] =
+        StateJson(which == ComparedModel::kModel ? state.model : state.baseline, own.horizons);
+  }
+  return doc;
+}
+
+}  // namespace
+
+BaselineComparison CompareWithBaseline(const sysid::SparseModel& model,
+                                       const sysid::Trajectory& data,
+                                       const sysid::SparseModel& baseline,
+                                       const sysid::Trajectory& baseline_data,
+                                       const CompareOptions& options) {
+  options.Validate();
+  CheckSameSamples(data, baseline_data);
+  const ScoredComparison own = CompareKeepingPredictions(model, data, options);
+  const ScoredComparison other = CompareKeepingPredictions(baseline, baseline_data, options);
+  const std::vector<int> partners = Partners(model.state_names(), baseline.state_names());
+  const std::vector<int> reverse = Partners(baseline.state_names(), model.state_names());
+  const long skip = options.prediction.skip;
+  const std::vector<StateComparison> paired_model =
+      ScoreOnCommonSamples(own, other, partners, data, skip);
+  const std::vector<StateComparison> paired_baseline =
+      ScoreOnCommonSamples(other, own, reverse, baseline_data, skip);
+
+  BaselineComparison result;
+  result.model = own.comparison;
+  result.baseline = other.comparison;
+  for (std::size_t s = 0; s < partners.size(); ++s) {
+    if (partners[s] < 0) continue;
+    PairedState state;
+    state.name = model.state_names()[s];
+    state.model = paired_model[s];
+    state.baseline = paired_baseline[partners[s]];
+    // The masks are symmetric (both finite), so both sides count the same samples.
+    assert(state.model.simulation.samples == state.baseline.simulation.samples);
+    assert(state.model.one_step.samples == state.baseline.one_step.samples);
+    result.states.push_back(std::move(state));
+  }
+  for (const auto& [comparison, which] :
+       {std::pair{&result.model, ComparedModel::kModel},
+        std::pair{&result.baseline, ComparedModel::kBaseline}}) {
+    for (std::size_t e = 0; e < comparison->free_runs.size(); ++e) {
+      const std::optional<EarlyStop> stop =
+          FindEarlyStop(comparison->free_runs[e], data.episodes[e], which);
+      if (!stop) continue;
+      result.early_stops.push_back(*stop);
+      result.notes.push_back(EarlyStopNote(*stop));
+    }
+  }
+  return result;
+}
+
+std::string BaselineComparisonJson(const BaselineComparison& comparison) {
+  nlohmann::json doc = SideJson(comparison.model, comparison.states, ComparedModel::kModel);
+  doc["baseline"] = SideJson(comparison.baseline, comparison.states, ComparedModel::kBaseline);
+  nlohmann::json stops = nlohmann::json::array();
+  for (const EarlyStop& stop : comparison.early_stops) {
+    stops.push_back({{"run", ToString(stop.which)},
+                     {"episode", stop.episode_id},
+                     {"samples_reached", stop.samples_reached},
+                     {"episode_samples", stop.episode_samples},
+                     {"last_time", Number(stop.last_time)},
+                     {"status", integrators::ToString(stop.status)}});
+  }
+  doc["early_stops"] = stops;
+  doc["notes"] = comparison.notes;
   return doc.dump();
 }
 

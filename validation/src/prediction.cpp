@@ -7,6 +7,10 @@
 #include <stdexcept>
 
 #include "integrators/rk4.hpp"
+#include "integrators/switching.hpp"
+
+#include <memory>
+#include <optional>
 
 namespace validation {
 
@@ -68,7 +72,21 @@ class WindowStepper {
         u_middle_(std::max(m_, 1)),
         u_end_(std::max(m_, 1)),
         next_(n_),
-        work_(5 * n_) {}
+        work_(5 * n_) {
+    if (model.time() == sysid::TimeKind::kContinuous && model.switch_dim() > 0) {
+      ode_ = model.AsOde();
+      modes_.emplace(*ode_);
+    }
+  }
+
+  // A window starts at sample j with state x: a model with switching functions decides its
+  // modes there (integrators::SwitchingModes::Reset).
+  void Start(long j, const std::vector<double>& x) {
+    if (!modes_) return;
+    Control(j, 0.0, u_start_);
+    modes_->Reset(episode_.t[j], Eigen::Map<const Eigen::VectorXd>(x.data(), n_),
+                  Eigen::Map<const Eigen::VectorXd>(u_start_.data(), m_));
+  }
 
   // Advances x from sample i to sample i + 1. Returns false when the state became non-finite.
   bool Step(long i, std::vector<double>& x) {
@@ -80,6 +98,7 @@ class WindowStepper {
     }
     const double interval = episode_.t[i + 1] - episode_.t[i];
     const double h = interval / options_.rk4_substeps;
+    if (modes_) return StepWithEvents(i, h, x);
     const auto rhs = [this](integrators::Rk4Stage stage, const double* state, double* dxdt) {
       const std::vector<double>& u = stage == integrators::Rk4Stage::kStart    ? u_start_
                                      : stage == integrators::Rk4Stage::kMiddle ? u_middle_
@@ -112,12 +131,30 @@ class WindowStepper {
     }
   }
 
+  // The RK4 sub-steps of a model with switching functions, each with event location
+  // (integrators::Rk4StepWithEvents); under a linear hold each sub-step holds the control of its
+  // midpoint (second order, like the hold's own error).
+  bool StepWithEvents(long i, double h, std::vector<double>& x) {
+    Eigen::Map<Eigen::VectorXd> state(x.data(), n_);
+    const Eigen::Map<const Eigen::VectorXd> u(u_middle_.data(), m_);
+    for (int sub = 0; sub < options_.rk4_substeps; ++sub) {
+      Control(i, (sub + 0.5) / options_.rk4_substeps, u_middle_);
+      const double t = episode_.t[i] + sub * h;
+      if (sub == 0 && i > 0) modes_->Update(t, state, u);
+      if (!integrators::Rk4StepWithEvents(*modes_, t, h, state, u)) return false;
+      if (!AllFinite(x)) return false;
+    }
+    return true;
+  }
+
   const sysid::SparseModel& model_;
   const sysid::Episode& episode_;
   const PredictionOptions& options_;
   int n_;
   int m_;
   std::vector<double> u_start_, u_middle_, u_end_, next_, work_;
+  std::unique_ptr<integrators::OdeSystem> ode_;
+  std::optional<integrators::SwitchingModes> modes_;
 };
 
 // Two-pass sums of one state's scored samples.
@@ -231,6 +268,7 @@ KStepPredictions PredictKStep(const sysid::SparseModel& model, const sysid::Traj
         continue;
       }
       for (int k = 0; k < n; ++k) x[k] = episode.x(j, k);
+      stepper.Start(j, x);
       for (long s = 1; s <= length; ++s) {
         if (!stepper.Step(j + s - 1, x)) {
           ++result.failed_windows;

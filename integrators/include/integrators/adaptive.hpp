@@ -41,6 +41,10 @@
 //      finite-time singularity. That sample is computed again because an explicit method can step
 //      onto or across a singularity with its error test satisfied (DP5 reached x' = x²'s escape
 //      time t = 1 with x = 2e9 before failing in the next interval; CVODE stops short of it).
+// A system with switching functions (OdeSystem::switch_dim() > 0: sign/abs terms) runs, under
+// kAuto, with CVODE and event location (integrators/switching.hpp): BDF when rule 1 says stiff,
+// else Adams. A requested kErk integrates such a system without event location (f as Rhs gives
+// it), as before.
 // Robertson's kinetics (ρ = 0.04 1/s at the start, ~2e3 1/s once the intermediate has formed) is
 // caught by 2; a BDF run never switches back. The trade-off of the sample interval as yardstick
 // in 1: a mildly stiff model (σ between ~1 and 10) whose control is held over many samples starts

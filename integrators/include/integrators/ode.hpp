@@ -32,6 +32,37 @@ class OdeSystem {
   virtual void Jacobian(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                         const Eigen::Ref<const Eigen::VectorXd>& u,
                         Eigen::Ref<Eigen::MatrixXd> jacobian) const;
+
+  // ---- Discontinuous right-hand sides (integrators/switching.hpp) ----
+  // A system whose f jumps or kinks where a switching function g_i(t, x, u) changes sign (the
+  // argument of a sign() or abs() term: Coulomb friction sign(v), a dead zone, a saturation)
+  // declares q = switch_dim() > 0 such functions. In a mode s ∈ [−1, 1]^q it evaluates each
+  // discontinuous piece as on the side s_i of its surface g_i = 0 (sign(g_i) → s_i,
+  // abs(g_i) → s_i·g_i), extended smoothly across it, so that f in a fixed mode is smooth. The
+  // integrators then locate the crossings (events), restart there in the new mode, and hold a
+  // state on a surface both sides push towards (Filippov sliding: a velocity stuck by friction).
+
+  /// q, the number of switching functions (0: f is smooth, nothing below is called).
+  virtual int switch_dim() const { return 0; }
+  /// Writes g(t, x, u) (size q). The default throws std::logic_error (q = 0).
+  virtual void Switches(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                        const Eigen::Ref<const Eigen::VectorXd>& u,
+                        Eigen::Ref<Eigen::VectorXd> g) const;
+  /// Writes ∂g/∂x (q × n). The default differences Switches() forward in each state.
+  virtual void SwitchJacobian(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                              const Eigen::Ref<const Eigen::VectorXd>& u,
+                              Eigen::Ref<Eigen::MatrixXd> dg_dx) const;
+  /// f in mode `mode` (size q, entries in [−1, 1]; ±1 on either side, values between on a
+  /// sliding surface). The default throws std::logic_error (q = 0).
+  virtual void RhsInMode(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                         const Eigen::Ref<const Eigen::VectorXd>& u,
+                         const Eigen::Ref<const Eigen::VectorXd>& mode,
+                         Eigen::Ref<Eigen::VectorXd> dxdt) const;
+  /// ∂f/∂x in mode `mode` (only called when has_jacobian()). The default calls Jacobian().
+  virtual void JacobianInMode(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                              const Eigen::Ref<const Eigen::VectorXd>& u,
+                              const Eigen::Ref<const Eigen::VectorXd>& mode,
+                              Eigen::Ref<Eigen::MatrixXd> jacobian) const;
 };
 
 /// An OdeSystem from callables, for tests and small systems. `jacobian` may be empty.

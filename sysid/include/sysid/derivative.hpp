@@ -22,10 +22,12 @@ struct DerivativeOptions {
     /// slope at the end sample of the parabola through the three end samples, on their actual
     /// times). Needs 3 samples.
     kFiniteDifference2,
-    /// Fourth-order differences, uniform sampling only (every step within 1e-6 of the mean step h,
-    /// relative): (x_{i−2} − 8x_{i−1} + 8x_{i+1} − x_{i+2})/(12h) inside, one-sided 5-point
-    /// formulas (the slope of the quartic through the five end samples) at the two samples nearest
-    /// each end. Needs 5 samples.
+    /// Fourth-order differences on uniformly sampled times, timestamp jitter up to kFd4MaxJitter
+    /// (below) accepted: x'(t_i) is the slope at t_i of the quartic through the five samples of
+    /// its stencil (centred inside, the first or last five at the two samples nearest each end),
+    /// with weights from the actual times, so it stays O(h⁴) with jitter. On exactly uniform times
+    /// (every step within 1e-9 of the mean step h) these are (x_{i−2} − 8x_{i−1} + 8x_{i+1} −
+    /// x_{i+2})/(12h) inside and the one-sided 5-point formulas at the ends. Needs 5 samples.
     kFiniteDifference4,
     /// Savitzky-Golay (Savitzky & Golay, Anal. Chem. 36:1627, 1964): the derivative at t_i of the
     /// least-squares polynomial of degree `order` through the `window` samples centred on t_i (at
@@ -51,6 +53,20 @@ struct DerivativeOptions {
   /// The fewest samples an episode needs for this method.
   int MinimumSamples() const;
 };
+
+/// The timestamp jitter fd4 accepts (dimensionless): J = max_k |Δt_k − Δt_med| / Δt_med, over the
+/// steps Δt_k = t_k − t_{k−1} of an episode and their median Δt_med. Up to it the samples count as
+/// uniform ones from a jittery clock: fd4 takes its weights from the actual times, so its error
+/// stays f⁽⁵⁾/120 · Π_{j≠i} (t_i − t_j), within (1 + J)⁴ of the uniform stencil's h⁴/30, and its
+/// weights (relative to the largest) and noise gain Σw² (relative) differ from the uniform
+/// stencil's by at most 4.5·J (measured at every stencil position on random steps within ±J):
+/// 0.5 % here, so ChooseDerivative's model of fd4 (the uniform stencil
+/// at the median step) holds and a report's "uniform sampling" is true. 1e-3 is 1 µs at 1 kHz:
+/// a crystal-clocked acquisition (2e-5 is 20 ns at 1 kHz) is 50 times within it. A larger
+/// deviation is irregular sampling rather than jitter (a dropped sample is J = 1; a variable-rate
+/// log; software timestamps; times printed with too few digits), where the user should choose:
+/// fd2 takes any spacing, Savitzky-Golay fits each window on its own times.
+inline constexpr double kFd4MaxJitter = 1e-3;
 
 /// Parses the CLI form: "auto", "fd" (= fd2), "fd2", "fd4", "savgol:WINDOW:ORDER". Throws
 /// std::invalid_argument "--derivative 'x': expected auto, fd, fd2, fd4 or savgol:WINDOW:ORDER".
@@ -81,7 +97,8 @@ enum class DerivativeUse {
 /// The rule, from the sampling and sysid::EstimateNoise:
 ///  - clean data (relative noise ≤ kCleanNoiseLevel), episodes too short for a spectrum, or the
 ///    targets of a fit (kRegressionTarget) at any noise level: fd4 when every episode is
-///    uniformly sampled (steps within 1e-6) with ≥ 5 samples, else fd2. A fit's targets are not
+///    uniformly sampled (timestamp jitter ≤ kFd4MaxJitter, what fd4 accepts) with ≥ 5 samples,
+///    else fd2. A fit's targets are not
 ///    smoothed: the fit averages their noise over all samples, but smoothing the targets and not
 ///    the library terms biases the coefficients. Measured (derivative_test, which prints every
 ///    fixed method's error: 3 draws of Lorenz and of a forced oscillator at 0, 1 and 5% noise):
@@ -89,11 +106,11 @@ enum class DerivativeUse {
 ///    off than fd4, and fd4 is the best or within 3x of the best fixed choice everywhere.
 ///    For noisy data the weak form (sysid/weak.hpp) is the method.
 ///  - a signal used sample by sample (kSignal) on noisy data: the candidate with the least
-///    predicted mean-square error among fd2, fd4 (uniform sampling) and Savitzky-Golay of degree
-///    3 and 5 on a ladder of windows from 5 to 501 that fit the shortest episode. The prediction
-///    uses each state's spectrum (StateSpectrum): per band, the filter's bias on the signal,
-///    |ω − H(ω)|²·S(ω) (H the filter's response on a uniform grid at the median step), plus the
-///    white noise it passes, σ²·Σc²; relative to the derivative's power Σω²S and summed over the
+///    predicted mean-square error among fd2, fd4 (jitter ≤ kFd4MaxJitter) and Savitzky-Golay of
+///    degree 3 and 5 on a ladder of windows from 5 to 501 that fit the shortest episode. The
+///    prediction uses each state's spectrum (StateSpectrum): per band, the filter's bias on the
+///    signal, |ω − H(ω)|²·S(ω) (H the filter's response on a uniform grid at the median step), plus
+///    the white noise it passes, σ²·Σc²; relative to the derivative's power Σω²S and summed over the
 ///    states (derivative_test checks the choice against the measured errors of every candidate).
 /// An empty trajectory gives fd2.
 DerivativeChoice ChooseDerivative(const Trajectory& trajectory,
@@ -105,7 +122,8 @@ DerivativeChoice ChooseDerivative(const Trajectory& trajectory, DerivativeUse us
 /// dy/dt of each column of y (N × c) sampled at t (N, strictly increasing) [units of y per s].
 /// Throws std::invalid_argument for invalid options, t.size() != y.rows(), N <
 /// options.MinimumSamples(), times that are not finite and strictly increasing, or, for fd4,
-/// sampling that is not uniform.
+/// timestamp jitter above kFd4MaxJitter (the message names the measured jitter, the level, the
+/// worst step and the alternatives fd2 and savgol).
 /// kAuto chooses on (t, y) alone (ChooseDerivative).
 Eigen::MatrixXd Differentiate(const Eigen::VectorXd& t, const Eigen::MatrixXd& y,
                               const DerivativeOptions& options);
@@ -126,8 +144,9 @@ Eigen::MatrixXd Smooth(const Eigen::VectorXd& t, const Eigen::MatrixXd& y,
 /// dx/dt of every episode's states, one matrix per episode; kAuto chooses once for the whole
 /// trajectory. Throws std::runtime_error
 /// "path:line: episode <id> has N samples; <method> needs at least M" for a short episode (the
-/// line of its first row), and for fd4 "path:line: episode <id> is not uniformly sampled: ..."
-/// (the line where the step differs); std::invalid_argument for invalid options.
+/// line of its first row), and for fd4 "path:line: episode <id> is not uniformly sampled:
+/// timestamp jitter J (...); fd4 accepts at most 0.001 ...: use fd2 ... or savgol..." (the line
+/// that ends the step furthest from the median step); std::invalid_argument for invalid options.
 std::vector<Eigen::MatrixXd> StateDerivatives(const Trajectory& trajectory,
                                               const DerivativeOptions& options,
                                               DerivativeUse use = DerivativeUse::kRegressionTarget);

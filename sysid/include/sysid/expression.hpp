@@ -88,15 +88,28 @@ class Expression {
 
 const char* ToString(ExprFunction function);
 
+/// The switching functions of compiled expressions (integrators/switching.hpp): the distinct
+/// arguments g of sign(g) and abs(g) that use one of the first `num_state_variables` variables
+/// (the states; a function of the controls alone is constant under a held control).
+struct SwitchRegistry {
+  int num_state_variables = 0;
+  /// Filled by CompiledExpressions, in order of first appearance; one instance may serve several
+  /// CompiledExpressions (a model's terms and their derivatives share their switches).
+  std::vector<Expression> arguments;
+};
+
 /// Expressions compiled against a fixed list of variables (by index) into one postfix program per
 /// expression, for fast evaluation on whole columns (blocked, vectorised) or at single points.
 class CompiledExpressions {
  public:
   CompiledExpressions() = default;
   /// Throws std::invalid_argument "term 'sin(q)' uses 'q', which is not one of: x, v, u" when an
-  /// expression names a variable outside `variables`.
+  /// expression names a variable outside `variables`. With `switches`, each sign() and abs() of a
+  /// state-dependent argument is tied to its entry of switches->arguments (added when new), so
+  /// that EvaluatePoint can evaluate it in a mode.
   CompiledExpressions(const std::vector<Expression>& expressions,
-                      const std::vector<std::string>& variables);
+                      const std::vector<std::string>& variables,
+                      SwitchRegistry* switches = nullptr);
   int size() const { return static_cast<int>(programs_.size()); }
   int num_variables() const { return num_variables_; }
 
@@ -109,6 +122,9 @@ class CompiledExpressions {
                      Eigen::Ref<Eigen::MatrixXd> out) const;
   /// out(j) = expression j at one point (size num_variables). No heap allocation.
   void EvaluatePoint(const double* point, double* out) const;
+  /// The same in a mode (one entry per registered switch, in [−1, 1]): sign(g_i) is mode[i] and
+  /// abs(g_i) is mode[i]·g_i for the registered switches; everything else as EvaluatePoint.
+  void EvaluatePointInMode(const double* point, const double* mode, double* out) const;
 
   /// One postfix instruction (public for the implementation; not part of the stable API).
   struct Instruction {
@@ -116,7 +132,7 @@ class CompiledExpressions {
                                     kDivide, kPower, kSquare, kCube, kIntPower, kFunction };
     Op op;
     ExprFunction function = ExprFunction::kSin;
-    int index = 0;       // variable index, or integer exponent for kIntPower
+    int index = 0;       // variable index, integer exponent for kIntPower, 1 + switch for kFunction
     double value = 0.0;  // number
   };
 

@@ -51,6 +51,21 @@ class SparseModel {
   /// ∂f/∂x (n × n) at one point, from the symbolic derivatives of the terms.
   void Jacobian(const double* x, const double* u, Eigen::Ref<Eigen::MatrixXd> out) const;
 
+  /// The switching functions of the active terms: the distinct arguments g of sign(g) and abs(g)
+  /// that depend on a state (integrators/switching.hpp), e.g. "v" for a Coulomb friction term
+  /// sign(v). A continuous model with any is simulated with event location and sliding.
+  const std::vector<Expression>& switching_functions() const { return switches_.arguments; }
+  int switch_dim() const { return static_cast<int>(switches_.arguments.size()); }
+  /// g at one point (switch_dim() values).
+  void EvaluateSwitches(const double* x, const double* u, double* g) const;
+  /// ∂g/∂x (switch_dim() × n) at one point, from the symbolic derivatives.
+  void SwitchJacobian(const double* x, const double* u, Eigen::Ref<Eigen::MatrixXd> out) const;
+  /// Evaluate and Jacobian in a mode (switch_dim() values in [−1, 1]): sign(g_i) is mode[i],
+  /// abs(g_i) is mode[i]·g_i.
+  void EvaluateInMode(const double* x, const double* u, const double* mode, double* out) const;
+  void JacobianInMode(const double* x, const double* u, const double* mode,
+                      Eigen::Ref<Eigen::MatrixXd> out) const;
+
   /// The equations, one line per state, e.g. "theta_dot' = theta_dot + 0.75 sin(theta) + 0.15 u",
   /// with `significant_digits` digits per coefficient (x' is dx/dt, or x[k+1] for a discrete model).
   std::string Equations(int significant_digits = 6) const;
@@ -106,6 +121,9 @@ class SparseModel {
   CompiledExpressions active_terms_;
   Eigen::MatrixXd active_coefficients_;  // A × n, row-major use in Evaluate
   CompiledExpressions active_derivatives_;  // A·n expressions: ∂θ_a/∂x_k at index a·n + k
+  SwitchRegistry switches_;                  // the switching functions of the active terms
+  CompiledExpressions switch_values_;        // g_i
+  CompiledExpressions switch_gradients_;     // q·n expressions: ∂g_i/∂x_k at index i·n + k
 };
 
 }  // namespace sysid

@@ -77,6 +77,71 @@ Comparison Compare(const sysid::SparseModel& model, const sysid::Trajectory& dat
 /// null.
 std::string ComparisonJson(const Comparison& comparison);
 
+/// Which of the two models of CompareWithBaseline().
+enum class ComparedModel { kModel, kBaseline };
+const char* ToString(ComparedModel which);  // "model", "baseline"
+
+/// A free run that ended before its episode: rows samples_reached .. episode_samples − 1 of
+/// FreeRun::states hold a non-finite state, so neither model's free run is scored there.
+struct EarlyStop {
+  ComparedModel which = ComparedModel::kModel;
+  double episode_id = 0.0;
+  long samples_reached = 0;  // rows 0 .. samples_reached − 1 hold a finite state (row 0 = x_0)
+  long episode_samples = 0;  // the episode's N
+  /// The time of row samples_reached − 1, the last sample with a finite state [s].
+  double last_time = std::numeric_limits<double>::quiet_NaN();
+  integrators::SimulationStatus status = integrators::SimulationStatus::kSuccess;
+};
+
+/// One state of the side-by-side table: both models' metrics on their common samples (each
+/// ErrorMetrics::samples is the same for the model and the baseline). derivative_r_squared is
+/// each model's own (it is computed on the measured states, which every sample has).
+struct PairedState {
+  std::string name;
+  StateComparison model;
+  StateComparison baseline;
+};
+
+/// Everything CompareWithBaseline() found.
+struct BaselineComparison {
+  /// Each model scored alone, exactly as Compare() scores it: every metric over that model's own
+  /// finite predictions (its "own" score, which differs from the paired one where the other
+  /// model's prediction is missing).
+  Comparison model;
+  Comparison baseline;
+  /// The model's states that the baseline has too (by name), in the model's order.
+  std::vector<PairedState> states;
+  /// The free runs that stopped before their episode ended, the model's first.
+  std::vector<EarlyStop> early_stops;
+  /// One sentence per early stop: which model, episode, last time, and that both are scored up
+  /// to there.
+  std::vector<std::string> notes;
+};
+
+/// A model beside a baseline (`sindy compare --baseline`), both scored on the same samples.
+/// Compares `model` with `data` and `baseline` with `baseline_data` (the same measurements read for
+/// the baseline: its own states and controls, in its order), then rescores both: each metric of
+/// the side-by-side table (per state present in both models, per prediction kind: one-step, each
+/// k-step horizon, free run) sums over the samples k >= max(skip, 1) where the model's prediction
+/// AND the baseline's are finite. So when one free run stops early (its state turned non-finite:
+/// an integrator failure, an overflow), the other is scored only up to the same sample, and the
+/// fit and RMSE of the two columns come from the same measurements. (A run that merely left the
+/// divergence band keeps finite states and is scored on, as Compare() scores it.)
+/// The two trajectories must have the same episodes with the same sample times; throws
+/// std::invalid_argument naming the first difference otherwise, and what Compare() throws.
+BaselineComparison CompareWithBaseline(const sysid::SparseModel& model,
+                                       const sysid::Trajectory& data,
+                                       const sysid::SparseModel& baseline,
+                                       const sysid::Trajectory& baseline_data,
+                                       const CompareOptions& options = {});
+
+/// The JSON object text of `sindy compare --baseline --json` (CLI.md): ComparisonJson(model) whose
+/// "states" hold the paired metrics (the common samples; a state the baseline lacks keeps its own)
+/// plus "own_states" (each state's own metrics, as ComparisonJson writes them), "baseline": the
+/// same for the baseline, "early_stops": [{"run": "model"|"baseline", "episode", "samples_reached",
+/// "episode_samples", "last_time", "status"}] and "notes": [...].
+std::string BaselineComparisonJson(const BaselineComparison& comparison);
+
 /// What WriteReport produced.
 struct ReportOutcome {
   std::vector<std::string> files;  // names inside the directory

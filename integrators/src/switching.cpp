@@ -1,0 +1,311 @@
+#include "integrators/switching.hpp"
+
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+#include <iomanip>
+#include <sstream>
+
+#include "integrators/rk4.hpp"
+
+namespace integrators {
+
+SwitchingModes::SwitchingModes(const OdeSystem& system)
+    : system_(system),
+      n_(system.state_dim()),
+      q_(system.switch_dim()),
+      state_(static_cast<std::size_t>(q_), 1),
+      mode_(Eigen::VectorXd::Ones(q_)),
+      directions_(static_cast<std::size_t>(2 * q_), -1),
+      g_(q_),
+      f_(n_),
+      gdot_(q_),
+      trial_(q_),
+      dg_(q_, n_) {
+  SetDirections();
+}
+
+void SwitchingModes::NormalVelocities(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                                      const Eigen::Ref<const Eigen::VectorXd>& u,
+                                      const Eigen::VectorXd& mode, Eigen::VectorXd& gdot) {
+  system_.RhsInMode(t, x, u, mode, f_);
+  ++evaluations_;
+  system_.SwitchJacobian(t, x, u, dg_);
+  gdot = dg_ * f_;
+}
+
+int SwitchingModes::Decide(int i, int from, double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                           const Eigen::Ref<const Eigen::VectorXd>& u) {
+  // The other surfaces as they are (their sliding values solved first).
+  SolveSliding(t, x, u);
+  trial_ = mode_;
+  trial_[i] = 1.0;
+  NormalVelocities(t, x, u, trial_, gdot_);
+  const double plus = gdot_[i];
+  trial_[i] = -1.0;
+  NormalVelocities(t, x, u, trial_, gdot_);
+  const double minus = gdot_[i];
+  if (plus > 0.0 && minus > 0.0) return 1;
+  if (plus < 0.0 && minus < 0.0) return -1;
+  if (plus <= 0.0 && minus >= 0.0) return 0;
+  return from != 0 ? -from : 1;  // repulsive: carry on across it
+}
+
+void SwitchingModes::SolveSliding(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                                  const Eigen::Ref<const Eigen::VectorXd>& u) {
+  const int p = static_cast<int>(sliding_.size());
+  if (p == 0) return;
+  // Newton's method on r(s_S) = ∇g_S·f(s) = 0 from the previous values, with the Jacobian by
+  // differences of step 1 (exact when f is affine in s, which makes one iteration exact).
+  Eigen::VectorXd residual(p), shifted(p);
+  Eigen::MatrixXd jacobian(p, p);
+  for (int iteration = 0; iteration < 4; ++iteration) {
+    NormalVelocities(t, x, u, mode_, gdot_);
+    for (int a = 0; a < p; ++a) residual[a] = gdot_[sliding_[static_cast<std::size_t>(a)]];
+    const double scale = f_.cwiseAbs().maxCoeff();
+    if (iteration > 0 && residual.cwiseAbs().maxCoeff() <= 1e-13 * std::max(scale, 1e-300)) break;
+    for (int b = 0; b < p; ++b) {
+      const int i = sliding_[static_cast<std::size_t>(b)];
+      const double step = mode_[i] > 0.0 ? -1.0 : 1.0;
+      const double saved = mode_[i];
+      mode_[i] = saved + step;
+      NormalVelocities(t, x, u, mode_, gdot_);
+      mode_[i] = saved;
+      for (int a = 0; a < p; ++a) {
+        jacobian(a, b) = (gdot_[sliding_[static_cast<std::size_t>(a)]] - residual[a]) / step;
+      }
+    }
+    const Eigen::FullPivLU<Eigen::MatrixXd> lu(jacobian);
+    if (!lu.isInvertible()) break;  // tangent flow: keep the last values
+    shifted = lu.solve(residual);
+    if (!shifted.allFinite()) break;
+    for (int a = 0; a < p; ++a) mode_[sliding_[static_cast<std::size_t>(a)]] -= shifted[a];
+  }
+}
+
+void SwitchingModes::SetDirections() {
+  sliding_.clear();
+  for (int i = 0; i < q_; ++i) {
+    const int s = state_[static_cast<std::size_t>(i)];
+    if (s == 0) {
+      sliding_.push_back(i);
+      directions_[static_cast<std::size_t>(2 * i)] = -1;
+      directions_[static_cast<std::size_t>(2 * i + 1)] = -1;
+    } else {
+      mode_[i] = s;
+      directions_[static_cast<std::size_t>(2 * i)] = -s;
+      directions_[static_cast<std::size_t>(2 * i + 1)] = -1;  // the constant 1 never crosses
+    }
+  }
+}
+
+void SwitchingModes::Reset(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                           const Eigen::Ref<const Eigen::VectorXd>& u) {
+  system_.Switches(t, x, u, g_);
+  for (int i = 0; i < q_; ++i) {
+    state_[static_cast<std::size_t>(i)] = g_[i] > 0.0 ? 1 : -1;
+    mode_[i] = state_[static_cast<std::size_t>(i)];
+  }
+  SetDirections();
+  for (int i = 0; i < q_; ++i) {
+    if (g_[i] != 0.0) continue;
+    const int s = Decide(i, 0, t, x, u);
+    state_[static_cast<std::size_t>(i)] = s;
+    mode_[i] = s == 0 ? 0.0 : s;
+    SetDirections();
+  }
+  SolveSliding(t, x, u);
+}
+
+void SwitchingModes::Update(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                            const Eigen::Ref<const Eigen::VectorXd>& u) {
+  system_.Switches(t, x, u, g_);
+  bool changed = false;
+  for (int i = 0; i < q_; ++i) {
+    const int s = state_[static_cast<std::size_t>(i)];
+    if (s != 0 && g_[i] != 0.0) continue;
+    const int decided = Decide(i, s, t, x, u);
+    if (decided != s) {
+      state_[static_cast<std::size_t>(i)] = decided;
+      if (decided != 0) mode_[i] = decided;
+      changed = true;
+    }
+  }
+  if (changed) {
+    SetDirections();
+    ++events_;
+  }
+  SolveSliding(t, x, u);
+  // A sliding value the new control put outside [−1, 1]: the surface is left to that side.
+  bool left = false;
+  for (int i : std::vector<int>(sliding_)) {
+    if (std::abs(mode_[i]) > 1.0) {
+      state_[static_cast<std::size_t>(i)] = mode_[i] > 0.0 ? 1 : -1;
+      left = true;
+    }
+  }
+  if (left) {
+    SetDirections();
+    SolveSliding(t, x, u);
+    ++events_;
+  }
+}
+
+void SwitchingModes::OnEvent(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                             const Eigen::Ref<const Eigen::VectorXd>& u, const int* fired) {
+  std::ostringstream log;
+  log << std::setprecision(10);
+  for (int i = 0; i < q_; ++i) {
+    const bool first = fired[2 * i] != 0;
+    const bool second = fired[2 * i + 1] != 0;
+    if (!first && !second) continue;
+    const int s = state_[static_cast<std::size_t>(i)];
+    int next = s;
+    if (s != 0) {
+      next = Decide(i, s, t, x, u);  // g_i reached 0 from side s
+    } else {
+      next = first ? 1 : -1;  // s* reached +1 (1 − s* = 0) or −1 (1 + s* = 0)
+    }
+    state_[static_cast<std::size_t>(i)] = next;
+    if (next != 0) mode_[i] = next;
+    SetDirections();
+    log << (log.tellp() > 0 ? "; " : "") << "switch " << i
+        << (next == 0 ? " sliding" : next > 0 ? " to side +1" : " to side -1") << " at t = " << t;
+  }
+  SolveSliding(t, x, u);
+  ++events_;
+  last_event_ = log.str();
+}
+
+void SwitchingModes::Rhs(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                         const Eigen::Ref<const Eigen::VectorXd>& u,
+                         Eigen::Ref<Eigen::VectorXd> dxdt) {
+  SolveSliding(t, x, u);
+  system_.RhsInMode(t, x, u, mode_, dxdt);
+  ++evaluations_;
+}
+
+void SwitchingModes::Jacobian(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                              const Eigen::Ref<const Eigen::VectorXd>& u,
+                              Eigen::Ref<Eigen::MatrixXd> jacobian) {
+  system_.JacobianInMode(t, x, u, mode_, jacobian);
+}
+
+void SwitchingModes::EventFunctions(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                                    const Eigen::Ref<const Eigen::VectorXd>& u, double* r) {
+  system_.Switches(t, x, u, g_);
+  if (!sliding_.empty()) SolveSliding(t, x, u);
+  for (int i = 0; i < q_; ++i) {
+    if (state_[static_cast<std::size_t>(i)] != 0) {
+      r[2 * i] = g_[i];
+      r[2 * i + 1] = 1.0;
+    } else {
+      r[2 * i] = 1.0 - mode_[i];
+      r[2 * i + 1] = 1.0 + mode_[i];
+    }
+  }
+}
+
+bool SwitchingModes::Crossed(int j, double before, double after) const {
+  const int direction = directions_[static_cast<std::size_t>(j)];
+  return direction < 0 ? (before > 0.0 && after <= 0.0) : (before < 0.0 && after >= 0.0);
+}
+
+namespace {
+
+// One RK4 step of length h in the current modes; false at a non-finite stage.
+bool PlainStep(SwitchingModes& modes, double t, double h, Eigen::VectorXd& x,
+               const Eigen::Ref<const Eigen::VectorXd>& u, Eigen::VectorXd& work,
+               Eigen::VectorXd& stage_x) {
+  const int n = static_cast<int>(x.size());
+  const auto rhs = [&](Rk4Stage stage, const double* state, double* dxdt) {
+    const double ts = stage == Rk4Stage::kStart ? t : stage == Rk4Stage::kMiddle ? t + 0.5 * h
+                                                                                 : t + h;
+    stage_x = Eigen::Map<const Eigen::VectorXd>(state, n);
+    Eigen::Map<Eigen::VectorXd> out(dxdt, n);
+    modes.Rhs(ts, stage_x, u, out);
+    return out.allFinite();
+  };
+  return Rk4Step(n, h, x.data(), work.data(), rhs) == 0;
+}
+
+}  // namespace
+
+bool Rk4StepWithEvents(SwitchingModes& modes, double t, double h, Eigen::Ref<Eigen::VectorXd> x,
+                       const Eigen::Ref<const Eigen::VectorXd>& u) {
+  const int n = static_cast<int>(x.size());
+  const int e = modes.num_event_functions();
+  thread_local Eigen::VectorXd start, trial, work, stage_x, r0, r1, rt;
+  start.resize(n);
+  trial.resize(n);
+  work.resize(5 * n);
+  stage_x.resize(n);
+  r0.resize(e);
+  r1.resize(e);
+  rt.resize(e);
+  double remaining = h;
+  for (long events = 0; events <= SwitchingModes::kMaxEventsPerInterval; ++events) {
+    start = x;
+    trial = start;
+    if (!PlainStep(modes, t, remaining, trial, u, work, stage_x)) return false;
+    if (e == 0) {
+      x = trial;
+      return true;
+    }
+    modes.EventFunctions(t, start, u, r0.data());
+    modes.EventFunctions(t + remaining, trial, u, r1.data());
+    bool any = false;
+    for (int j = 0; j < e; ++j) any = any || modes.Crossed(j, r0[j], r1[j]);
+    if (!any) {
+      x = trial;
+      return true;
+    }
+    // Illinois method on the step fraction θ ∈ (0, 1] for the earliest crossing: the bracket
+    // [lo, hi] holds a crossing of at least one function; each trial is a step of θ·remaining.
+    double lo = 0.0, hi = 1.0;
+    Eigen::VectorXd r_lo = r0, r_hi = r1;
+    bool bisect = false;
+    for (int iteration = 0; iteration < 200 && (hi - lo) > 1e-12; ++iteration) {
+      // The earliest zero of the crossing functions by linear interpolation (regula falsi); a
+      // bisection after any interpolation that did not halve the bracket, so that it shrinks at
+      // least geometrically.
+      double theta = hi;
+      for (int j = 0; j < e; ++j) {
+        if (!modes.Crossed(j, r_lo[j], r_hi[j])) continue;
+        const double denominator = r_lo[j] - r_hi[j];
+        const double guess = denominator != 0.0 ? lo + (hi - lo) * r_lo[j] / denominator : hi;
+        theta = std::min(theta, guess);
+      }
+      if (bisect) theta = 0.5 * (lo + hi);
+      theta = std::clamp(theta, lo + 1e-3 * (hi - lo), hi - 1e-3 * (hi - lo));
+      const double width = hi - lo;
+      trial = start;
+      if (!PlainStep(modes, t, theta * remaining, trial, u, work, stage_x)) return false;
+      modes.EventFunctions(t + theta * remaining, trial, u, rt.data());
+      bool crossed = false;
+      for (int j = 0; j < e; ++j) crossed = crossed || modes.Crossed(j, r_lo[j], rt[j]);
+      if (crossed) {
+        hi = theta;
+        r_hi = rt;
+      } else {
+        lo = theta;
+        r_lo = rt;
+      }
+      bisect = !bisect && (hi - lo) > 0.5 * width;
+    }
+    // Advance to the crossing (the end of the bracket, where the function has crossed).
+    trial = start;
+    if (!PlainStep(modes, t, hi * remaining, trial, u, work, stage_x)) return false;
+    std::vector<int> fired(static_cast<std::size_t>(e), 0);
+    for (int j = 0; j < e; ++j) fired[static_cast<std::size_t>(j)] = modes.Crossed(j, r_lo[j], r_hi[j]);
+    x = trial;
+    const double advanced = hi * remaining;
+    t += advanced;
+    remaining -= advanced;
+    modes.OnEvent(t, x, u, fired.data());
+    if (remaining <= 1e-12 * h) return true;
+  }
+  return false;
+}
+
+}  // namespace integrators
