@@ -1,5 +1,7 @@
 #include "sysid/fit.hpp"
 
+#include <Eigen/QR>
+
 #include <cmath>
 
 #include <algorithm>
@@ -351,6 +353,77 @@ FitResult FitModel(const Trajectory& trajectory, const Library& library, const F
                        " episode(s) shorter than the weak form's support 2r = " +
                        FormatDouble(2.0 * data.weak->radius) + " s were not used");
   }
+  // Identities: exactly state' = rate, with the residual of that equation on the rows.
+  if (options.time == TimeKind::kContinuous) {
+    for (const Identity& identity : options.identities) {
+      const auto state = std::find(trajectory.state_names.begin(), trajectory.state_names.end(),
+                                   identity.state);
+      const auto rate = std::find(variables.begin(), variables.end(), identity.rate);
+      if (state == trajectory.state_names.end() || rate == variables.end()) {
+        throw std::invalid_argument("identity " + identity.state + "' = " + identity.rate +
+                                    ": both must be states of the data");
+      }
+      const int term = library.IndexOf(identity.rate);
+      if (term < 0) {
+        throw std::invalid_argument("identity " + identity.state + "' = " + identity.rate +
+                                    ": the library has no term '" + identity.rate + "'");
+      }
+      const auto k = static_cast<Eigen::Index>(state - trajectory.state_names.begin());
+      stlsq.coefficients.col(k).setZero();
+      stlsq.coefficients(term, k) = 1.0;
+      const Eigen::VectorXd column =
+          options.weak ? Eigen::VectorXd(data.design.col(term))
+                       : Eigen::VectorXd(data.inputs.col(rate - variables.begin()));
+      stlsq.residual_sum_of_squares[k] = (data.targets.col(k) - column).squaredNorm();
+    }
+  }
+  // A fit that drops every term of a control input, or explains less than half of an equation's
+  // variance, says so: with an absolute threshold a small coefficient (a force in newtons on a
+  // velocity in m/s, 0.0105 against 0.1) is cut however well it explains the data.
+  const bool relative_threshold = options.stlsq.normalize_columns;
+  // (Not on a rank-deficient library: its warning names the collinear terms, and a control
+  // collinear with others, e.g. constant, cannot be told apart from them.)
+  if (!subset && stlsq.status != StlsqStatus::kRankDeficient) {
+    Eigen::MatrixXd least_squares;  // the unthresholded fit, computed once if needed
+    for (std::size_t c = 0; c < trajectory.control_names.size(); ++c) {
+      const std::string& control = trajectory.control_names[c];
+      std::vector<int> rows;
+      for (int j = 0; j < library.size(); ++j) {
+        const std::vector<std::string> used = library.terms()[static_cast<std::size_t>(j)].Variables();
+        if (std::find(used.begin(), used.end(), control) != used.end()) rows.push_back(j);
+      }
+      if (rows.empty()) continue;
+      bool any = false;
+      for (int j : rows) any = any || (stlsq.coefficients.row(j).array() != 0.0).any();
+      if (any) continue;
+      if (least_squares.size() == 0) {
+        least_squares = normal.gram.completeOrthogonalDecomposition().solve(normal.moment);
+      }
+      double largest = 0.0;
+      std::string where;
+      for (int j : rows) {
+        for (int k = 0; k < trajectory.state_dim(); ++k) {
+          if (std::abs(least_squares(j, k)) > largest) {
+            largest = std::abs(least_squares(j, k));
+            where = trajectory.state_names[static_cast<std::size_t>(k)] + "' on " +
+                    names[static_cast<std::size_t>(j)];
+          }
+        }
+      }
+      std::ostringstream message;
+      message.precision(3);
+      message << "every term of the control '" << control << "' was removed: the model ignores "
+              << "its input (the largest least-squares coefficient of its terms, " << largest
+              << " in " << where << ", is below the threshold " << options.stlsq.threshold
+              << (relative_threshold ? " of the normalised columns" : "") << ")";
+      if (!relative_threshold) {
+        message << "; the threshold is absolute, so a small coefficient of a large input is cut: "
+                << "try --normalize (a threshold relative to each term's share) or a smaller "
+                << "--threshold";
+      }
+      warnings.push_back(message.str());
+    }
+  }
   FitResult result{SparseModel(options.time, data.dt, trajectory.state_names,
                                trajectory.control_names, library, stlsq.coefficients),
                    std::move(stlsq),
@@ -371,7 +444,36 @@ FitResult FitModel(const Trajectory& trajectory, const Library& library, const F
     result.r_squared[k] =
         total > 0.0 ? 1.0 - result.stlsq.residual_sum_of_squares[k] / total : 1.0;
   }
+  for (int k = 0; k < trajectory.state_dim(); ++k) {
+    if (!(result.r_squared[k] < 0.5)) continue;
+    std::ostringstream message;
+    message.precision(3);
+    message << "the equation of " << trajectory.state_names[static_cast<std::size_t>(k)]
+            << " explains only " << 100.0 * std::max(result.r_squared[k], 0.0)
+            << "% of the variance of its target (R² " << result.r_squared[k] << ")";
+    if (!relative_threshold && !subset) {
+      message << "; with the absolute threshold " << options.stlsq.threshold
+              << " terms with small coefficients may have been cut: try --normalize";
+    } else {
+      message << "; the library may lack the terms this state needs";
+    }
+    result.warnings.push_back(message.str());
+  }
   return result;
+}
+
+std::vector<Identity> IdentitiesFrom(const std::vector<DerivedColumn>& derived,
+                                     const std::vector<std::string>& states) {
+  std::vector<Identity> identities;
+  const auto is_state = [&](const std::string& name) {
+    return std::find(states.begin(), states.end(), name) != states.end();
+  };
+  for (const DerivedColumn& column : derived) {
+    if (is_state(column.name) && is_state(column.source)) {
+      identities.push_back({column.source, column.name});
+    }
+  }
+  return identities;
 }
 
 void AddDerivedColumn(Table& table, const std::string& name, const std::string& source_column,

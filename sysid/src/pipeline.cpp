@@ -163,17 +163,39 @@ FitPipelineResult RunFitPipeline(const Trajectory& trajectory, const FitPipeline
     }
   }
 
+  // Identities by construction (`--derive v=d(x)` makes x' = v): kept exact, their rate terms
+  // added to the library when it lacks them.
+  FitOptions fit_options = options.fit;
+  RefineOptions refinement = options.refinement;
+  if (fit_options.time == TimeKind::kContinuous) {
+    for (const Identity& identity :
+         IdentitiesFrom(provenance.derived_columns, trajectory.state_names)) {
+      const bool known = std::any_of(
+          fit_options.identities.begin(), fit_options.identities.end(),
+          [&](const Identity& other) { return other.state == identity.state; });
+      if (!known) fit_options.identities.push_back(identity);
+    }
+    for (const Identity& identity : fit_options.identities) {
+      if (library.IndexOf(identity.rate) < 0) {
+        library = library.Concatenate(Library::FromStrings({identity.rate}));
+      }
+      refinement.fixed_states.push_back(identity.state);
+    }
+  } else {
+    fit_options.identities.clear();
+  }
+
   std::optional<EnsembleResult> ensemble;
   if (options.use_ensemble) {
-    ensemble = FitEnsemble(trajectory, library, options.fit, options.ensemble, derivatives);
+    ensemble = FitEnsemble(trajectory, library, fit_options, options.ensemble, derivatives);
   }
   FitResult fit = ensemble ? ensemble->full
-                           : FitModel(trajectory, library, options.fit, derivatives);
+                           : FitModel(trajectory, library, fit_options, derivatives);
   SparseModel initial = ensemble ? ensemble->model : fit.model;
   std::optional<RefineResult> refined;
   std::vector<std::string> warnings = fit.warnings;
   if (options.refine) {
-    refined = RefineChecked(initial, trajectory, options.refinement);
+    refined = RefineChecked(initial, trajectory, refinement);
     if (!refined->converged) warnings.push_back(NotConverged(*refined));
   }
 

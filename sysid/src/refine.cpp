@@ -442,6 +442,23 @@ std::unique_ptr<Setup> BuildProblem(const SparseModel& model, const Trajectory& 
   setup->problem = std::make_unique<ceres::Problem>(problem_options);
   ceres::Problem& problem = *setup->problem;
   problem.AddParameterBlock(setup->coefficients.data(), p);
+  // The coefficients of fixed equations (identities) stay constant.
+  std::vector<int> constant;
+  for (int k = 0; k < p; ++k) {
+    const int state = setup->model.parameter_entries[static_cast<std::size_t>(k)].second;
+    const std::string& name = model.state_names()[static_cast<std::size_t>(state)];
+    if (std::find(options.fixed_states.begin(), options.fixed_states.end(), name) !=
+        options.fixed_states.end()) {
+      constant.push_back(k);
+    }
+  }
+  if (static_cast<int>(constant.size()) == p) {
+    throw std::invalid_argument(
+        "RefineModel: every non-zero coefficient belongs to a fixed equation; nothing to refine");
+  }
+  if (!constant.empty()) {
+    problem.SetManifold(setup->coefficients.data(), new ceres::SubsetManifold(p, constant));
+  }
   setup->starts.reserve(setup->segments.size());
   for (const Segment& segment : setup->segments) {
     auto* cost = new SegmentCost(

@@ -134,6 +134,75 @@ BOOST_AUTO_TEST_CASE(human_report_and_baseline_side_by_side) {
   BOOST_TEST(fit > old);  // the exact model beats the 5 % off-frequency one
 }
 
+// The model x' = x² escapes to infinity at t = 1, half-way through data of x' = −x² (x = 1/(1 + t),
+// t = 0, 0.1, ..., 1.9), so its free run has a state at samples 0..9 only; the baseline x' = −x²
+// runs to the end. Both columns of the table are scored on samples 1..9 (sample 0 is the initial
+// condition), and the report says which model stopped and when.
+BOOST_AUTO_TEST_CASE(baseline_and_model_are_scored_on_the_same_samples_when_one_stops_early) {
+  const TempDir dir("compare_cli_baseline_stop");
+  std::ostringstream csv;
+  csv << "t,x\n";
+  for (int k = 0; k < 20; ++k) {
+    const double t = 0.1 * k;
+    csv << sysid::FormatDouble(t) << ',' << sysid::FormatDouble(1.0 / (1.0 + t)) << '\n';
+  }
+  WriteText(dir / "d.csv", csv.str());
+  const auto save = [&](const std::string& name, double a) {
+    const sysid::SparseModel model(sysid::TimeKind::kContinuous, 0.0, {"x"}, {},
+                                   sysid::Library::FromStrings({"x^2"}),
+                                   Eigen::MatrixXd::Constant(1, 1, a));
+    model.Save(dir / name, "{}");
+  };
+  save("escape.json", 1.0);
+  save("decay.json", -1.0);
+  const std::string args = "compare " + Quote(dir / "escape.json") + " " + Quote(dir / "d.csv") +
+                           " --baseline " + Quote(dir / "decay.json");
+
+  // The model diverges: exit 1, after the metrics.
+  const auto json = RunSindy(args + " --json", dir.path());
+  BOOST_TEST_REQUIRE(json.exit_code == 1, json.err);
+  const nlohmann::json doc = nlohmann::json::parse(json.out);
+  const auto samples = [](const nlohmann::json& side, const char* key, const char* kind) {
+    return side.at(key).at("x").at(kind).at("samples").get<long>();
+  };
+  BOOST_TEST(samples(doc, "states", "simulation") == 9);
+  BOOST_TEST(samples(doc.at("baseline"), "states", "simulation") == 9);
+  BOOST_TEST(samples(doc, "states", "one_step") == samples(doc.at("baseline"), "states", "one_step"));
+  // Each alone, for transparency: the baseline has all 19.
+  BOOST_TEST(samples(doc, "own_states", "simulation") == 9);
+  BOOST_TEST(samples(doc.at("baseline"), "own_states", "simulation") == 19);
+  BOOST_TEST_REQUIRE(doc.at("early_stops").size() == 1u);
+  BOOST_TEST(doc["early_stops"][0].at("run").get<std::string>() == "model");
+  BOOST_TEST(doc["early_stops"][0].at("samples_reached").get<long>() == 10);
+  BOOST_TEST(doc["early_stops"][0].at("last_time").get<double>() == 0.9);
+  BOOST_TEST(doc.at("baseline").at("model").get<std::string>() == (dir / "decay.json").string());
+
+  const auto human = RunSindy(args, dir.path());
+  BOOST_TEST_REQUIRE(human.exit_code == 1, human.err);
+  BOOST_TEST(human.out.find("both models are scored on the same samples") != std::string::npos,
+             human.out);
+  BOOST_TEST(human.out.find("         9*\n") != std::string::npos, human.out);  // the free run row
+  BOOST_TEST(human.out.find("note: the model's free run of episode 0 stopped early after t = 0.9") !=
+                 std::string::npos,
+             human.out);
+  BOOST_TEST(human.out.find("* free run: 9 samples where both predictions exist; alone the model "
+                            "scores fit") != std::string::npos,
+             human.out);
+  BOOST_TEST(human.out.find(" on 19\n") != std::string::npos, human.out);
+
+  // The other way round: the model runs to the end (exit 0), the flag names the baseline.
+  const auto swapped = RunSindy("compare " + Quote(dir / "decay.json") + " " + Quote(dir / "d.csv") +
+                                    " --baseline " + Quote(dir / "escape.json") + " --json",
+                                dir.path());
+  BOOST_TEST_REQUIRE(swapped.exit_code == 0, swapped.err);
+  const nlohmann::json other = nlohmann::json::parse(swapped.out);
+  BOOST_TEST(samples(other, "states", "simulation") == 9);
+  BOOST_TEST(samples(other.at("baseline"), "states", "simulation") == 9);
+  BOOST_TEST(samples(other, "own_states", "simulation") == 19);
+  BOOST_TEST_REQUIRE(other.at("early_stops").size() == 1u);
+  BOOST_TEST(other["early_stops"][0].at("run").get<std::string>() == "baseline");
+}
+
 BOOST_AUTO_TEST_CASE(report_directory_files_exist) {
   const TempDir dir("compare_cli_report");
   WriteText(dir / "d.csv", OscillatorCsv());

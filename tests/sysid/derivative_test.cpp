@@ -4,6 +4,7 @@
 #include "sysid/derivative.hpp"
 
 #include <boost/test/unit_test.hpp>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -55,6 +56,37 @@ Eigen::VectorXd NonUniformTimes(long n, double h, unsigned seed) {
   t(0) = 0.3;
   for (long k = 1; k < n; ++k) t(k) = t(k - 1) + h * factor(generator);
   return t;
+}
+
+// Steps h·(1 + level·r_k), r_k uniform in [−1/2, 1/2] with a fixed seed: a clock with timestamp
+// jitter. Its jitter as derivative.hpp measures it (RelativeJitter) is level·max|r_k − r_med| /
+// (1 + level·r_med): at most level (|r_med| < 1/2), and above 0.4·level for 20 or more draws.
+Eigen::VectorXd JitteredTimes(long n, double h, double level, unsigned seed) {
+  std::mt19937 generator(seed);
+  std::uniform_real_distribution<double> r(-0.5, 0.5);
+  Eigen::VectorXd t(n);
+  t(0) = 0.0;
+  for (long k = 1; k < n; ++k) t(k) = t(k - 1) + h * (1.0 + level * r(generator));
+  return t;
+}
+
+// max_k |Δt_k − median Δt| / median Δt: the jitter sysid::kFd4MaxJitter bounds.
+double RelativeJitter(const Eigen::VectorXd& t) {
+  std::vector<double> steps;
+  for (long k = 1; k < t.size(); ++k) steps.push_back(t(k) - t(k - 1));
+  std::vector<double> sorted = steps;
+  std::sort(sorted.begin(), sorted.end());
+  const std::size_t m = sorted.size() / 2;
+  const double median = sorted.size() % 2 ? sorted[m] : 0.5 * (sorted[m - 1] + sorted[m]);
+  double largest = 0.0;
+  for (double step : steps) largest = std::max(largest, std::abs(step - median));
+  return largest / median;
+}
+
+// Max |d/dt sin(t) estimate − cos(t)| on the times t.
+double MaxSinDerivativeErrorOn(const DerivativeOptions& options, const Eigen::VectorXd& t) {
+  const Eigen::MatrixXd derivative = sysid::Differentiate(t, t.array().sin().matrix(), options);
+  return (derivative.col(0) - t.array().cos().matrix()).cwiseAbs().maxCoeff();
 }
 
 double MaxStep(const Eigen::VectorXd& t) {
@@ -200,6 +232,79 @@ BOOST_AUTO_TEST_CASE(fd2_converges_at_second_order_on_non_uniform_times) {
   BOOST_TEST(errors[0] / errors[1] < 4.4);
 }
 
+// A 1 kHz clock jitters: fd4 takes its weights from the actual times, so it stays fourth order
+// and as accurate as on exactly uniform times. Ignoring the jitter (the uniform formulas with the
+// mean step) would add an error of order 3·J·|x'| that does not shrink with h: 1.5e-3 at J = 5e-4,
+// four orders of magnitude above fd4's error at h = 0.02 (about h⁴/5 = 3e-8, at the ends).
+BOOST_AUTO_TEST_CASE(fd4_stays_fourth_order_with_timestamp_jitter) {
+  for (const double level : {2e-5, 5e-4}) {
+    BOOST_TEST_CONTEXT("jitter " << level) {
+      const Eigen::VectorXd coarse = JitteredTimes(51, 0.04, level, 21);
+      const Eigen::VectorXd fine = JitteredTimes(101, 0.02, level, 22);
+      for (const Eigen::VectorXd* t : {&coarse, &fine}) {
+        // The jitter is what it says (JitteredTimes: between 0.4 and 1 times `level`).
+        BOOST_TEST_REQUIRE(RelativeJitter(*t) <= level);
+        BOOST_TEST_REQUIRE(RelativeJitter(*t) >= 0.4 * level);
+      }
+      const double coarse_error = MaxSinDerivativeErrorOn(Fd4(), coarse);
+      const double fine_error = MaxSinDerivativeErrorOn(Fd4(), fine);
+      BOOST_TEST_MESSAGE("fd4 with jitter " << level << ": max error " << coarse_error
+                                            << " at h = 0.04, " << fine_error << " at h = 0.02");
+      // Halving h divides the O(h⁴) error by 16. The bounds are those of the uniform test
+      // (fd2_converges_at_second_order_and_fd4_at_fourth, the O(h⁵) terms at these steps); the
+      // jitter moves each stencil's error constant Π|t_i − t_j| by a factor within
+      // (1 ± level/2)⁴, at most 0.1 %.
+      BOOST_TEST(coarse_error / fine_error > 15.0);
+      BOOST_TEST(coarse_error / fine_error < 17.0);
+      // The same error as on exactly uniform times, within 1 %: the largest error is the one-sided
+      // formula's at t = 0 (f⁽⁵⁾ = cos ≈ 1 there, against |cos 2| = 0.42 at the other end), whose
+      // constant the jitter moves by at most 0.1 % (above); the rest is the O(h⁵) term, equal on
+      // both grids to O(level).
+      const double uniform_error = MaxSinDerivativeError(Fd4(), 101, 0.02);
+      BOOST_TEST(std::abs(fine_error / uniform_error - 1.0) < 0.01);
+    }
+  }
+}
+
+// Above sysid::kFd4MaxJitter fd4 refuses, naming the measured jitter, the level and what to use
+// instead; just below it, it accepts.
+BOOST_AUTO_TEST_CASE(fd4_refuses_jitter_above_the_level_and_names_it) {
+  BOOST_TEST(sysid::kFd4MaxJitter == 1e-3);  // the documented level (derivative.hpp, CLI.md)
+  // 1 kHz steps, one of them 1 + 2e-3 times as long: jitter 2e-3 (to ~1e-12, the rounding of
+  // k·h relative to h).
+  Eigen::VectorXd t = UniformTimes(40, 1e-3);
+  t.tail(20).array() += 2e-3 * 1e-3;
+  const Eigen::MatrixXd y = t.array().sin().matrix();
+  BOOST_CHECK_EXCEPTION(sysid::Differentiate(t, y, Fd4()), std::invalid_argument,
+                        MessageContains("fd4 accepts timestamp jitter up to 0.001 (max |step - "
+                                        "median step| / median step), but these times have "
+                                        "0.002: the step from t(19) = 0.019 to t(20) = "));
+  BOOST_CHECK_EXCEPTION(sysid::Differentiate(t, y, Fd4()), std::invalid_argument,
+                        MessageContains("; use fd2 (any spacing) or savgol:WINDOW:ORDER"));
+  sysid::Trajectory data;
+  data.source = "clock.csv";
+  data.state_names = {"x"};
+  sysid::Episode episode;
+  episode.t = t;
+  episode.x = y;
+  episode.u.resize(t.size(), 0);
+  data.episodes.push_back(episode);
+  BOOST_CHECK_EXCEPTION(sysid::StateDerivatives(data, Fd4()), std::runtime_error,
+                        MessageContains("clock.csv: episode 0 is not uniformly sampled: timestamp "
+                                        "jitter 0.002"));
+  BOOST_CHECK_EXCEPTION(sysid::StateDerivatives(data, Fd4()), std::runtime_error,
+                        MessageContains("fd4 accepts at most 0.001 (max |step - median step| / "
+                                        "median step): use fd2 (any spacing) or "
+                                        "savgol:WINDOW:ORDER"));
+  // 0.9e-3: inside the level (the ~1e-12 of rounding cannot push it over), accepted.
+  Eigen::VectorXd inside = UniformTimes(40, 1e-3);
+  inside.tail(20).array() += 0.9e-3 * 1e-3;
+  BOOST_CHECK_NO_THROW(sysid::Differentiate(inside, y, Fd4()));
+  episode.t = inside;
+  data.episodes = {episode};
+  BOOST_CHECK_NO_THROW(sysid::StateDerivatives(data, Fd4()));
+}
+
 BOOST_AUTO_TEST_CASE(stencils_are_exact_for_polynomials_of_their_order_up_to_the_ends) {
   // Tolerance: rounding only; the values are O(10) and the steps 0.1, so ~1e-14/0.1 per term.
   const Polynomial quadratic{{1.5, -2.0, 3.0}};
@@ -210,8 +315,10 @@ BOOST_AUTO_TEST_CASE(stencils_are_exact_for_polynomials_of_their_order_up_to_the
   BOOST_TEST(MaxPolynomialError(quadratic, uniform, Fd2()) < 1e-11);
   BOOST_TEST(MaxPolynomialError(quadratic, non_uniform, Fd2()) < 1e-11);
   BOOST_TEST(MaxPolynomialError(Polynomial{{0.0, 0.0, 0.0, 1.0}}, uniform, Fd2()) > 1e-3);
-  // fd4: fourth order, exact for quartics, including the 5-point one-sided ends.
+  // fd4: fourth order, exact for quartics, including the 5-point one-sided ends; with timestamp
+  // jitter (5e-4, within kFd4MaxJitter) too, its weights coming from the actual times.
   BOOST_TEST(MaxPolynomialError(quartic, uniform, Fd4()) < 1e-11);
+  BOOST_TEST(MaxPolynomialError(quartic, JitteredTimes(20, 0.1, 5e-4, 3), Fd4()) < 1e-11);
   BOOST_TEST(MaxPolynomialError(Polynomial{{0.0, 0.0, 0.0, 0.0, 0.0, 1.0}}, uniform, Fd4()) > 1e-6);
 }
 
@@ -302,12 +409,14 @@ BOOST_AUTO_TEST_CASE(differentiate_rejects_bad_samples) {
   BOOST_CHECK_EXCEPTION(sysid::Differentiate(repeated, Eigen::MatrixXd::Zero(4, 1), Fd2()),
                         std::invalid_argument,
                         MessageContains("Differentiate: t(2) = 0.1 is not after t(1) = 0.1"));
+  // Steps 0.1 but the last, 0.12: jitter 0.02 / 0.1 = 0.2, far above fd4's 1e-3.
   Eigen::VectorXd irregular = UniformTimes(6, 0.1);
-  irregular(4) = 0.41;
+  irregular(5) = 0.52;
   BOOST_CHECK_EXCEPTION(sysid::Differentiate(irregular, Eigen::MatrixXd::Zero(6, 1), Fd4()),
                         std::invalid_argument,
-                        MessageContains("Differentiate: fd4 needs uniform sampling, but the step "
-                                        "from t(3) = 0.30000000000000004 to t(4) = 0.41"));
+                        MessageContains("Differentiate: fd4 accepts timestamp jitter up to 0.001 "
+                                        "(max |step - median step| / median step), but these "
+                                        "times have 0.2: the step from t(4) = 0.4 to t(5) = 0.52"));
   BOOST_CHECK_EXCEPTION(sysid::Differentiate(t, Eigen::MatrixXd::Zero(4, 1), SavGol(4, 2)),
                         std::invalid_argument,
                         MessageContains("DerivativeOptions::window = 4; must be odd"));
@@ -378,9 +487,11 @@ BOOST_AUTO_TEST_CASE(state_derivatives_name_the_short_episode_and_its_line) {
   const std::string irregular = "t,x\n0,0\n1,1\n2,2\n3.5,3\n4,4\n";
   const sysid::Trajectory uneven =
       sysid::MakeTrajectory(sysid::ParseCsv(irregular, "data.csv"), columns);
+  // Steps 1, 1, 1.5, 0.5: median 1, jitter 0.5 (first at the step that ends on line 5).
   BOOST_CHECK_EXCEPTION(sysid::StateDerivatives(uneven, Fd4()), std::runtime_error,
-                        MessageContains("data.csv:5: episode 0 is not uniformly sampled: the step "
-                                        "from t = 2 to 3.5 is 1.5"));
+                        MessageContains("data.csv:5: episode 0 is not uniformly sampled: timestamp "
+                                        "jitter 0.5 (the step from t = 2 to 3.5 is 1.5, the "
+                                        "median step 1); fd4 accepts at most 0.001"));
   BOOST_CHECK_NO_THROW(sysid::StateDerivatives(uneven, SavGol(5, 2)));
 }
 
@@ -390,13 +501,16 @@ BOOST_AUTO_TEST_CASE(the_differentiation_matrix_is_the_method) {
   Eigen::VectorXd uniform = UniformTimes(60, 0.1);
   Eigen::VectorXd irregular = uniform;
   for (Eigen::Index k = 1; k < irregular.size(); ++k) irregular[k] += 0.1 * jitter(rng);
+  // Jitter 5e-4 (within kFd4MaxJitter): fd4 on its per-sample weights.
+  const Eigen::VectorXd jittered = JitteredTimes(60, 0.1, 5e-4, 4);
   Eigen::MatrixXd y(60, 3);
   for (Eigen::Index i = 0; i < y.size(); ++i) y.data()[i] = value(rng);
   const std::vector<std::pair<DerivativeOptions, const Eigen::VectorXd*>> cases = {
-      {Fd2(), &uniform}, {Fd2(), &irregular}, {Fd4(), &uniform},
+      {Fd2(), &uniform}, {Fd2(), &irregular}, {Fd4(), &uniform}, {Fd4(), &jittered},
       {SavGol(9, 3), &uniform}, {SavGol(11, 5), &irregular}};
   for (const auto& [options, t] : cases) {
-    BOOST_TEST_INFO(sysid::ToString(options) << (t == &uniform ? " uniform" : " irregular"));
+    BOOST_TEST_INFO(sysid::ToString(options)
+                    << (t == &uniform ? " uniform" : t == &jittered ? " jittered" : " irregular"));
     const Eigen::SparseMatrix<double> d = sysid::DifferentiationMatrix(*t, options);
     const Eigen::MatrixXd direct = sysid::Differentiate(*t, y, options);
     // The same arithmetic up to the order of the sums.
@@ -414,7 +528,7 @@ BOOST_AUTO_TEST_CASE(auto_reads_the_sampling_and_the_noise) {
   const sysid::Trajectory lorenz = noisy_systems::Lorenz();
   BOOST_TEST((sysid::ChooseDerivative(lorenz).options.method == Method::kFiniteDifference4));
   sysid::Trajectory jittered = lorenz;
-  jittered.episodes[0].t[10] += 1e-4;
+  jittered.episodes[0].t[10] += 1e-4;  // 5e-2 of the step 0.002: irregular, not jitter
   const sysid::DerivativeChoice non_uniform = sysid::ChooseDerivative(jittered);
   BOOST_TEST((non_uniform.options.method == Method::kFiniteDifference2));
   BOOST_TEST(non_uniform.reason.find("non-uniform") != std::string::npos, non_uniform.reason);
@@ -439,6 +553,51 @@ BOOST_AUTO_TEST_CASE(auto_reads_the_sampling_and_the_noise) {
     e.u.conservativeResize(4, 0);
   }
   BOOST_TEST((sysid::ChooseDerivative(tiny).options.method == Method::kFiniteDifference2));
+}
+
+// Timestamp jitter that fd4 accepts (sysid::kFd4MaxJitter) leaves the automatic choice at fd4,
+// with the jitter named in the reason, and the derivatives it then computes are accepted; jitter
+// above the level gives fd2. The same rule as fd4's own check, so auto never picks an fd4 that
+// would refuse the data.
+BOOST_AUTO_TEST_CASE(auto_chooses_fd4_on_times_with_accepted_jitter) {
+  const sysid::Trajectory lorenz = noisy_systems::Lorenz();  // h = 0.002, clean
+  struct Case {
+    double level;        // JitteredTimes' level
+    double longer_step;  // one step (the 100th of episode 0) this much longer, relative
+  };
+  // 2e-5 and 5e-4 are within 1e-3; the last case has one step 2.5e-3 longer, so its jitter is at
+  // least 2.5e-3 − 5e-4 = 2e-3 (JitteredTimes' own deviation is at most its level).
+  for (const Case c : {Case{2e-5, 0.0}, Case{5e-4, 0.0}, Case{5e-4, 2.5e-3}}) {
+    BOOST_TEST_CONTEXT("jitter " << c.level << ", one step longer by " << c.longer_step) {
+      sysid::Trajectory jittered = lorenz;
+      unsigned seed = 31;
+      for (sysid::Episode& e : jittered.episodes) {
+        e.t = JitteredTimes(e.num_samples(), 0.002, c.level, seed++);
+      }
+      sysid::Episode& first = jittered.episodes[0];
+      first.t.tail(first.num_samples() - 100).array() += 0.002 * c.longer_step;
+      const bool accepted = c.longer_step == 0.0;
+      BOOST_TEST_REQUIRE((RelativeJitter(first.t) <= sysid::kFd4MaxJitter) == accepted);
+      const sysid::DerivativeChoice target = sysid::ChooseDerivative(jittered);
+      BOOST_TEST_INFO(target.reason);
+      if (accepted) {
+        BOOST_TEST((target.options.method == Method::kFiniteDifference4));
+        BOOST_TEST(target.reason.find(", uniform sampling (timestamp jitter ") != std::string::npos,
+                   target.reason);
+        BOOST_TEST(target.reason.find(" <= 0.001, the most fd4 accepts)") != std::string::npos,
+                   target.reason);
+        // What auto picks, fd4 computes on the same times.
+        BOOST_CHECK_NO_THROW(sysid::StateDerivatives(jittered, DerivativeOptions()));
+      } else {
+        BOOST_TEST((target.options.method == Method::kFiniteDifference2));
+        BOOST_TEST(target.reason.find("non-uniform sampling (timestamp jitter ") !=
+                       std::string::npos,
+                   target.reason);
+        BOOST_TEST(target.reason.find(" > 0.001, the most fd4 accepts)") != std::string::npos,
+                   target.reason);
+      }
+    }
+  }
 }
 
 // The automatic choice against every fixed one, by the coefficients a fit gets with it: never

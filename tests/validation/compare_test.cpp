@@ -43,6 +43,32 @@ sysid::SparseModel Oscillator(double stiffness) {
                             sysid::Library::FromStrings({"x", "v"}), xi);
 }
 
+// x(t) = 1/(1 + t) at t = 0.1 k, k < 20: the solution of x' = −x² from x(0) = 1.
+sysid::Trajectory DecayData(long num = 20) {
+  sysid::Trajectory data;
+  data.source = "decay";
+  data.state_names = {"x"};
+  sysid::Episode episode;
+  episode.t.resize(num);
+  episode.x.resize(num, 1);
+  episode.u.resize(num, 0);
+  for (long k = 0; k < num; ++k) {
+    episode.t[k] = 0.1 * static_cast<double>(k);
+    episode.x(k, 0) = 1.0 / (1.0 + episode.t[k]);
+  }
+  data.episodes.push_back(episode);
+  return data;
+}
+
+// x' = a·x²: a = −1 is the decay above (runs to the end); a = +1 escapes, x = 1/(1 − t) from
+// x(0) = 1, to infinity at t = 1, half-way through DecayData.
+sysid::SparseModel Quadratic(double a) {
+  Eigen::MatrixXd xi(1, 1);
+  xi << a;
+  return sysid::SparseModel(sysid::TimeKind::kContinuous, 0.0, {"x"}, {},
+                            sysid::Library::FromStrings({"x^2"}), xi);
+}
+
 validation::CompareOptions Fd4Options() {
   validation::CompareOptions options;
   options.horizons = {1, 10};
@@ -171,6 +197,138 @@ BOOST_AUTO_TEST_CASE(report_into_a_file_path_is_an_error_naming_it) {
   BOOST_CHECK_EXCEPTION(validation::WriteReport(result, data, dir / "taken"), std::invalid_argument,
                         MessageContains("taken: exists and is not a directory"));
   BOOST_TEST(test_util::ReadText(dir / "taken") == "x");
+}
+
+// The failure this guards against: the model's free run stops at t ≈ 1 (an infinite state), the
+// baseline's runs to t = 1.9, and each used to be scored on its own samples (9 against 19): two
+// fits of different stretches of the data side by side. Beside a baseline both are scored on the
+// samples where both predictions exist, and the early stop is named.
+BOOST_AUTO_TEST_CASE(baseline_and_model_are_scored_on_the_same_samples) {
+  const sysid::Trajectory data = DecayData();
+  validation::CompareOptions options;
+  options.horizons = {1, 5};
+  const validation::BaselineComparison result =
+      validation::CompareWithBaseline(Quadratic(1.0), data, Quadratic(-1.0), data, options);
+
+  // Where the model's free run stops: t = 1.0 (sample 10) cannot be finite, and ERK at rtol 1e-8
+  // reaches t = 0.9 (x = 10) with ease (prediction_test's integrator_failure_counts_as_divergence
+  // measures the same run), so rows 0..9 hold a state.
+  const Eigen::MatrixXd& escaping = result.model.free_runs.at(0).states;
+  long reached = 0;
+  while (reached < escaping.rows() && std::isfinite(escaping(reached, 0))) ++reached;
+  BOOST_TEST_REQUIRE(reached == 10);
+  // Alone, each is scored on its own samples (sample 0, the initial condition, never counts).
+  BOOST_TEST(result.model.states.at(0).simulation.samples == reached - 1);
+  BOOST_TEST(result.baseline.states.at(0).simulation.samples == 19);
+
+  // Side by side: the same samples for both, per prediction kind.
+  BOOST_TEST_REQUIRE(result.states.size() == 1u);
+  const validation::PairedState& x = result.states[0];
+  BOOST_TEST(x.name == "x");
+  BOOST_TEST(x.model.simulation.samples == reached - 1);
+  BOOST_TEST(x.baseline.simulation.samples == reached - 1);
+  BOOST_TEST(x.model.one_step.samples == x.baseline.one_step.samples);
+  BOOST_REQUIRE(x.model.k_step.size() == 2u);
+  for (std::size_t h = 0; h < 2; ++h) {
+    BOOST_TEST(x.model.k_step[h].samples == x.baseline.k_step[h].samples);
+  }
+  // The baseline's paired free-run RMSE is its RMSE over exactly samples 1..9, recomputed here;
+  // the same sums in another order, so equal to rounding (1e-12 relative).
+  const Eigen::MatrixXd& exact = result.baseline.free_runs.at(0).states;
+  double squares = 0.0;
+  for (long k = 1; k < reached; ++k) {
+    squares += std::pow(exact(k, 0) - data.episodes[0].x(k, 0), 2);
+  }
+  const double rmse = std::sqrt(squares / static_cast<double>(reached - 1));
+  BOOST_TEST(x.baseline.simulation.rmse == rmse, boost::test_tools::tolerance(1e-12));
+  // The exact model at rtol 1e-8: both its RMSEs are integration error, far below the data's
+  // values (0.5 to 1); they differ, being over different samples.
+  BOOST_TEST(x.baseline.simulation.rmse < 1e-6);
+  BOOST_TEST(result.baseline.states[0].simulation.rmse < 1e-6);
+
+  // The flag: which model stopped, where, and that both are scored up to there.
+  BOOST_TEST_REQUIRE(result.early_stops.size() == 1u);
+  const validation::EarlyStop& stop = result.early_stops[0];
+  BOOST_TEST((stop.which == validation::ComparedModel::kModel));
+  BOOST_TEST(stop.episode_id == 0.0);
+  BOOST_TEST(stop.samples_reached == reached);
+  BOOST_TEST(stop.episode_samples == 20);
+  BOOST_TEST(stop.last_time == data.episodes[0].t[reached - 1]);
+  BOOST_TEST_REQUIRE(result.notes.size() == 1u);
+  BOOST_TEST(result.notes[0].find("the model's free run of episode 0 stopped early after t = 0.9 "
+                                  "(a finite state in 10 of its 20 samples") == 0,
+             result.notes[0]);
+  BOOST_TEST(result.notes[0].find("the free runs of both models are scored only up to there") !=
+                 std::string::npos,
+             result.notes[0]);
+
+  // The JSON: "states" paired, "own_states" each alone, "early_stops" and "notes" added.
+  const nlohmann::json doc = nlohmann::json::parse(validation::BaselineComparisonJson(result));
+  BOOST_TEST(doc.at("states").at("x").at("simulation").at("samples").get<long>() == reached - 1);
+  BOOST_TEST(doc.at("baseline").at("states").at("x").at("simulation").at("samples").get<long>() ==
+             reached - 1);
+  BOOST_TEST(doc.at("own_states").at("x").at("simulation").at("samples").get<long>() ==
+             reached - 1);
+  BOOST_TEST(
+      doc.at("baseline").at("own_states").at("x").at("simulation").at("samples").get<long>() == 19);
+  BOOST_TEST(doc.at("states").at("x").at("k_step").at("5").at("samples").get<long>() ==
+             doc.at("baseline").at("states").at("x").at("k_step").at("5").at("samples").get<long>());
+  BOOST_TEST(doc.at("free_runs").size() == 1u);  // ComparisonJson's keys stay
+  BOOST_TEST_REQUIRE(doc.at("early_stops").size() == 1u);
+  const nlohmann::json& flag = doc["early_stops"][0];
+  BOOST_TEST(flag.at("run").get<std::string>() == "model");
+  BOOST_TEST(flag.at("samples_reached").get<long>() == reached);
+  BOOST_TEST(flag.at("last_time").get<double>() == data.episodes[0].t[reached - 1]);
+  BOOST_TEST(doc.at("notes").size() == 1u);
+
+  // The other way round, the flag names the baseline.
+  const validation::BaselineComparison swapped =
+      validation::CompareWithBaseline(Quadratic(-1.0), data, Quadratic(1.0), data, options);
+  BOOST_TEST_REQUIRE(swapped.early_stops.size() == 1u);
+  BOOST_TEST((swapped.early_stops[0].which == validation::ComparedModel::kBaseline));
+  BOOST_TEST(swapped.states.at(0).model.simulation.samples == reached - 1);
+  BOOST_TEST(swapped.states.at(0).baseline.simulation.samples == reached - 1);
+  BOOST_TEST(swapped.notes.at(0).find("the baseline's free run of episode 0 stopped early") == 0,
+             swapped.notes.at(0));
+}
+
+// Two runs that both reach the end are scored on all samples, as each alone: the paired numbers
+// are then exactly Compare()'s.
+BOOST_AUTO_TEST_CASE(baseline_without_early_stops_scores_as_compare_does) {
+  const sysid::Trajectory data = OscillatorData();
+  const validation::BaselineComparison result = validation::CompareWithBaseline(
+      Oscillator(1.0), data, Oscillator(1.04), data, Fd4Options());
+  BOOST_TEST(result.early_stops.empty());
+  BOOST_TEST(result.notes.empty());
+  BOOST_REQUIRE(result.states.size() == 2u);
+  for (std::size_t s = 0; s < 2; ++s) {
+    const validation::PairedState& state = result.states[s];
+    const validation::StateComparison& own = result.model.states[s];
+    const validation::StateComparison& old = result.baseline.states[s];
+    BOOST_TEST(state.model.simulation.rmse == own.simulation.rmse);
+    BOOST_TEST(state.model.simulation.samples == own.simulation.samples);
+    BOOST_TEST(state.baseline.simulation.rmse == old.simulation.rmse);
+    BOOST_TEST(state.baseline.one_step.fit_percent == old.one_step.fit_percent);
+    BOOST_TEST(state.baseline.k_step[1].rmse == old.k_step[1].rmse);
+    BOOST_TEST(state.baseline.derivative_r_squared == old.derivative_r_squared);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(baseline_data_must_hold_the_same_samples) {
+  validation::CompareOptions options;
+  options.horizons = {1};
+  BOOST_CHECK_EXCEPTION(
+      validation::CompareWithBaseline(Quadratic(-1.0), DecayData(20), Quadratic(-1.0),
+                                      DecayData(19), options),
+      std::invalid_argument,
+      MessageContains("CompareWithBaseline: episode 0 of the baseline's data has 19 samples but "
+                      "the model's has 20; both models must be scored on the same samples"));
+  sysid::Trajectory shifted = DecayData(20);
+  shifted.episodes[0].t[3] += 0.01;
+  BOOST_CHECK_EXCEPTION(
+      validation::CompareWithBaseline(Quadratic(-1.0), DecayData(20), Quadratic(-1.0), shifted,
+                                      options),
+      std::invalid_argument, MessageContains("CompareWithBaseline: sample 3 of episode 0 is at t"));
 }
 
 BOOST_AUTO_TEST_CASE(options_reject_bad_horizons) {

@@ -12,6 +12,7 @@
 #include "sysid/derivative.hpp"
 #include "sysid/library.hpp"
 #include "sysid/model.hpp"
+#include "sysid/provenance.hpp"
 #include "sysid/selection.hpp"
 #include "sysid/stlsq.hpp"
 #include "sysid/trajectory.hpp"
@@ -33,6 +34,20 @@ const char* ToString(FitMethod method);  // "stlsq", "best-subset"
 /// "stlsq" or "best-subset"; throws std::invalid_argument "--method 'x': expected ...".
 FitMethod ParseFitMethod(std::string_view text);
 
+/// An equation that holds by construction: state' = rate, a kinematic identity such as x' = v when
+/// v was made from x by `--derive v=d(x)`. A fit sets its coefficients exactly (1 on the term
+/// `rate`, 0 elsewhere) instead of fitting, thresholding or refining them, and `diagnose` skips
+/// it: its residual is the differentiator's rounding, not a model error.
+struct Identity {
+  std::string state;  // the state whose equation it is
+  std::string rate;   // the state equal to its derivative
+};
+
+/// The identities the derived columns make: source' = name for every DerivedColumn whose name and
+/// source are both in `states` (continuous models only; a discrete map has none).
+std::vector<Identity> IdentitiesFrom(const std::vector<DerivedColumn>& derived,
+                                     const std::vector<std::string>& states);
+
 struct FitOptions {
   /// Continuous: targets are dx/dt from `derivative`. Discrete: targets are x[k+1] for the
   /// pairs (x[k], u[k]) of consecutive rows inside each episode; dt is the (uniform) sampling
@@ -51,6 +66,9 @@ struct FitOptions {
   /// of samples of a numerical derivative; `derivative` is then unused. Continuous fits only.
   bool weak = false;
   WeakFormOptions weak_form;
+  /// Equations kept exact (continuous fits; ignored for discrete ones). The library must hold
+  /// each `rate` as a term (RunFitPipeline adds it when missing).
+  std::vector<Identity> identities;
   /// Throws std::invalid_argument naming the option at fault (also for a weak discrete fit).
   void Validate() const;
 };

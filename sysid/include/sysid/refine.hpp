@@ -31,6 +31,7 @@
 #include <Eigen/Core>
 #include <iosfwd>
 #include <string>
+#include <vector>
 #include <string_view>
 
 #include "sysid/model.hpp"
@@ -69,6 +70,9 @@ struct RefineOptions {
   /// Stop when the relative cost decrease of a step falls below this (Ceres function_tolerance).
   /// (0, 1).
   double function_tolerance = 1e-12;
+  /// States whose equations stay as they are (identities by construction such as x' = v from
+  /// `--derive v=d(x)`, sysid::FitOptions::identities): their coefficients are held constant.
+  std::vector<std::string> fixed_states;
   /// Throws std::invalid_argument naming the first field that is out of range.
   void Validate() const;
 };
