@@ -98,6 +98,14 @@ std::string HumanReport(const CompareArgs& args, const sysid::SparseModel& model
       << integrators::ToString(result.prediction.control_hold);
   if (model.time() == sysid::TimeKind::kContinuous) {
     out << "; k-step windows by " << validation::ToString(result.prediction.window_integrator);
+    if (result.prediction.window_integrator == validation::WindowIntegrator::kRk4) {
+      out << " (" << result.rk4_substeps << " sub-step" << (result.rk4_substeps == 1 ? "" : "s")
+          << " per sample"
+          << (result.prediction.rk4_substeps == 0 ? ", automatic: agrees with twice as many to "
+                                                    "1e-9 of each state's range"
+                                                  : "")
+          << ")";
+    }
   }
   out << "\n";
   if (paired) {
@@ -136,12 +144,10 @@ std::string HumanReport(const CompareArgs& args, const sysid::SparseModel& model
       }
       out << std::setw(10) << m.samples << (fewer ? "*" : "") << "\n";
       if (fewer) {
-        footnotes << "  * " << label << ": " << m.samples
-                  << " samples where both predictions exist; alone the model scores fit "
-                  << Cell(own_m.fit_percent, 0, 5) << " %, RMSE " << Cell(own_m.rmse, 0, 5)
-                  << " on " << own_m.samples << " samples, the baseline fit "
-                  << Cell(own_b->fit_percent, 0, 5) << " %, RMSE " << Cell(own_b->rmse, 0, 5)
-                  << " on " << own_b->samples << "\n";
+        footnotes << "  * " << label << ", each alone: model fit " << Cell(own_m.fit_percent, 0, 5)
+                  << " %, RMSE " << Cell(own_m.rmse, 0, 5) << " (" << own_m.samples
+                  << " samples); baseline fit " << Cell(own_b->fit_percent, 0, 5) << " %, RMSE "
+                  << Cell(own_b->rmse, 0, 5) << " (" << own_b->samples << " samples)\n";
       }
     };
     line("one-step", state.one_step, pair ? &pair->baseline.one_step : nullptr, own.one_step,

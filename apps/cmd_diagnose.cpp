@@ -40,6 +40,7 @@ struct DiagnoseArgs {
   int max_lag = 25;
   int max_delay = 5;
   std::vector<std::string> terms;
+  std::vector<std::string> roles;
   std::string criterion = "bic";
   int top = 3;
   std::string refit_output;
@@ -188,6 +189,18 @@ validation::DiagnoseOptions ParseOptions(const DiagnoseArgs& args) {
   options.residuals.max_lag = args.max_lag;
   options.effects.max_delay = args.max_delay;
   options.effects.user_terms = args.terms;
+  for (const std::string& role : args.roles) {
+    const std::size_t equals = role.find('=');
+    if (equals == std::string::npos || equals == 0) {
+      throw UsageError("--role '" + role + "': expected NAME=angle, NAME=position or NAME=rate");
+    }
+    try {
+      options.effects.roles.emplace_back(role.substr(0, equals),
+                                         validation::ParseVariableRole(role.substr(equals + 1)));
+    } catch (const std::invalid_argument& e) {
+      throw UsageError("--role " + role.substr(0, equals) + ": " + e.what());
+    }
+  }
   try {
     options.effects.criterion = validation::ParseInformationCriterion(args.criterion);
   } catch (const std::invalid_argument& e) {
@@ -229,6 +242,10 @@ void PrintFailures(std::ostream& text, const DiagnoseArgs& args,
   for (const validation::EquationResiduals& eq : d.analysis) {
     text << "  " << eq.state << " equation: RMS residual " << Short(eq.rms) << " (target RMS "
          << Short(eq.target_rms) << ")\n";
+    if (eq.skipped) {
+      text << "    not diagnosed: " << eq.skip_reason << '\n';
+      continue;
+    }
     if (eq.findings.empty()) text << "    no bin stands out; the residual is white\n";
     for (const std::string& f : eq.findings) text << "    - " << f << '\n';
   }
@@ -244,6 +261,12 @@ void PrintEffects(std::ostream& text, const DiagnoseArgs& args, const sysid::Spa
        << criterion << " change on " << ranking.held_out_rows << " held-out rows)\n";
   for (const std::string& state : model.state_names()) {
     text << "  " << state << " equation:\n";
+    const auto analysed = std::find_if(d.analysis.begin(), d.analysis.end(),
+                                       [&](const auto& eq) { return eq.state == state; });
+    if (analysed != d.analysis.end() && analysed->skipped) {
+      text << "    not diagnosed: " << analysed->skip_reason << '\n';
+      continue;
+    }
     int shown = 0;
     for (const validation::EffectCandidate& c : ranking.candidates) {
       if (c.state != state || shown >= args.top) continue;
@@ -265,6 +288,16 @@ void PrintEffects(std::ostream& text, const DiagnoseArgs& args, const sysid::Spa
   const validation::EffectCandidate& w = ranking.candidates[*ranking.winner()];
   text << "\nMost likely missing: " << w.label << " in the " << w.state << " equation (" << w.term
        << ", coefficient " << Short(w.coefficient, 6) << ")\n";
+  const std::vector<std::size_t> ties = ranking.ties();
+  if (!ties.empty()) {
+    text << "  a tie: the held-out " << criterion << " does not decide (within 10) between it and";
+    for (std::size_t j = 0; j < ties.size(); ++j) {
+      const validation::EffectCandidate& c = ranking.candidates[ties[j]];
+      text << (j == 0 ? " " : "; ") << c.label << " (" << c.term << ", d" << criterion << ' '
+           << Short(c.criterion_change, 4) << ")";
+    }
+    text << "; the refit below takes the first; try the others too\n";
+  }
   if (w.family == validation::EffectFamily::kDelay) {
     text << "A delay is not a library term: add a column holding " << w.variable << " shifted "
          << w.lag << " sample(s) later (" << w.term << ") and fit with it as the control.\n";
@@ -355,6 +388,11 @@ void AddDiagnoseCommand(CLI::App& app) {
   cmd->add_option("--max-delay", args->max_delay, "Input delays tried, 1..D samples")
       ->capture_default_str();
   cmd->add_option("--term", args->terms, "An extra candidate term of your own, repeatable");
+  cmd->add_option("--role", args->roles,
+                  "NAME=angle|position|rate, repeatable: what a state is, so that only fitting "
+                  "effects are proposed (friction and drag on rates, stiffness on positions and "
+                  "angles, rotated gravity on angles only). Default: inferred from the model's "
+                  "kinematics (x' = v makes v a rate and x a position or angle)");
   cmd->add_option("--criterion", args->criterion, "Information criterion: bic or aicc")
       ->capture_default_str();
   cmd->add_option("--top", args->top, "Candidates shown per equation")->capture_default_str();

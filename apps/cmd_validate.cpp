@@ -19,6 +19,7 @@
 #include "sysid/csv.hpp"
 #include "sysid/files.hpp"
 #include "validation/accuracy.hpp"
+#include "validation/stick_slip.hpp"
 
 namespace app {
 namespace {
@@ -30,6 +31,7 @@ struct ValidateCliOptions {
   std::string report_dir;
   double tolerance = 5e-5;
   bool noise_table = false;
+  std::string stick_slip_data;
 };
 
 // The horizons printed in the human and markdown reports.
@@ -280,7 +282,27 @@ void WriteReport(sysid::ReportDirectory& report,
   report.Commit();  // replaces only the files of an earlier report of ours
 }
 
+// `--stick-slip-data FILE`: the simulated drive of validation/stick_slip.hpp as CSV (t, x, F).
+void WriteStickSlipData(const ValidateCliOptions& options) {
+  validation::StickSlipOptions drive;
+  drive.seed = options.seed == 0 ? 1 : options.seed;
+  const sysid::Trajectory data = validation::SimulateStickSlip(drive);
+  const sysid::Episode& e = data.episodes.front();
+  Eigen::MatrixXd values(e.num_samples(), 3);
+  values << e.t, e.x, e.u;
+  sysid::WriteCsv(options.stick_slip_data, {"t", "x", "F"}, values);
+  std::cout << "wrote " << options.stick_slip_data << ": " << e.num_samples()
+            << " samples of a simulated stick-slip drive (seed " << drive.seed << "; m = "
+            << drive.mass << " kg, Coulomb " << drive.coulomb << " N, viscous " << drive.viscous
+            << " N s/m, " << drive.rate << " Hz, encoder " << drive.quantisation
+            << " m, timing jitter " << drive.jitter << " of a step)\n";
+}
+
 void RunValidate(const ValidateCliOptions& options) {
+  if (!options.stick_slip_data.empty()) {
+    WriteStickSlipData(options);
+    return;
+  }
   if (options.noise_table) {
     PrintNoiseTable(options.seed);
     return;
@@ -357,6 +379,11 @@ void AddValidateCommand(CLI::App& app) {
       "--noise-table", options->noise_table,
       "Print the noise-robustness table (markdown): Pendulum (discrete) and Lorenz "
       "(continuous) against measurement noise 0, 0.1%, 1%, 5%, per derivative method");
+  command->add_option(
+      "--stick-slip-data", options->stick_slip_data,
+      "Write FILE (CSV: t, x, F): 25 s of a simulated linear drive with Coulomb and viscous "
+      "friction at 1 kHz, a 10 um encoder and timing jitter (seed --seed, 0 means 1): the data of "
+      "the README's stick-slip walk-through");
   command->add_flag("--json", options->json, "Print one JSON object instead of the report");
   command->add_option(
       "--report", options->report_dir,

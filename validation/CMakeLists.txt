@@ -7,4 +7,4 @@ target_include_directories(validation PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_S
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}> PRIVATE src)
 sindy_library(validation)
 target_link_libraries(validation PUBLIC sysid envs integrators Eigen3::Eigen
-  PRIVATE nlohmann_json::nlohmann_json)
+  PRIVATE nlohmann_json::nlohmann_json Threads::Threads)

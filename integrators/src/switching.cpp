@@ -2,6 +2,7 @@
 
 #include <Eigen/LU>
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <iomanip>
 #include <sstream>
@@ -54,7 +55,56 @@ int SwitchingModes::Decide(int i, int from, double t, const Eigen::Ref<const Eig
 void SwitchingModes::SolveSliding(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                                   const Eigen::Ref<const Eigen::VectorXd>& u) {
   const int p = static_cast<int>(sliding_.size());
+  f_current_ = false;
   if (p == 0) return;
+  if (CacheHit(t, x, u)) {
+    mode_ = cache_mode_;
+    f_ = cache_f_;
+    f_current_ = true;
+    return;
+  }
+  const auto remember = [&] {
+    cache_valid_ = true;
+    cache_t_ = t;
+    cache_events_ = events_;
+    cache_x_ = x;
+    cache_u_ = u;
+    cache_mode_ = mode_;
+    cache_f_ = f_;
+    f_current_ = true;
+  };
+  if (p == 1) {
+    // One surface: the secant through s = ±1 (exact when f is affine in s), then Newton steps
+    // with the secant slope while the residual is not negligible.
+    const int i = sliding_.front();
+    const double saved = mode_[i];
+    mode_[i] = 1.0;
+    NormalVelocities(t, x, u, mode_, gdot_);
+    const double plus = gdot_[i];
+    mode_[i] = -1.0;
+    NormalVelocities(t, x, u, mode_, gdot_);
+    const double minus = gdot_[i];
+    const double slope = 0.5 * (plus - minus);
+    if (!(slope != 0.0) || !std::isfinite(slope)) {
+      mode_[i] = saved;  // tangent flow: keep the last value
+      return;
+    }
+    mode_[i] = -1.0 - minus / slope;
+    for (int iteration = 0; iteration < 3; ++iteration) {
+      NormalVelocities(t, x, u, mode_, gdot_);
+      const double scale = f_.cwiseAbs().maxCoeff();
+      if (std::abs(gdot_[i]) <= 1e-13 * std::max({std::abs(plus), std::abs(minus), scale})) {
+        // f_ is f at the solved mode; its normal component, rounding only, is removed, so that
+        // a state on g = v keeps v exactly (v' = 0 to the bit) and stays on the surface.
+        const double norm = dg_.row(i).squaredNorm();
+        if (norm > 0.0) f_ -= (dg_.row(i).dot(f_) / norm) * dg_.row(i).transpose();
+        remember();
+        return;
+      }
+      mode_[i] -= gdot_[i] / slope;
+    }
+    return;
+  }
   // Newton's method on r(s_S) = ∇g_S·f(s) = 0 from the previous values, with the Jacobian by
   // differences of step 1 (exact when f is affine in s, which makes one iteration exact).
   Eigen::VectorXd residual(p), shifted(p);
@@ -83,7 +133,22 @@ void SwitchingModes::SolveSliding(double t, const Eigen::Ref<const Eigen::Vector
   }
 }
 
+bool SwitchingModes::CacheHit(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                              const Eigen::Ref<const Eigen::VectorXd>& u) const {
+  // The same state and control bit for bit, no event since, and the same time to rounding (the
+  // end of one step and the start of the next are computed along different sums).
+  return cache_valid_ && cache_events_ == events_ && cache_x_.size() == x.size() &&
+         cache_u_.size() == u.size() && (cache_x_.array() == x.array()).all() &&
+         (cache_u_.array() == u.array()).all() &&
+         std::abs(cache_t_ - t) <= 1e-12 * std::max(std::abs(t), 1.0);
+}
+
 void SwitchingModes::SetDirections() {
+  // Unique over all instances, so that a cache keyed on it never matches another object that
+  // happens to live at the same address.
+  static std::atomic<long> counter{0};
+  cache_valid_ = false;
+  generation_ = ++counter;
   sliding_.clear();
   for (int i = 0; i < q_; ++i) {
     const int s = state_[static_cast<std::size_t>(i)];
@@ -101,6 +166,7 @@ void SwitchingModes::SetDirections() {
 
 void SwitchingModes::Reset(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                            const Eigen::Ref<const Eigen::VectorXd>& u) {
+  last_u_ = u;
   system_.Switches(t, x, u, g_);
   for (int i = 0; i < q_; ++i) {
     state_[static_cast<std::size_t>(i)] = g_[i] > 0.0 ? 1 : -1;
@@ -119,11 +185,17 @@ void SwitchingModes::Reset(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
 
 void SwitchingModes::Update(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                             const Eigen::Ref<const Eigen::VectorXd>& u) {
+  // The same control as before: the flow is continuous here and the events were tracked, so the
+  // modes stand.
+  if (last_u_.size() == u.size() && (last_u_.array() == u.array()).all()) return;
+  last_u_ = u;
   system_.Switches(t, x, u, g_);
   bool changed = false;
   for (int i = 0; i < q_; ++i) {
     const int s = state_[static_cast<std::size_t>(i)];
-    if (s != 0 && g_[i] != 0.0) continue;
+    // Sliding surfaces are left below when the new s* is outside [−1, 1]; a side is decided
+    // again only on the surface itself.
+    if (s == 0 || g_[i] != 0.0) continue;
     const int decided = Decide(i, s, t, x, u);
     if (decided != s) {
       state_[static_cast<std::size_t>(i)] = decided;
@@ -181,6 +253,10 @@ void SwitchingModes::Rhs(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                          const Eigen::Ref<const Eigen::VectorXd>& u,
                          Eigen::Ref<Eigen::VectorXd> dxdt) {
   SolveSliding(t, x, u);
+  if (f_current_) {
+    dxdt = f_;
+    return;
+  }
   system_.RhsInMode(t, x, u, mode_, dxdt);
   ++evaluations_;
 }
@@ -236,6 +312,13 @@ bool Rk4StepWithEvents(SwitchingModes& modes, double t, double h, Eigen::Ref<Eig
   const int n = static_cast<int>(x.size());
   const int e = modes.num_event_functions();
   thread_local Eigen::VectorXd start, trial, work, stage_x, r0, r1, rt;
+  // The event functions at the end of this thread's last step without an event.
+  thread_local bool cache_valid = false;
+  thread_local const SwitchingModes* cache_owner = nullptr;
+  thread_local long cache_generation = -1;
+  thread_local int cache_size = -1;
+  thread_local double cache_t = 0.0;
+  thread_local Eigen::VectorXd cache_x, cache_u, cache_r;
   start.resize(n);
   trial.resize(n);
   work.resize(5 * n);
@@ -252,12 +335,29 @@ bool Rk4StepWithEvents(SwitchingModes& modes, double t, double h, Eigen::Ref<Eig
       x = trial;
       return true;
     }
-    modes.EventFunctions(t, start, u, r0.data());
+    // The event functions at the start are those at the end of the previous step when nothing
+    // changed since (same point, same modes): one evaluation per step instead of two.
+    if (!(cache_valid && cache_owner == &modes && cache_generation == modes.generation() &&
+          cache_size == e &&
+          (cache_x.array() == start.array()).all() && (cache_u.array() == u.array()).all() &&
+          std::abs(cache_t - t) <= 1e-12 * std::max(std::abs(t), 1.0))) {
+      modes.EventFunctions(t, start, u, r0.data());
+    } else {
+      r0 = cache_r;
+    }
     modes.EventFunctions(t + remaining, trial, u, r1.data());
     bool any = false;
     for (int j = 0; j < e; ++j) any = any || modes.Crossed(j, r0[j], r1[j]);
     if (!any) {
       x = trial;
+      cache_valid = true;
+      cache_owner = &modes;
+      cache_generation = modes.generation();
+      cache_size = e;
+      cache_x = trial;
+      cache_u = u;
+      cache_t = t + remaining;
+      cache_r = r1;
       return true;
     }
     // Illinois method on the step fraction θ ∈ (0, 1] for the earliest crossing: the bracket

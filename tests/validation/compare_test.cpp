@@ -271,8 +271,10 @@ BOOST_AUTO_TEST_CASE(baseline_and_model_are_scored_on_the_same_samples) {
              reached - 1);
   BOOST_TEST(
       doc.at("baseline").at("own_states").at("x").at("simulation").at("samples").get<long>() == 19);
-  BOOST_TEST(doc.at("states").at("x").at("k_step").at("5").at("samples").get<long>() ==
-             doc.at("baseline").at("states").at("x").at("k_step").at("5").at("samples").get<long>());
+  const auto five_step = [](const nlohmann::json& side) {
+    return side.at("states").at("x").at("k_step").at("5").at("samples").get<long>();
+  };
+  BOOST_TEST(five_step(doc) == five_step(doc.at("baseline")));
   BOOST_TEST(doc.at("free_runs").size() == 1u);  // ComparisonJson's keys stay
   BOOST_TEST_REQUIRE(doc.at("early_stops").size() == 1u);
   const nlohmann::json& flag = doc["early_stops"][0];

@@ -108,7 +108,7 @@ BOOST_AUTO_TEST_CASE(options_name_the_bad_field) {
   BOOST_CHECK_EXCEPTION(options.Validate(), std::invalid_argument,
                         MessageContains("PredictionOptions::divergence_factor"));
   options = {};
-  options.rk4_substeps = 0;
+  options.rk4_substeps = -1;
   BOOST_CHECK_EXCEPTION(options.Validate(), std::invalid_argument,
                         MessageContains("PredictionOptions::rk4_substeps"));
 }

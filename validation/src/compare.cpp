@@ -160,6 +160,7 @@ ScoredComparison CompareKeepingPredictions(const sysid::SparseModel& model,
   horizons.push_back(1);
   KStepPredictions windows = PredictKStep(model, data, horizons, options.prediction);
   result.failed_windows = windows.failed_windows;
+  result.rk4_substeps = windows.rk4_substeps;
   result.one_step = windows.predicted.back();
   const std::vector<ErrorMetrics> one_step = ScorePredictions(data, result.one_step, skip);
   std::vector<std::vector<ErrorMetrics>> k_step;
@@ -257,6 +258,7 @@ std::string ComparisonJson(const Comparison& comparison) {
       {"window_integrator", ToString(comparison.prediction.window_integrator)},
       {"free_run_method", integrators::ToString(comparison.prediction.free_run_method)},
       {"failed_windows", comparison.failed_windows},
+      {"rk4_substeps", comparison.rk4_substeps},
       {"derivative_method", comparison.derivative_method.empty()
                                 ? nlohmann::json(nullptr)
                                 : nlohmann::json(comparison.derivative_method)},

@@ -143,8 +143,21 @@ Diagnosis Diagnose(const sysid::SparseModel& model, const sysid::Trajectory& dat
       d.residual_kind = "one-step";
     }
   }
-  d.analysis = AnalyseResiduals(d.residuals, options.residuals);
-  d.ranking = RankEffects(model, d.residuals, options.effects);
+  // Identities by construction (x' = v from `--derive v=d(x)`) are not diagnosed, nor are
+  // residuals at rounding level.
+  ResidualOptions residual_options = options.residuals;
+  if (continuous) {
+    for (const sysid::Identity& identity :
+         sysid::IdentitiesFrom(model.provenance().derived_columns, model.state_names())) {
+      residual_options.identities.push_back(identity.state);
+    }
+  }
+  d.analysis = AnalyseResiduals(d.residuals, residual_options);
+  EffectOptions effect_options = options.effects;
+  for (const EquationResiduals& eq : d.analysis) {
+    if (eq.skipped) effect_options.skip_states.push_back(eq.state);
+  }
+  d.ranking = RankEffects(model, d.residuals, effect_options);
   for (std::size_t j = 0; j < d.ranking.candidates.size(); ++j) {
     const EffectCandidate& c = d.ranking.candidates[j];
     if (!c.significant) break;
@@ -186,7 +199,9 @@ std::string DiagnosisJson(const Diagnosis& d) {
                            {"by_episode", BinsJson(eq.by_episode)},
                            {"autocorrelation", CorrelogramJson(eq.autocorrelation)},
                            {"cross_correlation", cross},
-                           {"findings", eq.findings}};
+                           {"findings", eq.findings},
+                           {"skipped", eq.skipped}};
+    if (eq.skipped) equations[eq.state]["skip_reason"] = eq.skip_reason;
   }
   json doc = {{"criterion", ToString(d.ranking.criterion)},
               {"training_rows", d.ranking.training_rows},
@@ -201,6 +216,9 @@ std::string DiagnosisJson(const Diagnosis& d) {
               {"derivative", d.residual_kind == "discrete" ? std::string("none")
                                                            : sysid::ToString(d.derivative)}};
   if (d.refit_candidate) doc["refit_term"] = d.ranking.candidates[*d.refit_candidate].term;
+  json ties = json::array();
+  for (std::size_t j : d.ranking.ties()) ties.push_back(d.ranking.candidates[j].term);
+  doc["ties"] = ties;
   return doc.dump();
 }
 

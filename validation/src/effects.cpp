@@ -78,9 +78,37 @@ std::optional<std::size_t> EffectRanking::best_for(const std::string& state) con
   return std::nullopt;
 }
 
+const char* ToString(VariableRole role) {
+  switch (role) {
+    case VariableRole::kAngle: return "angle";
+    case VariableRole::kPosition: return "position";
+    case VariableRole::kRate: return "rate";
+  }
+  return "unknown";
+}
+
+VariableRole ParseVariableRole(std::string_view text) {
+  for (const VariableRole role : {VariableRole::kAngle, VariableRole::kPosition, VariableRole::kRate}) {
+    if (text == ToString(role)) return role;
+  }
+  throw std::invalid_argument("'" + std::string(text) + "': expected angle, position or rate");
+}
+
 std::optional<std::size_t> EffectRanking::winner() const {
   if (!candidates.empty() && candidates.front().significant) return 0;
   return std::nullopt;
+}
+
+std::vector<std::size_t> EffectRanking::ties(double margin) const {
+  std::vector<std::size_t> out;
+  const auto best = winner();
+  if (!best) return out;
+  const double reference = candidates[*best].criterion_change;
+  for (std::size_t j = 0; j < candidates.size(); ++j) {
+    if (j == *best || !candidates[j].significant) continue;
+    if (std::abs(candidates[j].criterion_change - reference) < margin) out.push_back(j);
+  }
+  return out;
 }
 
 namespace {
@@ -152,10 +180,24 @@ std::vector<EffectCandidate> EffectCatalogue(const sysid::SparseModel& model,
       kind[it - model.state_names().begin()] = 2;
     }
   }
+  // Declared roles win: 3 angle, 1 position, 2 rate (a declared position is linear: no gravity).
+  std::vector<bool> declared(n, false);
+  for (const auto& [name, role] : options.roles) {
+    const auto it = std::find(model.state_names().begin(), model.state_names().end(), name);
+    if (it == model.state_names().end()) {
+      throw std::invalid_argument("--role " + name + "=" + ToString(role) +
+                                  ": not a state of the model");
+    }
+    const auto s = it - model.state_names().begin();
+    kind[s] = role == VariableRole::kAngle ? 3 : role == VariableRole::kPosition ? 1 : 2;
+    declared[s] = true;
+  }
   for (int s = 0; s < n; ++s) {
     const std::string& v = model.state_names()[s];
     const double rms = Rms(residuals.inputs.col(s));
-    const bool velocity = kind[s] != 1, position = kind[s] != 2;
+    const bool velocity = kind[s] == 0 || kind[s] == 2;
+    const bool position = kind[s] != 2;
+    const bool rotated = kind[s] == 3 || (position && !declared[s]);
     if (velocity) {
       protos.push_back({EffectFamily::kViscous, v, "viscous damping in " + v, v});
       protos.push_back({EffectFamily::kCoulomb, v, "Coulomb friction in " + v, "sign(" + v + ")"});
@@ -169,6 +211,8 @@ std::vector<EffectCandidate> EffectCatalogue(const sysid::SparseModel& model,
     }
     if (position) {
       protos.push_back({EffectFamily::kStiffness, v, "cubic stiffness in " + v, v + "^3"});
+    }
+    if (rotated) {
       protos.push_back({EffectFamily::kGravity, v, "gravity in a rotated frame (sin " + v + ")",
                         "sin(" + v + ")"});
       protos.push_back({EffectFamily::kGravity, v, "gravity in a rotated frame (cos " + v + ")",
@@ -206,6 +250,10 @@ std::vector<EffectCandidate> EffectCatalogue(const sysid::SparseModel& model,
 
   std::vector<EffectCandidate> out;
   for (int i = 0; i < n; ++i) {
+    if (std::find(options.skip_states.begin(), options.skip_states.end(),
+                  model.state_names()[static_cast<std::size_t>(i)]) != options.skip_states.end()) {
+      continue;
+    }
     std::vector<std::string> active;
     for (int j = 0; j < model.library().size(); ++j) {
       if (model.coefficients()(j, i) != 0.0) {

@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <exception>
 #include <sstream>
+#include <thread>
 #include <stdexcept>
 
 #include "integrators/rk4.hpp"
@@ -62,10 +64,11 @@ bool AllFinite(const std::vector<double>& values) {
 class WindowStepper {
  public:
   WindowStepper(const sysid::SparseModel& model, const sysid::Episode& episode,
-                const PredictionOptions& options)
+                const PredictionOptions& options, int substeps)
       : model_(model),
         episode_(episode),
         options_(options),
+        substeps_(substeps),
         n_(model.state_dim()),
         m_(model.control_dim()),
         u_start_(std::max(m_, 1)),
@@ -97,7 +100,7 @@ class WindowStepper {
       return AllFinite(x);
     }
     const double interval = episode_.t[i + 1] - episode_.t[i];
-    const double h = interval / options_.rk4_substeps;
+    const double h = interval / substeps_;
     if (modes_) return StepWithEvents(i, h, x);
     const auto rhs = [this](integrators::Rk4Stage stage, const double* state, double* dxdt) {
       const std::vector<double>& u = stage == integrators::Rk4Stage::kStart    ? u_start_
@@ -106,11 +109,11 @@ class WindowStepper {
       model_.Evaluate(state, u.data(), dxdt);
       return true;
     };
-    for (int sub = 0; sub < options_.rk4_substeps; ++sub) {
+    for (int sub = 0; sub < substeps_; ++sub) {
       // The control at the stage times, as fractions of the sample interval (linear hold).
-      Control(i, static_cast<double>(sub) / options_.rk4_substeps, u_start_);
-      Control(i, (sub + 0.5) / options_.rk4_substeps, u_middle_);
-      Control(i, static_cast<double>(sub + 1) / options_.rk4_substeps, u_end_);
+      Control(i, static_cast<double>(sub) / substeps_, u_start_);
+      Control(i, (sub + 0.5) / substeps_, u_middle_);
+      Control(i, static_cast<double>(sub + 1) / substeps_, u_end_);
       integrators::Rk4Step(n_, h, x.data(), work_.data(), rhs);
       if (!AllFinite(x)) return false;
     }
@@ -137,8 +140,8 @@ class WindowStepper {
   bool StepWithEvents(long i, double h, std::vector<double>& x) {
     Eigen::Map<Eigen::VectorXd> state(x.data(), n_);
     const Eigen::Map<const Eigen::VectorXd> u(u_middle_.data(), m_);
-    for (int sub = 0; sub < options_.rk4_substeps; ++sub) {
-      Control(i, (sub + 0.5) / options_.rk4_substeps, u_middle_);
+    for (int sub = 0; sub < substeps_; ++sub) {
+      Control(i, (sub + 0.5) / substeps_, u_middle_);
       const double t = episode_.t[i] + sub * h;
       if (sub == 0 && i > 0) modes_->Update(t, state, u);
       if (!integrators::Rk4StepWithEvents(*modes_, t, h, state, u)) return false;
@@ -150,6 +153,7 @@ class WindowStepper {
   const sysid::SparseModel& model_;
   const sysid::Episode& episode_;
   const PredictionOptions& options_;
+  int substeps_;
   int n_;
   int m_;
   std::vector<double> u_start_, u_middle_, u_end_, next_, work_;
@@ -211,10 +215,77 @@ void PredictionOptions::Validate() const {
   if (!(divergence_factor >= 0.0) || !std::isfinite(divergence_factor)) {
     fail("divergence_factor", divergence_factor, "finite and >= 0");
   }
-  if (rk4_substeps < 1) fail("rk4_substeps", rk4_substeps, ">= 1");
+  if (rk4_substeps < 0) fail("rk4_substeps", rk4_substeps, ">= 0 (0: automatic)");
+  if (threads < 0) fail("threads", threads, ">= 0 (0: one per hardware thread)");
   if (!(relative_tolerance > 0.0)) fail("relative_tolerance", relative_tolerance, "> 0");
   if (!(absolute_tolerance > 0.0)) fail("absolute_tolerance", absolute_tolerance, "> 0");
   SimulationOptionsFor(*this, free_run_method).Validate();  // the method
+}
+
+namespace {
+
+// Threads for the k-step windows: PredictionOptions::threads, or (0) one per hardware thread, at
+// most one per 20000 window steps (below that a thread costs more than it saves).
+int WindowThreads(const PredictionOptions& options, long window_steps) {
+  const long hardware = std::max<long>(1, std::thread::hardware_concurrency());
+  const long wanted = options.threads > 0 ? options.threads : hardware;
+  return static_cast<int>(std::clamp<long>(std::min(wanted, window_steps / 20000), 1, 64));
+}
+
+}  // namespace
+
+int ChooseRk4Substeps(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                      int horizon, const PredictionOptions& options) {
+  if (model.time() != sysid::TimeKind::kContinuous) return 1;
+  const int n = model.state_dim();
+  const Eigen::MatrixXd stacked = data.StackedStates();
+  if (stacked.rows() < 2) return kMaxAutoSubsteps;
+  const Eigen::VectorXd range =
+      (stacked.colwise().maxCoeff() - stacked.colwise().minCoeff()).transpose();
+  // Probe windows: up to 16 starts spread evenly over all samples.
+  std::vector<std::pair<std::size_t, long>> starts;
+  long total = 0;
+  for (const sysid::Episode& e : data.episodes) total += std::max<long>(e.num_samples() - 1, 0);
+  if (total == 0) return kMaxAutoSubsteps;
+  const long every = std::max<long>(1, total / 16);
+  long seen = 0;
+  for (std::size_t e = 0; e < data.episodes.size(); ++e) {
+    const long intervals = std::max<long>(data.episodes[e].num_samples() - 1, 0);
+    for (long j = (every - seen % every) % every; j < intervals; j += every) starts.push_back({e, j});
+    seen += intervals;
+  }
+  // One probe window of `substeps` from sample j of episode e: its states at every step.
+  const auto window = [&](std::size_t e, long j, int substeps, std::vector<double>& out) {
+    const sysid::Episode& episode = data.episodes[e];
+    WindowStepper stepper(model, episode, options, substeps);
+    std::vector<double> x(static_cast<std::size_t>(n));
+    for (int k = 0; k < n; ++k) x[static_cast<std::size_t>(k)] = episode.x(j, k);
+    stepper.Start(j, x);
+    out.clear();
+    const long length = std::min<long>(horizon, episode.num_samples() - 1 - j);
+    for (long s = 1; s <= length; ++s) {
+      if (!stepper.Step(j + s - 1, x)) return false;
+      out.insert(out.end(), x.begin(), x.end());
+    }
+    return true;
+  };
+  std::vector<double> coarse, fine;
+  for (int substeps = 1; substeps < kMaxAutoSubsteps; substeps *= 2) {
+    bool agree = true;
+    for (const auto& [e, j] : starts) {
+      if (!window(e, j, substeps, coarse) || !window(e, j, 2 * substeps, fine)) {
+        agree = false;
+        break;
+      }
+      for (std::size_t i = 0; i < coarse.size() && agree; ++i) {
+        const double scale = range[static_cast<Eigen::Index>(i % static_cast<std::size_t>(n))];
+        agree = std::abs(coarse[i] - fine[i]) <= kAutoSubstepTolerance * std::max(scale, 1e-300);
+      }
+      if (!agree) break;
+    }
+    if (agree) return substeps;
+  }
+  return kMaxAutoSubsteps;
 }
 
 KStepPredictions PredictKStep(const sysid::SparseModel& model, const sysid::Trajectory& data,
@@ -238,6 +309,11 @@ KStepPredictions PredictKStep(const sysid::SparseModel& model, const sysid::Traj
 
   KStepPredictions result;
   result.horizons = horizons;
+  if (model.time() == sysid::TimeKind::kContinuous && !use_cvode) {
+    result.rk4_substeps = options.rk4_substeps > 0
+                              ? options.rk4_substeps
+                              : ChooseRk4Substeps(model, data, max_horizon, options);
+  }
   result.predicted.resize(horizons.size());
   for (const sysid::Episode& episode : data.episodes) {
     const long num = episode.num_samples();
@@ -253,30 +329,60 @@ KStepPredictions PredictKStep(const sysid::SparseModel& model, const sysid::Traj
         }
       }
     };
-    WindowStepper stepper(model, episode, options);
-    std::vector<double> x(n);
-    for (long j = 0; j + 1 < num; ++j) {
-      const long length = std::min<long>(max_horizon, num - 1 - j);
-      if (use_cvode) {
-        const integrators::SimulationResult run =
-            model.Simulate(episode.x.row(j).transpose(), episode.t.segment(j, length + 1),
-                           episode.u.middleRows(j, length + 1), cvode);
-        for (Eigen::Index s = 1; s < run.states.rows(); ++s) {
-          record(j, s, run.states.row(s).data());
+    // The windows from starts [begin, end): each writes only the rows j + steps of its own start
+    // j (distinct across starts), so that ranges of starts run on separate threads with results
+    // identical to a serial run.
+    const auto run_windows = [&](long begin, long end, long& failed) {
+      WindowStepper stepper(model, episode, options, std::max(result.rk4_substeps, 1));
+      std::vector<double> x(n);
+      for (long j = begin; j < end; ++j) {
+        const long length = std::min<long>(max_horizon, num - 1 - j);
+        if (use_cvode) {
+          const integrators::SimulationResult run =
+              model.Simulate(episode.x.row(j).transpose(), episode.t.segment(j, length + 1),
+                             episode.u.middleRows(j, length + 1), cvode);
+          for (Eigen::Index s = 1; s < run.states.rows(); ++s) {
+            record(j, s, run.states.row(s).data());
+          }
+          if (run.states.rows() < length + 1 || !run.ok()) ++failed;
+          continue;
         }
-        if (run.states.rows() < length + 1 || !run.ok()) ++result.failed_windows;
-        continue;
-      }
-      for (int k = 0; k < n; ++k) x[k] = episode.x(j, k);
-      stepper.Start(j, x);
-      for (long s = 1; s <= length; ++s) {
-        if (!stepper.Step(j + s - 1, x)) {
-          ++result.failed_windows;
-          break;
+        for (int k = 0; k < n; ++k) x[k] = episode.x(j, k);
+        stepper.Start(j, x);
+        for (long s = 1; s <= length; ++s) {
+          if (!stepper.Step(j + s - 1, x)) {
+            ++failed;
+            break;
+          }
+          record(j, s, x.data());
         }
-        record(j, s, x.data());
       }
+    };
+    const long starts = std::max<long>(num - 1, 0);
+    const int threads = WindowThreads(options, starts * max_horizon);
+    std::vector<long> failed(static_cast<std::size_t>(threads), 0);
+    std::vector<std::exception_ptr> errors(static_cast<std::size_t>(threads));
+    std::vector<std::thread> pool;
+    for (int w = 1; w < threads; ++w) {
+      pool.emplace_back([&, w] {
+        try {
+          run_windows(starts * w / threads, starts * (w + 1) / threads,
+                      failed[static_cast<std::size_t>(w)]);
+        } catch (...) {
+          errors[static_cast<std::size_t>(w)] = std::current_exception();
+        }
+      });
     }
+    try {
+      run_windows(0, starts / threads, failed[0]);
+    } catch (...) {
+      errors[0] = std::current_exception();
+    }
+    for (std::thread& t : pool) t.join();
+    for (const std::exception_ptr& e : errors) {
+      if (e) std::rethrow_exception(e);
+    }
+    for (long f : failed) result.failed_windows += f;
   }
   return result;
 }

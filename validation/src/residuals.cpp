@@ -300,6 +300,22 @@ std::vector<EquationResiduals> AnalyseResiduals(const ModelResiduals& residuals,
     eq.target_rms =
         rows > 0 ? std::sqrt(residuals.targets.col(i).squaredNorm() / static_cast<double>(rows))
                  : 0.0;
+    if (std::find(options.identities.begin(), options.identities.end(), eq.state) !=
+        options.identities.end()) {
+      eq.skipped = true;
+      eq.skip_reason = "an identity by construction (a derived column)";
+      out.push_back(std::move(eq));
+      continue;
+    }
+    if (eq.rms <= kRoundingLevel * eq.target_rms) {
+      std::ostringstream reason;
+      reason << "the residual is at rounding level (" << Short(eq.rms / eq.target_rms)
+             << " of the target); nothing to diagnose";
+      eq.skipped = true;
+      eq.skip_reason = reason.str();
+      out.push_back(std::move(eq));
+      continue;
+    }
     for (std::size_t v = 0; v < residuals.variables.size(); ++v) {
       eq.by_variable.push_back(BinResidual(
           residuals.variables[v], residuals.inputs.col(static_cast<long>(v)), r, options.num_bins));

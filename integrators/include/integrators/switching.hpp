@@ -50,7 +50,8 @@ class SwitchingModes {
   void Reset(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
              const Eigen::Ref<const Eigen::VectorXd>& u);
   /// At a control change (t, x, new u): a sliding surface the new control pushes off is left to
-  /// that side (s* outside [−1, 1]); a surface with g_i = 0 exactly is decided again.
+  /// that side (s* outside [−1, 1]); a surface with g_i = 0 exactly is decided again. Nothing
+  /// changes when u is the control of the last Reset or Update.
   void Update(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
               const Eigen::Ref<const Eigen::VectorXd>& u);
   /// After an event at (t, x, u): `fired` (size 2q, non-zero for the event functions that
@@ -81,6 +82,9 @@ class SwitchingModes {
   long rhs_evaluations() const { return evaluations_; }
   /// Events handled so far (crossings, sticks and slips).
   long events() const { return events_; }
+  /// Changes with every change of the modes (Reset, Update, OnEvent): a key for caches of values
+  /// that depend on them.
+  long generation() const { return generation_; }
   /// "v: stuck at t = 0.1234" style log of the last event (for messages and tests).
   const std::string& last_event() const { return last_event_; }
 
@@ -93,9 +97,12 @@ class SwitchingModes {
   // the side it came from (0: none).
   int Decide(int i, int from, double t, const Eigen::Ref<const Eigen::VectorXd>& x,
              const Eigen::Ref<const Eigen::VectorXd>& u);
-  // Solves the sliding values into mode_ at (t, x, u).
+  // Solves the sliding values into mode_ at (t, x, u); leaves f_ = f(mode_) when f_current_.
+  // The last solve is cached (a stuck state repeats the same point at every stage and step).
   void SolveSliding(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                     const Eigen::Ref<const Eigen::VectorXd>& u);
+  bool CacheHit(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                const Eigen::Ref<const Eigen::VectorXd>& u) const;
   void SetDirections();
 
   const OdeSystem& system_;
@@ -107,10 +114,18 @@ class SwitchingModes {
   std::vector<int> sliding_;  // indices of the sliding surfaces
   long events_ = 0;
   long evaluations_ = 0;
+  long generation_ = 0;
   std::string last_event_;
   // Scratch.
   Eigen::VectorXd g_, f_, gdot_, trial_;
   Eigen::MatrixXd dg_;
+  bool f_current_ = false;  // f_ holds f at (cache point, mode_)
+  // The point of the last sliding solve and the events count then.
+  bool cache_valid_ = false;
+  double cache_t_ = 0.0;
+  long cache_events_ = -1;
+  Eigen::VectorXd cache_x_, cache_u_, cache_mode_, cache_f_;
+  Eigen::VectorXd last_u_;  // the control of the last Reset or Update
 };
 
 /// A system with switching functions in the current modes of `modes`: smooth between events, what

@@ -55,6 +55,9 @@ struct Comparison {
   std::vector<Eigen::MatrixXd> one_step;
   /// k-step windows that ended early (non-finite state or CVODE failure).
   long failed_windows = 0;
+  /// RK4 sub-steps per sample interval of the k-step windows (continuous models; see
+  /// ChooseRk4Substeps), 0 for discrete models and CVODE windows.
+  int rk4_substeps = 0;
   /// The derivative method of the R² ("fd4") and whether the model file recorded it.
   std::string derivative_method;
   bool derivative_method_recorded = false;

@@ -15,6 +15,8 @@
 #include <optional>
 #include <ostream>
 #include <string>
+#include <string_view>
+#include <utility>
 #include <vector>
 
 #include "sysid/model.hpp"
@@ -49,6 +51,15 @@ const char* ToString(InformationCriterion criterion);  // "BIC", "AICc"
 InformationCriterion ParseInformationCriterion(std::string_view text);
 
 /// Options of RankEffects.
+/// What a state physically is, which decides the effects proposed for it: friction and drag act
+/// on rates, stiffness on positions and angles, gravity in a rotated frame (sin, cos) on angles
+/// only (a linear axis in metres has no cos x).
+enum class VariableRole { kAngle, kPosition, kRate };
+const char* ToString(VariableRole role);  // "angle", "position", "rate"
+/// "angle", "position" or "rate"; throws std::invalid_argument "'x': expected angle, position or
+/// rate".
+VariableRole ParseVariableRole(std::string_view text);
+
 struct EffectOptions {
   /// Held-out rows: blocks of `block_length` consecutive rows, every 4th block held out (25%),
   /// so the held-out rows cover the whole record; >= 2.
@@ -65,7 +76,15 @@ struct EffectOptions {
   double min_improvement = 0.01;
   /// Extra candidate terms (expressions over the model's variables), family kUser.
   std::vector<std::string> user_terms;
-  /// Throws std::invalid_argument naming the first field out of range.
+  /// Equations for which no effect is proposed (identities by construction, residuals at
+  /// rounding level: validation::Diagnose fills it), by state name.
+  std::vector<std::string> skip_states;
+  /// Declared roles of states (CLI `--role NAME=angle|position|rate`). A state without one is a
+  /// rate when the model's kinematics make it one (an equation x' = c·v), a position or angle when
+  /// it is the x of such an equation, else unknown (every family).
+  std::vector<std::pair<std::string, VariableRole>> roles;
+  /// Throws std::invalid_argument naming the first field out of range (and a role for a name
+  /// that is not a state, at EffectCatalogue).
   void Validate() const;
 };
 
@@ -103,6 +122,10 @@ struct EffectRanking {
   std::optional<std::size_t> best_for(const std::string& state) const;
   /// The first significant candidate, if any.
   std::optional<std::size_t> winner() const;
+  /// The other significant candidates that tie with the winner: their held-out criterion change
+  /// is within `margin` of the winner's (10: below "very strong" evidence on the Kass & Raftery
+  /// scale, so the data do not decide between them). Empty without a winner.
+  std::vector<std::size_t> ties(double margin = 10.0) const;
 };
 
 /// The catalogue's candidates for `model` (families over the states, plus the control families,

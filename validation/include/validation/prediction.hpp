@@ -62,8 +62,12 @@ struct PredictionOptions {
   double divergence_factor = 1.0;
   /// Stepper of k-step windows for continuous models.
   WindowIntegrator window_integrator = WindowIntegrator::kRk4;
-  /// RK4 steps per sample interval in k-step windows; >= 1.
-  int rk4_substeps = 8;
+  /// RK4 steps per sample interval in k-step windows; >= 1, or 0 (the default): automatic
+  /// (ChooseRk4Substeps).
+  int rk4_substeps = 0;
+  /// Threads stepping the k-step windows (each window is independent: the results are the same
+  /// for any count); 0 (the default): one per hardware thread, fewer for short data; >= 0.
+  int threads = 0;
   /// The method of the free runs of continuous models (SimulateEpisodes, SparseModel::Simulate):
   /// auto by default, explicit ERK unless the model is stiff (integrators/adaptive.hpp).
   integrators::AdaptiveOptions::Method free_run_method = integrators::AdaptiveOptions::Method::kAuto;
@@ -81,10 +85,23 @@ struct PredictionOptions {
 /// failure) are NaN.
 struct KStepPredictions {
   std::vector<int> horizons;
+  /// The RK4 sub-steps per sample interval of continuous models' windows (chosen, or given).
+  int rk4_substeps = 0;
   std::vector<std::vector<Eigen::MatrixXd>> predicted;
   long failed_windows = 0;  // windows that ended before their horizon
 };
 
+/// The automatic RK4 sub-steps of k-step windows: the fewest of 1, 2, 4 whose windows (up to
+/// `horizon` samples, from up to 16 starts spread over the data) agree with twice as many
+/// sub-steps to kAutoSubstepTolerance of each state's range in the data, else kMaxAutoSubsteps.
+/// RK4's error falls 16-fold per doubling, so the chosen count is within about a fifteenth of
+/// that tolerance of the exact window: far below the 5 digits the reports print. A model sampled
+/// far faster than its time scales needs 1 (the stick-slip drive at 1 kHz, spectral radius
+/// 5.5 1/s); discrete models: 1.
+inline constexpr double kAutoSubstepTolerance = 1e-9;
+inline constexpr int kMaxAutoSubsteps = 8;
+int ChooseRk4Substeps(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                      int horizon, const PredictionOptions& options = {});
 /// Predictions for every horizon with one window per start sample (each window is stepped up to
 /// the largest horizon and read at every horizon): cost O(N · max K) right-hand-side evaluations
 /// (×4·rk4_substeps for RK4). Discrete models iterate x[k+1] = f(x[k], u[k]) in place.

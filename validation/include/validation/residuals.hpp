@@ -124,6 +124,9 @@ struct ResidualOptions {
   int max_lag = 25;
   /// A bin is named as a failure when its RMS is at least this many times the best bin's; > 1.
   double worst_ratio = 2.0;
+  /// Equations that are identities by construction (sysid::Identity: x' = v from
+  /// `--derive v=d(x)`), by state name: not analysed, and no effect is proposed for them.
+  std::vector<std::string> identities;
   /// Throws std::invalid_argument naming the first field out of range.
   void Validate() const;
 };
@@ -141,7 +144,15 @@ struct EquationResiduals {
   /// The findings in words, worst first, e.g. "theta_dot equation: error 6.1x larger when
   /// theta_dot in [-0.21, 0.19] than in the best bin; bias changes sign with theta_dot".
   std::vector<std::string> findings;
+  /// Not diagnosed, and why: an identity by construction (ResidualOptions::identities), or a
+  /// residual at rounding level (rms <= kRoundingLevel · target_rms). `findings` is then empty.
+  bool skipped = false;
+  std::string skip_reason;
 };
+
+/// A residual at most this fraction of its target's RMS is rounding, not a model error: about
+/// 1e4 machine epsilons, room for the sums and differences of the derivative and the terms.
+inline constexpr double kRoundingLevel = 1e-12;
 
 /// Bins, correlograms and findings of every equation. Throws std::invalid_argument for invalid
 /// options.
