@@ -367,7 +367,8 @@ void AddFitCommand(CLI::App& app) {
                   "dx/dt estimate for continuous fits: auto (fd4 on clean uniform samples, fd2 on "
                   "clean non-uniform ones, savgol with a window matched to the estimated noise "
                   "otherwise), fd (= fd2, 2nd order, non-uniform times), fd2, fd4 (4th order, "
-                  "uniform times), savgol:WINDOW:ORDER (Savitzky-Golay)")
+                  "uniform times; timestamp jitter up to 1e-3 of the step accepted), "
+                  "savgol:WINDOW:ORDER (Savitzky-Golay)")
       ->capture_default_str();
   cmd->add_option("--threshold-noise", args->threshold_noise,
                   "Also cut a term whose coefficient is within Z standard errors of zero, the "

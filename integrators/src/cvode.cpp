@@ -238,6 +238,8 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
       internal::CopyControlRow(controls, k, data.u);
       if (modes) {
         modes->Update(times[k], y, data.u);
+        Eigen::Map<Eigen::VectorXd> state(NV_DATA_S(session.y()), n);
+        modes->ProjectOntoSurfaces(times[k], state, data.u);
         set_directions();
       }
       CheckSetup(CVodeReInit(session.memory(), times[k], session.y()), "CVodeReInit");
@@ -266,6 +268,8 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
         CheckSetup(CVodeGetRootInfo(session.memory(), roots_found.data()), "CVodeGetRootInfo");
         internal::UpdateControl(data, t_returned);
         modes->OnEvent(t_returned, y, data.u, roots_found.data());
+        Eigen::Map<Eigen::VectorXd> state(NV_DATA_S(session.y()), n);
+        modes->ProjectOntoSurfaces(t_returned, state, data.u);
         // A root this close to the sample is the sample: CVODE cannot restart to reach it.
         const double gap = times[i] - t_returned;
         if (gap <= 8.0 * std::numeric_limits<double>::epsilon() *

@@ -249,6 +249,22 @@ void SwitchingModes::OnEvent(double t, const Eigen::Ref<const Eigen::VectorXd>& 
   last_event_ = log.str();
 }
 
+bool SwitchingModes::ProjectOntoSurfaces(double t, Eigen::Ref<Eigen::VectorXd> x,
+                                         const Eigen::Ref<const Eigen::VectorXd>& u) {
+  bool changed = false;
+  for (int i : sliding_) {
+    system_.Switches(t, x, u, g_);
+    if (g_[i] == 0.0) continue;
+    system_.SwitchJacobian(t, x, u, dg_);
+    const double norm = dg_.row(i).squaredNorm();
+    if (!(norm > 0.0)) continue;
+    x -= (g_[i] / norm) * dg_.row(i).transpose();
+    changed = true;
+  }
+  if (changed) cache_valid_ = false;
+  return changed;
+}
+
 void SwitchingModes::Rhs(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                          const Eigen::Ref<const Eigen::VectorXd>& u,
                          Eigen::Ref<Eigen::VectorXd> dxdt) {
@@ -403,6 +419,7 @@ bool Rk4StepWithEvents(SwitchingModes& modes, double t, double h, Eigen::Ref<Eig
     t += advanced;
     remaining -= advanced;
     modes.OnEvent(t, x, u, fired.data());
+    modes.ProjectOntoSurfaces(t, x, u);
     if (remaining <= 1e-12 * h) return true;
   }
   return false;

@@ -167,7 +167,8 @@ BOOST_AUTO_TEST_CASE(baseline_and_model_are_scored_on_the_same_samples_when_one_
   };
   BOOST_TEST(samples(doc, "states", "simulation") == 9);
   BOOST_TEST(samples(doc.at("baseline"), "states", "simulation") == 9);
-  BOOST_TEST(samples(doc, "states", "one_step") == samples(doc.at("baseline"), "states", "one_step"));
+  BOOST_TEST(samples(doc, "states", "one_step") ==
+             samples(doc.at("baseline"), "states", "one_step"));
   // Each alone, for transparency: the baseline has all 19.
   BOOST_TEST(samples(doc, "own_states", "simulation") == 9);
   BOOST_TEST(samples(doc.at("baseline"), "own_states", "simulation") == 19);
@@ -182,18 +183,21 @@ BOOST_AUTO_TEST_CASE(baseline_and_model_are_scored_on_the_same_samples_when_one_
   BOOST_TEST(human.out.find("both models are scored on the same samples") != std::string::npos,
              human.out);
   BOOST_TEST(human.out.find("         9*\n") != std::string::npos, human.out);  // the free run row
-  BOOST_TEST(human.out.find("note: the model's free run of episode 0 stopped early after t = 0.9") !=
-                 std::string::npos,
+  BOOST_TEST(human.out.find("note: the model's free run of episode 0 stopped early after "
+                            "t = 0.9") != std::string::npos,
              human.out);
-  BOOST_TEST(human.out.find("* free run: 9 samples where both predictions exist; alone the model "
-                            "scores fit") != std::string::npos,
+  // Below the table, each model's own score on its own samples.
+  BOOST_TEST(human.out.find("  * free run, each alone: model fit ") != std::string::npos,
              human.out);
-  BOOST_TEST(human.out.find(" on 19\n") != std::string::npos, human.out);
+  BOOST_TEST(human.out.find(" (9 samples); baseline fit 100 %, RMSE ") != std::string::npos,
+             human.out);
+  BOOST_TEST(human.out.find(" (19 samples)\n") != std::string::npos, human.out);
 
   // The other way round: the model runs to the end (exit 0), the flag names the baseline.
-  const auto swapped = RunSindy("compare " + Quote(dir / "decay.json") + " " + Quote(dir / "d.csv") +
-                                    " --baseline " + Quote(dir / "escape.json") + " --json",
-                                dir.path());
+  const auto swapped =
+      RunSindy("compare " + Quote(dir / "decay.json") + " " + Quote(dir / "d.csv") +
+                   " --baseline " + Quote(dir / "escape.json") + " --json",
+               dir.path());
   BOOST_TEST_REQUIRE(swapped.exit_code == 0, swapped.err);
   const nlohmann::json other = nlohmann::json::parse(swapped.out);
   BOOST_TEST(samples(other, "states", "simulation") == 9);

@@ -59,6 +59,12 @@ class SwitchingModes {
   void OnEvent(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                const Eigen::Ref<const Eigen::VectorXd>& u, const int* fired);
 
+  /// Puts x on its sliding surfaces: x ← x − g_i ∇g_i/|∇g_i|² for each sliding i (one Newton
+  /// step, exact for a linear g such as g = v). An event is located to the solver's tolerance, so
+  /// a stuck velocity would otherwise stay at ~1e-12 instead of 0. Returns true when x changed.
+  bool ProjectOntoSurfaces(double t, Eigen::Ref<Eigen::VectorXd> x,
+                           const Eigen::Ref<const Eigen::VectorXd>& u);
+
   /// f in the current mode, with the sliding values s* solved at (t, x, u).
   void Rhs(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
            const Eigen::Ref<const Eigen::VectorXd>& u, Eigen::Ref<Eigen::VectorXd> dxdt);
