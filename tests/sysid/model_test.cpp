@@ -182,4 +182,72 @@ BOOST_AUTO_TEST_CASE(constructor_rejects_inconsistent_models) {
                         std::invalid_argument, MessageContains("needs dt > 0"));
 }
 
+// The switching functions of a continuous model are the state-dependent arguments of its sign()
+// and abs() terms, shared by the terms and their derivatives; in a mode they take its values, and
+// off the surfaces the mode of their side gives Evaluate's result.
+BOOST_AUTO_TEST_CASE(switching_functions_and_modes) {
+  const sysid::Library lib =
+      sysid::Library::FromStrings({"v", "u", "sign(v)", "v*abs(v)", "abs(x-0.5)", "sign(u)"});
+  Eigen::MatrixXd xi = Eigen::MatrixXd::Zero(6, 2);
+  xi(0, 0) = 1.0;
+  xi(1, 1) = 2.0, xi(2, 1) = -1.5, xi(3, 1) = -0.3, xi(4, 1) = 0.7, xi(5, 1) = 0.1;
+  const sysid::SparseModel model(sysid::TimeKind::kContinuous, 0.01, {"x", "v"}, {"u"}, lib, xi);
+  // v (sign(v) and abs(v) share it) and x-0.5; sign(u) depends on the control only.
+  BOOST_REQUIRE(model.switch_dim() == 2);
+  BOOST_TEST(model.switching_functions()[0].ToString() == "v");
+  BOOST_TEST(model.switching_functions()[1].ToString() == "x-0.5");
+  const double x[2] = {0.2, -0.4}, u[1] = {0.3};
+  double g[2];
+  model.EvaluateSwitches(x, u, g);
+  BOOST_TEST(g[0] == -0.4);
+  BOOST_TEST(g[1] == 0.2 - 0.5);
+  double plain[2], moded[2];
+  model.Evaluate(x, u, plain);
+  const double side[2] = {-1.0, -1.0};
+  model.EvaluateInMode(x, u, side, moded);
+  BOOST_TEST(plain[0] == moded[0]);
+  BOOST_TEST(std::abs(plain[1] - moded[1]) < 1e-15);
+  // In a sliding mode s = 0.25 on v: sign(v) → 0.25, abs(v) → 0.25 v.
+  const double sliding[2] = {0.25, -1.0};
+  model.EvaluateInMode(x, u, sliding, moded);
+  const double expected = 2.0 * 0.3 - 1.5 * 0.25 - 0.3 * (-0.4) * (0.25 * -0.4) +
+                          0.7 * (0.5 - 0.2) + 0.1;
+  BOOST_TEST(std::abs(moded[1] - expected) < 1e-15);
+  // ∂g/∂x: rows (0, 1) and (1, 0); the Jacobian in the side's mode equals the plain one.
+  Eigen::MatrixXd dg(2, 2), j_plain(2, 2), j_mode(2, 2);
+  model.SwitchJacobian(x, u, dg);
+  BOOST_TEST(dg(0, 0) == 0.0);
+  BOOST_TEST(dg(0, 1) == 1.0);
+  BOOST_TEST(dg(1, 0) == 1.0);
+  BOOST_TEST(dg(1, 1) == 0.0);
+  model.Jacobian(x, u, j_plain);
+  model.JacobianInMode(x, u, side, j_mode);
+  BOOST_TEST((j_plain - j_mode).cwiseAbs().maxCoeff() < 1e-15);
+  // A discrete map registers none: it has no events.
+  const sysid::SparseModel map(sysid::TimeKind::kDiscrete, 0.01, {"x", "v"}, {"u"}, lib, xi);
+  BOOST_TEST(map.switch_dim() == 0);
+}
+
+// A mass with Coulomb friction, m v' = F − μ sign(v), as a model: held at rest while the force is
+// below μ (the plain sign(v) model would chatter at v = 0), then slipping, as the closed form says.
+BOOST_AUTO_TEST_CASE(a_model_with_sign_terms_sticks_and_slips) {
+  const sysid::Library lib = sysid::Library::FromStrings({"v", "F", "sign(v)"});
+  Eigen::MatrixXd xi = Eigen::MatrixXd::Zero(3, 2);
+  xi(0, 0) = 1.0;
+  xi(1, 1) = 1.0, xi(2, 1) = -1.0;  // m = 1, μ = 1
+  const sysid::SparseModel model(sysid::TimeKind::kContinuous, 0.1, {"x", "v"}, {"F"}, lib, xi);
+  const Eigen::VectorXd times = Eigen::VectorXd::LinSpaced(21, 0.0, 2.0);
+  Eigen::MatrixXd force(21, 1);
+  for (int k = 0; k < 21; ++k) force(k, 0) = k < 10 ? 0.8 : 1.5;
+  const integrators::SimulationResult run = model.Simulate(Eigen::Vector2d(0.0, 0.0), times, force);
+  BOOST_TEST_REQUIRE(run.ok(), run.message);
+  BOOST_TEST(run.method_reason.find("event location") != std::string::npos);
+  for (int k = 0; k <= 10; ++k) BOOST_TEST(run.states(k, 1) == 0.0);
+  for (int k = 11; k < 21; ++k) {
+    const double tau = times[k] - 1.0;  // slips at t = 1 with v' = 0.5
+    BOOST_TEST(std::abs(run.states(k, 1) - 0.5 * tau) < 1e-7);  // the default rtol 1e-8
+    BOOST_TEST(std::abs(run.states(k, 0) - 0.25 * tau * tau) < 1e-7);
+  }
+}
+
 BOOST_AUTO_TEST_SUITE_END()

@@ -167,4 +167,66 @@ BOOST_AUTO_TEST_CASE(derived_columns_are_repeated_on_new_data) {
                         std::runtime_error, MessageContains("derived column 'w'"));
 }
 
+// --derive v=d(x) makes x' = v an identity: kept exactly (1 on v, 0 elsewhere, also where the fit
+// would have put a small coefficient), added to a library that lacks the term v, and held fixed by
+// the refinement; a derived column that is not a state makes none.
+BOOST_AUTO_TEST_CASE(identities_of_derived_columns_are_kept_exact) {
+  const sysid::Trajectory data = ForcedOscillator();
+  sysid::Provenance provenance;
+  provenance.derived_columns.push_back({"v", "x", "fd4"});
+  BOOST_TEST(sysid::IdentitiesFrom(provenance.derived_columns, data.state_names).size() == 1u);
+  BOOST_TEST(sysid::IdentitiesFrom({{"w", "x", "fd4"}}, data.state_names).empty());
+  sysid::FitPipelineOptions options = Options();
+  options.libraries = {"poly:1:x,u"};  // 1, x, u: no term v
+  options.terms = {"x*v"};
+  options.fit.stlsq.threshold = 0.0;   // nothing is cut: the identity's zeros are its own
+  options.refine = true;
+  const sysid::FitPipelineResult result = sysid::RunFitPipeline(data, options, provenance);
+  const sysid::SparseModel& model = result.model;
+  BOOST_REQUIRE(model.library().IndexOf("v") >= 0);
+  for (int j = 0; j < model.library().size(); ++j) {
+    const bool is_v = j == model.library().IndexOf("v");
+    BOOST_TEST(model.coefficients()(j, 0) == (is_v ? 1.0 : 0.0), "term " << j);
+  }
+  // The other equation is fitted and refined as before: v' = −4 x − 0.5 v + 2 u (fd4 error
+  // ~1e-6 at dt = 0.01, refinement on exact data: 1e-4 is loose).
+  BOOST_TEST(std::abs(Coefficient(model, "x", 1) + 4.0) < 1e-4);
+  BOOST_TEST(std::abs(Coefficient(model, "u", 1) - 2.0) < 1e-4);
+  // R² of the identity is that of x' = v on the differentiated targets: 1 to fd4's error.
+  BOOST_TEST(result.fit.r_squared[0] > 0.999999);
+  // An explicit identity naming a missing term is refused by FitModel itself.
+  sysid::FitOptions fit = Options().fit;
+  fit.identities = {{"x", "v"}};
+  BOOST_CHECK_EXCEPTION(sysid::FitModel(data, sysid::Library::FromStrings({"x", "u"}), fit),
+                        std::invalid_argument, MessageContains("the library has no term 'v'"));
+  fit.identities = {{"x", "q"}};
+  BOOST_CHECK_EXCEPTION(sysid::FitModel(data, sysid::Library::FromStrings({"x", "v"}), fit),
+                        std::invalid_argument, MessageContains("both must be states"));
+}
+
+// The absolute threshold cuts a small coefficient of a large input however well it explains the
+// data: the fit says so (the control's every term removed; the equation's R² below a half) and
+// suggests --normalize, which keeps the term.
+BOOST_AUTO_TEST_CASE(a_fit_that_drops_a_control_says_so) {
+  sysid::Trajectory data = ForcedOscillator();
+  for (sysid::Episode& e : data.episodes) e.u *= 200.0;  // the same force in units 200x smaller
+  sysid::FitPipelineOptions options = Options();
+  options.libraries = {"poly:1"};
+  options.fit.stlsq.threshold = 0.05;  // above 2/200 = 0.01, the input's true coefficient
+  const sysid::FitPipelineResult cut = sysid::RunFitPipeline(data, options);
+  BOOST_TEST(Coefficient(cut.model, "u", 1) == 0.0);
+  bool control = false, variance = false;
+  for (const std::string& w : cut.warnings) {
+    control = control || (w.find("every term of the control 'u' was removed") != std::string::npos &&
+                          w.find("--normalize") != std::string::npos);
+    variance = variance || w.find("the equation of v explains only") != std::string::npos;
+  }
+  BOOST_TEST(control);
+  BOOST_TEST(variance);
+  options.fit.stlsq.normalize_columns = true;
+  const sysid::FitPipelineResult kept = sysid::RunFitPipeline(data, options);
+  BOOST_TEST(std::abs(Coefficient(kept.model, "u", 1) - 0.01) < 1e-6);
+  for (const std::string& w : kept.warnings) BOOST_TEST(w.find("control") == std::string::npos, w);
+}
+
 BOOST_AUTO_TEST_SUITE_END()

@@ -1,0 +1,103 @@
+// The stick-slip walk-through of the README, end to end on the command line: `sindy validate
+// --stick-slip-data` writes the drive's measurements; a linear fit with --derive keeps x' = v as
+// an identity; diagnose skips it and ranks Coulomb friction; the refit with sign(v) is compared
+// with the linear model without diverging (it used to stop with CV_TOO_MUCH_WORK), on the same
+// samples; --role x=position removes the rotated-gravity candidates; a fit whose threshold cuts
+// the force warns and names --normalize.
+#include <boost/test/unit_test.hpp>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "test_util.hpp"
+
+using test_util::Contains;
+using test_util::Quote;
+using test_util::RunSindy;
+using test_util::TempDir;
+
+BOOST_AUTO_TEST_SUITE(stick_slip_cli)
+
+BOOST_AUTO_TEST_CASE(the_walk_through_runs_as_documented) {
+  TempDir dir("stick_slip_cli");
+  const auto data = dir.path() / "drive.csv";
+  auto r = RunSindy("validate --stick-slip-data " + Quote(data), dir.path());
+  BOOST_TEST_REQUIRE(r.exit_code == 0, r.err);
+  BOOST_TEST(Contains(r.out, "25001 samples"));
+  const std::string common = Quote(data) + " --state x,v --control F --derive 'v=d(x)' --library poly:1";
+  r = RunSindy("fit " + common + " -o " + Quote(dir.path() / "linear.json"), dir.path());
+  BOOST_TEST_REQUIRE(r.exit_code == 0, r.err);
+  BOOST_TEST(Contains(r.out, "x' = v\n"));
+  // The diagnosis: the identity is not diagnosed; Coulomb friction (sign or its smooth tanh)
+  // is the first effect in v's equation.
+  r = RunSindy("diagnose " + Quote(dir.path() / "linear.json") + " " + Quote(data) + " --json",
+               dir.path());
+  BOOST_TEST_REQUIRE(r.exit_code == 0, r.err);
+  const nlohmann::json d = nlohmann::json::parse(r.out);
+  BOOST_TEST(d["residuals"]["x"]["skipped"].get<bool>());
+  BOOST_TEST(d["residuals"]["x"]["findings"].empty());
+  const std::string first = d["effects"][0]["effect"].get<std::string>();
+  BOOST_TEST((first == "coulomb" || first == "smooth-coulomb"), first);
+  for (const auto& e : d["effects"]) BOOST_TEST(e["state"].get<std::string>() == "v");
+  r = RunSindy("diagnose " + Quote(dir.path() / "linear.json") + " " + Quote(data) + " --top 50",
+               dir.path());
+  BOOST_TEST(Contains(r.out, "not diagnosed: an identity by construction"));
+  BOOST_TEST(Contains(r.out, "gravity in a rotated frame (cos x)"));
+  r = RunSindy("diagnose " + Quote(dir.path() / "linear.json") + " " + Quote(data) +
+                   " --role x=position --top 50",
+               dir.path());
+  BOOST_TEST_REQUIRE(r.exit_code == 0, r.err);
+  BOOST_TEST(!Contains(r.out, "rotated frame"));
+  r = RunSindy("diagnose " + Quote(dir.path() / "linear.json") + " " + Quote(data) +
+                   " --role x=linear",
+               dir.path());
+  BOOST_TEST(r.exit_code != 0);
+  BOOST_TEST(Contains(r.err, "--role x: 'linear': expected angle, position or rate"));
+  // The refit with sign(v): compared without divergence, better than the linear model in the
+  // free run, both scored on the same samples.
+  r = RunSindy("fit " + common + " --term 'sign(v)' -o " + Quote(dir.path() / "coulomb.json"),
+               dir.path());
+  BOOST_TEST_REQUIRE(r.exit_code == 0, r.err);
+  r = RunSindy("compare " + Quote(dir.path() / "coulomb.json") + " " + Quote(data) +
+                   " --baseline " + Quote(dir.path() / "linear.json") + " --json",
+               dir.path());
+  BOOST_TEST_REQUIRE(r.exit_code == 0, r.err);
+  const nlohmann::json c = nlohmann::json::parse(r.out);
+  BOOST_TEST(!c["free_runs"][0]["diverged"].get<bool>());
+  for (const char* state : {"x", "v"}) {
+    const double with = c["states"][state]["simulation"]["rmse"].get<double>();
+    const double without = c["baseline"]["states"][state]["simulation"]["rmse"].get<double>();
+    BOOST_TEST(with < without, state << ": " << with << " vs " << without);
+    BOOST_TEST(c["states"][state]["simulation"]["samples"] ==
+               c["baseline"]["states"][state]["simulation"]["samples"]);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(a_threshold_that_cuts_the_force_is_reported) {
+  TempDir dir("stick_slip_threshold");
+  const auto data = dir.path() / "drive.csv";
+  BOOST_TEST_REQUIRE(RunSindy("validate --stick-slip-data " + Quote(data), dir.path()).exit_code == 0);
+  // The force in millinewtons: its coefficient 1/m becomes 0.002 per mN, which the default
+  // absolute threshold 0.1 cuts.
+  const auto milli = dir.path() / "drive_mN.csv";
+  {
+    std::ifstream in(data);
+    std::ofstream out(milli);
+    std::string line;
+    std::getline(in, line);
+    out << line << '\n';
+    while (std::getline(in, line)) {
+      const auto comma = line.rfind(',');
+      out << line.substr(0, comma + 1) << std::stod(line.substr(comma + 1)) * 1000.0 << '\n';
+    }
+  }
+  auto r = RunSindy("fit " + Quote(milli) +
+                        " --state x,v --control F --derive 'v=d(x)' --library poly:1 -o " +
+                        Quote(dir.path() / "m.json"),
+                    dir.path());
+  BOOST_TEST_REQUIRE(r.exit_code == 0, r.err);
+  BOOST_TEST(Contains(r.err + r.out, "every term of the control 'F' was removed"));
+  BOOST_TEST(Contains(r.err + r.out, "try --normalize"));
+}
+
+BOOST_AUTO_TEST_SUITE_END()
