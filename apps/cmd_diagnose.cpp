@@ -41,6 +41,8 @@ struct DiagnoseArgs {
   int max_delay = 5;
   std::vector<std::string> terms;
   std::vector<std::string> roles;
+  int confirm_top = 5;
+  int confirm_horizon = 10;
   std::string criterion = "bic";
   int top = 3;
   std::string refit_output;
@@ -189,6 +191,8 @@ validation::DiagnoseOptions ParseOptions(const DiagnoseArgs& args) {
   options.residuals.max_lag = args.max_lag;
   options.effects.max_delay = args.max_delay;
   options.effects.user_terms = args.terms;
+  options.confirm_top = args.confirm_top;
+  options.confirm_horizon = args.confirm_horizon;
   for (const std::string& role : args.roles) {
     const std::size_t equals = role.find('=');
     if (equals == std::string::npos || equals == 0) {
@@ -275,7 +279,15 @@ void PrintEffects(std::ostream& text, const DiagnoseArgs& args, const sysid::Spa
            << c.term << "; ERR " << Short(c.err) << "; held-out RMS " << Short(c.error_before)
            << " -> " << Short(c.error_after) << "; d" << criterion << ' '
            << Short(c.criterion_change, 4)
-           << (c.significant ? "; significant" : "; not significant") << '\n';
+           << (c.significant ? "; significant" : "; not significant");
+      if (c.simulation_check != 0) {
+        text << "; held-out " << c.check_horizon << "-step error " << Short(c.k_step_before)
+             << " -> " << Short(c.k_step_after) << ", free run " << Short(c.free_run_before)
+             << " -> " << Short(c.free_run_after)
+             << (c.simulation_check > 0 ? " (confirmed by simulation)"
+                                        : " (REFUTED by simulation: not proposed)");
+      }
+      text << '\n';
     }
   }
   if (!ranking.winner()) {
@@ -388,6 +400,16 @@ void AddDiagnoseCommand(CLI::App& app) {
   cmd->add_option("--max-delay", args->max_delay, "Input delays tried, 1..D samples")
       ->capture_default_str();
   cmd->add_option("--term", args->terms, "An extra candidate term of your own, repeatable");
+  cmd->add_option("--confirm-top", args->confirm_top,
+                  "Check the first N significant candidates by simulation: each is added and "
+                  "refitted, and one that raises the held-out k-step or free-run error is refuted "
+                  "and never proposed (0: no check)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--confirm-horizon", args->confirm_horizon,
+                  "k of the k-step error of that check [samples]")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--role", args->roles,
                   "NAME=angle|position|rate, repeatable: what a state is, so that only fitting "
                   "effects are proposed (friction and drag on rates, stiffness on positions and "

@@ -4,6 +4,7 @@
 
 #include <boost/test/unit_test.hpp>
 #include <nlohmann/json.hpp>
+#include <limits>
 #include <random>
 
 #include "sysid/fit.hpp"
@@ -80,6 +81,46 @@ BOOST_AUTO_TEST_CASE(residual_kinds_parse) {
   }
   BOOST_CHECK_EXCEPTION(validation::ParseResidualKind("two-step"), std::invalid_argument,
                         MessageContains("expected auto, derivative or one-step"));
+}
+
+// The check by simulation: the friction found in the data lowers the held-out k-step and free-run
+// errors (confirmed); the verdict's rule; a refuted candidate is never the winner; no check at all
+// with confirm_top = 0.
+BOOST_AUTO_TEST_CASE(suggestions_are_checked_by_simulation) {
+  const sysid::Trajectory data = FrictionData();
+  const sysid::SparseModel model = validation_test::FitMap(data);
+  const validation::Diagnosis d = validation::Diagnose(model, data);
+  BOOST_REQUIRE(d.refit_candidate.has_value());
+  const validation::EffectCandidate& c = d.ranking.candidates[*d.refit_candidate];
+  BOOST_TEST(c.simulation_check == 1);
+  BOOST_TEST(c.check_horizon == 10);
+  BOOST_TEST(c.k_step_after < c.k_step_before);
+  BOOST_TEST(c.free_run_after < c.free_run_before);
+  const nlohmann::json j = nlohmann::json::parse(validation::DiagnosisJson(d));
+  BOOST_TEST(j["effects"][0]["simulation_check"].get<std::string>() == "confirmed");
+  BOOST_TEST(j["effects"][0]["k_step_error"]["after"].get<double>() == c.k_step_after);
+
+  BOOST_TEST(validation::SimulationVerdict(1.0, 0.9, 1.0, 0.9) == 1);
+  BOOST_TEST(validation::SimulationVerdict(1.0, 1.0, 1.0, 1.0) == 1);
+  BOOST_TEST(validation::SimulationVerdict(1.0, 0.5, 1.0, 1.1) == -1);  // free run worse
+  BOOST_TEST(validation::SimulationVerdict(1.0, 1.1, 1.0, 0.5) == -1);  // k-step worse
+  const double inf = std::numeric_limits<double>::infinity();
+  BOOST_TEST(validation::SimulationVerdict(1.0, 0.5, 1.0, inf) == -1);  // the run diverged
+  BOOST_TEST(validation::SimulationVerdict(1.0, 0.5, inf, inf) == 1);   // it did before too
+
+  validation::EffectRanking ranking = d.ranking;
+  ranking.candidates.front().simulation_check = -1;
+  const auto winner = ranking.winner();
+  BOOST_TEST((!winner || *winner != 0u));
+
+  validation::DiagnoseOptions unchecked;
+  unchecked.confirm_top = 0;
+  for (const auto& candidate : validation::Diagnose(model, data, unchecked).ranking.candidates) {
+    BOOST_TEST(candidate.simulation_check == 0);
+  }
+  unchecked.confirm_horizon = 0;
+  BOOST_CHECK_EXCEPTION(validation::Diagnose(model, data, unchecked), std::invalid_argument,
+                        MessageContains("--confirm-horizon 0"));
 }
 
 BOOST_AUTO_TEST_SUITE_END()

@@ -1,5 +1,8 @@
 #include "validation/diagnose.hpp"
 
+#include <algorithm>
+#include <limits>
+#include <optional>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
@@ -107,6 +110,14 @@ ResidualKind ParseResidualKind(std::string_view text) {
 }
 
 void DiagnoseOptions::Validate() const {
+  if (confirm_top < 0) {
+    throw std::invalid_argument("DiagnoseOptions::confirm_top = " + std::to_string(confirm_top) +
+                                "; must be >= 0");
+  }
+  if (confirm_horizon < 1) {
+    throw std::invalid_argument("--confirm-horizon " + std::to_string(confirm_horizon) +
+                                ": must be >= 1 sample");
+  }
   residuals.Validate();
   effects.Validate();
   derivative.Validate();
@@ -117,6 +128,95 @@ void DiagnoseOptions::Validate() const {
       throw std::invalid_argument("--term: " + std::string(e.what()));
     }
   }
+}
+
+namespace {
+
+// The held-out rows' error of predictions (one N_e × n matrix per episode): per state the RMSE
+// over those rows' samples divided by the state's standard deviation in the data, combined as the
+// RMS over states; +inf when a prediction there is not finite (a diverged run).
+double HeldOutError(const sysid::Trajectory& data, const ModelResiduals& residuals,
+                    const std::vector<long>& rows, const std::vector<Eigen::MatrixXd>& predicted) {
+  const Eigen::MatrixXd stacked = data.StackedStates();
+  const int n = data.state_dim();
+  double total = 0.0;
+  for (int s = 0; s < n; ++s) {
+    const double mean = stacked.col(s).mean();
+    const double sd =
+        std::sqrt((stacked.col(s).array() - mean).square().sum() / std::max<double>(1.0, stacked.rows()));
+    double sum = 0.0;
+    for (long k : rows) {
+      const auto e = static_cast<std::size_t>(residuals.episode[static_cast<std::size_t>(k)]);
+      const long sample = residuals.sample[static_cast<std::size_t>(k)];
+      const double diff = predicted[e](sample, s) - data.episodes[e].x(sample, s);
+      if (!std::isfinite(diff)) return std::numeric_limits<double>::infinity();
+      sum += diff * diff;
+    }
+    const double rmse = std::sqrt(sum / std::max<double>(1.0, static_cast<double>(rows.size())));
+    total += sd > 0.0 ? (rmse / sd) * (rmse / sd) : 0.0;
+  }
+  return std::sqrt(total / std::max(n, 1));
+}
+
+struct SimulationErrors {
+  double k_step = 0.0;
+  double free_run = 0.0;
+};
+
+SimulationErrors HeldOutSimulation(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                                   const ModelResiduals& residuals, const std::vector<long>& rows,
+                                   const DiagnoseOptions& options) {
+  SimulationErrors errors;
+  const KStepPredictions windows =
+      PredictKStep(model, data, {options.confirm_horizon}, options.prediction);
+  errors.k_step = HeldOutError(data, residuals, rows, windows.predicted.front());
+  std::vector<Eigen::MatrixXd> runs;
+  for (const FreeRun& run : SimulateEpisodes(model, data, options.prediction)) {
+    runs.push_back(run.states);
+  }
+  errors.free_run = HeldOutError(data, residuals, rows, runs);
+  return errors;
+}
+
+// The check by simulation of the first significant candidates (DiagnoseOptions::confirm_top),
+// and the ranking reordered so that refuted ones follow the confirmed significant ones.
+void ConfirmBySimulation(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                         const ModelResiduals& residuals, const DiagnoseOptions& options,
+                         EffectRanking& ranking) {
+  if (options.confirm_top == 0) return;
+  const std::vector<long> rows = HeldOutRows(residuals.num_rows(), options.effects);
+  std::optional<SimulationErrors> before;
+  int checked = 0;
+  for (EffectCandidate& c : ranking.candidates) {
+    if (!c.significant || checked >= options.confirm_top) break;
+    if (c.family == EffectFamily::kDelay) continue;
+    if (!before) before = HeldOutSimulation(model, data, residuals, rows, options);
+    const SimulationErrors after = HeldOutSimulation(
+        ModelWithCandidate(model, residuals, c), data, residuals, rows, options);
+    c.check_horizon = options.confirm_horizon;
+    c.k_step_before = before->k_step;
+    c.free_run_before = before->free_run;
+    c.k_step_after = after.k_step;
+    c.free_run_after = after.free_run;
+    c.simulation_check =
+        SimulationVerdict(before->k_step, after.k_step, before->free_run, after.free_run);
+    ++checked;
+  }
+  // Significant and not refuted, then significant refuted, then the rest (each in its order).
+  std::stable_partition(ranking.candidates.begin(), ranking.candidates.end(),
+                        [](const EffectCandidate& c) {
+                          return c.significant && c.simulation_check >= 0;
+                        });
+}
+
+}  // namespace
+
+int SimulationVerdict(double k_step_before, double k_step_after, double free_run_before,
+                      double free_run_after) {
+  const auto worse = [](double before, double after) {
+    return !(after <= before * (1.0 + 1e-9)) && !(std::isinf(after) && std::isinf(before));
+  };
+  return worse(k_step_before, k_step_after) || worse(free_run_before, free_run_after) ? -1 : 1;
 }
 
 Diagnosis Diagnose(const sysid::SparseModel& model, const sysid::Trajectory& data,
@@ -158,9 +258,10 @@ Diagnosis Diagnose(const sysid::SparseModel& model, const sysid::Trajectory& dat
     if (eq.skipped) effect_options.skip_states.push_back(eq.state);
   }
   d.ranking = RankEffects(model, d.residuals, effect_options);
+  ConfirmBySimulation(model, data, d.residuals, options, d.ranking);
   for (std::size_t j = 0; j < d.ranking.candidates.size(); ++j) {
     const EffectCandidate& c = d.ranking.candidates[j];
-    if (!c.significant) break;
+    if (!c.significant || c.simulation_check < 0) break;
     if (c.family != EffectFamily::kDelay) {
       d.refit_candidate = j;
       break;
@@ -182,7 +283,16 @@ std::string DiagnosisJson(const Diagnosis& d) {
               {"err", Number(c.err)},
               {"error_before", Number(c.error_before)},
               {"error_after", Number(c.error_after)},
-              {"criterion_change", Number(c.criterion_change)}};
+              {"criterion_change", Number(c.criterion_change)},
+              {"simulation_check", c.simulation_check == 0    ? "not checked"
+                                   : c.simulation_check > 0 ? "confirmed"
+                                                            : "refuted"}};
+    if (c.simulation_check != 0) {
+      e["check_horizon"] = c.check_horizon;
+      e["k_step_error"] = {{"before", Number(c.k_step_before)}, {"after", Number(c.k_step_after)}};
+      e["free_run_error"] = {{"before", Number(c.free_run_before)},
+                             {"after", Number(c.free_run_after)}};
+    }
     if (c.family == EffectFamily::kDelay) e["lag"] = c.lag;
     effects.push_back(e);
   }

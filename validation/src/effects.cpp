@@ -95,7 +95,10 @@ VariableRole ParseVariableRole(std::string_view text) {
 }
 
 std::optional<std::size_t> EffectRanking::winner() const {
-  if (!candidates.empty() && candidates.front().significant) return 0;
+  for (std::size_t j = 0; j < candidates.size(); ++j) {
+    if (!candidates[j].significant) break;
+    if (candidates[j].simulation_check >= 0) return j;
+  }
   return std::nullopt;
 }
 
@@ -418,9 +421,15 @@ EffectRanking RankEffects(const sysid::SparseModel& model, const ModelResiduals&
   const long rows = residuals.num_rows();
   // Held-out blocks: every 4th block of `block` rows, with blocks short enough that short records
   // still have several held-out blocks.
-  const long block = std::max<long>(2, std::min<long>(options.block_length, rows / 16));
-  std::vector<long> train, test;
-  for (long k = 0; k < rows; ++k) ((k / block) % 4 == 3 ? test : train).push_back(k);
+  const std::vector<long> test = HeldOutRows(rows, options);
+  std::vector<long> train;
+  for (long k = 0, t = 0; k < rows; ++k) {
+    if (t < static_cast<long>(test.size()) && test[static_cast<std::size_t>(t)] == k) {
+      ++t;
+    } else {
+      train.push_back(k);
+    }
+  }
   EffectRanking ranking;
   ranking.criterion = options.criterion;
   ranking.training_rows = static_cast<long>(train.size());
@@ -548,8 +557,11 @@ EffectRanking RankEffects(const sysid::SparseModel& model, const ModelResiduals&
   return ranking;
 }
 
-Eigen::VectorXd ResidualAfter(const sysid::SparseModel& model, const ModelResiduals& residuals,
-                              const EffectCandidate& candidate) {
+namespace {
+
+// The refit of the candidate's equation: the active terms' coefficients, then the new term's.
+Eigen::VectorXd RefitCoefficients(const sysid::SparseModel& model, const ModelResiduals& residuals,
+                                  const EffectCandidate& candidate, Eigen::VectorXd* residual) {
   const int i = candidate.state_index;
   std::vector<sysid::Expression> active;
   for (int j = 0; j < model.library().size(); ++j) {
@@ -568,7 +580,52 @@ Eigen::VectorXd ResidualAfter(const sysid::SparseModel& model, const ModelResidu
   }
   const Eigen::MatrixXd scaled = a * scale.asDiagonal();
   const Eigen::VectorXd y = LinearisedTarget(model, residuals, a.leftCols(a.cols() - 1), i);
-  return y - scaled * scaled.colPivHouseholderQr().solve(y);
+  const Eigen::VectorXd beta = scaled.colPivHouseholderQr().solve(y);
+  if (residual != nullptr) *residual = y - scaled * beta;
+  return scale.cwiseProduct(beta);
+}
+
+}  // namespace
+
+std::vector<long> HeldOutRows(long rows, const EffectOptions& options) {
+  const long block = std::max<long>(2, std::min<long>(options.block_length, rows / 16));
+  std::vector<long> test;
+  for (long k = 0; k < rows; ++k) {
+    if ((k / block) % 4 == 3) test.push_back(k);
+  }
+  return test;
+}
+
+sysid::SparseModel ModelWithCandidate(const sysid::SparseModel& model,
+                                      const ModelResiduals& residuals,
+                                      const EffectCandidate& candidate) {
+  if (candidate.family == EffectFamily::kDelay) {
+    throw std::invalid_argument("ModelWithCandidate: a delay (" + candidate.term +
+                                ") is not a library term");
+  }
+  const Eigen::VectorXd refit = RefitCoefficients(model, residuals, candidate, nullptr);
+  const sysid::Library library =
+      model.library().Concatenate(sysid::Library::FromStrings({candidate.term}));
+  Eigen::MatrixXd xi = Eigen::MatrixXd::Zero(library.size(), model.state_dim());
+  xi.topRows(model.library().size()) = model.coefficients();
+  const int i = candidate.state_index;
+  long a = 0;
+  for (int j = 0; j < model.library().size(); ++j) {
+    if (model.coefficients()(j, i) != 0.0) xi(j, i) = refit[a++];
+  }
+  const int term = library.IndexOf(candidate.term);
+  xi(term, i) = refit[a];
+  sysid::SparseModel out(model.time(), model.dt(), model.state_names(), model.control_names(),
+                         library, xi);
+  out.SetMetadataJson(model.metadata_json());
+  return out;
+}
+
+Eigen::VectorXd ResidualAfter(const sysid::SparseModel& model, const ModelResiduals& residuals,
+                              const EffectCandidate& candidate) {
+  Eigen::VectorXd residual;
+  RefitCoefficients(model, residuals, candidate, &residual);
+  return residual;
 }
 
 }  // namespace validation

@@ -43,6 +43,12 @@ struct DiagnoseOptions {
   ResidualKind residual = ResidualKind::kAuto;
   /// The control hold of the one-step predictions (default zero-order hold).
   PredictionOptions prediction;
+  /// The check by simulation: the first `confirm_top` significant candidates (not delays) are
+  /// added to the model, refitted, and the k-step (k = confirm_horizon samples) and free-run
+  /// errors on the held-out rows compared with the model's; one that raises either is refuted
+  /// (EffectCandidate::simulation_check). 0: no check. >= 0, confirm_horizon >= 1.
+  int confirm_top = 5;
+  int confirm_horizon = 10;
   /// Throws std::invalid_argument naming the first field out of range.
   void Validate() const;
 };
@@ -65,6 +71,12 @@ struct Diagnosis {
   std::optional<std::size_t> refit_candidate;
   long num_episodes = 0;
 };
+
+/// The verdict of the simulation check from the held-out errors without and with a term: −1
+/// (refuted) when the k-step or the free-run error rises beyond rounding (1e-9 relative) or turns
+/// infinite (a diverged run) where it was finite, else +1 (confirmed).
+int SimulationVerdict(double k_step_before, double k_step_after, double free_run_before,
+                      double free_run_after);
 
 /// Diagnoses `model` on `data`. Throws std::invalid_argument for invalid options, a user term
 /// that does not parse, names an unknown variable or is not finite on some row (naming the

@@ -12,6 +12,7 @@
 // the share of the equation's least-squares residual that adding φ removes.
 
 #include <Eigen/Core>
+#include <limits>
 #include <optional>
 #include <ostream>
 #include <string>
@@ -109,6 +110,17 @@ struct EffectCandidate {
   /// with the log-likelihood scaled to the effective sample size of the correlated residual.
   double criterion_change = 0.0;
   bool significant = false;
+  /// The check by simulation (validation::Diagnose, for the first significant candidates): the
+  /// held-out rows' k-step and free-run error of the model without and with the refitted term,
+  /// each the RMS over states of RMSE/std (dimensionless; NaN when not checked). +1: neither got
+  /// worse (confirmed); −1: the term lowers the criterion but raises a simulation error
+  /// (refuted: shown as such and never ranked first); 0: not checked.
+  int simulation_check = 0;
+  int check_horizon = 0;  // k of the k-step error [samples]
+  double k_step_before = std::numeric_limits<double>::quiet_NaN();
+  double k_step_after = std::numeric_limits<double>::quiet_NaN();
+  double free_run_before = std::numeric_limits<double>::quiet_NaN();
+  double free_run_after = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// The ranking of every candidate.
@@ -120,7 +132,7 @@ struct EffectRanking {
   long held_out_rows = 0;
   /// Per equation, the first-ranked candidate (index into `candidates`), or nullopt.
   std::optional<std::size_t> best_for(const std::string& state) const;
-  /// The first significant candidate, if any.
+  /// The first significant candidate that the simulation check did not refute, if any.
   std::optional<std::size_t> winner() const;
   /// The other significant candidates that tie with the winner: their held-out criterion change
   /// is within `margin` of the winner's (10: below "very strong" evidence on the Kass & Raftery
@@ -152,6 +164,17 @@ EffectRanking RankEffects(const sysid::SparseModel& model, const ModelResiduals&
 /// over the stencil, and comparing the raw term with them would favour a smooth look-alike
 /// (tanh(v/ε)) over the true law. Its coefficient is then that of the term in dx/dt itself.
 Eigen::VectorXd CandidateColumn(const EffectCandidate& candidate, const ModelResiduals& residuals);
+
+/// The held-out rows of RankEffects among `rows` regression rows: every 4th block of
+/// max(2, min(block_length, rows/16)) rows (ascending).
+std::vector<long> HeldOutRows(long rows, const EffectOptions& options);
+
+/// The model with the candidate's term (not a delay) added to its equation and that equation's
+/// active terms and the new one refitted by least squares on every row (as ResidualAfter). Throws
+/// std::invalid_argument for a delay candidate (not a library term).
+sysid::SparseModel ModelWithCandidate(const sysid::SparseModel& model,
+                                      const ModelResiduals& residuals,
+                                      const EffectCandidate& candidate);
 
 /// The residual of the candidate's equation after the least-squares refit of its active terms
 /// plus the candidate on every row (N; the "after" curve of the report's plots).
