@@ -315,8 +315,9 @@ void AddCompareCommand(CLI::App& app) {
                   "fd (= fd2), fd2, fd4, savgol:WINDOW:ORDER")
       ->capture_default_str();
   cmd->add_option("--window-integrator", args->window_integrator,
-                  "Stepper of the k-step windows of continuous models: rk4 (8 steps per sample) "
-                  "or cvode")
+                  "Stepper of the k-step windows of continuous models: rk4 (1, 2, 4 or 8 steps per "
+                  "sample, the fewest that agree with twice as many to 1e-9 of each state's "
+                  "range; event location for sign/abs terms) or cvode")
       ->capture_default_str();
   cmd->add_option("--method", args->method,
                   "Integrator of the free runs of continuous models: auto (ERK, or CVODE BDF for a "

@@ -135,6 +135,18 @@ EnsembleResult FitEnsemble(const Trajectory& trajectory, const Library& library,
       const Eigen::MatrixXd sub_xi = FitStlsq(sub, fit_options.stlsq).coefficients;
       for (int k = 0; k < terms_offered; ++k) xi.row(subset[k]) = sub_xi.row(k);
     }
+    // Identities by construction hold in every member, exactly (FitOptions::identities).
+    if (fit_options.time == TimeKind::kContinuous) {
+      for (const Identity& identity : fit_options.identities) {
+        const auto state = std::find(trajectory.state_names.begin(), trajectory.state_names.end(),
+                                     identity.state);
+        const int term = library.IndexOf(identity.rate);
+        if (state == trajectory.state_names.end() || term < 0) continue;  // FitModel refused it
+        const auto k = static_cast<Eigen::Index>(state - trajectory.state_names.begin());
+        xi.col(k).setZero();
+        xi(term, k) = 1.0;
+      }
+    }
     coefficients.push_back(std::move(xi));
   }
 

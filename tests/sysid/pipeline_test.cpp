@@ -194,6 +194,14 @@ BOOST_AUTO_TEST_CASE(identities_of_derived_columns_are_kept_exact) {
   BOOST_TEST(std::abs(Coefficient(model, "u", 1) - 2.0) < 1e-4);
   // R² of the identity is that of x' = v on the differentiated targets: 1 to fd4's error.
   BOOST_TEST(result.fit.r_squared[0] > 0.999999);
+  // The ensemble's members hold it too: exactly 1, no spread.
+  options.refine = false;
+  options.use_ensemble = true;
+  options.ensemble.num_models = 8;
+  const sysid::FitPipelineResult bagged = sysid::RunFitPipeline(data, options, provenance);
+  const int v = bagged.model.library().IndexOf("v");
+  BOOST_TEST(bagged.model.coefficients()(v, 0) == 1.0);
+  BOOST_TEST(bagged.ensemble->std(v, 0) == 0.0);
   // An explicit identity naming a missing term is refused by FitModel itself.
   sysid::FitOptions fit = Options().fit;
   fit.identities = {{"x", "v"}};
