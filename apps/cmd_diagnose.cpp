@@ -52,6 +52,7 @@ struct DiagnoseArgs {
 
 
 std::string Short(double value, int digits = 3) {
+  if (std::isinf(value)) return "diverged";
   if (!std::isfinite(value)) return "-";
   std::ostringstream out;
   out << std::setprecision(digits) << value;
@@ -70,7 +71,8 @@ std::string DefaultRefitOutput(const std::string& model_path, const std::string&
 // from provenance.argv (exact), else from provenance.command split as a shell would (files
 // written before argv was recorded joined argv by spaces: right unless an argument had a blank).
 std::optional<std::string> RefitCommand(const sysid::SparseModel& model, const std::string& term,
-                                        const std::string& output) {
+                                        const std::string& output,
+                                        const std::string& option = "--term") {
   const sysid::Provenance& provenance = model.provenance();
   std::vector<std::string> tokens = provenance.argv;
   if (tokens.empty() && !provenance.command.empty()) tokens = SplitShellWords(provenance.command);
@@ -94,7 +96,7 @@ std::optional<std::string> RefitCommand(const sysid::SparseModel& model, const s
       out << ' ' << ShellWord(t);
     }
   }
-  out << " --term " << ShellQuote(term);
+  out << ' ' << option << ' ' << ShellQuote(term);
   if (!has_output) out << " -o " << ShellWord(output);
   return out.str();
 }
@@ -255,6 +257,48 @@ void PrintFailures(std::ostream& text, const DiagnoseArgs& args,
   }
 }
 
+// The terms that do not earn their place, each with the command that drops it.
+void PrintRemovals(std::ostream& text, const DiagnoseArgs& args, const sysid::SparseModel& model,
+                   const validation::Diagnosis& d) {
+  std::vector<const validation::TermRemoval*> flagged;
+  for (const validation::TermRemoval& r : d.removals) {
+    if (r.spurious) flagged.push_back(&r);
+  }
+  if (d.removals.empty()) return;
+  if (flagged.empty()) {
+    text << "\nEvery active term earns its place (removing any raises the held-out "
+         << validation::ToString(d.ranking.criterion) << " by more than 10, or the k-step "
+         << "error).\n";
+    return;
+  }
+  text << "\nProbably spurious terms (removing one and refitting raises the held-out "
+       << validation::ToString(d.ranking.criterion)
+       << " by less than 10 and not the held-out k-step error; the free-run error is shown, "
+          "not decisive):\n";
+  for (const validation::TermRemoval* r : flagged) {
+    text << "  " << r->state << "' : " << Short(r->coefficient, 6) << " * " << r->term << "; d"
+         << validation::ToString(d.ranking.criterion) << " of removal "
+         << Short(r->criterion_change, 4) << "; held-out RMS " << Short(r->error_with) << " -> "
+         << Short(r->error_without);
+    if (r->simulation_check != 0) {
+      text << "; " << r->check_horizon << "-step error " << Short(r->k_step_with) << " -> "
+           << Short(r->k_step_without) << ", free run " << Short(r->free_run_with) << " -> "
+           << Short(r->free_run_without);
+    }
+    text << '\n';
+    int uses = 0;
+    const int row = model.library().IndexOf(r->term);
+    for (int k = 0; row >= 0 && k < model.state_dim(); ++k) uses += model.coefficients()(row, k) != 0.0;
+    const std::string output = DefaultRefitOutput(args.model, "pruned");
+    const std::optional<std::string> command = RefitCommand(model, r->term, output, "--exclude");
+    if (uses > 1) {
+      text << "    (also active in another equation: --exclude would drop it there too)\n";
+    } else if (command) {
+      text << "    drop it: " << *command << '\n';
+    }
+  }
+}
+
 // Which effect is missing: the top candidates per equation, the winner and the refit command.
 void PrintEffects(std::ostream& text, const DiagnoseArgs& args, const sysid::SparseModel& model,
                   const validation::DiagnoseOptions& options, const validation::Diagnosis& d,
@@ -289,6 +333,14 @@ void PrintEffects(std::ostream& text, const DiagnoseArgs& args, const sysid::Spa
       }
       text << '\n';
     }
+  }
+  const bool refuted = std::any_of(ranking.candidates.begin(), ranking.candidates.end(),
+                                   [](const auto& c) { return c.significant && c.simulation_check < 0; });
+  if (!ranking.winner() && refuted) {
+    text << "\nNo effect is proposed: the significant candidates lower the held-out " << criterion
+         << " of the regression but raise the held-out simulation error (k-step or free run), "
+         << "so they fit the derivative targets, not the dynamics.\n";
+    return;
   }
   if (!ranking.winner()) {
     text << "\nNo effect in the catalogue is significant: none lowers the held-out " << criterion
@@ -350,6 +402,7 @@ void RunDiagnose(const DiagnoseArgs& args) {
   std::ostringstream text;
   PrintFailures(text, args, options, d);
   PrintEffects(text, args, model, options, d, command, refit_output);
+  PrintRemovals(text, args, model, d);
   std::string report_note;
   if (!args.report.empty()) {
     report_note = WriteReportDir(args, model, d.residuals, d.analysis, d.ranking, text.str(),

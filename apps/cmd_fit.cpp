@@ -27,6 +27,7 @@ struct FitArgs {
   bool discrete = false;
   std::vector<std::string> libraries;
   std::vector<std::string> terms;
+  std::vector<std::string> exclude;
   double threshold = 0.1;
   double alpha = 0.05;
   int max_iterations = 20;
@@ -101,6 +102,7 @@ sysid::FitPipelineOptions PipelineOptions(const FitArgs& args) {
   }
   p.libraries = args.libraries;
   p.terms = args.terms;
+  p.exclude_terms = args.exclude;
   for (const std::string& term : args.terms) {
     try {
       sysid::Library::FromStrings({term});
@@ -339,6 +341,9 @@ void AddFitCommand(CLI::App& app) {
                   "Library SPEC, repeatable: poly:D[:VARS], polync:D[:VARS], trig:K[:VARS], "
                   "paper:pendulum, paper:mountaincar, paper:cartpole (default poly:2)");
   cmd->add_option("--term", args->terms, "An extra candidate term (expression), repeatable");
+  cmd->add_option("--exclude", args->exclude,
+                  "Remove a term from the library (as it prints, e.g. 'x' or 'x*v'), repeatable: "
+                  "what `sindy diagnose` suggests for a term that does not earn its place");
   CLI::Option* threshold = cmd->add_option("--threshold", args->threshold,
                   "STLSQ threshold: |xi| below it is set to 0 (the paper: 0.0009)")
       ->capture_default_str();

@@ -1,5 +1,7 @@
 #include "sysid/pipeline.hpp"
 
+#include <algorithm>
+
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
@@ -163,6 +165,28 @@ FitPipelineResult RunFitPipeline(const Trajectory& trajectory, const FitPipeline
     }
   }
 
+  if (!options.exclude_terms.empty()) {
+    std::vector<std::string> kept;
+    for (const std::string& name : library.names()) kept.push_back(name);
+    for (const std::string& text : options.exclude_terms) {
+      const int index = library.IndexOf(text);
+      if (index < 0) {
+        throw std::invalid_argument("--exclude '" + text + "': not a term of the library (" +
+                                    std::to_string(library.size()) + " terms: " +
+                                    [&] {
+                                      std::string list;
+                                      for (const std::string& n : library.names()) {
+                                        list += (list.empty() ? "" : ", ") + n;
+                                      }
+                                      return list;
+                                    }() +
+                                    ")");
+      }
+      kept.erase(std::remove(kept.begin(), kept.end(), library.names()[index]), kept.end());
+    }
+    if (kept.empty()) throw std::invalid_argument("--exclude: no term of the library is left");
+    library = Library::FromStrings(kept);
+  }
   // Identities by construction (`--derive v=d(x)` makes x' = v): kept exact, their rate terms
   // added to the library when it lacks them.
   FitOptions fit_options = options.fit;
@@ -176,6 +200,12 @@ FitPipelineResult RunFitPipeline(const Trajectory& trajectory, const FitPipeline
       if (!known) fit_options.identities.push_back(identity);
     }
     for (const Identity& identity : fit_options.identities) {
+      for (const std::string& text : options.exclude_terms) {
+        if (Library::FromStrings({text}).names().front() == identity.rate) {
+          throw std::invalid_argument("--exclude '" + text + "': the identity " + identity.state +
+                                      "' = " + identity.rate + " needs this term");
+        }
+      }
       if (library.IndexOf(identity.rate) < 0) {
         library = library.Concatenate(Library::FromStrings({identity.rate}));
       }
@@ -204,6 +234,7 @@ FitPipelineResult RunFitPipeline(const Trajectory& trajectory, const FitPipeline
   provenance.episodes = static_cast<long>(trajectory.episodes.size());
   provenance.library = specs;
   provenance.extra_terms = options.terms;
+  provenance.excluded_terms = options.exclude_terms;
   provenance.threshold = options.fit.method == FitMethod::kBestSubset
                              ? options.fit.subset.threshold
                              : options.fit.stlsq.threshold;

@@ -67,6 +67,7 @@ Provenance ParseProvenance(std::string_view metadata_json) {
   if (count) p.episodes = *count;
   ReadStrings(o, "library", p.library);
   ReadStrings(o, "extra_terms", p.extra_terms);
+  ReadStrings(o, "excluded_terms", p.excluded_terms);
   ReadString(o, "method", p.method);
   ReadNumber(o, "threshold", p.threshold);
   ReadNumber(o, "alpha", p.alpha);
@@ -125,6 +126,7 @@ std::string ProvenanceJson(const Provenance& p) {
   if (p.episodes >= 0) o["episodes"] = p.episodes;
   if (!p.library.empty()) o["library"] = p.library;
   if (!p.extra_terms.empty() || !p.library.empty()) o["extra_terms"] = p.extra_terms;
+  if (!p.excluded_terms.empty()) o["excluded_terms"] = p.excluded_terms;
   if (p.threshold) o["threshold"] = *p.threshold;
   if (!p.method.empty()) o["method"] = p.method;
   if (p.max_terms) o["max_terms"] = *p.max_terms;

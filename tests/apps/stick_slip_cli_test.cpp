@@ -63,6 +63,17 @@ BOOST_AUTO_TEST_CASE(the_walk_through_runs_as_documented) {
                dir.path());
   BOOST_TEST_REQUIRE(r.exit_code == 0, r.err);
   const nlohmann::json c = nlohmann::json::parse(r.out);
+  // The second round flags the spring term x and prints the command that drops it, which runs.
+  r = RunSindy("diagnose " + Quote(dir.path() / "coulomb.json") + " " + Quote(data), dir.path());
+  BOOST_TEST_REQUIRE(r.exit_code == 0, r.err);
+  BOOST_TEST(Contains(r.out, "Probably spurious terms"));
+  const auto drop = r.out.find("drop it: ");
+  BOOST_TEST_REQUIRE(drop != std::string::npos);
+  const std::string command = r.out.substr(drop + 9, r.out.find('\n', drop) - drop - 9);
+  BOOST_TEST(Contains(command, "--exclude 'x'"));
+  const auto pruned = test_util::RunCommand(command, dir.path());
+  BOOST_TEST_REQUIRE(pruned.exit_code == 0, pruned.err);
+  BOOST_TEST(Contains(pruned.out, "x' = v\n"));
   BOOST_TEST(!c["free_runs"][0]["diverged"].get<bool>());
   for (const char* state : {"x", "v"}) {
     const double with = c["states"][state]["simulation"]["rmse"].get<double>();

@@ -237,4 +237,25 @@ BOOST_AUTO_TEST_CASE(a_fit_that_drops_a_control_says_so) {
   for (const std::string& w : kept.warnings) BOOST_TEST(w.find("control") == std::string::npos, w);
 }
 
+// --exclude removes a term from the composed library (recorded in the provenance), refuses a
+// term that is not in it, and one an identity needs.
+BOOST_AUTO_TEST_CASE(excluded_terms_leave_the_library) {
+  const sysid::Trajectory data = ForcedOscillator();
+  sysid::FitPipelineOptions options = Options();
+  options.libraries = {"poly:1"};
+  options.exclude_terms = {"1", "u"};
+  const sysid::FitPipelineResult result = sysid::RunFitPipeline(data, options);
+  BOOST_TEST(result.model.library().names() == (std::vector<std::string>{"x", "v"}));
+  BOOST_TEST(result.model.provenance().excluded_terms ==
+             (std::vector<std::string>{"1", "u"}));
+  options.exclude_terms = {"x^2"};
+  BOOST_CHECK_EXCEPTION(sysid::RunFitPipeline(data, options), std::invalid_argument,
+                        MessageContains("--exclude 'x^2': not a term of the library"));
+  sysid::Provenance provenance;
+  provenance.derived_columns.push_back({"v", "x", "fd4"});
+  options.exclude_terms = {"v"};
+  BOOST_CHECK_EXCEPTION(sysid::RunFitPipeline(data, options, provenance), std::invalid_argument,
+                        MessageContains("the identity x' = v needs this term"));
+}
+
 BOOST_AUTO_TEST_SUITE_END()

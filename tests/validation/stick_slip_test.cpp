@@ -141,6 +141,24 @@ BOOST_AUTO_TEST_CASE(the_loop_finds_coulomb_friction_and_compares_the_refit) {
   BOOST_TEST(with.states[1].simulation.rmse < without.states[1].simulation.rmse);
   // The drive is sampled far faster than its time scales: one RK4 sub-step per sample.
   BOOST_TEST(with.rk4_substeps == 1);
+  // The second round: the spring term x in v' (the drive has none; with an absolute threshold
+  // the fit keeps it, traded against the drift of the position) does not earn its place; the
+  // true terms v, F and sign(v) do.
+  const validation::Diagnosis second = validation::Diagnose(coulomb.model, m.data);
+  bool spring = false;
+  for (const validation::TermRemoval& r : second.removals) {
+    BOOST_TEST(r.state == "v");
+    if (r.term == "x") {
+      spring = true;
+      BOOST_TEST(r.spurious);
+      BOOST_TEST(r.simulation_check == 1);
+      BOOST_TEST(r.k_step_without <= r.k_step_with);
+    } else {
+      BOOST_TEST(!r.spurious, r.term);
+      BOOST_TEST(r.criterion_change > 10.0, r.term);
+    }
+  }
+  BOOST_TEST(spring, "the fit kept no x term in v' to test");
 }
 
 BOOST_AUTO_TEST_CASE(windows_on_several_threads_equal_one_thread) {

@@ -259,6 +259,30 @@ Diagnosis Diagnose(const sysid::SparseModel& model, const sysid::Trajectory& dat
   }
   d.ranking = RankEffects(model, d.residuals, effect_options);
   ConfirmBySimulation(model, data, d.residuals, options, d.ranking);
+  d.removals = RankTermRemovals(model, d.residuals, effect_options);
+  // The terms the criterion flags: spurious only if dropping them (and refitting) does not make
+  // the held-out k-step error worse either. The free-run error is reported but does not decide:
+  // on a drifting, marginally stable state (a position under a random force) a spurious spring
+  // term lowers it by pulling the run back to the data's mean.
+  if (options.confirm_top > 0) {
+    const std::vector<long> rows = HeldOutRows(d.residuals.num_rows(), options.effects);
+    std::optional<SimulationErrors> with;
+    int checked = 0;
+    for (TermRemoval& r : d.removals) {
+      if (!r.spurious || checked >= options.confirm_top) continue;
+      if (!with) with = HeldOutSimulation(model, data, d.residuals, rows, options);
+      const SimulationErrors without = HeldOutSimulation(
+          ModelWithoutTerm(model, d.residuals, r), data, d.residuals, rows, options);
+      r.check_horizon = options.confirm_horizon;
+      r.k_step_with = with->k_step;
+      r.free_run_with = with->free_run;
+      r.k_step_without = without.k_step;
+      r.free_run_without = without.free_run;
+      r.simulation_check = SimulationVerdict(with->k_step, without.k_step, 1.0, 1.0);
+      r.spurious = r.simulation_check > 0;
+      ++checked;
+    }
+  }
   for (std::size_t j = 0; j < d.ranking.candidates.size(); ++j) {
     const EffectCandidate& c = d.ranking.candidates[j];
     if (!c.significant || c.simulation_check < 0) break;
@@ -326,6 +350,24 @@ std::string DiagnosisJson(const Diagnosis& d) {
               {"derivative", d.residual_kind == "discrete" ? std::string("none")
                                                            : sysid::ToString(d.derivative)}};
   if (d.refit_candidate) doc["refit_term"] = d.ranking.candidates[*d.refit_candidate].term;
+  json removals = json::array();
+  for (const TermRemoval& r : d.removals) {
+    json e = {{"state", r.state},
+              {"term", r.term},
+              {"coefficient", Number(r.coefficient)},
+              {"error_with", Number(r.error_with)},
+              {"error_without", Number(r.error_without)},
+              {"criterion_change", Number(r.criterion_change)},
+              {"spurious", r.spurious}};
+    if (r.simulation_check != 0) {
+      e["check_horizon"] = r.check_horizon;
+      e["k_step_error"] = {{"with", Number(r.k_step_with)}, {"without", Number(r.k_step_without)}};
+      e["free_run_error"] = {{"with", Number(r.free_run_with)},
+                             {"without", Number(r.free_run_without)}};
+    }
+    removals.push_back(e);
+  }
+  doc["term_removals"] = removals;
   json ties = json::array();
   for (std::size_t j : d.ranking.ties()) ties.push_back(d.ranking.candidates[j].term);
   doc["ties"] = ties;

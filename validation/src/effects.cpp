@@ -621,6 +621,144 @@ sysid::SparseModel ModelWithCandidate(const sysid::SparseModel& model,
   return out;
 }
 
+namespace {
+
+// The active terms of equation i and their library rows.
+void ActiveTerms(const sysid::SparseModel& model, int i, std::vector<sysid::Expression>& terms,
+                 std::vector<int>& rows) {
+  for (int j = 0; j < model.library().size(); ++j) {
+    if (model.coefficients()(j, i) != 0.0) {
+      terms.push_back(model.library().terms()[static_cast<std::size_t>(j)]);
+      rows.push_back(j);
+    }
+  }
+}
+
+// Least squares of y on the columns of a (scaled to unit norm for the QR), over `rows` (all
+// when empty): the coefficients in a's units.
+Eigen::VectorXd Solve(const Eigen::MatrixXd& a, const Eigen::VectorXd& y,
+                      const std::vector<long>& rows) {
+  Eigen::VectorXd scale = Eigen::VectorXd::Ones(a.cols());
+  for (long j = 0; j < a.cols(); ++j) {
+    const double norm = a.col(j).norm();
+    if (norm > 0.0) scale[j] = 1.0 / norm;
+  }
+  Eigen::MatrixXd sub(rows.empty() ? a.rows() : static_cast<long>(rows.size()), a.cols());
+  Eigen::VectorXd target(sub.rows());
+  for (long k = 0; k < sub.rows(); ++k) {
+    const long r = rows.empty() ? k : rows[static_cast<std::size_t>(k)];
+    sub.row(k) = a.row(r).cwiseProduct(scale.transpose());
+    target[k] = y[r];
+  }
+  if (sub.cols() == 0) return Eigen::VectorXd(0);
+  return scale.cwiseProduct(sub.colPivHouseholderQr().solve(target));
+}
+
+// Σ over `rows` of (y − a β)².
+double HeldOutRss(const Eigen::MatrixXd& a, const Eigen::VectorXd& y, const Eigen::VectorXd& beta,
+                  const std::vector<long>& rows) {
+  double sum = 0.0;
+  for (long r : rows) {
+    const double e = y[r] - (a.cols() ? a.row(r).dot(beta) : 0.0);
+    sum += e * e;
+  }
+  return sum;
+}
+
+// a without column j.
+Eigen::MatrixXd Without(const Eigen::MatrixXd& a, long j) {
+  Eigen::MatrixXd out(a.rows(), a.cols() - 1);
+  for (long c = 0, o = 0; c < a.cols(); ++c) {
+    if (c != j) out.col(o++) = a.col(c);
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<TermRemoval> RankTermRemovals(const sysid::SparseModel& model,
+                                          const ModelResiduals& residuals,
+                                          const EffectOptions& options) {
+  options.Validate();
+  const long rows = residuals.num_rows();
+  const std::vector<long> test = HeldOutRows(rows, options);
+  std::vector<long> train;
+  for (long k = 0, t = 0; k < rows; ++k) {
+    if (t < static_cast<long>(test.size()) && test[static_cast<std::size_t>(t)] == k) {
+      ++t;
+    } else {
+      train.push_back(k);
+    }
+  }
+  std::vector<TermRemoval> out;
+  if (test.size() < 8 || train.size() < 8) return out;
+  for (int i = 0; i < model.state_dim(); ++i) {
+    const std::string& state = model.state_names()[static_cast<std::size_t>(i)];
+    if (std::find(options.skip_states.begin(), options.skip_states.end(), state) !=
+        options.skip_states.end()) {
+      continue;
+    }
+    std::vector<sysid::Expression> active;
+    std::vector<int> library_rows;
+    ActiveTerms(model, i, active, library_rows);
+    if (active.size() < 2) continue;
+    const Eigen::MatrixXd a = ActiveRegressors(active, residuals, i);
+    const Eigen::VectorXd y = LinearisedTarget(model, residuals, a, i);
+    const Eigen::VectorXd beta = Solve(a, y, train);
+    const double rss_with = HeldOutRss(a, y, beta, test);
+    Eigen::VectorXd fitted_residual = y - a * Solve(a, y, {});
+    const double n_test = static_cast<double>(test.size());
+    const double n_eff =
+        std::max(2.0, n_test * EffectiveFraction(fitted_residual, residuals.episode_starts, 25));
+    for (std::size_t t = 0; t < active.size(); ++t) {
+      const Eigen::MatrixXd reduced = Without(a, static_cast<long>(t));
+      const double rss_without = HeldOutRss(reduced, y, Solve(reduced, y, train), test);
+      TermRemoval r;
+      r.state = state;
+      r.state_index = i;
+      r.term = active[t].ToString();
+      r.coefficient = model.coefficients()(library_rows[t], i);
+      r.error_with = std::sqrt(rss_with / n_test);
+      r.error_without = std::sqrt(rss_without / n_test);
+      // One parameter fewer: BIC saves log(n_eff), AICc about 2.
+      const double penalty = options.criterion == InformationCriterion::kBic ? std::log(n_eff) : 2.0;
+      r.criterion_change =
+          n_eff * std::log(std::max(rss_without, 1e-300) / std::max(rss_with, 1e-300)) - penalty;
+      r.spurious = r.criterion_change < options.min_criterion_drop;
+      out.push_back(r);
+    }
+  }
+  return out;
+}
+
+sysid::SparseModel ModelWithoutTerm(const sysid::SparseModel& model,
+                                    const ModelResiduals& residuals, const TermRemoval& removal) {
+  const int i = removal.state_index;
+  std::vector<sysid::Expression> active;
+  std::vector<int> library_rows;
+  ActiveTerms(model, i, active, library_rows);
+  const Eigen::MatrixXd a = ActiveRegressors(active, residuals, i);
+  const Eigen::VectorXd y = LinearisedTarget(model, residuals, a, i);
+  long drop = -1;
+  for (std::size_t t = 0; t < active.size(); ++t) {
+    if (active[t].ToString() == removal.term) drop = static_cast<long>(t);
+  }
+  if (drop < 0) {
+    throw std::invalid_argument("ModelWithoutTerm: '" + removal.term + "' is not active in " +
+                                removal.state + "'");
+  }
+  const Eigen::VectorXd beta = Solve(Without(a, drop), y, {});
+  Eigen::MatrixXd xi = model.coefficients();
+  xi.col(i).setZero();
+  for (long t = 0, b = 0; t < static_cast<long>(active.size()); ++t) {
+    if (t != drop) xi(library_rows[static_cast<std::size_t>(t)], i) = beta[b++];
+  }
+  sysid::SparseModel out(model.time(), model.dt(), model.state_names(), model.control_names(),
+                         model.library(), xi);
+  out.SetMetadataJson(model.metadata_json());
+  return out;
+}
+
 Eigen::VectorXd ResidualAfter(const sysid::SparseModel& model, const ModelResiduals& residuals,
                               const EffectCandidate& candidate) {
   Eigen::VectorXd residual;

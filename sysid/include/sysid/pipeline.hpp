@@ -24,6 +24,9 @@ struct FitPipelineOptions {
   /// order, then `terms` (expressions). Both empty: "poly:2".
   std::vector<std::string> libraries;
   std::vector<std::string> terms;
+  /// Terms removed from the composed library (CLI `--exclude TERM`, e.g. one that diagnose found
+  /// spurious): each must print as a term of it. An identity's rate term cannot be excluded.
+  std::vector<std::string> exclude_terms;
   /// Bagging: 0 for none, else ensemble.num_models is used (≥ 2). STLSQ only.
   bool use_ensemble = false;
   EnsembleOptions ensemble;

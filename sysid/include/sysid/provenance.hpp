@@ -34,6 +34,8 @@ struct Provenance {
   /// The library specs and the extra terms (`--library`, `--term`).
   std::vector<std::string> library;
   std::vector<std::string> extra_terms;
+  /// Terms removed from the library (`--exclude`).
+  std::vector<std::string> excluded_terms;
   /// The fit's method ("stlsq", "best-subset") and its settings.
   std::string method;
   std::optional<double> threshold;

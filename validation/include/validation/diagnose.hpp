@@ -69,6 +69,10 @@ struct Diagnosis {
   /// The best significant candidate that is a library term (a delay is not one: it needs a
   /// shifted column), if any: what a refit should add.
   std::optional<std::size_t> refit_candidate;
+  /// Every active term's removal test (RankTermRemovals), the flagged ones checked by
+  /// simulation: `spurious` ones are probably not part of the system (an offset traded against
+  /// a spring, a term fitting the differentiator).
+  std::vector<TermRemoval> removals;
   long num_episodes = 0;
 };
 

@@ -165,6 +165,46 @@ EffectRanking RankEffects(const sysid::SparseModel& model, const ModelResiduals&
 /// (tanh(v/ε)) over the true law. Its coefficient is then that of the term in dx/dt itself.
 Eigen::VectorXd CandidateColumn(const EffectCandidate& candidate, const ModelResiduals& residuals);
 
+/// Whether an active term of the model earns its place: its equation refitted without it on the
+/// training rows and scored on the held-out rows (the rows of RankEffects), and, by
+/// validation::Diagnose, by simulation.
+struct TermRemoval {
+  std::string state;  // the equation
+  int state_index = 0;
+  std::string term;
+  double coefficient = 0.0;  // its coefficient in the model
+  /// Held-out RMS residual of the refitted equation with and without the term.
+  double error_with = 0.0;
+  double error_without = 0.0;
+  /// criterion(without) − criterion(with) on the held-out rows: positive when the term earns
+  /// its place (removing it raises the criterion), as EffectCandidate::criterion_change counts.
+  double criterion_change = 0.0;
+  /// Diagnose: the held-out k-step and free-run errors with (the model) and without the term
+  /// (refitted), as in EffectCandidate; 0 not checked, +1 removing it does not make the k-step
+  /// error worse, −1 it does (the free-run error is reported, not decisive: a spurious spring
+  /// lowers it on a drifting position).
+  int simulation_check = 0;
+  int check_horizon = 0;
+  double k_step_with = std::numeric_limits<double>::quiet_NaN();
+  double k_step_without = std::numeric_limits<double>::quiet_NaN();
+  double free_run_with = std::numeric_limits<double>::quiet_NaN();
+  double free_run_without = std::numeric_limits<double>::quiet_NaN();
+  /// Probably spurious: removing it raises the held-out criterion by less than
+  /// EffectOptions::min_criterion_drop and (when checked) not the k-step error.
+  bool spurious = false;
+};
+
+/// Every active term of every equation not in options.skip_states (an equation's only term is
+/// left alone), with its held-out scores; `spurious` from the criterion alone.
+std::vector<TermRemoval> RankTermRemovals(const sysid::SparseModel& model,
+                                          const ModelResiduals& residuals,
+                                          const EffectOptions& options);
+
+/// The model with `removal`'s term dropped from its equation and the equation's other active
+/// terms refitted by least squares on every row.
+sysid::SparseModel ModelWithoutTerm(const sysid::SparseModel& model,
+                                    const ModelResiduals& residuals, const TermRemoval& removal);
+
 /// The held-out rows of RankEffects among `rows` regression rows: every 4th block of
 /// max(2, min(block_length, rows/16)) rows (ascending).
 std::vector<long> HeldOutRows(long rows, const EffectOptions& options);
