@@ -244,6 +244,10 @@ void PrintFailures(std::ostream& text, const DiagnoseArgs& args,
     text << " (auto: relative RMS residual " << Short(d.derivative_error)
          << " with the derivative targets, " << Short(d.one_step_error) << " one-step)";
   }
+  if (d.switching_rows > 0) {
+    text << "; " << d.switching_rows
+         << " rows on the switching surfaces of the model's sign() terms left out, as the fit did";
+  }
   text << "\n\nWhere it fails\n";
   for (const validation::EquationResiduals& eq : d.analysis) {
     text << "  " << eq.state << " equation: RMS residual " << Short(eq.rms) << " (target RMS "
@@ -254,6 +258,21 @@ void PrintFailures(std::ostream& text, const DiagnoseArgs& args,
     }
     if (eq.findings.empty()) text << "    no bin stands out; the residual is white\n";
     for (const std::string& f : eq.findings) text << "    - " << f << '\n';
+  }
+}
+
+// The equations whose residual is structured but unexplained.
+void PrintUnexplained(std::ostream& text, const validation::Diagnosis& d) {
+  for (const validation::Diagnosis::Unexplained& u : d.unexplained) {
+    std::string variables, tried;
+    for (const std::string& v : u.variables) variables += (variables.empty() ? "" : " and ") + v;
+    for (const std::string& t : u.tried) tried += (tried.empty() ? "" : ", ") + t;
+    text << "\n" << u.state << " equation: the residual is structured but unexplained. It depends on "
+         << variables << " (" << u.finding << "), but no catalogue effect";
+    if (!tried.empty()) text << " and none of the forms tried (" << tried << ")";
+    text << " explains it in a way the held-out simulation confirms. Try other terms of "
+         << variables << " with --term (another power, a product, a ratio), or suspect an "
+         << "unmeasured state or input.\n";
   }
 }
 
@@ -402,6 +421,7 @@ void RunDiagnose(const DiagnoseArgs& args) {
   std::ostringstream text;
   PrintFailures(text, args, options, d);
   PrintEffects(text, args, model, options, d, command, refit_output);
+  PrintUnexplained(text, d);
   PrintRemovals(text, args, model, d);
   std::string report_note;
   if (!args.report.empty()) {

@@ -28,6 +28,7 @@ struct FitArgs {
   std::vector<std::string> libraries;
   std::vector<std::string> terms;
   std::vector<std::string> exclude;
+  bool keep_switching_rows = false;
   double threshold = 0.1;
   double alpha = 0.05;
   int max_iterations = 20;
@@ -103,6 +104,7 @@ sysid::FitPipelineOptions PipelineOptions(const FitArgs& args) {
   p.libraries = args.libraries;
   p.terms = args.terms;
   p.exclude_terms = args.exclude;
+  p.fit.exclude_switching_rows = !args.keep_switching_rows;
   for (const std::string& term : args.terms) {
     try {
       sysid::Library::FromStrings({term});
@@ -221,6 +223,15 @@ std::string FitReport(const FitArgs& args, const sysid::FitPipelineOptions& opti
                    ? std::string("given columns")
                    : sysid::ToString(fit.derivative.options) + " (" + fit.derivative.reason + ")")
            << '\n';
+  }
+  if (fit.switching.surfaces > 0) {
+    std::string functions;
+    for (const std::string& f : fit.switching.functions) functions += (functions.empty() ? "" : ", ") + f;
+    report << "switching surfaces of sign(" << functions << "): " << fit.switching.dropped
+           << " rows left out (within 3 sigma of the surface or next to a sign change, where "
+              "sign() is undefined)";
+    if (!fit.switching.note.empty()) report << "; " << fit.switching.note;
+    report << '\n';
   }
   report << (args.discrete ? "(x[k+1] is the next sample)\n" : "(x' is dx/dt)\n")
          << fit.model.Equations() << "R^2:";
@@ -341,6 +352,10 @@ void AddFitCommand(CLI::App& app) {
                   "Library SPEC, repeatable: poly:D[:VARS], polync:D[:VARS], trig:K[:VARS], "
                   "paper:pendulum, paper:mountaincar, paper:cartpole (default poly:2)");
   cmd->add_option("--term", args->terms, "An extra candidate term (expression), repeatable");
+  cmd->add_flag("--keep-switching-rows", args->keep_switching_rows,
+                "Keep the rows on the switching surfaces of sign() terms of the states (by default "
+                "rows within 3 sigma of g = 0 or next to a sign change of g are left out: sign(g) "
+                "is undefined there, e.g. while a velocity sticks)");
   cmd->add_option("--exclude", args->exclude,
                   "Remove a term from the library (as it prints, e.g. 'x' or 'x*v'), repeatable: "
                   "what `sindy diagnose` suggests for a term that does not earn its place");

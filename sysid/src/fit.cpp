@@ -180,7 +180,60 @@ struct Regression {
   DerivativeChoice derivative;
   NoiseEstimate noise;
   std::optional<WeakSystem> weak;
+  SwitchingRows switching;
 };
+
+// The distinct state-dependent arguments of sign() in a tree.
+void CollectSignArguments(const Expression& e, const std::vector<std::string>& states,
+                          std::vector<Expression>& out) {
+  if (e.kind() == ExprKind::kFunction && e.function() == ExprFunction::kSign) {
+    const Expression argument = e.operand(0);
+    const std::vector<std::string> used = argument.Variables();
+    const bool of_states = std::any_of(used.begin(), used.end(), [&](const std::string& v) {
+      return std::find(states.begin(), states.end(), v) != states.end();
+    });
+    if (of_states && std::find(out.begin(), out.end(), argument) == out.end()) {
+      out.push_back(argument);
+    }
+  }
+  for (int i = 0; i < e.num_operands(); ++i) CollectSignArguments(e.operand(i), states, out);
+}
+
+// Leaves out of a continuous strong fit the rows on a switching surface of a sign() term of the
+// states (SwitchingRowMask).
+SwitchingRows DropSwitchingRows(const Trajectory& trajectory, const Library& library,
+                                const NoiseEstimate& noise, RegressionData& data) {
+  SwitchingRows result;
+  std::vector<long> starts;
+  long start = 0;
+  for (const Episode& e : trajectory.episodes) {
+    starts.push_back(start);
+    start += e.num_samples();
+  }
+  const std::vector<char> drop = SwitchingRowMask(library, trajectory.state_names,
+                                                  trajectory.control_names, noise.sigma,
+                                                  data.inputs, starts, &result.functions);
+  result.surfaces = result.functions.size();
+  const long rows = data.inputs.rows();
+  const long kept = rows - std::count(drop.begin(), drop.end(), 1);
+  result.dropped = rows - kept;
+  if (result.dropped == 0) return result;
+  if (kept < static_cast<long>(library.size()) + 1) {
+    result.note = "too few rows off the switching surfaces; all rows kept";
+    result.dropped = 0;
+    return result;
+  }
+  Eigen::MatrixXd inputs(kept, data.inputs.cols()), targets(kept, data.targets.cols());
+  for (long k = 0, o = 0; k < rows; ++k) {
+    if (drop[static_cast<std::size_t>(k)]) continue;
+    inputs.row(o) = data.inputs.row(k);
+    targets.row(o) = data.targets.row(k);
+    ++o;
+  }
+  data.inputs = std::move(inputs);
+  data.targets = std::move(targets);
+  return result;
+}
 
 // NormalEquations::noise_gram of a strong fit: per episode, C += (MᵀΘ)ᵀ(MᵀΘ) with M the
 // differentiation matrix (continuous), or C = ΘᵀΘ (discrete: the targets are samples, M selects).
@@ -243,6 +296,10 @@ Regression BuildFitRegression(const Trajectory& trajectory, const Library& libra
   }
   RegressionData data = BuildRegression(trajectory, resolved, derivatives);
   if (!choice.reason.empty()) data.derivative = std::move(choice);
+  if (options.time == TimeKind::kContinuous && options.exclude_switching_rows &&
+      options.stlsq.noise_threshold == 0.0) {
+    r.switching = DropSwitchingRows(trajectory, library, r.noise, data);
+  }
   r.normal = AssembleNormalEquations(library, Variables(trajectory), data.inputs, data.targets);
   if (options.stlsq.noise_threshold > 0.0) {
     if (derivatives != nullptr) {
@@ -435,6 +492,7 @@ FitResult FitModel(const Trajectory& trajectory, const Library& library, const F
                    std::nullopt,
                    normal.noise_gram};
   result.noise = std::move(data.noise);
+  result.switching = std::move(data.switching);
   result.derivative = std::move(data.derivative);
   result.weak = std::move(data.weak);
   result.r_squared.resize(trajectory.state_dim());
@@ -460,6 +518,56 @@ FitResult FitModel(const Trajectory& trajectory, const Library& library, const F
     result.warnings.push_back(message.str());
   }
   return result;
+}
+
+std::vector<char> SwitchingRowMask(const Library& library,
+                                   const std::vector<std::string>& state_names,
+                                   const std::vector<std::string>& control_names,
+                                   const Eigen::VectorXd& sigma, const Eigen::MatrixXd& inputs,
+                                   const std::vector<long>& segment_starts,
+                                   std::vector<std::string>* functions) {
+  const long rows = inputs.rows();
+  std::vector<char> drop(static_cast<std::size_t>(rows), 0);
+  std::vector<Expression> arguments;
+  for (const Expression& term : library.terms()) CollectSignArguments(term, state_names, arguments);
+  if (functions != nullptr) {
+    functions->clear();
+    for (const Expression& a : arguments) functions->push_back(a.ToString());
+  }
+  if (arguments.empty() || rows == 0) return drop;
+  std::vector<std::string> variables = state_names;
+  variables.insert(variables.end(), control_names.begin(), control_names.end());
+  const int n = static_cast<int>(state_names.size());
+  std::vector<Expression> gradients;
+  for (const Expression& g : arguments) {
+    for (const std::string& state : state_names) gradients.push_back(g.Derivative(state));
+  }
+  Eigen::MatrixXd g, dg;
+  CompiledExpressions(arguments, variables).EvaluateColumns(inputs, g);
+  CompiledExpressions(gradients, variables).EvaluateColumns(inputs, dg);
+  for (std::size_t e = 0; e < segment_starts.size(); ++e) {
+    const long start = segment_starts[e];
+    const long end = e + 1 < segment_starts.size() ? segment_starts[e + 1] : rows;
+    for (long k = start; k < end; ++k) {
+      for (Eigen::Index a = 0; a < g.cols(); ++a) {
+        double variance = 0.0;
+        for (int s = 0; s < n; ++s) {
+          const double sd = s < sigma.size() ? sigma[s] : 0.0;
+          variance += std::pow(dg(k, a * n + s) * sd, 2);
+        }
+        if (std::abs(g(k, a)) <= 3.0 * std::sqrt(variance) || g(k, a) == 0.0) {
+          drop[static_cast<std::size_t>(k)] = 1;
+        }
+        // A sign change between k and k + 1: two rows on either side (the stencils' reach).
+        if (k + 1 < end && (g(k, a) > 0.0) != (g(k + 1, a) > 0.0)) {
+          for (long j = std::max(start, k - 1); j <= std::min(end - 1, k + 2); ++j) {
+            drop[static_cast<std::size_t>(j)] = 1;
+          }
+        }
+      }
+    }
+  }
+  return drop;
 }
 
 std::vector<Identity> IdentitiesFrom(const std::vector<DerivedColumn>& derived,

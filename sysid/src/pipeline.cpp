@@ -38,6 +38,11 @@ json FitMetrics(const FitResult& fit) {
       metrics["noise"][name]["corner_frequency"] = fit.noise.corner_frequency[k];
     }
   }
+  if (fit.switching.surfaces > 0) {
+    metrics["switching_rows"] = {{"functions", fit.switching.functions},
+                                 {"left_out", fit.switching.dropped}};
+    if (!fit.switching.note.empty()) metrics["switching_rows"]["note"] = fit.switching.note;
+  }
   if (fit.model.time() == TimeKind::kContinuous && !fit.weak) {
     metrics["derivative"] = {{"used", fit.derivative.options.method ==
                                               DerivativeOptions::Method::kAuto

@@ -63,8 +63,19 @@ BOOST_AUTO_TEST_CASE(the_walk_through_runs_as_documented) {
                dir.path());
   BOOST_TEST_REQUIRE(r.exit_code == 0, r.err);
   const nlohmann::json c = nlohmann::json::parse(r.out);
-  // The second round flags the spring term x and prints the command that drops it, which runs.
+  // The refit left the stuck rows out; the second round proposes nothing and keeps every term.
   r = RunSindy("diagnose " + Quote(dir.path() / "coulomb.json") + " " + Quote(data), dir.path());
+  BOOST_TEST_REQUIRE(r.exit_code == 0, r.err);
+  BOOST_TEST(Contains(r.out, "rows on the switching surfaces of the model's sign() terms left out"));
+  BOOST_TEST(Contains(r.out, "Every active term earns its place"));
+  BOOST_TEST(!Contains(r.out, "Most likely missing"));
+  // With those rows kept (--keep-switching-rows) a spring term x appears in v'; the second round
+  // flags it and prints the command that drops it, which runs.
+  r = RunSindy("fit " + common + " --term 'sign(v)' --keep-switching-rows -o " +
+                   Quote(dir.path() / "kept.json"),
+               dir.path());
+  BOOST_TEST_REQUIRE(r.exit_code == 0, r.err);
+  r = RunSindy("diagnose " + Quote(dir.path() / "kept.json") + " " + Quote(data), dir.path());
   BOOST_TEST_REQUIRE(r.exit_code == 0, r.err);
   BOOST_TEST(Contains(r.out, "Probably spurious terms"));
   const auto drop = r.out.find("drop it: ");

@@ -48,10 +48,12 @@ Measured Measure(const validation::StickSlipOptions& options) {
   return m;
 }
 
-sysid::FitPipelineResult Fit(const Measured& m, std::vector<std::string> terms) {
+sysid::FitPipelineResult Fit(const Measured& m, std::vector<std::string> terms,
+                             bool exclude_switching_rows = true) {
   sysid::FitPipelineOptions options;
   options.libraries = {"poly:1"};
   options.terms = std::move(terms);
+  options.fit.exclude_switching_rows = exclude_switching_rows;
   return sysid::RunFitPipeline(m.data, options, m.provenance);
 }
 
@@ -141,10 +143,30 @@ BOOST_AUTO_TEST_CASE(the_loop_finds_coulomb_friction_and_compares_the_refit) {
   BOOST_TEST(with.states[1].simulation.rmse < without.states[1].simulation.rmse);
   // The drive is sampled far faster than its time scales: one RK4 sub-step per sample.
   BOOST_TEST(with.rk4_substeps == 1);
-  // The second round: the spring term x in v' (the drive has none; with an absolute threshold
-  // the fit keeps it, traded against the drift of the position) does not earn its place; the
-  // true terms v, F and sign(v) do.
-  const validation::Diagnosis second = validation::Diagnose(coulomb.model, m.data);
+  // The refit leaves out the rows on the switching surface v = 0 (stuck, where sign(v) is
+  // undefined) and recovers the physics: v' = (F − F_c sign(v) − c v)/m = 2 F − 2 sign(v) − 4 v.
+  // 3%: the quantised position differentiated twice leaves a noisy target (R² about 0.34), and
+  // rows just off the surface still carry the stencils' smoothing of the kinks.
+  BOOST_TEST(coulomb.fit.switching.dropped > 1000);
+  BOOST_TEST(coulomb.model.coefficients()(Term(coulomb.model, "x"), 1) == 0.0);
+  BOOST_TEST(std::abs(coulomb.model.coefficients()(Term(coulomb.model, "F"), 1) / 2.0 - 1.0) < 0.03);
+  BOOST_TEST(std::abs(coulomb.model.coefficients()(Term(coulomb.model, "sign(v)"), 1) / -2.0 - 1.0) <
+             0.03);
+  BOOST_TEST(std::abs(coulomb.model.coefficients()(Term(coulomb.model, "v"), 1) / -4.0 - 1.0) < 0.03);
+  // The second round on it: nothing is proposed, nothing is spurious, and the residual (without
+  // the stuck rows) is not called structured.
+  const validation::Diagnosis clean = validation::Diagnose(coulomb.model, m.data);
+  BOOST_TEST(clean.switching_rows > 1000);
+  BOOST_TEST(!clean.refit_candidate.has_value());
+  BOOST_TEST(clean.unexplained.empty());
+  for (const validation::TermRemoval& r : clean.removals) BOOST_TEST(!r.spurious, r.term);
+  // Without leaving those rows out (the fit of the report that opened this work) every
+  // coefficient is biased, and a spring term x appears in v' (the drive has none; with an
+  // absolute threshold the fit keeps it, traded against the drift of the position): the removal
+  // test flags it; the true terms v, F and sign(v) earn their place.
+  const sysid::FitPipelineResult biased = Fit(m, {"sign(v)"}, false);
+  BOOST_TEST(biased.fit.switching.dropped == 0);
+  const validation::Diagnosis second = validation::Diagnose(biased.model, m.data);
   bool spring = false;
   for (const validation::TermRemoval& r : second.removals) {
     BOOST_TEST(r.state == "v");
@@ -216,7 +238,10 @@ BOOST_AUTO_TEST_CASE(declared_roles_choose_the_families) {
     options.effects = effects;
     const validation::Diagnosis d = validation::Diagnose(model, m.data, options);
     std::vector<std::string> terms;
-    for (const validation::EffectCandidate& c : d.ranking.candidates) terms.push_back(c.term);
+    // The catalogue's families (forms outside it follow the residual, not the roles).
+    for (const validation::EffectCandidate& c : d.ranking.candidates) {
+      if (c.family != validation::EffectFamily::kForm) terms.push_back(c.term);
+    }
     return terms;
   };
   const auto has = [](const std::vector<std::string>& terms, const std::string& t) {
@@ -261,7 +286,11 @@ BOOST_AUTO_TEST_CASE(ties_are_the_candidates_within_the_margin_of_the_winner) {
                         candidate(-405, false)};
   BOOST_TEST(ranking.ties() == std::vector<std::size_t>{1});
   BOOST_TEST(ranking.ties(200.0) == (std::vector<std::size_t>{1, 2}));
+  ranking.candidates[1].simulation_check = -1;  // refuted: never a tie
+  BOOST_TEST(ranking.ties(200.0) == std::vector<std::size_t>{2});
   ranking.candidates.front().significant = false;
+  ranking.candidates[1].significant = false;
+  ranking.candidates[2].significant = false;
   BOOST_TEST(ranking.ties().empty());
 }
 

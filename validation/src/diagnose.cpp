@@ -9,6 +9,7 @@
 
 #include "sysid/csv.hpp"
 #include "sysid/fit.hpp"
+#include "sysid/noise.hpp"
 
 namespace validation {
 
@@ -178,6 +179,102 @@ SimulationErrors HeldOutSimulation(const sysid::SparseModel& model, const sysid:
   return errors;
 }
 
+// Leaves out the residual rows on a switching surface of the model's sign() terms of the states
+// (sysid::SwitchingRowMask, as the fit left them out): there the derivative target is that of the
+// stuck state, which sign(g) cannot express, and every later analysis would chase it.
+long DropSwitchingRows(const sysid::SparseModel& model, const sysid::Trajectory& data,
+                       ModelResiduals& r) {
+  std::vector<std::string> active;
+  for (int j = 0; j < model.library().size(); ++j) {
+    if ((model.coefficients().row(j).array() != 0.0).any()) active.push_back(model.library().names()[j]);
+  }
+  if (active.empty()) return 0;
+  const sysid::NoiseEstimate noise = sysid::EstimateNoise(data, /*spectra=*/false);
+  const std::vector<char> drop =
+      sysid::SwitchingRowMask(sysid::Library::FromStrings(active), model.state_names(),
+                              model.control_names(), noise.sigma, r.inputs, r.episode_starts);
+  const long rows = r.num_rows();
+  const long kept = rows - std::count(drop.begin(), drop.end(), 1);
+  if (kept == rows || kept < 32) return 0;
+  const auto filter = [&](Eigen::MatrixXd& m) {
+    if (m.rows() != rows) return;
+    Eigen::MatrixXd out(kept, m.cols());
+    for (long k = 0, o = 0; k < rows; ++k) {
+      if (!drop[static_cast<std::size_t>(k)]) out.row(o++) = m.row(k);
+    }
+    m = std::move(out);
+  };
+  filter(r.inputs);
+  filter(r.targets);
+  filter(r.predicted);
+  filter(r.residual);
+  filter(r.next_inputs);
+  filter(r.step_jacobian_diagonal);
+  Eigen::VectorXd time(kept), step(r.step.size() == rows ? kept : 0);
+  std::vector<int> episode;
+  std::vector<long> sample, starts;
+  for (long k = 0, o = 0; k < rows; ++k) {
+    if (drop[static_cast<std::size_t>(k)]) continue;
+    time[o] = r.time[k];
+    if (step.size() > 0) step[o] = r.step[k];
+    if (episode.empty() || episode.back() != r.episode[static_cast<std::size_t>(k)]) starts.push_back(o);
+    episode.push_back(r.episode[static_cast<std::size_t>(k)]);
+    sample.push_back(r.sample[static_cast<std::size_t>(k)]);
+    ++o;
+  }
+  r.time = std::move(time);
+  if (step.size() > 0) r.step = std::move(step);
+  r.episode = std::move(episode);
+  r.sample = std::move(sample);
+  r.episode_starts = std::move(starts);
+  return rows - kept;
+}
+
+// The variables the residual of a structured equation depends on, worst first: those whose
+// binned RMS varies by at least the findings' ratio, or whose bias changes sign; at most two.
+std::vector<std::string> StructureVariables(const EquationResiduals& eq,
+                                            const ResidualOptions& options) {
+  std::vector<const BinnedResidual*> ranked;
+  for (const BinnedResidual& b : eq.by_variable) {
+    if (b.bins.size() >= 2 && (b.rms_ratio >= options.worst_ratio || b.bias_changes_sign)) {
+      ranked.push_back(&b);
+    }
+  }
+  std::stable_sort(ranked.begin(), ranked.end(), [](const BinnedResidual* a, const BinnedResidual* b) {
+    if (a->bias_changes_sign != b->bias_changes_sign) return a->bias_changes_sign;
+    return a->rms_ratio > b->rms_ratio;
+  });
+  std::vector<std::string> out;
+  for (const BinnedResidual* b : ranked) {
+    if (out.size() < 2 && b->variable != "time" && b->variable != "episode") out.push_back(b->variable);
+  }
+  return out;
+}
+
+// Powers and products of those variables: a², a³, and with a second variable b: a·b, a²·b, a·b²,
+// b², b³ (as the expression grammar prints them), without the model's active terms.
+std::vector<std::string> StructureForms(const std::vector<std::string>& variables,
+                                        const sysid::SparseModel& model, int state) {
+  std::vector<std::string> texts;
+  if (variables.empty()) return texts;
+  const std::string& a = variables[0];
+  texts = {a + "^2", a + "^3"};
+  if (variables.size() > 1) {
+    const std::string& b = variables[1];
+    for (const std::string& t : {a + "*" + b, a + "^2*" + b, a + "*" + b + "^2", b + "^2", b + "^3"}) {
+      texts.push_back(t);
+    }
+  }
+  std::vector<std::string> out;
+  for (const std::string& t : texts) {
+    const std::string canonical = sysid::Expression::Parse(t).ToString();
+    const int row = model.library().IndexOf(canonical);
+    if (row >= 0 && model.coefficients()(row, state) != 0.0) continue;
+    if (std::find(out.begin(), out.end(), canonical) == out.end()) out.push_back(canonical);
+  }
+  return out;
+}
+
 // The check by simulation of the first significant candidates (DiagnoseOptions::confirm_top),
 // and the ranking reordered so that refuted ones follow the confirmed significant ones.
 void ConfirmBySimulation(const sysid::SparseModel& model, const sysid::Trajectory& data,
@@ -252,13 +349,41 @@ Diagnosis Diagnose(const sysid::SparseModel& model, const sysid::Trajectory& dat
       residual_options.identities.push_back(identity.state);
     }
   }
+  if (continuous) d.switching_rows = DropSwitchingRows(model, data, d.residuals);
   d.analysis = AnalyseResiduals(d.residuals, residual_options);
   EffectOptions effect_options = options.effects;
-  for (const EquationResiduals& eq : d.analysis) {
-    if (eq.skipped) effect_options.skip_states.push_back(eq.state);
+  std::vector<std::pair<std::size_t, std::vector<std::string>>> structured;  // equation, forms
+  for (std::size_t i = 0; i < d.analysis.size(); ++i) {
+    const EquationResiduals& eq = d.analysis[i];
+    if (eq.skipped) {
+      effect_options.skip_states.push_back(eq.state);
+      continue;
+    }
+    // A structured residual: the forms of the variables it depends on join the candidates.
+    const std::vector<std::string> variables = StructureVariables(eq, residual_options);
+    if (eq.findings.empty() || variables.empty()) continue;
+    const std::vector<std::string> forms = StructureForms(variables, model, static_cast<int>(i));
+    for (const std::string& f : forms) {
+      if (std::find(effect_options.form_terms.begin(), effect_options.form_terms.end(), f) ==
+          effect_options.form_terms.end()) {
+        effect_options.form_terms.push_back(f);
+      }
+    }
+    structured.push_back({i, forms});
   }
   d.ranking = RankEffects(model, d.residuals, effect_options);
   ConfirmBySimulation(model, data, d.residuals, options, d.ranking);
+  // Structured but unexplained: no significant candidate that simulation confirms.
+  for (const auto& [i, forms] : structured) {
+    const EquationResiduals& eq = d.analysis[i];
+    const bool explained = std::any_of(
+        d.ranking.candidates.begin(), d.ranking.candidates.end(), [&](const EffectCandidate& c) {
+          return c.state == eq.state && c.significant && c.simulation_check >= 0;
+        });
+    if (explained) continue;
+    d.unexplained.push_back(
+        {eq.state, StructureVariables(eq, residual_options), forms, eq.findings.front()});
+  }
   d.removals = RankTermRemovals(model, d.residuals, effect_options);
   // The terms the criterion flags: spurious only if dropping them (and refitting) does not make
   // the held-out k-step error worse either. The free-run error is reported but does not decide:
@@ -368,6 +493,13 @@ std::string DiagnosisJson(const Diagnosis& d) {
     removals.push_back(e);
   }
   doc["term_removals"] = removals;
+  doc["switching_rows_left_out"] = d.switching_rows;
+  json unexplained = json::array();
+  for (const Diagnosis::Unexplained& u : d.unexplained) {
+    unexplained.push_back(
+        {{"state", u.state}, {"variables", u.variables}, {"tried", u.tried}, {"finding", u.finding}});
+  }
+  doc["unexplained"] = unexplained;
   json ties = json::array();
   for (std::size_t j : d.ranking.ties()) ties.push_back(d.ranking.candidates[j].term);
   doc["ties"] = ties;

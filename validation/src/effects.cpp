@@ -40,6 +40,8 @@ const char* ToString(EffectFamily family) {
       return "delay";
     case EffectFamily::kUser:
       return "user";
+    case EffectFamily::kForm:
+      return "form";
   }
   return "?";
 }
@@ -108,7 +110,7 @@ std::vector<std::size_t> EffectRanking::ties(double margin) const {
   if (!best) return out;
   const double reference = candidates[*best].criterion_change;
   for (std::size_t j = 0; j < candidates.size(); ++j) {
-    if (j == *best || !candidates[j].significant) continue;
+    if (j == *best || !candidates[j].significant || candidates[j].simulation_check < 0) continue;
     if (std::abs(candidates[j].criterion_change - reference) < margin) out.push_back(j);
   }
   return out;
@@ -249,6 +251,12 @@ std::vector<EffectCandidate> EffectCatalogue(const sysid::SparseModel& model,
     // Names outside the model's variables are an error now, not at evaluation.
     sysid::CompiledExpressions check({e}, residuals.variables);
     protos.push_back({EffectFamily::kUser, "", "user term " + e.ToString(), e.ToString()});
+  }
+  for (const std::string& text : options.form_terms) {
+    const sysid::Expression e = sysid::Expression::Parse(text);
+    sysid::CompiledExpressions check({e}, residuals.variables);
+    protos.push_back({EffectFamily::kForm, "",
+                      "a term outside the catalogue, " + e.ToString(), e.ToString()});
   }
 
   std::vector<EffectCandidate> out;
@@ -546,7 +554,10 @@ EffectRanking RankEffects(const sysid::SparseModel& model, const ModelResiduals&
   std::vector<std::tuple<int, EffectFamily, std::string>> seen;
   for (const EffectCandidate& c : candidates) {
     const auto key = std::make_tuple(c.state_index, c.family,
-                                     c.family == EffectFamily::kUser ? c.term : c.variable);
+                                     c.family == EffectFamily::kUser ||
+                                             c.family == EffectFamily::kForm
+                                         ? c.term
+                                         : c.variable);
     if (c.family != EffectFamily::kGravity &&
         std::find(seen.begin(), seen.end(), key) != seen.end()) {
       continue;

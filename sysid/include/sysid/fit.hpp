@@ -43,6 +43,19 @@ struct Identity {
   std::string rate;   // the state equal to its derivative
 };
 
+/// The rows (of `inputs`: states then controls, one row per sample) on a switching surface of a
+/// sign() term of the states in `library`: |g| <= 3σ_g (σ_g = √Σ_k (∂g/∂x_k·sigma_k)², sigma the
+/// states' noise levels; g = 0 exactly when there is none), and two rows either side of a sign
+/// change of g between consecutive rows of a segment (`segment_starts`: the first row of each run
+/// of consecutive samples, ascending). 1 marks a row to leave out. `functions` (optional) gets the
+/// switching functions' text. What FitOptions::exclude_switching_rows and the diagnosis use.
+std::vector<char> SwitchingRowMask(const Library& library,
+                                   const std::vector<std::string>& state_names,
+                                   const std::vector<std::string>& control_names,
+                                   const Eigen::VectorXd& sigma, const Eigen::MatrixXd& inputs,
+                                   const std::vector<long>& segment_starts,
+                                   std::vector<std::string>* functions = nullptr);
+
 /// The identities the derived columns make: source' = name for every DerivedColumn whose name and
 /// source are both in `states` (continuous models only; a discrete map has none).
 std::vector<Identity> IdentitiesFrom(const std::vector<DerivedColumn>& derived,
@@ -69,6 +82,12 @@ struct FitOptions {
   /// Equations kept exact (continuous fits; ignored for discrete ones). The library must hold
   /// each `rate` as a term (RunFitPipeline adds it when missing).
   std::vector<Identity> identities;
+  /// Continuous strong fits whose library has sign() of the states: leave out the rows on its
+  /// switching surfaces (|g| <= 3σ_g, σ_g the states' estimated noise through ∂g/∂x) and within
+  /// two samples of a sign change of g, where sign(g) is undefined (a stuck velocity) and the
+  /// derivative stencils straddle the kink (FitResult::switching). Not with --threshold-noise
+  /// (its noise map is per sample). CLI `--keep-switching-rows` turns it off.
+  bool exclude_switching_rows = true;
   /// Throws std::invalid_argument naming the option at fault (also for a weak discrete fit).
   void Validate() const;
 };
@@ -101,6 +120,14 @@ NormalEquations AssembleNormalEquations(const Library& library,
                                         const Eigen::MatrixXd& inputs,
                                         const Eigen::MatrixXd& targets);
 
+/// The rows a fit left out on switching surfaces (FitOptions::exclude_switching_rows).
+struct SwitchingRows {
+  std::size_t surfaces = 0;            // sign() arguments of the states in the library
+  std::vector<std::string> functions;  // their text, e.g. "v"
+  long dropped = 0;                    // rows left out
+  std::string note;                    // why none were, when some would have been
+};
+
 struct FitResult {
   SparseModel model;
   StlsqResult stlsq;
@@ -119,6 +146,8 @@ struct FitResult {
   std::optional<WeakSystem> weak;
   /// With a noise-relative threshold: NormalEquations::noise_gram of the fit (else empty).
   Eigen::MatrixXd noise_gram;
+  /// The rows left out on switching surfaces.
+  SwitchingRows switching;
 };
 
 /// The whole fit. With FitMethod::kBestSubset a rank-deficient library is fitted (with a warning):

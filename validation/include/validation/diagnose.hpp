@@ -73,7 +73,20 @@ struct Diagnosis {
   /// simulation: `spurious` ones are probably not part of the system (an offset traded against
   /// a spring, a term fitting the differentiator).
   std::vector<TermRemoval> removals;
+  /// Equations whose residual is structured (AnalyseResiduals found findings) but that no
+  /// significant candidate confirmed by simulation explains, catalogue or form: the variables
+  /// the residual depends on (worst first) and the forms that were tried.
+  struct Unexplained {
+    std::string state;
+    std::vector<std::string> variables;
+    std::vector<std::string> tried;
+    std::string finding;  // the first finding, in words
+  };
+  std::vector<Unexplained> unexplained;
   long num_episodes = 0;
+  /// Continuous models with sign() terms of the states: residual rows left out on their
+  /// switching surfaces (sysid::SwitchingRowMask, as the fit does).
+  long switching_rows = 0;
 };
 
 /// The verdict of the simulation check from the held-out errors without and with a term: −1

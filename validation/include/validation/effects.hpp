@@ -39,9 +39,11 @@ enum class EffectFamily {
   kSaturation,     // u − clip(u, −c, c): what an actuator limit removes
   kDelay,          // u[k − L]: the control acting L samples late
   kUser,           // a term the user supplied
+  kForm,           // a power or product of the variables the residual depends on (outside the
+                   // catalogue: validation::Diagnose proposes them for a structured residual)
 };
 /// The effect's name: "viscous", "coulomb" (for both forms of dry friction), "stribeck", "drag",
-/// "bias", "stiffness", "gravity", "deadzone", "saturation", "delay", "user".
+/// "bias", "stiffness", "gravity", "deadzone", "saturation", "delay", "user", "form".
 const char* ToString(EffectFamily family);
 std::ostream& operator<<(std::ostream& os, EffectFamily family);
 
@@ -77,6 +79,9 @@ struct EffectOptions {
   double min_improvement = 0.01;
   /// Extra candidate terms (expressions over the model's variables), family kUser.
   std::vector<std::string> user_terms;
+  /// Terms outside the catalogue, family kForm (validation::Diagnose fills it from the residual's
+  /// structure): scored like every candidate.
+  std::vector<std::string> form_terms;
   /// Equations for which no effect is proposed (identities by construction, residuals at
   /// rounding level: validation::Diagnose fills it), by state name.
   std::vector<std::string> skip_states;
@@ -134,7 +139,7 @@ struct EffectRanking {
   std::optional<std::size_t> best_for(const std::string& state) const;
   /// The first significant candidate that the simulation check did not refute, if any.
   std::optional<std::size_t> winner() const;
-  /// The other significant candidates that tie with the winner: their held-out criterion change
+  /// The other significant candidates, not refuted by simulation, that tie with the winner: their held-out criterion change
   /// is within `margin` of the winner's (10: below "very strong" evidence on the Kass & Raftery
   /// scale, so the data do not decide between them). Empty without a winner.
   std::vector<std::size_t> ties(double margin = 10.0) const;
