@@ -7,6 +7,8 @@
 #include <limits>
 #include <random>
 
+#include "integrators/cvode.hpp"
+#include "integrators/ode.hpp"
 #include "sysid/fit.hpp"
 #include "test_util.hpp"
 #include "validation/friction_data.hpp"
@@ -121,6 +123,62 @@ BOOST_AUTO_TEST_CASE(suggestions_are_checked_by_simulation) {
   unchecked.confirm_horizon = 0;
   BOOST_CHECK_EXCEPTION(validation::Diagnose(model, data, unchecked), std::invalid_argument,
                         MessageContains("--confirm-horizon 0"));
+}
+
+// A hidden effect outside the catalogue: x' = v, v' = −x − 0.3 v + u + 0.8 x·v (a product term;
+// no friction, drag, spring or gravity family is it). The residual is structured in x and v; the
+// forms tried for it include x*v, which the diagnosis proposes, labelled as outside the catalogue,
+// with the true coefficient to 5% (fd4 targets on clean data; the linear terms absorbed part of
+// it before it was found, and the refit corrects them), and confirmed by simulation.
+BOOST_AUTO_TEST_CASE(an_effect_outside_the_catalogue_is_found_as_a_form) {
+  const integrators::FunctionOde truth(
+      2, 1, [](double, const Eigen::Ref<const Eigen::VectorXd>& x,
+               const Eigen::Ref<const Eigen::VectorXd>& u, Eigen::Ref<Eigen::VectorXd> dxdt) {
+        dxdt[0] = x[1];
+        dxdt[1] = -x[0] - 0.3 * x[1] + u[0] + 0.8 * x[0] * x[1];
+      });
+  sysid::Trajectory data;
+  data.source = "product.csv";
+  data.state_names = {"x", "v"};
+  data.control_names = {"u"};
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> level(-1.0, 1.0);
+  for (int e = 0; e < 4; ++e) {
+    sysid::Episode episode;
+    episode.id = e;
+    const int n = 1500;
+    episode.t = Eigen::VectorXd::LinSpaced(n, 0.0, 0.01 * (n - 1));
+    episode.u.resize(n, 1);
+    double held = 0.0;
+    for (int k = 0; k < n; ++k) {
+      if (k % 50 == 0) held = level(rng);
+      episode.u(k, 0) = held;
+    }
+    integrators::CvodeOptions tight;
+    tight.relative_tolerance = 1e-10;
+    tight.absolute_tolerance = 1e-12;
+    const auto run = integrators::CvodeIntegrator(tight).Integrate(
+        truth, Eigen::Vector2d(0.3 * e - 0.4, 0.0), episode.t, episode.u);
+    BOOST_REQUIRE(run.ok());
+    episode.x = run.states;
+    data.episodes.push_back(episode);
+  }
+  sysid::FitOptions fit;
+  fit.derivative = sysid::ParseDerivativeSpec("fd4");
+  const sysid::SparseModel model =
+      sysid::FitModel(data, sysid::Library::FromStrings({"x", "v", "u"}), fit).model;
+  const validation::Diagnosis d = validation::Diagnose(model, data);
+  BOOST_REQUIRE(d.refit_candidate.has_value());
+  const validation::EffectCandidate& c = d.ranking.candidates[*d.refit_candidate];
+  BOOST_TEST(c.family == validation::EffectFamily::kForm);
+  BOOST_TEST(c.term == "x*v");
+  BOOST_TEST(c.state == "v");
+  BOOST_TEST(c.simulation_check == 1);
+  const sysid::SparseModel refit = validation::ModelWithCandidate(model, d.residuals, c);
+  BOOST_TEST(std::abs(refit.coefficients()(refit.library().IndexOf("x*v"), 1) / 0.8 - 1.0) < 0.05);
+  // Explained: v's equation is not reported as unexplained (x's residual, fd4's truncation error,
+  // is under 1% of its target and left alone).
+  BOOST_TEST(d.unexplained.empty());
 }
 
 BOOST_AUTO_TEST_SUITE_END()

@@ -230,8 +230,8 @@ long DropSwitchingRows(const sysid::SparseModel& model, const sysid::Trajectory&
   return rows - kept;
 }
 
-// The variables the residual of a structured equation depends on, worst first: those whose
-// binned RMS varies by at least the findings' ratio, or whose bias changes sign; at most two.
+// The variables the residual of a structured equation depends on: the two whose binned RMS varies
+// most (by at least the findings' ratio, or with a bias that changes sign), in model order.
 std::vector<std::string> StructureVariables(const EquationResiduals& eq,
                                             const ResidualOptions& options) {
   std::vector<const BinnedResidual*> ranked;
@@ -241,13 +241,22 @@ std::vector<std::string> StructureVariables(const EquationResiduals& eq,
     }
   }
   std::stable_sort(ranked.begin(), ranked.end(), [](const BinnedResidual* a, const BinnedResidual* b) {
-    if (a->bias_changes_sign != b->bias_changes_sign) return a->bias_changes_sign;
     return a->rms_ratio > b->rms_ratio;
   });
   std::vector<std::string> out;
   for (const BinnedResidual* b : ranked) {
     if (out.size() < 2 && b->variable != "time" && b->variable != "episode") out.push_back(b->variable);
   }
+  // In the model's variable order (states, then controls), so that forms print as the library's
+  // products do (x*v, not v*x).
+  const auto position = [&](const std::string& name) {
+    for (std::size_t j = 0; j < eq.by_variable.size(); ++j) {
+      if (eq.by_variable[j].variable == name) return j;
+    }
+    return eq.by_variable.size();
+  };
+  std::sort(out.begin(), out.end(),
+            [&](const std::string& a, const std::string& b) { return position(a) < position(b); });
   return out;
 }
 
@@ -361,7 +370,9 @@ Diagnosis Diagnose(const sysid::SparseModel& model, const sysid::Trajectory& dat
     }
     // A structured residual: the forms of the variables it depends on join the candidates.
     const std::vector<std::string> variables = StructureVariables(eq, residual_options);
-    if (eq.findings.empty() || variables.empty()) continue;
+    // A residual under 1% of its target is left alone: below what a refit can tell from the
+    // differentiator's own truncation error on fast signals (fd4 on clean data: ~0.5%).
+    if (eq.findings.empty() || variables.empty() || !(eq.rms > 0.01 * eq.target_rms)) continue;
     const std::vector<std::string> forms = StructureForms(variables, model, static_cast<int>(i));
     for (const std::string& f : forms) {
       if (std::find(effect_options.form_terms.begin(), effect_options.form_terms.end(), f) ==
