@@ -409,7 +409,8 @@ BOOST_AUTO_TEST_CASE(text_report_directory_and_bad_input) {
   BOOST_TEST_REQUIRE(text.exit_code == 0, text.err);
   BOOST_TEST(text.out.find("theta_dot equation: error ") != std::string::npos, text.out);
   BOOST_TEST(text.out.find("Most likely missing: Coulomb friction in theta_dot") !=
-             std::string::npos);
+                 std::string::npos,
+             text.out);
   BOOST_TEST(text.out.find("--term 'sign(theta_dot)'") != std::string::npos);
   const std::string md = test_util::ReadText(dir / "rep" / "report.md");
   BOOST_TEST(md.find("before and after adding `sign(theta_dot)`") != std::string::npos);

@@ -104,6 +104,8 @@ BOOST_AUTO_TEST_CASE(suggestions_are_checked_by_simulation) {
 
   BOOST_TEST(validation::SimulationVerdict(1.0, 0.9, 1.0, 0.9) == 1);
   BOOST_TEST(validation::SimulationVerdict(1.0, 1.0, 1.0, 1.0) == 1);
+  BOOST_TEST(validation::SimulationVerdict(1.0, 1.009, 1.0, 1.0) == 1);   // within the tolerance
+  BOOST_TEST(validation::SimulationVerdict(1.0, 1.011, 1.0, 1.0) == -1);
   BOOST_TEST(validation::SimulationVerdict(1.0, 0.5, 1.0, 1.1) == -1);  // free run worse
   BOOST_TEST(validation::SimulationVerdict(1.0, 1.1, 1.0, 0.5) == -1);  // k-step worse
   const double inf = std::numeric_limits<double>::infinity();

@@ -284,6 +284,10 @@ std::vector<std::string> StructureForms(const std::vector<std::string>& variable
   return out;
 }
 
+// Held-out k-step and free-run errors both below this fraction of the first candidate's put a
+// candidate first.
+constexpr double kClearlyBetter = 0.9;
+
 // The check by simulation of the first significant candidates (DiagnoseOptions::confirm_top),
 // and the ranking reordered so that refuted ones follow the confirmed significant ones.
 void ConfirmBySimulation(const sysid::SparseModel& model, const sysid::Trajectory& data,
@@ -291,14 +295,19 @@ void ConfirmBySimulation(const sysid::SparseModel& model, const sysid::Trajector
                          EffectRanking& ranking) {
   if (options.confirm_top == 0) return;
   const std::vector<long> rows = HeldOutRows(residuals.num_rows(), options.effects);
+  const sysid::NoiseEstimate noise = sysid::EstimateNoise(data, /*spectra=*/false);
   std::optional<SimulationErrors> before;
   int checked = 0;
   for (EffectCandidate& c : ranking.candidates) {
     if (!c.significant || checked >= options.confirm_top) break;
     if (c.family == EffectFamily::kDelay) continue;
     if (!before) before = HeldOutSimulation(model, data, residuals, rows, options);
+    // A sign() candidate is refitted as a fit with it would be: off its switching surfaces.
+    const std::vector<char> left_out = sysid::SwitchingRowMask(
+        sysid::Library::FromStrings({c.term}), model.state_names(), model.control_names(),
+        noise.sigma, residuals.inputs, residuals.episode_starts);
     const SimulationErrors after = HeldOutSimulation(
-        ModelWithCandidate(model, residuals, c), data, residuals, rows, options);
+        ModelWithCandidate(model, residuals, c, &left_out), data, residuals, rows, options);
     c.check_horizon = options.confirm_horizon;
     c.k_step_before = before->k_step;
     c.free_run_before = before->free_run;
@@ -309,10 +318,27 @@ void ConfirmBySimulation(const sysid::SparseModel& model, const sysid::Trajector
     ++checked;
   }
   // Significant and not refuted, then significant refuted, then the rest (each in its order).
-  std::stable_partition(ranking.candidates.begin(), ranking.candidates.end(),
-                        [](const EffectCandidate& c) {
-                          return c.significant && c.simulation_check >= 0;
-                        });
+  const auto middle = std::stable_partition(
+      ranking.candidates.begin(), ranking.candidates.end(),
+      [](const EffectCandidate& c) { return c.significant && c.simulation_check >= 0; });
+  const auto confirmed_end = std::stable_partition(
+      ranking.candidates.begin(), middle,
+      [](const EffectCandidate& c) { return c.simulation_check > 0; });
+  // The simulation has the last word where it is clear: a confirmed candidate whose held-out
+  // k-step and free-run errors are both below 0.9x those of the first goes first (on the
+  // stick-slip drive the smooth tanh(v/ε) explains more of the derivative residual; sign(v)
+  // predicts with 0.64x its k-step and 0.1x its free-run error); near-equivalents (sin x and x³ on
+  // a small x) keep the order of the regression.
+  auto best = ranking.candidates.begin();
+  for (auto it = ranking.candidates.begin(); it != confirmed_end; ++it) {
+    if (it->k_step_after < kClearlyBetter * best->k_step_after &&
+        it->free_run_after < kClearlyBetter * best->free_run_after) {
+      best = it;
+    }
+  }
+  if (best != ranking.candidates.begin() && best != confirmed_end) {
+    std::rotate(ranking.candidates.begin(), best, best + 1);
+  }
 }
 
 }  // namespace
@@ -320,7 +346,8 @@ void ConfirmBySimulation(const sysid::SparseModel& model, const sysid::Trajector
 int SimulationVerdict(double k_step_before, double k_step_after, double free_run_before,
                       double free_run_after) {
   const auto worse = [](double before, double after) {
-    return !(after <= before * (1.0 + 1e-9)) && !(std::isinf(after) && std::isinf(before));
+    return !(after <= before * (1.0 + kSimulationTolerance)) &&
+           !(std::isinf(after) && std::isinf(before));
   };
   return worse(k_step_before, k_step_after) || worse(free_run_before, free_run_after) ? -1 : 1;
 }

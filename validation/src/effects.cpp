@@ -572,7 +572,8 @@ namespace {
 
 // The refit of the candidate's equation: the active terms' coefficients, then the new term's.
 Eigen::VectorXd RefitCoefficients(const sysid::SparseModel& model, const ModelResiduals& residuals,
-                                  const EffectCandidate& candidate, Eigen::VectorXd* residual) {
+                                  const EffectCandidate& candidate, Eigen::VectorXd* residual,
+                                  const std::vector<char>* left_out = nullptr) {
   const int i = candidate.state_index;
   std::vector<sysid::Expression> active;
   for (int j = 0; j < model.library().size(); ++j) {
@@ -591,7 +592,20 @@ Eigen::VectorXd RefitCoefficients(const sysid::SparseModel& model, const ModelRe
   }
   const Eigen::MatrixXd scaled = a * scale.asDiagonal();
   const Eigen::VectorXd y = LinearisedTarget(model, residuals, a.leftCols(a.cols() - 1), i);
-  const Eigen::VectorXd beta = scaled.colPivHouseholderQr().solve(y);
+  Eigen::VectorXd beta;
+  if (left_out != nullptr && static_cast<long>(left_out->size()) == rows) {
+    const long kept = rows - std::count(left_out->begin(), left_out->end(), 1);
+    Eigen::MatrixXd sub(kept, scaled.cols());
+    Eigen::VectorXd target(kept);
+    for (long k = 0, o = 0; k < rows; ++k) {
+      if ((*left_out)[static_cast<std::size_t>(k)]) continue;
+      sub.row(o) = scaled.row(k);
+      target[o++] = y[k];
+    }
+    beta = sub.colPivHouseholderQr().solve(target);
+  } else {
+    beta = scaled.colPivHouseholderQr().solve(y);
+  }
   if (residual != nullptr) *residual = y - scaled * beta;
   return scale.cwiseProduct(beta);
 }
@@ -609,12 +623,13 @@ std::vector<long> HeldOutRows(long rows, const EffectOptions& options) {
 
 sysid::SparseModel ModelWithCandidate(const sysid::SparseModel& model,
                                       const ModelResiduals& residuals,
-                                      const EffectCandidate& candidate) {
+                                      const EffectCandidate& candidate,
+                                      const std::vector<char>* left_out) {
   if (candidate.family == EffectFamily::kDelay) {
     throw std::invalid_argument("ModelWithCandidate: a delay (" + candidate.term +
                                 ") is not a library term");
   }
-  const Eigen::VectorXd refit = RefitCoefficients(model, residuals, candidate, nullptr);
+  const Eigen::VectorXd refit = RefitCoefficients(model, residuals, candidate, nullptr, left_out);
   const sysid::Library library =
       model.library().Concatenate(sysid::Library::FromStrings({candidate.term}));
   Eigen::MatrixXd xi = Eigen::MatrixXd::Zero(library.size(), model.state_dim());

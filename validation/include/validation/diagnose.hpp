@@ -89,9 +89,15 @@ struct Diagnosis {
   long switching_rows = 0;
 };
 
+/// A simulation error must rise by more than this fraction to count as worse: the held-out
+/// errors of two nearly equal models differ by a few tenths of a percent through the refit alone
+/// (an effect that enters two equations of a discrete map, checked in one, moves the free run
+/// by about 1.5%).
+inline constexpr double kSimulationTolerance = 0.01;
+
 /// The verdict of the simulation check from the held-out errors without and with a term: −1
-/// (refuted) when the k-step or the free-run error rises beyond rounding (1e-9 relative) or turns
-/// infinite (a diverged run) where it was finite, else +1 (confirmed).
+/// (refuted) when the k-step or the free-run error rises by more than kSimulationTolerance
+/// (relative) or turns infinite (a diverged run) where it was finite, else +1 (confirmed).
 int SimulationVerdict(double k_step_before, double k_step_after, double free_run_before,
                       double free_run_after);
 

@@ -219,7 +219,10 @@ std::vector<long> HeldOutRows(long rows, const EffectOptions& options);
 /// std::invalid_argument for a delay candidate (not a library term).
 sysid::SparseModel ModelWithCandidate(const sysid::SparseModel& model,
                                       const ModelResiduals& residuals,
-                                      const EffectCandidate& candidate);
+                                      const EffectCandidate& candidate,
+                                      const std::vector<char>* left_out = nullptr);
+/// (`left_out`, one flag per row: rows the refit leaves out, e.g. those on the switching surface
+/// of a sign() candidate, sysid::SwitchingRowMask, as a fit with it would.)
 
 /// The residual of the candidate's equation after the least-squares refit of its active terms
 /// plus the candidate on every row (N; the "after" curve of the report's plots).
