@@ -8,6 +8,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "test_util.hpp"
 
@@ -120,6 +121,47 @@ BOOST_AUTO_TEST_CASE(a_threshold_that_cuts_the_force_is_reported) {
   BOOST_TEST_REQUIRE(r.exit_code == 0, r.err);
   BOOST_TEST(Contains(r.err + r.out, "every term of the control 'F' was removed"));
   BOOST_TEST(Contains(r.err + r.out, "try --normalize"));
+}
+
+// The README's stick-slip walk-through: every line of its output blocks is printed by the
+// commands it shows, so that no number there goes stale.
+BOOST_AUTO_TEST_CASE(readme_lines_are_what_the_commands_print) {
+  std::ifstream readme(std::string(SINDY_SOURCE_DIR) + "/README.md");
+  std::string line, section;
+  bool inside = false, block = false;
+  std::vector<std::string> quoted;
+  while (std::getline(readme, line)) {
+    if (line.rfind("## Stick-slip", 0) == 0) {
+      inside = true;
+      continue;
+    }
+    if (inside && line.rfind("## ", 0) == 0) break;
+    if (!inside) continue;
+    if (line == "```text") {
+      block = true;
+    } else if (line.rfind("```", 0) == 0) {
+      block = false;
+    } else if (block && !line.empty()) {
+      quoted.push_back(line);
+    }
+  }
+  BOOST_TEST_REQUIRE(quoted.size() >= 8u, "the README's stick-slip section was not found");
+  TempDir dir("stick_slip_readme");
+  const std::string data = Quote(dir.path() / "drive.csv");
+  const auto at = [&](const char* name) { return Quote(dir.path() / name); };
+  const std::string fit = "fit " + data + " --state x,v --control F --derive 'v=d(x)' --library poly:1";
+  std::string printed;
+  for (const std::string& args :
+       {"validate --stick-slip-data " + data, fit + " -o " + at("linear.json"),
+        "diagnose " + at("linear.json") + " " + data + " --role x=position",
+        fit + " --term 'sign(v)' -o " + at("coulomb.json"),
+        "compare " + at("coulomb.json") + " " + data + " --baseline " + at("linear.json"),
+        "diagnose " + at("coulomb.json") + " " + data}) {
+    const auto r = RunSindy(args, dir.path());
+    BOOST_TEST_REQUIRE(r.exit_code == 0, args << ": " << r.err);
+    printed += r.out + r.err;
+  }
+  for (const std::string& q : quoted) BOOST_TEST(Contains(printed, q), "README line not printed: " << q);
 }
 
 BOOST_AUTO_TEST_SUITE_END()
