@@ -246,7 +246,8 @@ void PrintFailures(std::ostream& text, const DiagnoseArgs& args,
   }
   if (d.switching_rows > 0) {
     text << "; " << d.switching_rows
-         << " rows on the switching surfaces of the model's sign() terms left out, as the fit did";
+         << " rows on the switching surfaces of the model's sign() terms left out (as `sindy fit` "
+            "does by default)";
   }
   text << "\n\nWhere it fails\n";
   for (const validation::EquationResiduals& eq : d.analysis) {

@@ -35,17 +35,24 @@ void SwitchingModes::NormalVelocities(double t, const Eigen::Ref<const Eigen::Ve
   gdot = dg_ * f_;
 }
 
+std::pair<double, double> SwitchingModes::SideVelocities(int i, double t,
+                                                         const Eigen::Ref<const Eigen::VectorXd>& x,
+                                                         const Eigen::Ref<const Eigen::VectorXd>& u,
+                                                         Eigen::VectorXd& mode) {
+  mode[i] = 1.0;
+  NormalVelocities(t, x, u, mode, gdot_);
+  const double plus = gdot_[i];
+  mode[i] = -1.0;
+  NormalVelocities(t, x, u, mode, gdot_);
+  return {plus, gdot_[i]};
+}
+
 int SwitchingModes::Decide(int i, int from, double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                            const Eigen::Ref<const Eigen::VectorXd>& u) {
   // The other surfaces as they are (their sliding values solved first).
   SolveSliding(t, x, u);
   trial_ = mode_;
-  trial_[i] = 1.0;
-  NormalVelocities(t, x, u, trial_, gdot_);
-  const double plus = gdot_[i];
-  trial_[i] = -1.0;
-  NormalVelocities(t, x, u, trial_, gdot_);
-  const double minus = gdot_[i];
+  const auto [plus, minus] = SideVelocities(i, t, x, u, trial_);
   if (plus > 0.0 && minus > 0.0) return 1;
   if (plus < 0.0 && minus < 0.0) return -1;
   if (plus <= 0.0 && minus >= 0.0) return 0;
@@ -78,12 +85,7 @@ void SwitchingModes::SolveSliding(double t, const Eigen::Ref<const Eigen::Vector
     // with the secant slope while the residual is not negligible.
     const int i = sliding_.front();
     const double saved = mode_[i];
-    mode_[i] = 1.0;
-    NormalVelocities(t, x, u, mode_, gdot_);
-    const double plus = gdot_[i];
-    mode_[i] = -1.0;
-    NormalVelocities(t, x, u, mode_, gdot_);
-    const double minus = gdot_[i];
+    const auto [plus, minus] = SideVelocities(i, t, x, u, mode_);
     const double slope = 0.5 * (plus - minus);
     if (!(slope != 0.0) || !std::isfinite(slope)) {
       mode_[i] = saved;  // tangent flow: keep the last value

@@ -248,7 +248,8 @@ void SparseModel::EvaluateInMode(const double* x, const double* u, const double*
   double* values = point + n + m;
   for (int i = 0; i < n; ++i) point[i] = x[i];
   for (int i = 0; i < m; ++i) point[n + i] = u[i];
-  active_terms_.EvaluatePointInMode(point, mode, values);
+  active_terms_.EvaluatePointInMode(point, mode, values);  // mode null: as the terms are
+  // out_k = Σ_a θ_a ξ_ak, summed in term order (the same order as EvaluateRows).
   for (int k = 0; k < n; ++k) {
     double sum = 0.0;
     for (std::size_t i = 0; i < a; ++i) {
@@ -270,6 +271,7 @@ void SparseModel::JacobianInMode(const double* x, const double* u, const double*
   for (int i = 0; i < m; ++i) point[n + i] = u[i];
   active_derivatives_.EvaluatePointInMode(point, mode, values);
   out.setZero();
+  // ∂f_i/∂x_k = Σ_a ξ_ai ∂θ_a/∂x_k
   for (std::size_t t = 0; t < a; ++t) {
     for (int k = 0; k < n; ++k) {
       const double d = values[t * static_cast<std::size_t>(n) + static_cast<std::size_t>(k)];
@@ -284,23 +286,7 @@ int SparseModel::num_nonzero() const {
 }
 
 void SparseModel::Evaluate(const double* x, const double* u, double* out) const {
-  const int n = state_dim();
-  const int m = control_dim();
-  const std::size_t a = active_.size();
-  std::vector<double>& scratch = Scratch(static_cast<std::size_t>(n + m) + a);
-  double* point = scratch.data();
-  double* values = point + n + m;
-  for (int i = 0; i < n; ++i) point[i] = x[i];
-  for (int i = 0; i < m; ++i) point[n + i] = u[i];
-  active_terms_.EvaluatePoint(point, values);
-  // out_k = Σ_a θ_a ξ_ak, summed in term order (the same order as EvaluateRows).
-  for (int k = 0; k < n; ++k) {
-    double sum = 0.0;
-    for (std::size_t i = 0; i < a; ++i) {
-      sum += values[i] * active_coefficients_(static_cast<Eigen::Index>(i), k);
-    }
-    out[k] = sum;
-  }
+  EvaluateInMode(x, u, nullptr, out);
 }
 
 Eigen::MatrixXd SparseModel::EvaluateRows(const Eigen::MatrixXd& x, const Eigen::MatrixXd& u) const {
@@ -326,24 +312,7 @@ Eigen::MatrixXd SparseModel::EvaluateRows(const Eigen::MatrixXd& x, const Eigen:
 }
 
 void SparseModel::Jacobian(const double* x, const double* u, Eigen::Ref<Eigen::MatrixXd> out) const {
-  const int n = state_dim();
-  const int m = control_dim();
-  const std::size_t a = active_.size();
-  std::vector<double>& scratch = Scratch(static_cast<std::size_t>(n + m) + a * n);
-  double* point = scratch.data();
-  double* values = point + n + m;
-  for (int i = 0; i < n; ++i) point[i] = x[i];
-  for (int i = 0; i < m; ++i) point[n + i] = u[i];
-  active_derivatives_.EvaluatePoint(point, values);
-  out.setZero();
-  // ∂f_i/∂x_k = Σ_a ξ_ai ∂θ_a/∂x_k
-  for (std::size_t t = 0; t < a; ++t) {
-    for (int k = 0; k < n; ++k) {
-      const double d = values[t * static_cast<std::size_t>(n) + static_cast<std::size_t>(k)];
-      if (d == 0.0) continue;
-      for (int i = 0; i < n; ++i) out(i, k) += active_coefficients_(static_cast<Eigen::Index>(t), i) * d;
-    }
-  }
+  JacobianInMode(x, u, nullptr, out);
 }
 
 std::string SparseModel::Equations(int significant_digits) const {

@@ -430,14 +430,7 @@ EffectRanking RankEffects(const sysid::SparseModel& model, const ModelResiduals&
   // Held-out blocks: every 4th block of `block` rows, with blocks short enough that short records
   // still have several held-out blocks.
   const std::vector<long> test = HeldOutRows(rows, options);
-  std::vector<long> train;
-  for (long k = 0, t = 0; k < rows; ++k) {
-    if (t < static_cast<long>(test.size()) && test[static_cast<std::size_t>(t)] == k) {
-      ++t;
-    } else {
-      train.push_back(k);
-    }
-  }
+  const std::vector<long> train = TrainingRows(rows, test);
   EffectRanking ranking;
   ranking.criterion = options.criterion;
   ranking.training_rows = static_cast<long>(train.size());
@@ -612,6 +605,18 @@ Eigen::VectorXd RefitCoefficients(const sysid::SparseModel& model, const ModelRe
 
 }  // namespace
 
+std::vector<long> TrainingRows(long rows, const std::vector<long>& test) {
+  std::vector<long> train;
+  for (long k = 0, t = 0; k < rows; ++k) {
+    if (t < static_cast<long>(test.size()) && test[static_cast<std::size_t>(t)] == k) {
+      ++t;
+    } else {
+      train.push_back(k);
+    }
+  }
+  return train;
+}
+
 std::vector<long> HeldOutRows(long rows, const EffectOptions& options) {
   const long block = std::max<long>(2, std::min<long>(options.block_length, rows / 16));
   std::vector<long> test;
@@ -708,14 +713,7 @@ std::vector<TermRemoval> RankTermRemovals(const sysid::SparseModel& model,
   options.Validate();
   const long rows = residuals.num_rows();
   const std::vector<long> test = HeldOutRows(rows, options);
-  std::vector<long> train;
-  for (long k = 0, t = 0; k < rows; ++k) {
-    if (t < static_cast<long>(test.size()) && test[static_cast<std::size_t>(t)] == k) {
-      ++t;
-    } else {
-      train.push_back(k);
-    }
-  }
+  const std::vector<long> train = TrainingRows(rows, test);
   std::vector<TermRemoval> out;
   if (test.size() < 8 || train.size() < 8) return out;
   for (int i = 0; i < model.state_dim(); ++i) {

@@ -27,6 +27,7 @@
 
 #include <Eigen/Core>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "integrators/ode.hpp"
@@ -99,6 +100,12 @@ class SwitchingModes {
   void NormalVelocities(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                         const Eigen::Ref<const Eigen::VectorXd>& u, const Eigen::VectorXd& mode,
                         Eigen::VectorXd& gdot);
+  // ġ_i with s_i = +1 and with s_i = −1 (the other entries of `mode` as they are; entry i is
+  // left at −1).
+  std::pair<double, double> SideVelocities(int i, double t,
+                                           const Eigen::Ref<const Eigen::VectorXd>& x,
+                                           const Eigen::Ref<const Eigen::VectorXd>& u,
+                                           Eigen::VectorXd& mode);
   // The side or sliding state (+1, −1, 0) of surface i at (t, x, u) when g_i = 0 there; `from`
   // the side it came from (0: none).
   int Decide(int i, int from, double t, const Eigen::Ref<const Eigen::VectorXd>& x,

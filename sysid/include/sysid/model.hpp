@@ -61,7 +61,7 @@ class SparseModel {
   /// ∂g/∂x (switch_dim() × n) at one point, from the symbolic derivatives.
   void SwitchJacobian(const double* x, const double* u, Eigen::Ref<Eigen::MatrixXd> out) const;
   /// Evaluate and Jacobian in a mode (switch_dim() values in [−1, 1]): sign(g_i) is mode[i],
-  /// abs(g_i) is mode[i]·g_i.
+  /// abs(g_i) is mode[i]·g_i; a null mode evaluates the terms as they are (Evaluate, Jacobian).
   void EvaluateInMode(const double* x, const double* u, const double* mode, double* out) const;
   void JacobianInMode(const double* x, const double* u, const double* mode,
                       Eigen::Ref<Eigen::MatrixXd> out) const;

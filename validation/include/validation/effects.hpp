@@ -213,6 +213,8 @@ sysid::SparseModel ModelWithoutTerm(const sysid::SparseModel& model,
 /// The held-out rows of RankEffects among `rows` regression rows: every 4th block of
 /// max(2, min(block_length, rows/16)) rows (ascending).
 std::vector<long> HeldOutRows(long rows, const EffectOptions& options);
+/// The other rows of 0..rows-1 (the training rows), ascending; `test` ascending.
+std::vector<long> TrainingRows(long rows, const std::vector<long>& test);
 
 /// The model with the candidate's term (not a delay) added to its equation and that equation's
 /// active terms and the new one refitted by least squares on every row (as ResidualAfter). Throws
