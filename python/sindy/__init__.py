@@ -16,7 +16,7 @@ from ._core import __version__
 from ._envs import (Box, Discrete, Env, EnvSpec, ModelEnv, envs, make, make_model_env, record,
                     true_model)
 from ._model import (FitWarning, Model, SimulationError, diagnose, estimate_noise, fit,
-                     load)
+                     load, stick_slip_data)
 from ._train import TrainResult, aggregate_sweep, train, validate
 
 # An installed package carries the MJCF model of InvertedPendulum-v4 in sindy/models: point the
@@ -29,4 +29,5 @@ if "SINDY_MODEL_DIR" not in _os.environ and _os.path.isdir(_models):
 __all__ = ["Box", "Discrete", "Env", "EnvSpec", "FitWarning", "Model", "ModelEnv",
            "SimulationError", "TrainResult", "aggregate_sweep", "diagnose", "envs", "estimate_noise",
            "fit", "load", "make",
-           "make_model_env", "record", "train", "true_model", "validate", "__version__"]
+           "make_model_env", "record", "stick_slip_data", "train", "true_model", "validate",
+           "__version__"]

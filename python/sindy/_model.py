@@ -314,7 +314,7 @@ def fit(x, t=None, u=None, *, library=None, terms=None, threshold=0.1, alpha=0.0
         refine=False, x_dot=None, max_iterations=20, unbias=True, rank_tolerance=1e-10,
         allow_rank_deficient=False, refine_segment=20, refine_loss="none", refine_iterations=100,
         refine_hold="zoh", threshold_noise=0.0, weak=False, weak_radius=0.0, weak_degree=8,
-        weak_count=0, weak_response=0.1, weak_hold="zoh"):
+        weak_count=0, weak_response=0.1, weak_hold="zoh", exclude=(), keep_switching_rows=False):
     """Fits a sparse model to trajectories, as ``sindy fit`` does.
 
     x: samples x states, or a list of such arrays (episodes). t: the sampling interval [s], the
@@ -337,7 +337,9 @@ def fit(x, t=None, u=None, *, library=None, terms=None, threshold=0.1, alpha=0.0
     and u0, ...). ensemble=N: N bootstrap STLSQ fits, the model is their median where a term's
     inclusion probability is >= 0.5 (ensemble_seed seeds the draws). refine: re-estimate the
     non-zero coefficients on the multi-step prediction error (refine_segment, refine_loss,
-    refine_iterations, refine_hold as ``--refine-*``).
+    refine_iterations, refine_hold as ``--refine-*``). exclude: terms removed from the library (as
+    ``--exclude``). keep_switching_rows: keep the rows on the switching surfaces of sign() terms
+    of the states, which are left out by default (as ``--keep-switching-rows``).
 
     Raises ValueError for bad arguments or data (shapes, non-finite values, times that do not
     increase, an unknown library spec) and RuntimeError when the fit is impossible (a
@@ -364,7 +366,8 @@ def fit(x, t=None, u=None, *, library=None, terms=None, threshold=0.1, alpha=0.0
         derivative, bool(allow_rank_deficient), int(ensemble), int(ensemble_seed), bool(refine),
         int(refine_segment), refine_loss, int(refine_iterations), refine_hold,
         float(threshold_noise), bool(weak), float(weak_radius), int(weak_degree), int(weak_count),
-        float(weak_response), weak_hold)
+        float(weak_response), weak_hold, [exclude] if isinstance(exclude, str) else list(exclude),
+        bool(keep_switching_rows))
     for message in messages:
         warnings.warn(message, FitWarning, stacklevel=2)
     return Model._wrap(core)
@@ -384,18 +387,32 @@ def estimate_noise(x, t):
 
 
 def diagnose(model, x, t=None, u=None, *, bins=5, max_lag=25, max_delay=5, terms=(),
-             criterion="bic", residual="auto", hold="zoh", derivative="auto"):
+             criterion="bic", residual="auto", hold="zoh", derivative="auto", roles=None,
+             confirm_top=5, confirm_horizon=10):
     """Where ``model`` fails on the data and which physical effect is missing (``sindy diagnose``).
 
     Returns a dict: "residuals" per equation (RMS residual and target RMS, the findings in words,
     the significant autocorrelation lags), "effects" (the catalogue's candidates, best first, each
     with its term, coefficient, error reduction ratio "err", held-out "error_before" and
     "error_after", "criterion_change" and "significant"), "significant" (whether any is), and the
-    residual used ("derivative", "one-step" or "discrete").
+    residual used ("derivative", "one-step" or "discrete"), "term_removals" (each active term's
+    removal test, "spurious" when it does not earn its place) and "unexplained" (structured
+    residuals no candidate explains). roles: {state: "angle" | "position" | "rate"} (as
+    ``--role``). confirm_top / confirm_horizon: the check by simulation (``--confirm-*``).
     """
     if not isinstance(model, Model):
         model = load(model)
     xs, ts, us = _episodes(x, t, u, model.dt if model.discrete else None)
     text = _core.diagnose(model._core, xs, ts, us, int(bins), int(max_lag), int(max_delay),
-                          list(terms), criterion, residual, hold, derivative)
+                          list(terms), criterion, residual, hold, derivative,
+                          sorted((roles or {}).items()), int(confirm_top), int(confirm_horizon))
     return json.loads(text)
+
+
+def stick_slip_data(seed=1, duration=25.0):
+    """The simulated stick-slip drive of ``sindy validate --stick-slip-data``: 1 kHz samples of a
+    0.5 kg carriage with 1 N Coulomb and 2 N·s/m viscous friction, a 10 µm encoder and 2e-5
+    timing jitter, under a force that is sometimes below the friction level. Returns (t, x, F,
+    exact), exact the true [x, v] at the sample times (samples x 2).
+    """
+    return _core.stick_slip_data(int(seed), float(duration))

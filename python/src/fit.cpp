@@ -93,7 +93,8 @@ py::tuple Fit(py::handle xs, py::handle ts, py::handle us, py::handle x_dot,
               bool refine, int refine_segment, const std::string& refine_loss,
               int refine_iterations, const std::string& refine_hold, double threshold_noise,
               bool weak, double weak_radius, int weak_degree, int weak_count,
-              double weak_response, const std::string& weak_hold) {
+              double weak_response, const std::string& weak_hold,
+              std::vector<std::string> exclude, bool keep_switching_rows) {
   // Options first, as `sindy fit` checks them, before any data is read.
   sysid::FitOptions options;
   options.stlsq.noise_threshold = threshold_noise;
@@ -157,6 +158,8 @@ py::tuple Fit(py::handle xs, py::handle ts, py::handle us, py::handle x_dot,
   pipeline.fit = options;
   pipeline.libraries = libraries;
   pipeline.terms = terms;
+  pipeline.exclude_terms = exclude;
+  pipeline.fit.exclude_switching_rows = !keep_switching_rows;
   pipeline.use_ensemble = ensemble_models != 0;
   pipeline.ensemble = ensemble_options;
   pipeline.refine = refine;
@@ -253,7 +256,8 @@ void BindFit(py::module_& m) {
         py::arg("refine"), py::arg("refine_segment"), py::arg("refine_loss"),
         py::arg("refine_iterations"), py::arg("refine_hold"), py::arg("threshold_noise"),
         py::arg("weak"), py::arg("weak_radius"), py::arg("weak_degree"), py::arg("weak_count"),
-        py::arg("weak_response"), py::arg("weak_hold"),
+        py::arg("weak_response"), py::arg("weak_hold"), py::arg("exclude"),
+        py::arg("keep_switching_rows"),
         "The fit of `sindy fit` on episodes given as lists of arrays (see sindy.fit).");
   m.def("estimate_noise", &EstimateNoise, py::arg("x"), py::arg("t"),
         "sysid::EstimateNoise on episodes given as lists of arrays (see sindy.estimate_noise).");

@@ -96,3 +96,31 @@ def test_diagnose_gives_the_content_of_the_tools_json(tmp_path, cli):
         tool.pop(key)
     mine = sindy.diagnose(sindy.load(tmp_path / "model.json"), xs, t=0.05, u=us)
     assert mine == tool
+
+
+def test_stick_slip_loop():
+    """The stick-slip drive from Python: the linear fit's diagnosis proposes Coulomb friction
+    (confirmed by simulation); the refit with sign(v) leaves the stuck rows out and recovers
+    v' = 2 F - 2 sign(v) - 4 v to 3% (the test of the C++ loop justifies the bound); exclude and
+    roles pass through."""
+    t, x, force, exact = sindy.stick_slip_data(seed=1, duration=10.0)
+    assert exact.shape == (len(t), 2)
+    v = exact[:, 1]
+    states = np.column_stack([x, v])
+    linear = sindy.fit(states, t, force[:, None], library="poly:1", feature_names=["x", "v"],
+                       control_names=["F"], threshold=0.05)
+    d = sindy.diagnose(linear, states, t, force[:, None], roles={"x": "position"})
+    first = d["effects"][0]
+    assert first["state"] == "v" and first["effect"] == "coulomb", first
+    assert first["simulation_check"] == "confirmed"
+    assert all("cos(x)" != e["term"] for e in d["effects"])
+    refit = sindy.fit(states, t, force[:, None], library="poly:1", terms=["sign(v)"],
+                      feature_names=["x", "v"], control_names=["F"], threshold=0.05,
+                      exclude=["1", "x"])
+    xi = dict(zip(refit.terms, refit.coefficients[1, :]))
+    assert abs(xi["F"] / 2.0 - 1.0) < 0.03
+    assert abs(xi["sign(v)"] / -2.0 - 1.0) < 0.03
+    assert abs(xi["v"] / -4.0 - 1.0) < 0.03
+    assert "x" not in refit.terms and "1" not in refit.terms
+    with pytest.raises(ValueError, match="expected angle, position or rate"):
+        sindy.diagnose(linear, states, t, force[:, None], roles={"x": "linear"})
