@@ -125,7 +125,9 @@ BOOST_AUTO_TEST_CASE(a_threshold_that_cuts_the_force_is_reported) {
 
 // The README's stick-slip walk-through: every line of its output blocks is printed by the
 // commands it shows, so that no number there goes stale.
-BOOST_AUTO_TEST_CASE(readme_lines_are_what_the_commands_print) {
+// (Skipped under the sanitizers: it checks numbers, the other cases run the same code paths.)
+BOOST_AUTO_TEST_CASE(readme_lines_are_what_the_commands_print,
+                     *boost::unit_test::enable_if<!SINDY_SANITIZED>()) {
   std::ifstream readme(std::string(SINDY_SOURCE_DIR) + "/README.md");
   std::string line, section;
   bool inside = false, block = false;
