@@ -258,6 +258,12 @@ SimulationResult AdaptiveIntegrator::Integrate(const OdeSystem& system, const Ei
       return IntegrateAuto(system, x0, times, controls);
     case AdaptiveOptions::Method::kErk:
       result = internal::IntegrateErk(system, x0, times, controls, options_.ToErk(), nullptr).result;
+      if (!result.ok() && system.switch_dim() > 0) {
+        result.message += " [the system has " + std::to_string(system.switch_dim()) +
+                          " switching function(s) (sign/abs terms): ERK does not locate their "
+                          "events and may chatter across them; method auto runs CVODE with "
+                          "event location]";
+      }
       break;
     case AdaptiveOptions::Method::kBdf:
     case AdaptiveOptions::Method::kAdams: {

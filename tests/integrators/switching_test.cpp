@@ -155,6 +155,9 @@ BOOST_AUTO_TEST_CASE(coulomb_friction_matches_the_exact_piecewise_solution) {
                                                      controls);
   if (chattering.ok()) {
     BOOST_TEST(chattering.rhs_evaluations > 5 * automatic.rhs_evaluations);
+  } else {
+    BOOST_TEST(chattering.message.find("method auto runs CVODE with event location") !=
+               std::string::npos, chattering.message);
   }
 }
 
