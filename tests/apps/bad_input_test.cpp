@@ -2,6 +2,7 @@
 // that names the file, line and column (or the option) and what was expected, and leaves the
 // output file untouched (an existing one keeps its contents, a missing one is not created).
 #include <boost/test/unit_test.hpp>
+#include <nlohmann/json.hpp>
 #include <filesystem>
 #include <sstream>
 
@@ -250,14 +251,29 @@ BOOST_AUTO_TEST_CASE(every_bad_input_exits_2_names_the_place_and_writes_nothing)
   }
 }
 
+// CRLF line ends and comments are read as the same file with LF ends: the fitted model (its
+// terms, coefficients bit for bit, states, dt and samples) is the same.
 BOOST_AUTO_TEST_CASE(crlf_line_ends_and_comments_are_accepted) {
   TempDir dir;
-  WriteText(dir / "in.csv", "# a comment\r\nt,x\r\n0,1\r\n\r\n1,2\r\n2,4\r\n3,8\r\n");
-  const auto result = RunSindy("fit '" + (dir / "in.csv").string() + "' --state x --library poly:1 -o '" +
-                                   (dir / "m.json").string() + "'",
-                               dir.path());
-  BOOST_TEST(result.exit_code == 0, result.err);
-  BOOST_TEST(std::filesystem::exists(dir / "m.json"));
+  const std::string lf = "# a comment\nt,x\n0,1\n\n1,2\n2,4\n3,8\n4,16\n5,32\n";
+  std::string crlf;
+  for (const char c : lf) crlf += c == '\n' ? std::string("\r\n") : std::string(1, c);
+  WriteText(dir / "crlf.csv", crlf);
+  WriteText(dir / "lf.csv", lf);
+  for (const char* name : {"crlf", "lf"}) {
+    const auto result = RunSindy("fit " + Quote(dir / (std::string(name) + ".csv")) +
+                                     " --state x --library poly:1 -o " +
+                                     Quote(dir / (std::string(name) + ".json")),
+                                 dir.path());
+    BOOST_TEST_REQUIRE(result.exit_code == 0, name << ": " << result.err);
+  }
+  const nlohmann::json a = nlohmann::json::parse(ReadText(dir / "crlf.json"));
+  const nlohmann::json b = nlohmann::json::parse(ReadText(dir / "lf.json"));
+  for (const char* key : {"terms", "coefficients", "state", "dt", "time"}) {
+    BOOST_TEST(a.at(key) == b.at(key), key << ": " << a.at(key).dump() << " vs " << b.at(key).dump());
+  }
+  BOOST_TEST(a.at("provenance").at("samples") == b.at("provenance").at("samples"));
+  BOOST_TEST(a.at("provenance").at("samples").get<long>() == 6);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

@@ -111,7 +111,7 @@ BOOST_AUTO_TEST_CASE(data_region_is_the_data_and_reset_box_widened_by_the_margin
   // The reset box theta ~ U(−π, π), theta_dot ~ U(−1, 1) lies inside the data's theta_dot range
   // but extends theta to about [−π, 4]: 1000 draws come within ~0.02 of −π.
   BOOST_TEST(std::abs(region.low[0] - (-M_PI - 0.5 * (4.0 + M_PI))) < 0.05);
-  BOOST_TEST(region.high[0] - (4.0 + 0.5 * (4.0 + M_PI)) < 0.05);
+  BOOST_TEST(std::abs(region.high[0] - (4.0 + 0.5 * (4.0 + M_PI))) < 0.05);
   BOOST_TEST(region.low[1] == -2.0 - 0.5 * 5.0);
   BOOST_TEST(region.high[1] == 3.0 + 0.5 * 5.0);
   BOOST_TEST(region.Contains(Eigen::Vector2d(0.0, 5.4)));
