@@ -192,6 +192,8 @@ void RunTrain(const TrainArgs& args) {
     // Killed before the first checkpoint: nothing was done that a fresh start would not redo.
     std::cerr << "sindy train: " << dir.string()
               << " has no checkpoint yet; starting the run from the beginning\n";
+  } else if (run.resumed_from_checkpoint()) {
+    std::cerr << "sindy train: resuming " << dir.string() << " from its checkpoint\n";
   }
   long episodes = 0;
   std::atomic<bool> stop_requested{false};

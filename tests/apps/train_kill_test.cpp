@@ -131,6 +131,12 @@ BOOST_AUTO_TEST_CASE(sigkill_and_resume_end_with_the_uninterrupted_result) {
   int temporaries = 0;
   bool started = false;  // a checkpoint exists, so the run continues with --resume
   bool finished = false;
+  int resumed = 0;  // runs that continued from a checkpoint (their log says so)
+  const auto count_resume = [&](const fs::path& log, bool from_checkpoint) {
+    if (from_checkpoint && fs::exists(log)) {
+      resumed += ReadText(log).find("from its checkpoint") != std::string::npos;
+    }
+  };
   for (int attempt = 0; attempt < 3 && !finished; ++attempt) {
     const auto args = started ? std::vector<std::string>{"train", "--resume", parts.string()}
                               : TrainArgs(parts);
@@ -138,6 +144,9 @@ BOOST_AUTO_TEST_CASE(sigkill_and_resume_end_with_the_uninterrupted_result) {
         static_cast<long>(fraction(rng) * static_cast<double>(duration.count())));
     const fs::path log = dir / ("parts" + std::to_string(attempt) + ".log");
     const Outcome outcome = WaitOrKill(Spawn(args, log, empty), delay);
+    // A kill can land before a resumed run printed its first line: it is counted by what it said
+    // (the run that finishes, in this loop or after it, says it in any case).
+    count_resume(log, started);
     if (!outcome.killed) {
       BOOST_TEST_REQUIRE(outcome.exit_code == 0, ReadText(log));
       finished = true;
@@ -154,7 +163,13 @@ BOOST_AUTO_TEST_CASE(sigkill_and_resume_end_with_the_uninterrupted_result) {
     const auto args = started ? std::vector<std::string>{"train", "--resume", parts.string()}
                               : TrainArgs(parts);
     BOOST_TEST_REQUIRE(RunToEnd(args, dir / "final.log", empty) == 0, ReadText(dir / "final.log"));
+    count_resume(dir / "final.log", started);
   }
+  // A resume from a checkpoint happened: the first checkpoint is written after the first episode
+  // (about 1% of the run at --checkpoint-seconds 0.001) and the first kill lands at 5% or later,
+  // so the next run resumes, and the run that finishes (a resumed one) says so.
+  BOOST_TEST(started);
+  BOOST_TEST(resumed >= 1);
   // The first kill lands at most 45 % into a run as long as the uninterrupted one (plus the
   // checkpoints it writes), so at least one kill hits a running process.
   BOOST_TEST(kills >= 1);
