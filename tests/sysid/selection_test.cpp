@@ -132,7 +132,15 @@ BOOST_AUTO_TEST_CASE(threshold_removes_small_coefficients_and_refits) {
   options.threshold = 1e-3;
   const sysid::SubsetSelectionResult result = sysid::SelectBestSubsets(theta, y, options);
   BOOST_TEST(result.coefficients(4, 0) == 0.0);
-  BOOST_TEST(result.coefficients(1, 0) != 0.0);
+  // The support left is {1}, refitted by least squares on it alone: ξ₁ = θ₁ᵀy / θ₁ᵀθ₁ =
+  // 1 + 1e-4·θ₁ᵀθ₄/θ₁ᵀθ₁, not the 1 of the fit before the cut. 1e-12 relative: one division
+  // and two dot products of 40 terms, against a shift of 1e-4 times a correlation of order 0.1.
+  for (int j = 0; j < theta.cols(); ++j) {
+    if (j != 1) BOOST_TEST(result.coefficients(j, 0) == 0.0, "term " << j);
+  }
+  const double refit = theta.col(1).dot(y.col(0)) / theta.col(1).squaredNorm();
+  BOOST_TEST(std::abs(refit - 1.0) > 1e-7);  // so the check below tells refit from no refit
+  BOOST_TEST(std::abs(result.coefficients(1, 0) - refit) <= 1e-12 * std::abs(refit));
 }
 
 BOOST_AUTO_TEST_CASE(rejects_bad_input_and_names_it) {
