@@ -1,6 +1,7 @@
 // `sindy train`, run as a user runs it: the output directory of the contract, resume after an
 // interruption to the same result, the validation gate's refusal, and bad input.
 #include <boost/test/unit_test.hpp>
+#include <vector>
 #include <cmath>
 #include <iomanip>
 #include <nlohmann/json.hpp>
@@ -231,6 +232,24 @@ BOOST_AUTO_TEST_CASE(cartpole_trains_with_discrete_sac) {
   BOOST_TEST(summary["env"] == "CartPole-v1");
   BOOST_TEST(summary["threshold"] == 475.0);
   BOOST_TEST(summary["real_steps"] == 400);
+  // Discrete SAC ran: its entropy target is the CartPole setting 0.7·ln|A| = 0.7·ln 2 (a
+  // continuous SAC's would be −dim(A) = −1), and its temperature was tuned away from the initial
+  // 1 by the 300 updates after --learning-starts 100.
+  BOOST_TEST(std::abs(summary["target_entropy"].get<double>() - 0.7 * std::log(2.0)) < 1e-12);
+  BOOST_TEST(std::abs(summary["final_alpha"].get<double>() - 1.0) > 1e-3);
+  // Evaluated at 0, 200 and 400 real steps (--eval-interval 200), with finite returns.
+  std::istringstream curve(ReadText(out / "learning_curve.csv"));
+  std::string line;
+  std::getline(curve, line);
+  std::vector<long> steps;
+  while (std::getline(curve, line)) {
+    steps.push_back(std::stol(line.substr(0, line.find(','))));
+    const std::string rest = line.substr(line.find(',') + 1);
+    const double ret = std::stod(rest.substr(rest.find(',') + 1));
+    BOOST_TEST(std::isfinite(ret));
+    BOOST_TEST(ret >= 1.0);  // CartPole pays 1 per step and an episode has at least one
+  }
+  BOOST_TEST(steps == (std::vector<long>{0, 200, 400}));
 }
 
 // A free-run gate no model can pass (fit >= 101%) refuses: exit 1, nothing trained, the report
