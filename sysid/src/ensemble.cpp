@@ -68,27 +68,8 @@ EnsembleResult FitEnsemble(const Trajectory& trajectory, const Library& library,
     targets = full.weak->targets;
   } else {
     RegressionData data = BuildRegression(trajectory, fit_options, derivatives);
-    if (full.switching.dropped > 0) {
-      // The rows the full fit left out on switching surfaces are not drawn either.
-      std::vector<long> starts;
-      long start = 0;
-      for (const Episode& e : trajectory.episodes) {
-        starts.push_back(start);
-        start += e.num_samples();
-      }
-      const std::vector<char> drop =
-          SwitchingRowMask(library, trajectory.state_names, trajectory.control_names,
-                           full.noise.sigma, data.inputs, starts);
-      const long kept = static_cast<long>(std::count(drop.begin(), drop.end(), 0));
-      Eigen::MatrixXd inputs(kept, data.inputs.cols()), kept_targets(kept, data.targets.cols());
-      for (long k = 0, o = 0; k < data.inputs.rows(); ++k) {
-        if (drop[static_cast<std::size_t>(k)]) continue;
-        inputs.row(o) = data.inputs.row(k);
-        kept_targets.row(o++) = data.targets.row(k);
-      }
-      data.inputs = std::move(inputs);
-      data.targets = std::move(kept_targets);
-    }
+    // The rows the full fit left out on switching surfaces are not drawn either.
+    if (full.switching.dropped > 0) DropSwitchingRows(trajectory, library, full.noise, data);
     theta = EvaluateLibrary(library, Variables(trajectory), data.inputs);
     targets = std::move(data.targets);
   }

@@ -199,42 +199,6 @@ void CollectSignArguments(const Expression& e, const std::vector<std::string>& s
   for (int i = 0; i < e.num_operands(); ++i) CollectSignArguments(e.operand(i), states, out);
 }
 
-// Leaves out of a continuous strong fit the rows on a switching surface of a sign() term of the
-// states (SwitchingRowMask).
-SwitchingRows DropSwitchingRows(const Trajectory& trajectory, const Library& library,
-                                const NoiseEstimate& noise, RegressionData& data) {
-  SwitchingRows result;
-  std::vector<long> starts;
-  long start = 0;
-  for (const Episode& e : trajectory.episodes) {
-    starts.push_back(start);
-    start += e.num_samples();
-  }
-  const std::vector<char> drop = SwitchingRowMask(library, trajectory.state_names,
-                                                  trajectory.control_names, noise.sigma,
-                                                  data.inputs, starts, &result.functions);
-  result.surfaces = result.functions.size();
-  const long rows = data.inputs.rows();
-  const long kept = rows - std::count(drop.begin(), drop.end(), 1);
-  result.dropped = rows - kept;
-  if (result.dropped == 0) return result;
-  if (kept < static_cast<long>(library.size()) + 1) {
-    result.note = "too few rows off the switching surfaces; all rows kept";
-    result.dropped = 0;
-    return result;
-  }
-  Eigen::MatrixXd inputs(kept, data.inputs.cols()), targets(kept, data.targets.cols());
-  for (long k = 0, o = 0; k < rows; ++k) {
-    if (drop[static_cast<std::size_t>(k)]) continue;
-    inputs.row(o) = data.inputs.row(k);
-    targets.row(o) = data.targets.row(k);
-    ++o;
-  }
-  data.inputs = std::move(inputs);
-  data.targets = std::move(targets);
-  return result;
-}
-
 // NormalEquations::noise_gram of a strong fit: per episode, C += (MᵀΘ)ᵀ(MᵀΘ) with M the
 // differentiation matrix (continuous), or C = ΘᵀΘ (discrete: the targets are samples, M selects).
 Eigen::MatrixXd NoiseGram(const Trajectory& trajectory, const Library& library,
@@ -517,6 +481,40 @@ FitResult FitModel(const Trajectory& trajectory, const Library& library, const F
     }
     result.warnings.push_back(message.str());
   }
+  return result;
+}
+
+SwitchingRows DropSwitchingRows(const Trajectory& trajectory, const Library& library,
+                                const NoiseEstimate& noise, RegressionData& data) {
+  SwitchingRows result;
+  std::vector<long> starts;
+  long start = 0;
+  for (const Episode& e : trajectory.episodes) {
+    starts.push_back(start);
+    start += e.num_samples();
+  }
+  const std::vector<char> drop = SwitchingRowMask(library, trajectory.state_names,
+                                                  trajectory.control_names, noise.sigma,
+                                                  data.inputs, starts, &result.functions);
+  result.surfaces = result.functions.size();
+  const long rows = data.inputs.rows();
+  const long kept = rows - std::count(drop.begin(), drop.end(), 1);
+  result.dropped = rows - kept;
+  if (result.dropped == 0) return result;
+  if (kept < static_cast<long>(library.size()) + 1) {
+    result.note = "too few rows off the switching surfaces; all rows kept";
+    result.dropped = 0;
+    return result;
+  }
+  Eigen::MatrixXd inputs(kept, data.inputs.cols()), targets(kept, data.targets.cols());
+  for (long k = 0, o = 0; k < rows; ++k) {
+    if (drop[static_cast<std::size_t>(k)]) continue;
+    inputs.row(o) = data.inputs.row(k);
+    targets.row(o) = data.targets.row(k);
+    ++o;
+  }
+  data.inputs = std::move(inputs);
+  data.targets = std::move(targets);
   return result;
 }
 

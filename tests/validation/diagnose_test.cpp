@@ -172,6 +172,9 @@ BOOST_AUTO_TEST_CASE(an_effect_outside_the_catalogue_is_found_as_a_form) {
   const validation::Diagnosis d = validation::Diagnose(model, data);
   BOOST_REQUIRE(d.refit_candidate.has_value());
   const validation::EffectCandidate& c = d.ranking.candidates[*d.refit_candidate];
+  BOOST_TEST_MESSAGE("form " << c.term << ": held-out 10-step error " << c.k_step_before
+                              << " -> " << c.k_step_after << ", free run " << c.free_run_before
+                              << " -> " << c.free_run_after);
   BOOST_TEST(c.family == validation::EffectFamily::kForm);
   BOOST_TEST(c.term == "x*v");
   BOOST_TEST(c.state == "v");

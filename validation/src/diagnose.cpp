@@ -182,14 +182,13 @@ SimulationErrors HeldOutSimulation(const sysid::SparseModel& model, const sysid:
 // Leaves out the residual rows on a switching surface of the model's sign() terms of the states
 // (sysid::SwitchingRowMask, as the fit left them out): there the derivative target is that of the
 // stuck state, which sign(g) cannot express, and every later analysis would chase it.
-long DropSwitchingRows(const sysid::SparseModel& model, const sysid::Trajectory& data,
+long DropSwitchingRows(const sysid::SparseModel& model, const sysid::NoiseEstimate& noise,
                        ModelResiduals& r) {
   std::vector<std::string> active;
   for (int j = 0; j < model.library().size(); ++j) {
     if ((model.coefficients().row(j).array() != 0.0).any()) active.push_back(model.library().names()[j]);
   }
   if (active.empty()) return 0;
-  const sysid::NoiseEstimate noise = sysid::EstimateNoise(data, /*spectra=*/false);
   const std::vector<char> drop =
       sysid::SwitchingRowMask(sysid::Library::FromStrings(active), model.state_names(),
                               model.control_names(), noise.sigma, r.inputs, r.episode_starts);
@@ -291,11 +290,10 @@ constexpr double kClearlyBetter = 0.9;
 // The check by simulation of the first significant candidates (DiagnoseOptions::confirm_top),
 // and the ranking reordered so that refuted ones follow the confirmed significant ones.
 void ConfirmBySimulation(const sysid::SparseModel& model, const sysid::Trajectory& data,
-                         const ModelResiduals& residuals, const DiagnoseOptions& options,
-                         EffectRanking& ranking) {
+                         const sysid::NoiseEstimate& noise, const ModelResiduals& residuals,
+                         const DiagnoseOptions& options, EffectRanking& ranking) {
   if (options.confirm_top == 0) return;
   const std::vector<long> rows = HeldOutRows(residuals.num_rows(), options.effects);
-  const sysid::NoiseEstimate noise = sysid::EstimateNoise(data, /*spectra=*/false);
   std::optional<SimulationErrors> before;
   int checked = 0;
   for (EffectCandidate& c : ranking.candidates) {
@@ -385,7 +383,9 @@ Diagnosis Diagnose(const sysid::SparseModel& model, const sysid::Trajectory& dat
       residual_options.identities.push_back(identity.state);
     }
   }
-  if (continuous) d.switching_rows = DropSwitchingRows(model, data, d.residuals);
+  // One noise estimate of the data serves the switching rows here and the candidates' refits.
+  const sysid::NoiseEstimate noise = sysid::EstimateNoise(data, /*spectra=*/false);
+  if (continuous) d.switching_rows = DropSwitchingRows(model, noise, d.residuals);
   d.analysis = AnalyseResiduals(d.residuals, residual_options);
   EffectOptions effect_options = options.effects;
   std::vector<std::pair<std::size_t, std::vector<std::string>>> structured;  // equation, forms
@@ -410,7 +410,7 @@ Diagnosis Diagnose(const sysid::SparseModel& model, const sysid::Trajectory& dat
     structured.push_back({i, forms});
   }
   d.ranking = RankEffects(model, d.residuals, effect_options);
-  ConfirmBySimulation(model, data, d.residuals, options, d.ranking);
+  ConfirmBySimulation(model, data, noise, d.residuals, options, d.ranking);
   // Structured but unexplained: no significant candidate that simulation confirms.
   for (const auto& [i, forms] : structured) {
     const EquationResiduals& eq = d.analysis[i];

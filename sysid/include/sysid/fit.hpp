@@ -128,6 +128,13 @@ struct SwitchingRows {
   std::string note;                    // why none were, when some would have been
 };
 
+/// Leaves out of a continuous strong fit's rows (`data`, one row per sample, episode after
+/// episode) those SwitchingRowMask marks, with `noise` the states' levels; keeps them all (with a
+/// note) when fewer than library.size() + 1 rows would remain. What FitModel does under
+/// FitOptions::exclude_switching_rows, and the ensemble's draws repeat.
+SwitchingRows DropSwitchingRows(const Trajectory& trajectory, const Library& library,
+                                const NoiseEstimate& noise, RegressionData& data);
+
 struct FitResult {
   SparseModel model;
   StlsqResult stlsq;
