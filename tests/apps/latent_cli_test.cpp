@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "sanitized.hpp"
 #include "test_util.hpp"
 
 using test_util::Contains;
@@ -34,7 +35,7 @@ BOOST_AUTO_TEST_SUITE(latent_cli)
 // models go to a temporary folder.
 // Skipped under the sanitizers as the other README-number checks are (they check numbers only).
 BOOST_AUTO_TEST_CASE(readme_walk_through_prints_what_the_readme_quotes,
-                     *boost::unit_test::enable_if<!SINDY_SANITIZED>()) {
+                     *test_util::kNotSanitized) {
   const std::vector<std::string> quoted = test_util::ReadmeTextLines("## Unmeasured states");
   BOOST_TEST_REQUIRE(quoted.size() >= 10u, "the README's latent-state section was not found");
   TempDir dir("latent_readme");

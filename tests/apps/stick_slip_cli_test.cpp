@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "sanitized.hpp"
 #include "test_util.hpp"
 
 using test_util::Contains;
@@ -142,7 +143,7 @@ BOOST_AUTO_TEST_CASE(a_threshold_that_cuts_the_force_is_reported) {
 // commands it shows, so that no number there goes stale.
 // (Skipped under the sanitizers: it checks numbers, the other cases run the same code paths.)
 BOOST_AUTO_TEST_CASE(readme_lines_are_what_the_commands_print,
-                     *boost::unit_test::enable_if<!SINDY_SANITIZED>()) {
+                     *test_util::kNotSanitized) {
   const std::vector<std::string> quoted = test_util::ReadmeTextLines("## Stick-slip");
   BOOST_TEST_REQUIRE(quoted.size() >= 8u, "the README's stick-slip section was not found");
   TempDir dir("stick_slip_readme");

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "sanitized.hpp"
 #include "test_util.hpp"
 
 namespace {
@@ -120,7 +121,7 @@ BOOST_AUTO_TEST_CASE(report_dir_gets_markdown_and_plot_data) {
 // Not under the sanitizers: there the table takes minutes (40x), and its code paths are checked
 // for memory errors by sysid.weak, sysid.noise and validation.accuracy already.
 BOOST_AUTO_TEST_CASE(the_noise_table_in_the_docs_is_what_the_code_computes,
-                     *boost::unit_test::enable_if<!SINDY_SANITIZED>()) {
+                     *test_util::kNotSanitized) {
   TempDir dir;
   const auto result = RunSindy("validate --noise-table", dir.path());
   BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
