@@ -126,6 +126,19 @@ Eigen::VectorXd Task::Control(const Eigen::Ref<const Eigen::VectorXd>& action) c
   return control;
 }
 
+bool Task::ObservationTerminated(const Eigen::Ref<const Eigen::VectorXd>& observation) const {
+  const EnvSpec& env = spec();
+  if (observation.size() != env.observation_dim()) {
+    throw std::invalid_argument(env.id + ": observation has " + std::to_string(observation.size()) +
+                                " entries; expected " + std::to_string(env.observation_dim()));
+  }
+  if (env.observation_dim() != env.state_dim()) {
+    throw std::logic_error(env.id + ": the observation is not the state; the env must override "
+                           "Task::ObservationTerminated");
+  }
+  return Terminated(observation);
+}
+
 Eigen::VectorXd Task::Observation(const Eigen::Ref<const Eigen::VectorXd>& state) const {
   Eigen::VectorXd observation(spec().observation_dim());
   Observe(state, observation);

@@ -228,3 +228,37 @@ BOOST_AUTO_TEST_CASE(model_functions_work_on_any_state_without_an_env) {
 }
 
 BOOST_AUTO_TEST_SUITE_END()
+
+// MBPO's termination functions read observations: ObservationTerminated on the observation after
+// each step must say what the env said. Random episodes end by termination on CartPole and
+// InvertedPendulum; MountainCar's goal is reached from a start just below it, pushing right.
+BOOST_AUTO_TEST_CASE(termination_on_observations_agrees_with_the_env) {
+  for (const std::string& id : envs::EnvIds()) {
+    BOOST_TEST_CONTEXT(id) {
+      auto env = envs::MakeEnv(id);
+      const envs::Task& task = env->task();
+      std::mt19937_64 policy(7);
+      Eigen::VectorXd observation(env->spec().observation_dim());
+      int terminations = 0, steps = 0;
+      for (int episode = 0; episode < 20; ++episode) {
+        env->Reset(static_cast<std::uint64_t>(episode));
+        if (id == "MountainCarContinuous-v0" && episode % 2 == 1) {
+          env->ResetToState(V({0.40, 0.04}));
+        }
+        for (int k = 0; k < 300; ++k) {
+          Eigen::VectorXd action = RandomAction(env->spec().action_space, policy);
+          if (id == "MountainCarContinuous-v0" && episode % 2 == 1) action[0] = 1.0;
+          const envs::StepResult step = env->Step(action, observation);
+          ++steps;
+          BOOST_TEST(task.ObservationTerminated(observation) == step.terminated);
+          if (step.terminated) ++terminations;
+          if (step.terminated || step.truncated) break;
+        }
+      }
+      BOOST_TEST(steps > 100);
+      if (id != "Pendulum-v1") BOOST_TEST(terminations >= 10);
+      BOOST_CHECK_THROW((void)task.ObservationTerminated(Eigen::VectorXd::Zero(7)),
+                        std::invalid_argument);
+    }
+  }
+}

@@ -132,6 +132,12 @@ class Task {
                         const Eigen::Ref<const Eigen::VectorXd>& next_state) const = 0;
   /// The termination rule applied to a (new) state.
   virtual bool Terminated(const Eigen::Ref<const Eigen::VectorXd>& state) const = 0;
+  /// The same rule on an observation, for agents that model observations (MBPO's termination
+  /// functions). Default: where the observation is the state itself (CartPole, MountainCar,
+  /// InvertedPendulum: observation_dim() == state_dim()), Terminated(observation); envs whose
+  /// observation differs override it (Pendulum never terminates). Throws std::invalid_argument for
+  /// an observation of the wrong size.
+  virtual bool ObservationTerminated(const Eigen::Ref<const Eigen::VectorXd>& observation) const;
   /// The observation of `state`, as Gymnasium returns it (float32 values where Gymnasium casts).
   virtual void Observe(const Eigen::Ref<const Eigen::VectorXd>& state,
                        Eigen::Ref<Eigen::VectorXd> observation) const = 0;

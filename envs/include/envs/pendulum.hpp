@@ -49,6 +49,8 @@ class PendulumTask final : public Task {
                 const Eigen::Ref<const Eigen::VectorXd>& next_state) const override;
   /// Always false.
   bool Terminated(const Eigen::Ref<const Eigen::VectorXd>& state) const override;
+  /// Never: the pendulum does not terminate.
+  bool ObservationTerminated(const Eigen::Ref<const Eigen::VectorXd>& observation) const override;
   void Observe(const Eigen::Ref<const Eigen::VectorXd>& state,
                Eigen::Ref<Eigen::VectorXd> observation) const override;
   void SampleInitialState(std::mt19937_64& rng, Eigen::Ref<Eigen::VectorXd> state) const override;
