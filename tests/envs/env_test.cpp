@@ -227,8 +227,6 @@ BOOST_AUTO_TEST_CASE(model_functions_work_on_any_state_without_an_env) {
   BOOST_TEST(envs::GetTask("cartpole").Terminated(V({0.0, 0.0, 0.3, 0.0})));
 }
 
-BOOST_AUTO_TEST_SUITE_END()
-
 // MBPO's termination functions read observations: ObservationTerminated on the observation after
 // each step must say what the env said. Random episodes end by termination on CartPole and
 // InvertedPendulum; MountainCar's goal is reached from a start just below it, pushing right.
@@ -262,3 +260,5 @@ BOOST_AUTO_TEST_CASE(termination_on_observations_agrees_with_the_env) {
     }
   }
 }
+
+BOOST_AUTO_TEST_SUITE_END()
