@@ -1,4 +1,4 @@
-// sindy train --env ENV --agent dyna-sindy|sac [--seed S] [--out DIR] [options]
+// sindy train --env ENV --agent dyna-sindy|sac|mbpo [--seed S] [--out DIR] [options]
 // sindy train --resume DIR
 //
 // RL training with a learning curve against real-environment steps (docs/CLI.md).
@@ -21,6 +21,8 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <utility>
+#include <vector>
 
 #include "cli_common.hpp"
 #include "sysid/library.hpp"
@@ -103,16 +105,26 @@ std::string PerEnvDefaults(const std::string& generic,
   std::string list;
   for (const envs::EnvProtocol& protocol : envs::Protocols()) {
     const envs::EnvSpec& spec = envs::GetTask(protocol.env_id).spec();
-    const std::string dyna = value(rl::EnvTrainOptions(spec, rl::AgentKind::kDynaSindy));
-    const std::string sac =
-        dyna_only ? dyna : value(rl::EnvTrainOptions(spec, rl::AgentKind::kSac));
+    // The agents that can run on the env (mbpo needs Box actions), with their defaults.
+    std::vector<std::pair<std::string, std::string>> agents = {
+        {"dyna-sindy", value(rl::EnvTrainOptions(spec, rl::AgentKind::kDynaSindy))}};
+    if (!dyna_only) {
+      agents.emplace_back("sac", value(rl::EnvTrainOptions(spec, rl::AgentKind::kSac)));
+      if (spec.action_space.type == envs::ActionType::kBox) {
+        agents.emplace_back("mbpo", value(rl::EnvTrainOptions(spec, rl::AgentKind::kMbpo)));
+      }
+    }
+    bool same = true;
+    for (const auto& [agent, text] : agents) same = same && text == agents.front().second;
     std::string entry;
-    if (dyna == sac) {
-      if (generic.empty() || dyna != generic) entry = protocol.env_id + " " + dyna;
+    if (same) {
+      if (generic.empty() || agents.front().second != generic) {
+        entry = protocol.env_id + " " + agents.front().second;
+      }
     } else {
-      if (dyna != generic) entry = "dyna-sindy on " + protocol.env_id + " " + dyna;
-      if (sac != generic) {
-        entry += (entry.empty() ? "" : ", ") + std::string("sac on ") + protocol.env_id + " " + sac;
+      for (const auto& [agent, text] : agents) {
+        if (text == generic) continue;
+        entry += (entry.empty() ? "" : ", ") + agent + " on " + protocol.env_id + " " + text;
       }
     }
     if (!entry.empty()) list += (list.empty() ? "" : ", ") + entry;
@@ -219,6 +231,11 @@ std::string TrainReport(const rl::TrainingRun& run, const rl::RunSummary& s) {
       }
     }
     report << '\n';
+  }
+  if (s.model_trainings > 0) {
+    report << "mbpo: " << s.model_trainings << " ensemble trainings (" << s.model_epochs
+           << " epochs, " << s.model_parameters << " parameters, elite holdout MSE "
+           << s.model_holdout_mse << "), " << s.updates << " SAC updates\n";
   }
   if (s.model_forced) report << "warning: trained on an UNVALIDATED model (forced)\n";
   if (s.model_episodes > 0) {
@@ -368,7 +385,10 @@ void AddTrainCommand(CLI::App& app) {
       "train", "Train a policy (SAC, or Dyna-style SAC on a learned SINDy model) and record its "
                "learning curve against real-environment steps");
   cmd->add_option("--env", args->config.env, "Environment id or alias (see sindy envs)");
-  cmd->add_option("--agent", args->config.agent, "dyna-sindy or sac")->capture_default_str();
+  cmd->add_option("--agent", args->config.agent,
+                  "dyna-sindy, sac or mbpo (model-based policy optimisation with a Gaussian "
+                  "ensemble; Box actions only)")
+      ->capture_default_str();
   cmd->add_option("--seed", args->config.seed, "Seed of every random choice")->capture_default_str();
   cmd->add_option("--out", args->out, "Output directory (default train-ENV-AGENT-seedS)");
   cmd->add_option("--resume", args->resume, "Continue the run in this directory from its "
@@ -387,8 +407,16 @@ void AddTrainCommand(CLI::App& app) {
                                        return std::to_string(o.learning_starts);
                                      }) +
                       ")");
-  cmd->add_option("--updates-per-step", args->config.updates_per_step, "Gradient updates per step")
-      ->capture_default_str();
+  cmd->add_option("--updates-per-step", args->config.updates_per_step,
+                  "Gradient updates per step (" +
+                      PerEnvDefaults(std::to_string(rl::TrainOptions{}.updates_per_step),
+                                     [](const rl::TrainOptions& o) {
+                                       return std::to_string(o.updates_per_step);
+                                     }) +
+                      ")");
+  cmd->add_option("--model-rollouts", args->config.model_rollouts,
+                  "mbpo: start observations per rollout round, every 250 real steps (default " +
+                      std::to_string(rl::MbpoOptions{}.rollout_batch_size) + ", MBPO's)");
   cmd->add_option("--buffer-size", args->config.buffer_size, "Replay capacity")->capture_default_str();
   cmd->add_option("--hidden", args->config.hidden, "Hidden layer widths (comma-separated)")
       ->delimiter(',')

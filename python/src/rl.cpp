@@ -181,12 +181,13 @@ rl::RunConfig ReadConfig(const std::string& env, const std::string& agent, std::
     else if (key == "gate_min_fit") c.gate_min_fit = py::cast<double>(value);
     else if (key == "force") c.force_unvalidated = py::cast<bool>(value);
     else if (key == "checkpoint_seconds") c.checkpoint_seconds = py::cast<double>(value);
+    else if (key == "model_rollouts") c.model_rollouts = py::cast<long>(value);
     else throw std::invalid_argument("unknown training option '" + key + "'");
   }
-  if (agent == "sac") {
+  if (agent == "sac" || agent == "mbpo") {
     if (model_steps) {
-      throw std::invalid_argument(
-          "model_steps: agent 'sac' trains on the real env only; give real_steps");
+      throw std::invalid_argument("model_steps: agent '" + agent +
+                                  "' counts its budget in real steps; give real_steps");
     }
     c.steps = real_steps.value_or(c.steps);
   } else {

@@ -25,9 +25,10 @@ namespace rl {
 namespace {
 
 constexpr double kBlowUp = 1e6;  // |x| beyond this ends a model rollout as non-finite
-constexpr char kMagic[8] = {'S', 'I', 'N', 'D', 'Y', 'R', 'L', '3'};
-// Version 2 (no gate real steps before the end marker) and version 1 (no pending-real flag
+constexpr char kMagic[8] = {'S', 'I', 'N', 'D', 'Y', 'R', 'L', '4'};
+// Version 3 (no update count, no MBPO state before the end marker), version 2 (no gate real steps before the end marker) and version 1 (no pending-real flag
 // either) are still read.
+constexpr char kMagicV3[8] = {'S', 'I', 'N', 'D', 'Y', 'R', 'L', '3'};
 constexpr char kMagicV2[8] = {'S', 'I', 'N', 'D', 'Y', 'R', 'L', '2'};
 constexpr char kMagicV1[8] = {'S', 'I', 'N', 'D', 'Y', 'R', 'L', '1'};
 
@@ -312,6 +313,7 @@ const char* ToString(AgentKind kind) {
   switch (kind) {
     case AgentKind::kSac: return "sac";
     case AgentKind::kDynaSindy: return "dyna-sindy";
+    case AgentKind::kMbpo: return "mbpo";
   }
   return "?";
 }
@@ -363,6 +365,7 @@ void TrainOptions::Validate() const {
   };
   sac.Validate();
   if (agent == AgentKind::kDynaSindy) dyna.Validate();
+  if (agent == AgentKind::kMbpo) mbpo.Validate();
   if (total_steps < 1) fail("total_steps", total_steps, ">= 1");
   if (learning_starts < 0) fail("learning_starts", learning_starts, ">= 0");
   if (updates_per_step < 1) fail("updates_per_step", updates_per_step, ">= 1");
@@ -407,6 +410,22 @@ TrainOptions EnvTrainOptions(const envs::EnvSpec& spec, AgentKind agent) {
     options.sac.gamma = 0.995;
     options.sac.target_entropy = 0.7 * std::log(static_cast<double>(spec.action_space.num_choices));
   }
+  if (agent == AgentKind::kMbpo) {
+    // MBPO's published settings (the model and loop defaults of MbpoOptions) with G = 20 SAC
+    // updates per real step; its InvertedPendulum config: epochs of 250 steps, rollouts of
+    // length 1 throughout ([1, 15, 1, 1]), G = 10, target entropy −0.05 and 500 initial random
+    // steps. MBPO published no config for Pendulum or MountainCar: they keep the default loop
+    // (epochs of 1000 steps, the [20, 150, 1, 15] schedule, which stays at length 1 for the
+    // first 20,000 steps) and the SAC baseline's 1000 warm-up steps.
+    options.updates_per_step = 20;
+    if (spec.id == "InvertedPendulum-v4") {
+      options.mbpo.epoch_length = 250;
+      options.mbpo.schedule = {1, 15, 1, 1};
+      options.updates_per_step = 10;
+      options.sac.target_entropy = -0.05;
+      options.learning_starts = 500;
+    }
+  }
   if (spec.id == "MountainCarContinuous-v0" && agent == AgentKind::kDynaSindy) {
     options.warmup_correlation = 0.95;
     options.learning_starts = 5000;
@@ -425,6 +444,10 @@ Trainer::Trainer(std::unique_ptr<envs::Env> env, const TrainOptions& options, st
   threshold_ = options_.return_threshold
                    ? options_.return_threshold
                    : std::optional<double>(envs::Protocol(spec.id).comparison_threshold);
+  if (options_.agent == AgentKind::kMbpo && spec.action_space.type != envs::ActionType::kBox) {
+    throw std::invalid_argument("--agent mbpo: " + spec.id +
+                                " has discrete actions; MBPO here needs a Box action space");
+  }
   if (spec.action_space.type == envs::ActionType::kDiscrete) {
     agent_ = std::make_unique<DiscreteSac>(spec.observation_dim(), spec.action_space.num_choices,
                                            options_.sac, rng_());
@@ -440,6 +463,15 @@ Trainer::Trainer(std::unique_ptr<envs::Env> env, const TrainOptions& options, st
   sindy_data_.state_names = spec.state_names;
   sindy_data_.control_names = {spec.control_name};
   if (!gate_) gate_ = FreeRunGate(*task_);
+  if (options_.agent == AgentKind::kMbpo) {
+    // Inputs [observation; stored action], outputs [Δobservation; reward].
+    GaussianEnsembleOptions ensemble = options_.mbpo.ensemble;
+    ensemble.seed = rng_();
+    const int obs = spec.observation_dim(), act = agent_->stored_action_dim();
+    ensemble_ = std::make_unique<GaussianEnsemble>(obs + act, obs + 1, ensemble);
+    rollout_length_ = RolloutLength(0, options_.mbpo.schedule);
+    model_replay_ = ReplayBuffer(ModelBufferCapacity(options_.mbpo, rollout_length_), obs, act);
+  }
   // Fails early on a library that does not parse.
   if (options_.agent == AgentKind::kDynaSindy) {
     (void)sysid::LibraryFromSpec(options_.dyna.library, spec.state_names, {spec.control_name});
@@ -485,8 +517,66 @@ void Trainer::Evaluate() {
 void Trainer::Train() {
   if (training_steps_ < options_.learning_starts || replay_.size() < 1) return;
   for (int k = 0; k < options_.updates_per_step; ++k) {
-    replay_.Sample(options_.sac.batch_size, rng_, batch_);
+    if (options_.agent == AgentKind::kMbpo) {
+      SampleMixed(replay_, model_replay_, options_.sac.batch_size, options_.mbpo.real_ratio, rng_,
+                  real_part_, model_part_, batch_);
+    } else {
+      replay_.Sample(options_.sac.batch_size, rng_, batch_);
+    }
     agent_->Update(batch_);
+    ++updates_;
+  }
+}
+
+void Trainer::TrainModelAndRollout() {
+  const MbpoOptions& mbpo = options_.mbpo;
+  const long n = replay_.size();
+  // The ensemble's holdout needs ⌊n · fraction⌋ >= 1 sample and leaves one to train on.
+  if (std::floor(n * mbpo.ensemble.holdout_fraction) < 1.0 || n < 2) return;
+  const int obs = replay_.obs_dim(), act = replay_.action_dim();
+  MatrixF inputs(obs + act, n), targets(obs + 1, n);
+  inputs.topRows(obs) = replay_.observations();
+  inputs.bottomRows(act) = replay_.actions();
+  targets.topRows(obs) = replay_.next_observations() - replay_.observations();
+  targets.row(obs) = replay_.rewards().transpose();
+  const EnsembleTrainStats stats = ensemble_->Train(inputs, targets, mbpo.max_model_epochs);
+  ++model_trainings_;
+  model_epochs_ += stats.epochs;
+  double elite_mse = 0.0;
+  for (int e : ensemble_->elites()) elite_mse += stats.holdout_mse[e];
+  model_holdout_mse_ = elite_mse / static_cast<double>(ensemble_->elites().size());
+
+  const int epoch = static_cast<int>((training_steps_ - options_.learning_starts) /
+                                     mbpo.epoch_length);
+  const int length = RolloutLength(epoch, mbpo.schedule);
+  if (length != rollout_length_) {
+    model_replay_.Resize(ModelBufferCapacity(mbpo, length));
+    rollout_length_ = length;
+  }
+  Sac& sac = static_cast<Sac&>(*agent_);  // the constructor refused Discrete actions
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  MatrixF noise;
+  VectorF log_prob;
+  const RolloutPolicy policy = [&](const MatrixF& states, MatrixF& actions) {
+    noise.resize(act, states.cols());
+    for (long i = 0; i < noise.size(); ++i) noise.data()[i] = normal(rng_);
+    sac.SampleAction(states, noise, actions, log_prob);
+  };
+  const envs::Task& task = *task_;
+  const TerminationFunction terminated = [&task](const Eigen::Ref<const VectorF>&,
+                                                 const Eigen::Ref<const VectorF>&,
+                                                 const Eigen::Ref<const VectorF>& next) {
+    return task.ObservationTerminated(next.cast<double>());
+  };
+  // In chunks, so that the networks' activations stay small (10,000 columns: ~20 MB a layer).
+  constexpr long kChunk = 10000;
+  for (long done = 0; done < mbpo.rollout_batch_size; done += kChunk) {
+    const int count = static_cast<int>(std::min(kChunk, mbpo.rollout_batch_size - done));
+    replay_.Sample(count, rng_, starts_);
+    const ModelTransitions transitions =
+        BranchedRollouts(*ensemble_, starts_.observations, length, policy, terminated, rng_);
+    transitions.AddTo(model_replay_);
+    model_steps_ += transitions.size();
   }
 }
 
@@ -511,6 +601,11 @@ void Trainer::RealEpisode(bool exploration, Progress& progress) {
     policy.emplace(spec, options_.dyna.exploration, rng_(), 0x64796eU);
   }
   for (int k = 0;; ++k) {
+    if (options_.agent == AgentKind::kMbpo && !exploration &&
+        training_steps_ >= options_.learning_starts &&
+        (training_steps_ - options_.learning_starts) % options_.mbpo.model_train_interval == 0) {
+      TrainModelAndRollout();
+    }
     if (policy) {
       policy->Act(k, env_->state(), action);
       agent_->StoredAction(action, stored);
@@ -735,7 +830,7 @@ TrainStatus Trainer::Run(const std::atomic<bool>* should_stop,
       continue;
     }
     if (evaluations_ == 0) Evaluate();  // the untrained policy (after the SINDy data for Dyna)
-    if (options_.agent == AgentKind::kSac) {
+    if (options_.agent == AgentKind::kSac || options_.agent == AgentKind::kMbpo) {
       RealEpisode(false, report);
     } else if (((options_.dyna.model_episodes_per_real > 0 &&
                  model_episodes_since_real_ >= options_.dyna.model_episodes_per_real) ||
@@ -790,6 +885,15 @@ void Trainer::Write(std::ostream& out) const {
   WritePod(out, static_cast<char>(real_pending_));
   WritePod(out, real_rollouts_done_);
   WritePod(out, gate_real_steps_);
+  WritePod(out, updates_);
+  if (options_.agent == AgentKind::kMbpo) {
+    ensemble_->Write(out);
+    model_replay_.Write(out);
+    WritePod(out, rollout_length_);
+    WritePod(out, model_trainings_);
+    WritePod(out, model_epochs_);
+    WritePod(out, model_holdout_mse_);
+  }
   out.write(kMagic, sizeof(kMagic));
 }
 
@@ -865,7 +969,8 @@ void Trainer::Read(std::istream& in) {
   ReadBytes(in, magic, sizeof(magic));
   const bool v1 = std::equal(magic, magic + sizeof(magic), kMagicV1);
   const bool v2 = std::equal(magic, magic + sizeof(magic), kMagicV2);
-  if (!v1 && !v2 && !std::equal(magic, magic + sizeof(magic), kMagic)) {
+  const bool v3 = std::equal(magic, magic + sizeof(magic), kMagicV3);
+  if (!v1 && !v2 && !v3 && !std::equal(magic, magic + sizeof(magic), kMagic)) {
     throw std::runtime_error("checkpoint: not a sindy training checkpoint");
   }
   std::uint64_t seed = 0;
@@ -935,8 +1040,21 @@ void Trainer::Read(std::istream& in) {
   }
   gate_real_steps_ = 0;  // versions 1 and 2 did not count the gate's steps
   if (!v1 && !v2) ReadPod(in, gate_real_steps_);
+  updates_ = 0;  // versions 1 to 3 did not count the updates (nor knew MBPO)
+  if (!v1 && !v2 && !v3) {
+    ReadPod(in, updates_);
+    if (options_.agent == AgentKind::kMbpo) {
+      ensemble_->Read(in);
+      model_replay_.Read(in);
+      ReadPod(in, rollout_length_);
+      ReadPod(in, model_trainings_);
+      ReadPod(in, model_epochs_);
+      ReadPod(in, model_holdout_mse_);
+    }
+  }
   ReadBytes(in, magic, sizeof(magic));
-  if (!std::equal(magic, magic + sizeof(magic), v1 ? kMagicV1 : v2 ? kMagicV2 : kMagic)) {
+  const char* end = v1 ? kMagicV1 : v2 ? kMagicV2 : v3 ? kMagicV3 : kMagic;
+  if (!std::equal(magic, magic + sizeof(magic), end)) {
     throw std::runtime_error("checkpoint: corrupt (the end marker is missing)");
   }
 }

@@ -381,17 +381,77 @@ void GaussianEnsemble::Sample(const MatrixF& inputs, std::mt19937_64& rng, Matri
 
   Normalize(inputs, normalized_);
   samples.resize(output_dim_, b);
+  // Each elite evaluates only its own columns (gathered, then scattered back): a fifth of the
+  // work of evaluating every elite on the whole batch, with the same draws.
+  std::vector<long> columns;
+  MatrixF gathered;
   for (int m : elites_) {
-    if (std::find(member_of.begin(), member_of.end(), m) == member_of.end()) continue;
-    const MatrixF& out = members_[m].Forward(normalized_);
-    BoundedLogVariance(out.bottomRows(output_dim_), log_variance_);
+    columns.clear();
     for (long j = 0; j < b; ++j) {
-      if (member_of[j] != m) continue;
-      samples.col(j) = out.col(j).head(output_dim_) +
-                       ((0.5f * log_variance_.col(j).array()).exp() * noise.col(j).array()).matrix();
+      if (member_of[j] == m) columns.push_back(j);
+    }
+    if (columns.empty()) continue;
+    const long count = static_cast<long>(columns.size());
+    gathered.resize(input_dim_, count);
+    for (long c = 0; c < count; ++c) gathered.col(c) = normalized_.col(columns[c]);
+    const MatrixF& out = members_[m].Forward(gathered);
+    BoundedLogVariance(out.bottomRows(output_dim_), log_variance_);
+    for (long c = 0; c < count; ++c) {
+      const long j = columns[c];
+      samples.col(j) = out.col(c).head(output_dim_) +
+                       ((0.5f * log_variance_.col(c).array()).exp() * noise.col(j).array()).matrix();
     }
   }
   if (chosen != nullptr) *chosen = member_of;
+}
+
+void GaussianEnsemble::Write(std::ostream& out) const {
+  WritePod(out, input_dim_);
+  WritePod(out, output_dim_);
+  WritePod(out, static_cast<int>(members_.size()));
+  WriteRng(out, rng_);
+  for (std::size_t m = 0; m < members_.size(); ++m) {
+    members_[m].Write(out);
+    adams_[m].Write(out);
+  }
+  WriteVector(out, max_log_variance_);
+  WriteVector(out, min_log_variance_);
+  bound_adam_.Write(out);
+  WriteVector(out, input_mean_);
+  WriteVector(out, input_std_);
+  WritePod(out, static_cast<int>(elites_.size()));
+  for (int e : elites_) WritePod(out, e);
+}
+
+void GaussianEnsemble::Read(std::istream& in) {
+  int input_dim = 0, output_dim = 0, count = 0;
+  ReadPod(in, input_dim);
+  ReadPod(in, output_dim);
+  ReadPod(in, count);
+  if (input_dim != input_dim_ || output_dim != output_dim_ || count != members()) {
+    throw std::runtime_error("checkpoint: the ensemble has other dimensions or members");
+  }
+  ReadRng(in, rng_);
+  for (std::size_t m = 0; m < members_.size(); ++m) {
+    members_[m].Read(in);
+    adams_[m].Read(in);
+  }
+  ReadVector(in, max_log_variance_);
+  ReadVector(in, min_log_variance_);
+  bound_adam_.Read(in);
+  ReadVector(in, input_mean_);
+  ReadVector(in, input_std_);
+  ReadPod(in, count);
+  if (count != options_.elites || max_log_variance_.size() != output_dim_ ||
+      min_log_variance_.size() != output_dim_ || input_mean_.size() != input_dim_ ||
+      input_std_.size() != input_dim_) {
+    throw std::runtime_error("checkpoint: inconsistent ensemble");
+  }
+  elites_.assign(count, 0);
+  for (int& e : elites_) {
+    ReadPod(in, e);
+    if (e < 0 || e >= members()) throw std::runtime_error("checkpoint: bad elite index");
+  }
 }
 
 }  // namespace rl

@@ -1,5 +1,7 @@
 #include "rl/mbpo.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -20,6 +22,61 @@ void RolloutSchedule::Validate() const {
   if (last_epoch <= first_epoch) Fail("last_epoch", last_epoch, "> first_epoch");
   if (min_length < 1) Fail("min_length", min_length, ">= 1");
   if (max_length < min_length) Fail("max_length", max_length, ">= min_length");
+}
+
+void MbpoOptions::Validate() const {
+  ensemble.Validate();
+  schedule.Validate();
+  const auto fail = [](const char* field, double value, const char* expected) {
+    std::ostringstream message;
+    message << "MbpoOptions::" << field << " = " << value << "; must be " << expected;
+    throw std::invalid_argument(message.str());
+  };
+  if (epoch_length < 1) fail("epoch_length", epoch_length, ">= 1");
+  if (model_train_interval < 1) fail("model_train_interval", model_train_interval, ">= 1");
+  if (rollout_batch_size < 1) fail("rollout_batch_size", static_cast<double>(rollout_batch_size), ">= 1");
+  if (model_retain_epochs < 1) fail("model_retain_epochs", model_retain_epochs, ">= 1");
+  if (!(real_ratio >= 0.0 && real_ratio <= 1.0)) fail("real_ratio", real_ratio, "in [0, 1]");
+  if (max_model_epochs < 1) fail("max_model_epochs", max_model_epochs, ">= 1");
+}
+
+long ModelBufferCapacity(const MbpoOptions& options, int rollout_length) {
+  const long rounds = std::max(1, options.epoch_length / options.model_train_interval);
+  return options.rollout_batch_size * rounds * std::max(1, rollout_length) *
+         options.model_retain_epochs;
+}
+
+void SampleMixed(const ReplayBuffer& real, const ReplayBuffer& model, int batch_size,
+                 double real_ratio, std::mt19937_64& rng, Batch& real_part, Batch& model_part,
+                 Batch& batch) {
+  const int n_real = model.size() == 0
+                         ? batch_size
+                         : static_cast<int>(std::floor(batch_size * real_ratio));
+  const int n_model = batch_size - n_real;
+  if (n_model == 0) {
+    real.Sample(batch_size, rng, batch);
+    return;
+  }
+  if (n_real > 0) real.Sample(n_real, rng, real_part);
+  model.Sample(n_model, rng, model_part);
+  const int obs = real.obs_dim(), act = real.action_dim();
+  batch.observations.resize(obs, batch_size);
+  batch.actions.resize(act, batch_size);
+  batch.next_observations.resize(obs, batch_size);
+  batch.rewards.resize(batch_size);
+  batch.dones.resize(batch_size);
+  if (n_real > 0) {
+    batch.observations.leftCols(n_real) = real_part.observations;
+    batch.actions.leftCols(n_real) = real_part.actions;
+    batch.next_observations.leftCols(n_real) = real_part.next_observations;
+    batch.rewards.head(n_real) = real_part.rewards;
+    batch.dones.head(n_real) = real_part.dones;
+  }
+  batch.observations.rightCols(n_model) = model_part.observations;
+  batch.actions.rightCols(n_model) = model_part.actions;
+  batch.next_observations.rightCols(n_model) = model_part.next_observations;
+  batch.rewards.tail(n_model) = model_part.rewards;
+  batch.dones.tail(n_model) = model_part.dones;
 }
 
 int RolloutLength(int epoch, const RolloutSchedule& schedule) {

@@ -1,5 +1,6 @@
 #include "rl/replay_buffer.hpp"
 
+#include <algorithm>
 #include <cassert>
 #include <stdexcept>
 #include <string>
@@ -59,6 +60,35 @@ void ReplayBuffer::Sample(int batch_size, std::mt19937_64& rng, Batch& batch) co
     batch.rewards[b] = rewards_[i];
     batch.dones[b] = dones_[i];
   }
+}
+
+void ReplayBuffer::Resize(long capacity) {
+  if (capacity < 1) {
+    throw std::invalid_argument("ReplayBuffer::Resize: capacity " + std::to_string(capacity) +
+                                "; must be >= 1");
+  }
+  const long kept = std::min(size_, capacity);
+  // The oldest stored transition sits at next_ once the ring is full, at 0 before.
+  const long oldest = size_ == capacity_ ? next_ : 0;
+  const long first = oldest + (size_ - kept);  // skip the oldest size_ − kept
+  MatrixF observations(obs_dim(), kept), actions(action_dim(), kept), next(obs_dim(), kept);
+  VectorF rewards(kept), dones(kept);
+  for (long j = 0; j < kept; ++j) {
+    const long i = (first + j) % capacity_;
+    observations.col(j) = observations_.col(i);
+    actions.col(j) = actions_.col(i);
+    next.col(j) = next_observations_.col(i);
+    rewards[j] = rewards_[i];
+    dones[j] = dones_[i];
+  }
+  observations_ = std::move(observations);
+  actions_ = std::move(actions);
+  next_observations_ = std::move(next);
+  rewards_ = std::move(rewards);
+  dones_ = std::move(dones);
+  capacity_ = capacity;
+  size_ = kept;
+  next_ = kept % capacity_;
 }
 
 void ReplayBuffer::Write(std::ostream& out) const {

@@ -61,6 +61,12 @@ void ApplyResolved(const json& r, RunConfig& a) {
   if (!a.exploration_steps && r.contains("exploration_steps")) {
     a.exploration_steps = r["exploration_steps"].get<int>();
   }
+  if (!a.updates_per_step && r.contains("updates_per_step")) {
+    a.updates_per_step = r["updates_per_step"].get<int>();
+  }
+  if (!a.model_rollouts && r.contains("model_rollouts")) {
+    a.model_rollouts = r["model_rollouts"].get<long>();
+  }
   if (!a.return_threshold && r.contains("return_threshold") && !r["return_threshold"].is_null()) {
     a.return_threshold = r["return_threshold"].get<double>();
   }
@@ -134,7 +140,9 @@ std::string CurvePlot(const RunConfig& config, const envs::EnvSpec& spec,
 AgentKind ParseAgentKind(std::string_view text) {
   if (text == "sac") return AgentKind::kSac;
   if (text == "dyna-sindy") return AgentKind::kDynaSindy;
-  throw std::invalid_argument("--agent '" + std::string(text) + "': expected dyna-sindy or sac");
+  if (text == "mbpo") return AgentKind::kMbpo;
+  throw std::invalid_argument("--agent '" + std::string(text) +
+                              "': expected dyna-sindy, sac or mbpo");
 }
 
 std::string RunConfigJson(const RunConfig& a) {
@@ -145,7 +153,8 @@ std::string RunConfigJson(const RunConfig& a) {
             {"eval_interval", a.eval_interval},
             {"eval_episodes", a.eval_episodes},
             {"learning_starts", Optional(a.learning_starts)},
-            {"updates_per_step", a.updates_per_step},
+            {"updates_per_step", Optional(a.updates_per_step)},
+            {"model_rollouts", Optional(a.model_rollouts)},
             {"buffer_size", a.buffer_size},
             {"hidden", a.hidden},
             {"batch_size", a.batch_size},
@@ -185,7 +194,8 @@ RunConfig ParseRunConfig(std::string_view text, const std::string& source) {
     a.eval_interval = j.at("eval_interval").get<long>();
     a.eval_episodes = j.at("eval_episodes").get<int>();
     if (!j.at("learning_starts").is_null()) a.learning_starts = j["learning_starts"].get<long>();
-    a.updates_per_step = j.at("updates_per_step").get<int>();
+    if (!j.at("updates_per_step").is_null()) a.updates_per_step = j["updates_per_step"].get<int>();
+    ReadOptional(j, "model_rollouts", a.model_rollouts);
     a.buffer_size = j.at("buffer_size").get<long>();
     a.hidden = j.at("hidden").get<std::vector<int>>();
     a.batch_size = j.at("batch_size").get<int>();
@@ -273,7 +283,13 @@ TrainOptions ResolveOptions(const RunConfig& a, const envs::EnvSpec& spec) {
   options.dyna.force_unvalidated = a.force_unvalidated;
   options.total_steps = a.steps;
   if (a.learning_starts) options.learning_starts = *a.learning_starts;
-  options.updates_per_step = a.updates_per_step;
+  if (a.updates_per_step) options.updates_per_step = *a.updates_per_step;
+  if (a.model_rollouts) {
+    if (agent != AgentKind::kMbpo) {
+      throw std::invalid_argument("--model-rollouts applies to mbpo only");
+    }
+    options.mbpo.rollout_batch_size = *a.model_rollouts;
+  }
   options.replay_capacity = a.buffer_size;
   options.eval_interval = a.eval_interval;
   options.eval_episodes = a.eval_episodes;
@@ -289,8 +305,8 @@ TrainOptions ResolveOptions(const RunConfig& a, const envs::EnvSpec& spec) {
     }
     sysid::LibraryFromSpec(options.dyna.library, spec.state_names, {spec.control_name});
   } else if (a.exploration) {
-    throw std::invalid_argument("--exploration applies to dyna-sindy only (sac collects no "
-                                "SINDy data)");
+    throw std::invalid_argument("--exploration applies to dyna-sindy only (" + a.agent +
+                                " collects no SINDy data)");
   }
   if (!std::isfinite(a.gate_min_fit)) throw std::invalid_argument("--gate-min-fit must be finite");
   if (!(a.checkpoint_seconds > 0.0)) {
@@ -312,6 +328,11 @@ std::string RunSummaryJson(const RunSummary& s) {
                   {"gate", Optional(s.gate)},
                   {"gate_real_steps", s.gate_real_steps},
                   {"model_steps", s.model_steps},
+                  {"updates", s.updates},
+                  {"model_trainings", s.model_trainings},
+                  {"model_epochs", s.model_epochs},
+                  {"model_parameters", s.model_parameters},
+                  {"model_holdout_mse", s.model_holdout_mse},
                   {"wall_seconds", s.wall_seconds},
                   {"status", ToString(s.status)},
                   {"evaluation_episodes", s.evaluation_episodes},
@@ -409,7 +430,9 @@ TrainingRun TrainingRun::Start(const fs::path& dir, const RunConfig& config,
                    {"learning_starts", o.learning_starts},
                    {"policy_noise_correlation", o.policy_noise_correlation},
                    {"warmup_correlation", o.warmup_correlation},
-                   {"return_threshold", Optional(state->trainer->threshold())}};
+                   {"return_threshold", Optional(state->trainer->threshold())},
+                   {"updates_per_step", o.updates_per_step}};
+  if (config.agent == "mbpo") resolved["model_rollouts"] = o.mbpo.rollout_batch_size;
   if (config.agent == "dyna-sindy") {
     resolved["library"] = o.dyna.library;
     resolved["exploration"] = o.dyna.exploration.kind;
@@ -495,6 +518,11 @@ RunSummary TrainingRun::Summary(TrainStatus status) const {
   if (state_->config.agent == "dyna-sindy") s.gate = state_->config.gate;
   s.gate_real_steps = trainer.gate_real_steps();
   s.model_steps = trainer.model_steps();
+  s.updates = trainer.updates();
+  s.model_trainings = trainer.model_trainings();
+  s.model_epochs = trainer.model_epochs();
+  s.model_parameters = trainer.ensemble() ? trainer.ensemble()->num_parameters() : 0;
+  s.model_holdout_mse = trainer.model_holdout_mse();
   s.wall_seconds = trainer.wall_seconds();
   s.status = status;
   s.evaluation_episodes = state_->config.eval_episodes;

@@ -54,7 +54,7 @@ def test_sac_trains_on_the_real_env():
     result = sindy.train("Pendulum-v1", "sac", seed=0, real_steps=300, hidden=(16, 16),
                          learning_starts=100, eval_interval=300, eval_episodes=1)
     assert (result.real_steps, result.model_steps, result.model) == (300, 0, None)
-    with pytest.raises(ValueError, match="model_steps: agent 'sac' trains on the real env only"):
+    with pytest.raises(ValueError, match="model_steps: agent 'sac' counts its budget in real steps"):
         sindy.train("Pendulum-v1", "sac", model_steps=10)
 
 

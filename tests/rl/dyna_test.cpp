@@ -74,6 +74,20 @@ rl::TrainOptions TinyOptions(const envs::EnvSpec& spec, long total_steps, long l
   return options;
 }
 
+// MBPO at test scale: small networks and ensemble, 300 start states per rollout round.
+rl::TrainOptions TinyMbpoOptions(const envs::EnvSpec& spec, long total_steps) {
+  rl::TrainOptions options = TinyOptions(spec, total_steps, 100, 350);
+  options.agent = rl::AgentKind::kMbpo;
+  options.updates_per_step = 2;
+  options.mbpo.rollout_batch_size = 300;
+  options.mbpo.ensemble.members = 3;
+  options.mbpo.ensemble.elites = 2;
+  options.mbpo.ensemble.hidden = {16, 16};
+  options.mbpo.ensemble.weight_decay = {};
+  options.mbpo.max_model_epochs = 5;
+  return options;
+}
+
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(dyna)
@@ -658,6 +672,112 @@ BOOST_AUTO_TEST_CASE(env_train_options_are_the_protocol_tables) {
   BOOST_TEST(plain.exploration_steps == pendulum.exploration_steps);
   BOOST_TEST(plain.region_margin == pendulum.region_margin);
   BOOST_TEST(plain.library == pendulum.library);
+}
+
+// MBPO's loop on Pendulum (never terminates), 700 real steps after 100 random ones: the
+// ensemble is trained and rolled out before steps 100, 350 and 600 (every 250 real steps), 300
+// one-step branches each (the schedule's k = 1 in epoch 0); G = 2 SAC updates per real step
+// after the warm-up; the budget counts real steps only.
+BOOST_AUTO_TEST_CASE(mbpo_trains_its_ensemble_every_interval_and_counts_its_work) {
+  auto env = envs::MakeEnv("pendulum");
+  const rl::TrainOptions options = TinyMbpoOptions(env->spec(), 700);
+  rl::Trainer trainer(std::move(env), options, 3);
+  BOOST_REQUIRE(trainer.Run() == rl::TrainStatus::kFinished);
+  BOOST_TEST(trainer.real_steps() == 700);
+  BOOST_TEST(trainer.model_trainings() == 3);
+  BOOST_TEST(trainer.model_epochs() >= 3);
+  BOOST_TEST(trainer.model_epochs() <= 15);  // max_model_epochs 5 each
+  BOOST_TEST(trainer.rollout_length() == 1);
+  BOOST_TEST(trainer.model_steps() == 3 * 300);
+  // Capacity 300 × 4 rounds per epoch × k 1: nothing dropped yet.
+  BOOST_TEST(trainer.model_buffer().capacity() == 1200);
+  BOOST_TEST(trainer.model_buffer().size() == 900);
+  // Updates start with the last warm-up step, as SAC's do (its two on real data only).
+  BOOST_TEST(trainer.updates() == (700 - 100 + 1) * 2);
+  BOOST_REQUIRE(trainer.ensemble() != nullptr);
+  // [cos θ, sin θ, θ̇, a] → [Δobservation, reward]: 4 inputs, 2 × 4 outputs, 3 members + bounds.
+  BOOST_TEST(trainer.ensemble()->num_parameters() == 3 * (4 * 16 + 16 + 16 * 16 + 16 + 16 * 8 + 8) + 8);
+  BOOST_TEST(trainer.model_holdout_mse() > 0.0);
+  // The model transitions: the policy's squashed actions; Pendulum never terminates.
+  const rl::ReplayBuffer& model = trainer.model_buffer();
+  BOOST_TEST(model.actions().cwiseAbs().maxCoeff() <= 1.0f);
+  for (long j = 0; j < model.size(); ++j) BOOST_TEST(model.done(j) == 0.0f);
+  BOOST_TEST(trainer.curve().size() == 3);  // before training, at 350 and at 700 real steps
+  BOOST_TEST(trainer.curve().back().real_steps == 700);
+}
+
+// InvertedPendulum terminates: a branch ends where the env's rule on the predicted observation
+// (Task::ObservationTerminated) says so, and every stored done flag is that rule's verdict.
+BOOST_AUTO_TEST_CASE(mbpo_model_transitions_are_done_where_the_env_rule_says) {
+  auto env = envs::MakeEnv("InvertedPendulum-v4");
+  const envs::Task& task = env->task();
+  const rl::TrainOptions options = TinyMbpoOptions(env->spec(), 400);
+  rl::Trainer trainer(std::move(env), options, 1);
+  BOOST_REQUIRE(trainer.Run() == rl::TrainStatus::kFinished);
+  const rl::ReplayBuffer& model = trainer.model_buffer();
+  BOOST_TEST_REQUIRE(model.size() == 2 * 300);  // trainings before steps 100 and 350
+  long done = 0;
+  for (long j = 0; j < model.size(); ++j) {
+    const bool rule = task.ObservationTerminated(model.next_observations().col(j).cast<double>());
+    BOOST_TEST((model.done(j) == 1.0f) == rule);
+    done += rule ? 1 : 0;
+  }
+  BOOST_TEST_MESSAGE("model transitions ending a branch: " << done << " of " << model.size());
+}
+
+BOOST_AUTO_TEST_CASE(mbpo_resume_from_a_checkpoint_matches_the_uninterrupted_run) {
+  const rl::TrainOptions options = TinyMbpoOptions(envs::MakeEnv("pendulum")->spec(), 800);
+  rl::Trainer whole(envs::MakeEnv("pendulum"), options, 5);
+  BOOST_REQUIRE(whole.Run() == rl::TrainStatus::kFinished);
+
+  std::atomic<bool> stop{false};
+  int episodes = 0;
+  rl::Trainer first(envs::MakeEnv("pendulum"), options, 5);
+  // Stopped after two 200-step episodes: between the trainings at 350 and 600 real steps.
+  BOOST_REQUIRE(first.Run(&stop, [&](const rl::Progress&) {
+    if (++episodes == 2) stop = true;
+  }) == rl::TrainStatus::kStopped);
+  BOOST_TEST(first.model_trainings() == 2);
+  std::stringstream checkpoint;
+  first.Write(checkpoint);
+  rl::Trainer second(envs::MakeEnv("pendulum"), options, 5);
+  second.Read(checkpoint);
+  BOOST_REQUIRE(second.Run() == rl::TrainStatus::kFinished);
+  BOOST_TEST(second.real_steps() == whole.real_steps());
+  BOOST_TEST(second.model_steps() == whole.model_steps());
+  BOOST_TEST(second.updates() == whole.updates());
+  BOOST_TEST(second.model_trainings() == whole.model_trainings());
+  BOOST_TEST(second.model_holdout_mse() == whole.model_holdout_mse());
+  BOOST_REQUIRE(second.curve().size() == whole.curve().size());
+  for (std::size_t i = 0; i < whole.curve().size(); ++i) {
+    BOOST_TEST(second.curve()[i].return_mean == whole.curve()[i].return_mean);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(mbpo_needs_box_actions_and_takes_mbpos_settings) {
+  auto cartpole = envs::MakeEnv("cartpole");
+  const rl::TrainOptions options = TinyMbpoOptions(cartpole->spec(), 100);
+  BOOST_CHECK_EXCEPTION(rl::Trainer(std::move(cartpole), options, 0), std::invalid_argument,
+                        test_util::MessageContains("needs a Box action space"));
+  // MBPO's InvertedPendulum config, and its defaults elsewhere.
+  const rl::TrainOptions ip =
+      rl::EnvTrainOptions(envs::GetTask("InvertedPendulum-v4").spec(), rl::AgentKind::kMbpo);
+  BOOST_TEST(ip.updates_per_step == 10);
+  BOOST_TEST(ip.mbpo.epoch_length == 250);
+  BOOST_TEST(rl::RolloutLength(100, ip.mbpo.schedule) == 1);
+  BOOST_TEST(*ip.sac.target_entropy == -0.05);
+  BOOST_TEST(ip.learning_starts == 500);
+  const rl::TrainOptions pendulum =
+      rl::EnvTrainOptions(envs::GetTask("Pendulum-v1").spec(), rl::AgentKind::kMbpo);
+  BOOST_TEST(pendulum.updates_per_step == 20);
+  BOOST_TEST(pendulum.mbpo.rollout_batch_size == 100000);
+  BOOST_TEST(pendulum.mbpo.real_ratio == 0.05);
+  BOOST_TEST(pendulum.mbpo.ensemble.members == 7);
+  BOOST_TEST(pendulum.mbpo.ensemble.elites == 5);
+  rl::TrainOptions bad = pendulum;
+  bad.mbpo.real_ratio = -1.0;
+  BOOST_CHECK_EXCEPTION(bad.Validate(), std::invalid_argument,
+                        test_util::MessageContains("real_ratio"));
 }
 
 BOOST_AUTO_TEST_SUITE_END()

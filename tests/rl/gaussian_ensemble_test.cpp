@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <boost/test/unit_test.hpp>
+#include <sstream>
 #include <cmath>
 #include <numeric>
 #include <random>
@@ -427,6 +428,64 @@ BOOST_AUTO_TEST_CASE(training_is_reproducible_with_the_same_seed) {
   BOOST_CHECK_EXCEPTION(first.Train(inputs.leftCols(4).cast<float>(),
                                     targets.leftCols(4).cast<float>(), 1),
                         std::invalid_argument, test_util::MessageContains("holdout"));
+}
+
+// A checkpoint restores everything that decides later results: after Read, a fresh ensemble
+// samples what the written one samples and trains on to the same weights. Sample draws each
+// column from the member Predict gives for it (each elite evaluates only its own columns).
+BOOST_AUTO_TEST_CASE(write_then_read_restores_the_ensemble_and_sample_matches_predict) {
+  const LinearSystem system;
+  std::mt19937_64 rng(4);
+  Eigen::MatrixXd inputs, targets;
+  system.Draw(600, rng, inputs, targets);
+  const rl::GaussianEnsembleOptions options = SmallOptions();
+  rl::GaussianEnsemble written(3, 3, options);
+  written.Train(inputs.cast<float>(), targets.cast<float>(), 3);
+  std::stringstream stream;
+  written.Write(stream);
+  rl::GaussianEnsemble read(3, 3, options);
+  read.Read(stream);
+  BOOST_TEST(read.elites() == written.elites(), boost::test_tools::per_element());
+
+  const rl::MatrixF test = inputs.leftCols(200).cast<float>();
+  rl::MatrixF a, b;
+  std::vector<int> chosen;
+  std::mt19937_64 r1(9), r2(9);
+  written.Sample(test, r1, a, &chosen);
+  read.Sample(test, r2, b);
+  BOOST_TEST((a - b).cwiseAbs().maxCoeff() == 0.0f);
+  // Sample = μ_m + exp(ℓ_m/2) ε of the chosen member m: with the same generator state, the
+  // draws are the member indices then ε column by column (see Sample), so ε is recovered here.
+  std::vector<rl::MatrixF> means, variances;
+  written.Predict(test, means, variances);
+  std::mt19937_64 r3(9);
+  std::uniform_int_distribution<int> pick(0, static_cast<int>(written.elites().size()) - 1);
+  for (int j = 0; j < test.cols(); ++j) (void)pick(r3);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  double worst = 0.0;
+  for (int j = 0; j < test.cols(); ++j) {
+    for (int d = 0; d < 3; ++d) {
+      const float epsilon = normal(r3);
+      const int m = chosen[j];
+      const double expected = means[m](d, j) + std::sqrt(variances[m](d, j)) * epsilon;
+      worst = std::max(worst, std::abs(expected - a(d, j)));
+    }
+  }
+  // Float networks evaluated on a gathered subset: rounding of the matrix products only.
+  BOOST_TEST(worst < 1e-4);
+
+  // Training on from the restored state reaches the same weights.
+  written.Train(inputs.cast<float>(), targets.cast<float>(), 2);
+  read.Train(inputs.cast<float>(), targets.cast<float>(), 2);
+  BOOST_TEST((written.member(0).parameters() - read.member(0).parameters()).cwiseAbs().maxCoeff() ==
+             0.0f);
+
+  rl::GaussianEnsembleOptions other = options;
+  other.members = 3;
+  rl::GaussianEnsemble wrong(3, 3, other);
+  std::stringstream again;
+  written.Write(again);
+  BOOST_CHECK_THROW(wrong.Read(again), std::runtime_error);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

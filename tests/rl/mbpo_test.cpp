@@ -233,4 +233,57 @@ BOOST_AUTO_TEST_CASE(branched_rollouts_reject_mismatched_dimensions) {
                         std::invalid_argument, test_util::MessageContains("length"));
 }
 
+// MBPO's rule: rollout_batch_size × rounds per epoch × k × retained epochs.
+BOOST_AUTO_TEST_CASE(model_buffer_capacity_is_mbpos_rule) {
+  rl::MbpoOptions options;
+  BOOST_TEST(rl::ModelBufferCapacity(options, 1) == 100000L * 4);
+  BOOST_TEST(rl::ModelBufferCapacity(options, 15) == 100000L * 4 * 15);
+  options.epoch_length = 250;  // InvertedPendulum's: one round per epoch
+  options.model_retain_epochs = 3;
+  options.rollout_batch_size = 1000;
+  BOOST_TEST(rl::ModelBufferCapacity(options, 2) == 1000L * 1 * 2 * 3);
+  options.epoch_length = 100;  // fewer steps than the interval: still one round
+  BOOST_TEST(rl::ModelBufferCapacity(options, 1) == 1000L * 3);
+}
+
+BOOST_AUTO_TEST_CASE(mbpo_options_validate_names_the_field) {
+  rl::MbpoOptions options;
+  options.Validate();
+  options.real_ratio = 1.5;
+  BOOST_CHECK_EXCEPTION(options.Validate(), std::invalid_argument,
+                        test_util::MessageContains("MbpoOptions::real_ratio = 1.5"));
+  options = {};
+  options.model_train_interval = 0;
+  BOOST_CHECK_EXCEPTION(options.Validate(), std::invalid_argument,
+                        test_util::MessageContains("model_train_interval"));
+  options = {};
+  options.ensemble.elites = 9;
+  BOOST_CHECK_EXCEPTION(options.Validate(), std::invalid_argument,
+                        test_util::MessageContains("elites"));
+}
+
+// The minibatch holds ⌊B · ratio⌋ real transitions first, then model ones; all real while the
+// model buffer is empty. Real rewards are 1, model rewards 2, so each entry says where it came
+// from.
+BOOST_AUTO_TEST_CASE(mixed_minibatches_take_the_real_share_first) {
+  rl::ReplayBuffer real(100, 2, 1), model(100, 2, 1);
+  const Eigen::VectorXd obs = Eigen::VectorXd::Zero(2), action = Eigen::VectorXd::Zero(1);
+  for (int i = 0; i < 10; ++i) real.Add(obs, action, 1.0, obs, false, false);
+  std::mt19937_64 rng(3);
+  rl::Batch real_part, model_part, batch;
+  rl::SampleMixed(real, model, 256, 0.05, rng, real_part, model_part, batch);
+  BOOST_TEST(batch.size() == 256);
+  BOOST_TEST((batch.rewards.array() == 1.0f).count() == 256);  // no model data yet
+  for (int i = 0; i < 10; ++i) model.Add(obs, action, 2.0, obs, true, false);
+  for (const double ratio : {0.05, 0.5, 0.0, 1.0}) {
+    BOOST_TEST_CONTEXT("ratio " << ratio) {
+      rl::SampleMixed(real, model, 256, ratio, rng, real_part, model_part, batch);
+      const int n_real = static_cast<int>(std::floor(256 * ratio));  // 12 at MBPO's 0.05
+      BOOST_TEST((batch.rewards.head(n_real).array() == 1.0f).count() == n_real);
+      BOOST_TEST((batch.rewards.tail(256 - n_real).array() == 2.0f).count() == 256 - n_real);
+      BOOST_TEST((batch.dones.tail(256 - n_real).array() == 1.0f).count() == 256 - n_real);
+    }
+  }
+}
+
 BOOST_AUTO_TEST_SUITE_END()

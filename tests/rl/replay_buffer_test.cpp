@@ -2,6 +2,7 @@
 // termination/truncation distinction on the real envs.
 #include "rl/replay_buffer.hpp"
 
+#include <algorithm>
 #include <boost/test/unit_test.hpp>
 #include <random>
 #include <vector>
@@ -107,6 +108,41 @@ BOOST_AUTO_TEST_CASE(write_then_read_restores_the_contents) {
   copy.Sample(64, b, y);
   BOOST_TEST((x.rewards - y.rewards).cwiseAbs().maxCoeff() == 0.0f);
   BOOST_TEST((x.dones - y.dones).cwiseAbs().maxCoeff() == 0.0f);
+}
+
+// MBPO's model buffer is resized when the rollout length changes: the newest transitions stay,
+// oldest first, whether the ring had wrapped or not, and adding continues from there.
+BOOST_AUTO_TEST_CASE(resize_keeps_the_newest_transitions_in_order) {
+  for (const int added : {3, 7, 13}) {  // not full, full exactly... wrapped (capacity 5)
+    BOOST_TEST_CONTEXT("added " << added) {
+      rl::ReplayBuffer buffer(5, 2, 1);
+      for (int i = 0; i < added; ++i) AddNumbered(buffer, i);
+      for (const long capacity : {3L, 8L}) {
+        rl::ReplayBuffer copy = buffer;
+        copy.Resize(capacity);
+        const long kept = std::min<long>({capacity, static_cast<long>(added), 5L});
+        BOOST_TEST(copy.size() == kept);
+        BOOST_TEST(copy.capacity() == capacity);
+        // Slot j holds transition added − kept + j: the newest ones, oldest first.
+        for (long j = 0; j < kept; ++j) {
+          BOOST_TEST(copy.rewards()[j] == static_cast<float>(added - kept + j));
+          BOOST_TEST(copy.observations()(0, j) == static_cast<float>(added - kept + j));
+          BOOST_TEST(copy.actions()(0, j) == -static_cast<float>(added - kept + j));
+          BOOST_TEST(copy.next_observations()(1, j) == static_cast<float>(added - kept + j) + 0.5f);
+        }
+        // Adding after the resize: the ring continues and drops the oldest once full.
+        for (int i = 0; i < 10; ++i) AddNumbered(copy, 100 + i);
+        BOOST_TEST(copy.size() == capacity);
+        std::vector<float> rewards(copy.rewards().data(), copy.rewards().data() + copy.size());
+        std::sort(rewards.begin(), rewards.end());
+        for (long j = 0; j < capacity; ++j) {
+          BOOST_TEST(rewards[j] == static_cast<float>(110 - capacity + j));
+        }
+      }
+    }
+  }
+  rl::ReplayBuffer buffer(5, 2, 1);
+  BOOST_CHECK_THROW(buffer.Resize(0), std::invalid_argument);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

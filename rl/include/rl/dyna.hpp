@@ -28,6 +28,8 @@
 #include "envs/env.hpp"
 #include "envs/policies.hpp"
 #include "envs/protocol.hpp"
+#include "rl/gaussian_ensemble.hpp"
+#include "rl/mbpo.hpp"
 #include "rl/replay_buffer.hpp"
 #include "rl/sac.hpp"
 #include "sysid/fit.hpp"
@@ -141,8 +143,9 @@ struct EvaluationResult {
 };
 EvaluationResult EvaluatePolicy(Agent& agent, envs::Env& env, int episodes, std::uint64_t seed);
 
-enum class AgentKind { kSac, kDynaSindy };
-const char* ToString(AgentKind kind);  // "sac", "dyna-sindy"
+/// kMbpo: model-based policy optimisation (rl/mbpo.hpp), Box actions only.
+enum class AgentKind { kSac, kDynaSindy, kMbpo };
+const char* ToString(AgentKind kind);  // "sac", "dyna-sindy", "mbpo"
 std::ostream& operator<<(std::ostream& os, AgentKind kind);
 
 /// How the SINDy model is selected from the candidate library: sysid's methods (the name stays
@@ -202,12 +205,15 @@ struct TrainOptions {
   AgentKind agent = AgentKind::kDynaSindy;
   SacOptions sac;
   DynaOptions dyna;
+  /// AgentKind::kMbpo's ensemble, rollouts and mixing (rl/mbpo.hpp).
+  MbpoOptions mbpo;
   /// Training steps (real plus model) before the run ends (>= 1).
   long total_steps = 20000;
   /// Steps with uniformly random actions before the policy acts and updates begin (SB3's
   /// learning_starts); for Dyna-SINDy they are model steps.
   long learning_starts = 1000;
-  /// Gradient updates per training step (>= 1).
+  /// Gradient updates per training step (>= 1); MBPO's G (20 in its configs, 10 for
+  /// InvertedPendulum).
   int updates_per_step = 1;
   /// Temporal correlation ρ ∈ [0, 1) of the warm-up actions. 0: independent uniform draws (SB3).
   /// ρ > 0: each action component is low + (high − low)·u_k with u from CorrelatedUniform,
@@ -344,11 +350,23 @@ class Trainer {
   const sysid::Trajectory& sindy_data() const { return sindy_data_; }
   Agent& agent() { return *agent_; }
   const Agent& agent() const { return *agent_; }
+  /// Gradient updates of the agent so far (each on one minibatch; the compute cost of a run).
+  long updates() const { return updates_; }
+  /// MBPO: the ensemble (null for the other agents), its trainings so far, their epochs in all,
+  /// the elites' mean holdout MSE after the last one, the current rollout length and the model
+  /// buffer (model_steps() counts every transition it received).
+  const GaussianEnsemble* ensemble() const { return ensemble_.get(); }
+  long model_trainings() const { return model_trainings_; }
+  long model_epochs() const { return model_epochs_; }
+  double model_holdout_mse() const { return model_holdout_mse_; }
+  int rollout_length() const { return rollout_length_; }
+  const ReplayBuffer& model_buffer() const { return model_replay_; }
 
   /// The whole state (binary). Read requires a Trainer built with the same env, options and seed;
   /// throws std::runtime_error for a truncated or foreign checkpoint. Checkpoints of earlier
   /// versions are read; those from before the gate's real steps were counted resume with
-  /// gate_real_steps() 0 and the real steps they had.
+  /// gate_real_steps() 0 and the real steps they had, those from before updates were counted with
+  /// updates() 0.
   void Write(std::ostream& out) const;
   void Read(std::istream& in);
   /// The checkpoint file: "SINDYCK1", the body's length (uint64) and zlib crc32 (uint32), then
@@ -369,6 +387,9 @@ class Trainer {
   void Fit();
   void Evaluate();
   void Train();
+  // MBPO: trains the ensemble on the real data, then fills the model buffer with branched
+  // rollouts (rl/mbpo.hpp).
+  void TrainModelAndRollout();
 
   std::unique_ptr<envs::Env> env_;
   std::unique_ptr<envs::Env> eval_env_;
@@ -392,7 +413,16 @@ class Trainer {
   bool real_pending_ = false;  // a model episode reached the threshold (real_when_model_solved)
   long real_rollouts_done_ = 0;  // real rollouts after the exploration ones
   int model_episodes_since_real_ = 0;
+  // MBPO state.
+  std::unique_ptr<GaussianEnsemble> ensemble_;
+  ReplayBuffer model_replay_;
+  int rollout_length_ = 0;
+  long model_trainings_ = 0;
+  long model_epochs_ = 0;
+  double model_holdout_mse_ = 0.0;
+  Batch real_part_, model_part_, starts_;
   // Counters.
+  long updates_ = 0;
   long real_steps_ = 0;
   long gate_real_steps_ = 0;  // included in real_steps_
   long model_steps_ = 0;

@@ -41,6 +41,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <iosfwd>
 #include <random>
 #include <vector>
 
@@ -173,6 +174,13 @@ class GaussianEnsemble {
   /// removes the M − 1 extra penalties.
   double Loss(int member, const Eigen::Ref<const MatrixF>& inputs,
               const Eigen::Ref<const MatrixF>& targets, LossGradient* gradient);
+
+  /// The whole state after construction (binary, for checkpoints): the generator, every member's
+  /// network and Adam moments, the bounds and their Adam, the normalisation and the elites. Read
+  /// requires an ensemble constructed with the same dimensions and options; throws
+  /// std::runtime_error for a truncated or mismatched stream.
+  void Write(std::ostream& out) const;
+  void Read(std::istream& in);
 
   /// The networks and the bounds (tests, checkpoints).
   Mlp& member(int m) { return members_[m]; }

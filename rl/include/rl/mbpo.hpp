@@ -44,6 +44,52 @@ struct RolloutSchedule {
 /// Throws std::invalid_argument on an invalid schedule.
 int RolloutLength(int epoch, const RolloutSchedule& schedule);
 
+/// MBPO's training loop (Janner et al. 2019, Algorithm 2, and its published code), as
+/// rl::Trainer runs it for AgentKind::kMbpo (units: real env steps unless stated):
+/// - `learning_starts` real steps with uniformly random actions (TrainOptions::learning_starts:
+///   MBPO's initial exploration);
+/// - then every `model_train_interval` real steps, before the step: the ensemble is trained on
+///   every real transition so far (early stopping, at most `max_model_epochs` epochs), and
+///   `rollout_batch_size` start observations drawn from the real data (with replacement) are
+///   rolled out for k = RolloutLength(epoch, schedule) steps (BranchedRollouts) into the model
+///   buffer, whose capacity is ModelBufferCapacity (the rollouts of `model_retain_epochs`
+///   epochs), the epoch being ⌊(real steps − learning_starts)/epoch_length⌋;
+/// - each real step, TrainOptions::updates_per_step (MBPO's G) SAC updates on minibatches of
+///   ⌊batch · real_ratio⌋ real and the rest model transitions (SampleMixed).
+/// Defaults: MBPO's (rollout_batch_size 100,000, model_train_interval 250, real_ratio 0.05,
+/// epoch_length 1000, one retained epoch); per-env values are EnvTrainOptions' (rl/dyna.hpp).
+struct MbpoOptions {
+  GaussianEnsembleOptions ensemble;
+  RolloutSchedule schedule;
+  /// Real steps per MBPO epoch (>= 1): the unit of the rollout schedule and of the retention.
+  int epoch_length = 1000;
+  /// Real steps between model trainings and rollout rounds (>= 1).
+  int model_train_interval = 250;
+  /// Start observations per rollout round (>= 1).
+  long rollout_batch_size = 100000;
+  /// Epochs of rollouts the model buffer keeps (>= 1).
+  int model_retain_epochs = 1;
+  /// The real share of each SAC minibatch, in [0, 1].
+  double real_ratio = 0.05;
+  /// The most epochs one model training may run (>= 1); early stopping normally ends it sooner
+  /// (MBPO's code has no limit).
+  int max_model_epochs = 400;
+  /// Throws std::invalid_argument naming the first field out of range.
+  void Validate() const;
+};
+
+/// The model buffer's capacity for rollouts of `rollout_length` steps: rollout_batch_size ×
+/// (epoch_length / model_train_interval rounds per epoch, at least 1) × rollout_length ×
+/// model_retain_epochs (MBPO's rule).
+long ModelBufferCapacity(const MbpoOptions& options, int rollout_length);
+
+/// A SAC minibatch of `batch_size` transitions: ⌊batch_size · real_ratio⌋ drawn from `real`, the
+/// rest from `model` (all from `real` while `model` is empty), each uniformly with replacement,
+/// real ones first. `real_part` and `model_part` are scratch.
+void SampleMixed(const ReplayBuffer& real, const ReplayBuffer& model, int batch_size,
+                 double real_ratio, std::mt19937_64& rng, Batch& real_part, Batch& model_part,
+                 Batch& batch);
+
 /// The policy of the rollouts: actions (A × n) for states (S × n), one per column. It draws its
 /// own randomness (e.g. a stochastic SAC policy with its own seeded generator).
 using RolloutPolicy = std::function<void(const MatrixF& states, MatrixF& actions)>;

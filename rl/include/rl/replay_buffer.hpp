@@ -43,6 +43,20 @@ class ReplayBuffer {
   /// fills `batch`. Throws std::logic_error when the buffer is empty.
   void Sample(int batch_size, std::mt19937_64& rng, Batch& batch) const;
 
+  /// Changes the capacity, keeping the newest min(size(), capacity) transitions (oldest first
+  /// afterwards): MBPO's model buffer grows and shrinks with the rollout length. Throws
+  /// std::invalid_argument for capacity < 1.
+  void Resize(long capacity);
+
+  /// The stored transitions: columns (entries) 0..size()−1 of each, in slot order (not time
+  /// order once the ring has wrapped).
+  Eigen::Ref<const MatrixF> observations() const { return observations_.leftCols(size_); }
+  Eigen::Ref<const MatrixF> actions() const { return actions_.leftCols(size_); }
+  Eigen::Ref<const MatrixF> next_observations() const {
+    return next_observations_.leftCols(size_);
+  }
+  Eigen::Ref<const VectorF> rewards() const { return rewards_.head(size_); }
+
   long size() const { return size_; }
   long capacity() const { return capacity_; }
   int obs_dim() const { return static_cast<int>(observations_.rows()); }

@@ -31,13 +31,14 @@ namespace rl {
 /// others' defaults are those of `sindy train` (docs/CLI.md).
 struct RunConfig {
   std::string env;                 // Gymnasium id or alias
-  std::string agent = "dyna-sindy";  // "dyna-sindy" or "sac"
+  std::string agent = "dyna-sindy";  // "dyna-sindy", "sac" or "mbpo"
   std::uint64_t seed = 0;
   long steps = 20000;              // training steps: real (sac) or real + model (dyna-sindy)
   long eval_interval = 1000;
   int eval_episodes = 10;
   std::optional<long> learning_starts;
-  int updates_per_step = 1;
+  /// Unset: the agent's per-env default (1; MBPO's G, 20, and 10 on InvertedPendulum-v4).
+  std::optional<int> updates_per_step;
   long buffer_size = 1000000;
   std::vector<int> hidden = {256, 256};
   int batch_size = 256;
@@ -71,11 +72,14 @@ struct RunConfig {
   std::string fit = "best-subset";
   double gate_min_fit = 90.0;
   bool force_unvalidated = false;
+  /// MBPO: start observations per rollout round (unset: MbpoOptions' 100,000).
+  std::optional<long> model_rollouts;
   /// Wall seconds between checkpoints (> 0).
   double checkpoint_seconds = 60.0;
 };
 
-/// "dyna-sindy" or "sac"; throws std::invalid_argument "--agent 'x': expected dyna-sindy or sac".
+/// "dyna-sindy", "sac" or "mbpo"; throws std::invalid_argument "--agent 'x': expected
+/// dyna-sindy, sac or mbpo".
 AgentKind ParseAgentKind(std::string_view text);
 
 /// The JSON object of config.json (without "resolved" and "command").
@@ -111,6 +115,13 @@ struct RunSummary {
   std::optional<std::string> gate;
   long gate_real_steps = 0;
   long model_steps = 0;
+  /// The compute: gradient updates of the agent (Trainer::updates), and for mbpo the ensemble's
+  /// trainings, their epochs, its parameters and the elites' last holdout MSE (0 otherwise).
+  long updates = 0;
+  long model_trainings = 0;
+  long model_epochs = 0;
+  long model_parameters = 0;
+  double model_holdout_mse = 0.0;
   double wall_seconds = 0.0;
   TrainStatus status = TrainStatus::kFinished;
   int evaluation_episodes = 0;
