@@ -31,14 +31,19 @@ void SwitchingModes::NormalVelocities(double t, const Eigen::Ref<const Eigen::Ve
                                       const Eigen::VectorXd& mode, Eigen::VectorXd& gdot) {
   system_.RhsInMode(t, x, u, mode, f_);
   ++evaluations_;
+  gdot.noalias() = dg_ * f_;
+}
+
+void SwitchingModes::UpdateSwitchJacobian(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                                          const Eigen::Ref<const Eigen::VectorXd>& u) {
   system_.SwitchJacobian(t, x, u, dg_);
-  gdot = dg_ * f_;
 }
 
 std::pair<double, double> SwitchingModes::SideVelocities(int i, double t,
                                                          const Eigen::Ref<const Eigen::VectorXd>& x,
                                                          const Eigen::Ref<const Eigen::VectorXd>& u,
                                                          Eigen::VectorXd& mode) {
+  UpdateSwitchJacobian(t, x, u);
   mode[i] = 1.0;
   NormalVelocities(t, x, u, mode, gdot_);
   const double plus = gdot_[i];
@@ -109,6 +114,7 @@ void SwitchingModes::SolveSliding(double t, const Eigen::Ref<const Eigen::Vector
   }
   // Newton's method on r(s_S) = ∇g_S·f(s) = 0 from the previous values, with the Jacobian by
   // differences of step 1 (exact when f is affine in s, which makes one iteration exact).
+  UpdateSwitchJacobian(t, x, u);
   Eigen::VectorXd residual(p), shifted(p);
   Eigen::MatrixXd jacobian(p, p);
   for (int iteration = 0; iteration < 4; ++iteration) {

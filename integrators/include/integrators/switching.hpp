@@ -96,12 +96,16 @@ class SwitchingModes {
   const std::string& last_event() const { return last_event_; }
 
  private:
-  // ġ_i = ∇g_i·f for every i, f evaluated in mode `mode`.
+  // ġ_i = ∇g_i·f for every i, f evaluated in mode `mode`, with ∇g (dg_) as it is: the switching
+  // functions do not depend on the mode, so ∇g is evaluated once per (t, x, u) by
+  // UpdateSwitchJacobian and reused across the mode's trials.
   void NormalVelocities(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                         const Eigen::Ref<const Eigen::VectorXd>& u, const Eigen::VectorXd& mode,
                         Eigen::VectorXd& gdot);
+  void UpdateSwitchJacobian(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                            const Eigen::Ref<const Eigen::VectorXd>& u);
   // ġ_i with s_i = +1 and with s_i = −1 (the other entries of `mode` as they are; entry i is
-  // left at −1).
+  // left at −1); evaluates ∇g first.
   std::pair<double, double> SideVelocities(int i, double t,
                                            const Eigen::Ref<const Eigen::VectorXd>& x,
                                            const Eigen::Ref<const Eigen::VectorXd>& u,
