@@ -169,4 +169,30 @@ inline std::vector<std::string> ReadmeTextLines(const std::string& heading) {
   return quoted;
 }
 
+/// The README's section under `heading` (from the heading line to the next "## "), or "" when
+/// there is none.
+inline std::string ReadmeSection(const std::string& heading) {
+  std::ifstream readme(std::string(SINDY_SOURCE_DIR) + "/README.md");
+  std::string line, text;
+  bool inside = false;
+  while (std::getline(readme, line)) {
+    if (!inside && line.rfind(heading, 0) == 0) {
+      inside = true;
+    } else if (inside && line.rfind("## ", 0) == 0) {
+      break;
+    }
+    if (inside) text += line + "\n";
+  }
+  return text;
+}
+
+/// `value` with `decimals` digits after the point, as the README prints it.
+inline std::string Fixed(double value, int decimals) {
+  std::ostringstream out;
+  out.setf(std::ios::fixed);
+  out.precision(decimals);
+  out << value;
+  return out.str();
+}
+
 }  // namespace test_util

@@ -4,9 +4,11 @@
 #include <boost/test/unit_test.hpp>
 #include <nlohmann/json.hpp>
 
+#include "sanitized.hpp"
 #include "sysid/model.hpp"
 #include "test_util.hpp"
 
+using test_util::Contains;
 using test_util::RunSindy;
 
 BOOST_AUTO_TEST_SUITE(readme)
@@ -49,6 +51,55 @@ BOOST_AUTO_TEST_CASE(silverbox_walk_through) {
   // in the derivative and solver arithmetic, not for a different result.
   BOOST_TEST(plain_rmse < 0.020);
   BOOST_TEST(refined_rmse < 0.0010);
+}
+
+// Every output line the walk-through quotes (its ```text blocks) is printed by its commands, and
+// every number its prose gives is what they compute, at the precision printed: 16.5 mV (the
+// STLSQ model), 30.2 mV (the same with the input held), 0.92 mV and 98.3% (refined), 7.0 mV (the
+// refined linear model). Skipped under the sanitizers (numbers only; the case above runs the
+// same commands there).
+BOOST_AUTO_TEST_CASE(silverbox_readme_numbers_are_what_the_commands_print,
+                     *test_util::kNotSanitized) {
+  const std::string section = test_util::ReadmeSection("## Walk-through: the Silverbox");
+  const std::vector<std::string> quoted = test_util::ReadmeTextLines("## Walk-through: the Silverbox");
+  BOOST_TEST_REQUIRE(quoted.size() >= 10u, "the README's Silverbox section was not found");
+  test_util::TempDir dir;
+  const std::string data = std::string(SINDY_DOCS_DIR) + "/data/";
+  const std::string test_file = "'" + data + "Silverbox_test_multisine.csv'";
+  const auto common = [&](const char* library) {
+    return "fit '" + data + "Silverbox_train_multisine.csv' --time t_s --state V2_V,ydot "
+           "--control V1_V --derive 'ydot=d(V2_V)' --derivative fd4 --library " + std::string(library) +
+           " --normalize --threshold 0.01";
+  };
+  const std::string refine = " --refine --refine-hold linear --refine-segment 50";
+  std::string printed;
+  const auto run = [&](const std::string& args) {
+    const auto r = RunSindy(args, dir.path());
+    BOOST_TEST_REQUIRE(r.exit_code == 0, args << ": " << r.err);
+    printed += r.out + r.err;
+    return r.out;
+  };
+  const auto at = [&](const char* name) { return "'" + (dir / name).string() + "'"; };
+  const auto rmse = [&](const std::string& model, const char* hold, const char* key) {
+    const std::string out =
+        run("compare " + model + " " + test_file + " --hold " + hold + " --skip 50 --json");
+    return nlohmann::json::parse(out)["states"]["V2_V"]["simulation"][key].get<double>();
+  };
+  run(common("poly:3") + " -o " + at("sb.json"));
+  run("compare " + at("sb.json") + " " + test_file + " --hold linear --skip 50");
+  run(common("poly:3") + refine + " -o " + at("refined.json"));
+  run("compare " + at("refined.json") + " " + test_file + " --hold linear --skip 50");
+  run(common("poly:1") + refine + " -o " + at("linear.json"));
+  for (const std::string& q : quoted) BOOST_TEST(Contains(printed, q), "README line not printed: " << q);
+  const std::vector<std::pair<std::string, std::string>> numbers = {
+      {"STLSQ, linear hold", test_util::Fixed(rmse(at("sb.json"), "linear", "rmse") * 1e3, 1) + " mV"},
+      {"STLSQ, held input", test_util::Fixed(rmse(at("sb.json"), "zoh", "rmse") * 1e3, 1) + " mV"},
+      {"refined", test_util::Fixed(rmse(at("refined.json"), "linear", "rmse") * 1e3, 2) + " mV"},
+      {"refined fit", "(" + test_util::Fixed(rmse(at("refined.json"), "linear", "fit_percent"), 1) + "% fit)"},
+      {"refined linear", test_util::Fixed(rmse(at("linear.json"), "linear", "rmse") * 1e3, 1) + " mV"}};
+  for (const auto& [what, text] : numbers) {
+    BOOST_TEST(Contains(section, text), what << ": the README does not say " << text);
+  }
 }
 
 BOOST_AUTO_TEST_SUITE_END()
