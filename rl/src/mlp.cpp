@@ -94,6 +94,21 @@ const MatrixF& Mlp::Forward(const Eigen::Ref<const MatrixF>& input) {
 
 void Mlp::Backward(const Eigen::Ref<const MatrixF>& output_gradient, bool parameter_gradient,
                    MatrixF* input_gradient) {
+  BackwardImpl(output_gradient, nullptr, parameter_gradient, input_gradient);
+}
+
+void Mlp::Backward(const Eigen::Ref<const MatrixF>& output_gradient,
+                   const Eigen::Ref<const MatrixF>& hidden_gradient, bool parameter_gradient,
+                   MatrixF* input_gradient) {
+  assert(num_layers() >= 2);
+  assert(hidden_gradient.rows() == sizes_[num_layers() - 1] &&
+         hidden_gradient.cols() == output_.cols());
+  BackwardImpl(output_gradient, &hidden_gradient, parameter_gradient, input_gradient);
+}
+
+void Mlp::BackwardImpl(const Eigen::Ref<const MatrixF>& output_gradient,
+                       const Eigen::Ref<const MatrixF>* hidden_gradient, bool parameter_gradient,
+                       MatrixF* input_gradient) {
   assert(output_gradient.rows() == output_dim() && output_gradient.cols() == output_.cols());
   delta_ = output_gradient;
   for (int l = num_layers() - 1; l >= 0; --l) {
@@ -112,6 +127,8 @@ void Mlp::Backward(const Eigen::Ref<const MatrixF>& output_gradient, bool parame
     // dL/dX_l = Wᵀ δ, then through the activation that produced X_l = σ(Z_{l−1}).
     delta_next_.resize(sizes_[l], delta_.cols());
     delta_next_.noalias() = weight(l).transpose() * delta_;
+    // dL/dX_l for the last hidden layer also has the direct part, when given.
+    if (hidden_gradient != nullptr && l == num_layers() - 1) delta_next_ += *hidden_gradient;
     const MatrixF& a = inputs_[l];
     if (activation_ == Activation::kRelu) {
       delta_next_.array() = (a.array() > 0.0f).select(delta_next_.array(), 0.0f);

@@ -11,11 +11,14 @@
 namespace {
 
 // An independent forward pass in double from the flat parameters (the second method).
+// With `last_hidden`, also writes the input of the output layer (the last hidden activations).
 Eigen::MatrixXd ReferenceForward(const rl::Mlp& net, const Eigen::VectorXd& parameters,
-                                 const Eigen::MatrixXd& input) {
+                                 const Eigen::MatrixXd& input,
+                                 Eigen::MatrixXd* last_hidden = nullptr) {
   Eigen::MatrixXd x = input;
   long offset = 0;
   for (int l = 0; l < net.num_layers(); ++l) {
+    if (last_hidden != nullptr && l + 1 == net.num_layers()) *last_hidden = x;
     const int in = net.sizes()[l];
     const int out = net.sizes()[l + 1];
     const Eigen::Map<const Eigen::MatrixXd> w(parameters.data() + offset, out, in);
@@ -80,9 +83,62 @@ void CheckGradients(rl::Activation activation) {
   }
 }
 
+// Backward with a direct gradient K on the last hidden activations H, for
+// L(θ) = Σ G∘f(X; θ) + Σ K∘H(X; θ), against central differences as in CheckGradients (same h,
+// same reasoning for the tolerance). K is as large as G, so a missing or misplaced direct part
+// changes the gradient of every layer below the output by O(1) of the largest component.
+void CheckHiddenGradients(rl::Activation activation) {
+  std::mt19937_64 rng(12);
+  rl::Mlp net({3, 7, 5, 2}, rng, activation);
+  const Eigen::MatrixXd input = RandomMatrix(3, 6, rng);
+  const Eigen::MatrixXd weights = RandomMatrix(2, 6, rng);  // G = dL/dY
+  const Eigen::MatrixXd hidden_weights = RandomMatrix(5, 6, rng);  // K = ∂L/∂H
+  net.Forward(input.cast<float>());
+  Eigen::MatrixXd hidden;
+  ReferenceForward(net, net.parameters().cast<double>(), input, &hidden);
+  // layer_input is the activations the reference computes (float rounding of 7-term sums).
+  BOOST_TEST((net.layer_input(2).cast<double>() - hidden).cwiseAbs().maxCoeff() < 1e-5);
+  BOOST_TEST((net.layer_input(0).cast<double>() - input).cwiseAbs().maxCoeff() < 1e-6);
+  rl::MatrixF input_gradient;
+  net.Backward(weights.cast<float>(), hidden_weights.cast<float>(), true, &input_gradient);
+  const rl::VectorF with_hidden = net.gradient();
+  net.Backward(weights.cast<float>(), true, nullptr);
+  // The direct part reaches the lower layers (the check below is not passed by ignoring it).
+  BOOST_TEST((with_hidden - net.gradient()).cwiseAbs().maxCoeff() > 0.1);
+
+  const Eigen::VectorXd theta = net.parameters().cast<double>();
+  auto loss = [&](const Eigen::VectorXd& p, const Eigen::MatrixXd& x) {
+    Eigen::MatrixXd h;
+    const Eigen::MatrixXd y = ReferenceForward(net, p, x, &h);
+    return (weights.array() * y.array()).sum() + (hidden_weights.array() * h.array()).sum();
+  };
+  const double h = 1e-6;
+  const double scale = with_hidden.cwiseAbs().maxCoeff();
+  BOOST_TEST(scale > 0.1);
+  for (long i = 0; i < theta.size(); ++i) {
+    Eigen::VectorXd plus = theta, minus = theta;
+    plus[i] += h;
+    minus[i] -= h;
+    const double numeric = (loss(plus, input) - loss(minus, input)) / (2 * h);
+    BOOST_TEST(std::abs(numeric - with_hidden[i]) < 1e-5 * scale, "parameter " << i);
+  }
+  for (long i = 0; i < input.size(); ++i) {
+    Eigen::MatrixXd plus = input, minus = input;
+    plus.data()[i] += h;
+    minus.data()[i] -= h;
+    const double numeric = (loss(theta, plus) - loss(theta, minus)) / (2 * h);
+    BOOST_TEST(std::abs(numeric - input_gradient.data()[i]) < 1e-5 * scale, "input " << i);
+  }
+}
+
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(mlp)
+
+BOOST_AUTO_TEST_CASE(hidden_gradients_match_finite_differences) {
+  CheckHiddenGradients(rl::Activation::kTanh);
+  CheckHiddenGradients(rl::Activation::kRelu);  // no kink within h, as for the plain check
+}
 
 BOOST_AUTO_TEST_CASE(tanh_gradients_match_finite_differences) { CheckGradients(rl::Activation::kTanh); }
 

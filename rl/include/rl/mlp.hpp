@@ -67,8 +67,21 @@ class Mlp {
   /// `input_gradient` non-null, writes dL/dX (input_dim × batch) there.
   void Backward(const Eigen::Ref<const MatrixF>& output_gradient, bool parameter_gradient,
                 MatrixF* input_gradient);
+  /// Backward for a loss that also uses the last hidden layer's activations H =
+  /// layer_input(num_layers() − 1) directly, not only through the output layer (the latent
+  /// features of gSDE, rl/sac.hpp): `hidden_gradient` (sizes()[num_layers() − 1] × batch) is
+  /// the direct part ∂L/∂H, added to the part Wᵀ dL/dY that comes back through the output
+  /// layer before the hidden activation's derivative is applied. Needs a hidden layer
+  /// (num_layers() >= 2); otherwise as Backward.
+  void Backward(const Eigen::Ref<const MatrixF>& output_gradient,
+                const Eigen::Ref<const MatrixF>& hidden_gradient, bool parameter_gradient,
+                MatrixF* input_gradient);
   /// The result of the last Forward.
   const MatrixF& output() const { return output_; }
+  /// The input of layer l in the last Forward (sizes()[l] × batch): layer_input(0) is X, and
+  /// layer_input(l) for l >= 1 the activations σ(Z_{l−1}) of hidden layer l; so
+  /// layer_input(num_layers() − 1) is what the output layer maps, the last hidden features.
+  const MatrixF& layer_input(int layer) const { return inputs_[layer]; }
 
   /// Binary (de)serialisation of sizes, activation and parameters (checkpoints). Read throws
   /// std::runtime_error on a truncated or mismatched stream.
@@ -88,6 +101,11 @@ class Mlp {
   std::vector<MatrixF> pre_;
   MatrixF output_;
   MatrixF delta_, delta_next_;
+
+  // Backward with an optional direct gradient on the last hidden activations.
+  void BackwardImpl(const Eigen::Ref<const MatrixF>& output_gradient,
+                    const Eigen::Ref<const MatrixF>* hidden_gradient, bool parameter_gradient,
+                    MatrixF* input_gradient);
 };
 
 /// Adam's hyper-parameters (Kingma & Ba 2015; PyTorch's defaults).
