@@ -15,6 +15,9 @@ constexpr float kLogStdMin = -20.0f;  // the clamp of Haarnoja et al.'s referenc
 constexpr float kLogStdMax = 2.0f;
 constexpr double kHalfLogTwoPi = 0.91893853320467274178;  // ½ log 2π
 constexpr double kLogTwo = 0.69314718055994530942;
+// gSDE: SB3's ε added to the variance σ² and inside the tanh correction log(1 − tanh² u + ε).
+constexpr float kSdeVarianceEpsilon = 1e-6f;
+constexpr float kSdeTanhEpsilon = 1e-6f;
 
 [[noreturn]] void Fail(const char* field, double value, const char* expected) {
   std::ostringstream message;
@@ -24,6 +27,13 @@ constexpr double kLogTwo = 0.69314718055994530942;
 
 // softplus(x) = log(1 + eˣ) without overflow.
 float Softplus(float x) { return std::max(x, 0.0f) + std::log1p(std::exp(-std::abs(x))); }
+
+// sech² u = 1 − tanh² u = 4e^{−2|u|} / (1 + e^{−2|u|})², free of the cancellation in 1 − tanh² u
+// for large |u|; 0 once e^{−2|u|} underflows (|u| > 51).
+float SechSquared(float u) {
+  const float x = std::exp(-2.0f * std::abs(u));
+  return 4.0f * x / ((1.0f + x) * (1.0f + x));
+}
 
 // The learned state both SAC variants hold, in checkpoint order: generator, actor and its Adam,
 // the twin critics with their targets and Adams, log α and its Adam.
@@ -75,6 +85,10 @@ void SacOptions::Validate() const {
   }
   if (!(initial_alpha > 0.0) || !std::isfinite(initial_alpha)) {
     Fail("initial_alpha", initial_alpha, "> 0");
+  }
+  if (!std::isfinite(log_std_init)) Fail("log_std_init", log_std_init, "finite");
+  if (!(sde_clip_mean >= 0.0) || !std::isfinite(sde_clip_mean)) {
+    Fail("sde_clip_mean", sde_clip_mean, ">= 0 and finite (0: no clip)");
   }
 }
 
@@ -137,7 +151,7 @@ Sac::Sac(int obs_dim, const Eigen::VectorXd& action_low, const Eigen::VectorXd& 
     actor_sizes.push_back(width);
     critic_sizes.push_back(width);
   }
-  actor_sizes.push_back(2 * a);
+  actor_sizes.push_back(options_.use_sde ? a : 2 * a);  // gSDE: the mean only
   critic_sizes.push_back(1);
   actor_ = Mlp(actor_sizes, rng_);
   AdamOptions adam;
@@ -150,6 +164,11 @@ Sac::Sac(int obs_dim, const Eigen::VectorXd& action_low, const Eigen::VectorXd& 
   }
   log_alpha_ = static_cast<float>(std::log(options_.initial_alpha));
   alpha_adam_ = Adam(1, adam);
+  if (options_.use_sde) {
+    log_std_ = MatrixF::Constant(latent_dim(), a, static_cast<float>(options_.log_std_init));
+    log_std_adam_ = Adam(log_std_.size(), adam);
+    ResetExplorationNoise();  // a first acting matrix, so that Act works right away
+  }
 }
 
 double Sac::alpha() const { return std::exp(static_cast<double>(log_alpha_)); }
@@ -158,6 +177,30 @@ void Sac::FillNoise(MatrixF& noise, int rows, int cols) {
   std::normal_distribution<float> normal(0.0f, 1.0f);
   noise.resize(rows, cols);
   for (long i = 0; i < noise.size(); ++i) noise.data()[i] = normal(rng_);
+}
+
+void Sac::ResetExplorationNoise() {
+  if (!options_.use_sde) return;
+  MatrixF standard;
+  FillNoise(standard, latent_dim(), action_dim());
+  exploration_ = (log_std_.array().exp() * standard.array()).matrix();
+}
+
+void Sac::SdeForward(const MatrixF& observations, const MatrixF& exploration) {
+  const MatrixF& out = actor_.Forward(observations);
+  sde_latent_ = actor_.layer_input(actor_.num_layers() - 1);
+  const float clip = static_cast<float>(options_.sde_clip_mean);
+  if (clip > 0.0f) {
+    sde_mean_ = out.cwiseMax(-clip).cwiseMin(clip);
+  } else {
+    sde_mean_ = out;
+  }
+  sde_noise_.noalias() = exploration.transpose() * sde_latent_;
+  // σ² = (S ∘ S)ᵀ (z ∘ z) + ε, column by column of the batch.
+  const MatrixF variance_weights = (2.0f * log_std_.array()).exp().matrix();
+  sde_variance_.noalias() = variance_weights.transpose() * sde_latent_.cwiseAbs2();
+  sde_variance_.array() += kSdeVarianceEpsilon;
+  pre_tanh_ = sde_mean_ + sde_noise_;
 }
 
 void Sac::ToEnvAction(const Eigen::Ref<const Eigen::VectorXd>& squashed,
@@ -170,6 +213,13 @@ void Sac::Act(const Eigen::Ref<const Eigen::VectorXd>& observation, bool determi
               Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) {
   const int a = action_dim();
   const MatrixF input = observation.cast<float>();
+  if (options_.use_sde) {
+    SdeForward(input, exploration_);
+    const MatrixF& u = deterministic ? sde_mean_ : pre_tanh_;
+    for (int i = 0; i < a; ++i) stored[i] = std::tanh(static_cast<double>(u(i, 0)));
+    ToEnvAction(stored, env_action);
+    return;
+  }
   const MatrixF& out = actor_.Forward(input);
   Eigen::VectorXd squashed(a);
   if (deterministic) {
@@ -189,6 +239,12 @@ void Sac::Act(const Eigen::Ref<const Eigen::VectorXd>& observation, bool determi
 void Sac::ActWithNoise(const Eigen::Ref<const Eigen::VectorXd>& observation,
                        const Eigen::Ref<const Eigen::VectorXd>& noise,
                        Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) {
+  if (options_.use_sde) {
+    throw std::logic_error(
+        "Sac::ActWithNoise: with SacOptions::use_sde the exploration noise is the matrix of "
+        "ResetExplorationNoise, not one value per component; gSDE does not combine with "
+        "correlated policy noise (TrainOptions::policy_noise_correlation)");
+  }
   const int a = action_dim();
   const MatrixF input = observation.cast<float>();
   const MatrixF& out = actor_.Forward(input);
@@ -218,6 +274,24 @@ void Sac::SampleAction(const MatrixF& observations, const MatrixF& noise, Matrix
                        VectorF& log_prob) {
   const int a = action_dim();
   const long batch = observations.cols();
+  if (options_.use_sde) {
+    assert(noise.rows() == latent_dim() && noise.cols() == a);
+    sde_exploration_ = (log_std_.array().exp() * noise.array()).matrix();
+    SdeForward(observations, sde_exploration_);
+    actions = pre_tanh_.array().tanh().matrix();
+    log_prob.setZero(batch);
+    for (long b = 0; b < batch; ++b) {
+      for (int j = 0; j < a; ++j) {
+        // log N(u; μ, σ) with u − μ = n, then SB3's tanh correction.
+        const float n = sde_noise_(j, b);
+        const float variance = sde_variance_(j, b);
+        log_prob[b] += -0.5f * n * n / variance - 0.5f * std::log(variance) -
+                       static_cast<float>(kHalfLogTwoPi) -
+                       std::log(SechSquared(pre_tanh_(j, b)) + kSdeTanhEpsilon);
+      }
+    }
+    return;
+  }
   assert(noise.rows() == a && noise.cols() == batch);
   const MatrixF& out = actor_.Forward(observations);
   pre_tanh_.resize(a, batch);
@@ -257,16 +331,118 @@ VectorF Sac::CriticTarget(const Batch& batch, const MatrixF& noise) {
   return target;
 }
 
+double Sac::ActorLoss(const MatrixF& observations, const MatrixF& noise,
+                      ActorLossGradient* gradient) {
+  const double loss = ActorLossAndGradient(observations, noise);
+  if (gradient != nullptr) {
+    gradient->actor = actor_.gradient();
+    gradient->log_std = options_.use_sde ? log_std_grad_ : MatrixF();
+  }
+  return loss;
+}
+
+double Sac::ActorLossAndGradient(const MatrixF& observations, const MatrixF& noise) {
+  const int o = obs_dim();
+  const int a = action_dim();
+  const int n = static_cast<int>(observations.cols());
+  const float inv_n = 1.0f / static_cast<float>(n);
+  const float alpha_value = std::exp(log_alpha_);
+  SampleAction(observations, noise, actions_pi_, log_prob_pi_);
+  critic_input_.resize(o + a, n);
+  critic_input_.topRows(o) = observations;
+  critic_input_.bottomRows(a) = actions_pi_;
+  for (int j = 0; j < 2; ++j) q_pi_[j] = critics_[j].Forward(critic_input_);
+  MatrixF min_grad[2] = {MatrixF(1, n), MatrixF(1, n)};
+  double actor_loss = 0.0;
+  for (int b = 0; b < n; ++b) {
+    const bool first = q_pi_[0](0, b) <= q_pi_[1](0, b);
+    min_grad[0](0, b) = first ? 1.0f : 0.0f;
+    min_grad[1](0, b) = first ? 0.0f : 1.0f;
+    actor_loss += alpha_value * log_prob_pi_[b] - std::min(q_pi_[0](0, b), q_pi_[1](0, b));
+  }
+  for (int j = 0; j < 2; ++j) critics_[j].Backward(min_grad[j], false, &input_grad_[j]);
+  const MatrixF& out = actor_.output();  // the actor's pass of SampleAction on o
+  if (options_.use_sde) {
+    // Per component j and sample b, with n = u − μ, v = σ², t = tanh u, s = sech² u and
+    // g = ∂min_k Q_k/∂a: log π = Σ_j [−n²/(2v) − ½ log v − ½ log 2π − log(s + ε)], where
+    // ∂/∂u [−log(s + ε)] = 2ts/(s + ε) =: κ. Hence, at fixed E, ε and a batch of B,
+    //   ∂L/∂μ = (ακ − gs)/B,   ∂L/∂n = ∂L/∂μ − αn/(vB),   ∂L/∂v = α(n² − v)/(2v²B),
+    // the first zero where the clip is active. n_j = Σ_i z_i E_ij with E = S ∘ ε and
+    // v_j = Σ_i z_i² S_ij² + ε give log S's gradient (header) and, through z,
+    //   ∂L/∂z_i = Σ_j [∂L/∂n_j E_ij + 2 ∂L/∂v_j z_i S_ij²].
+    const float clip = static_cast<float>(options_.sde_clip_mean);
+    MatrixF noise_grad(a, n), variance_grad(a, n);
+    actor_grad_.resize(a, n);
+    for (int b = 0; b < n; ++b) {
+      for (int j = 0; j < a; ++j) {
+        const float g = input_grad_[0](o + j, b) + input_grad_[1](o + j, b);
+        const float t = actions_pi_(j, b);
+        const float sech2 = SechSquared(pre_tanh_(j, b));
+        const float kappa = 2.0f * t * sech2 / (sech2 + kSdeTanhEpsilon);
+        const float noise_value = sde_noise_(j, b);
+        const float variance = sde_variance_(j, b);
+        const float mean_grad = (alpha_value * kappa - g * sech2) * inv_n;
+        noise_grad(j, b) = mean_grad - alpha_value * noise_value / variance * inv_n;
+        variance_grad(j, b) = alpha_value * (noise_value * noise_value - variance) /
+                              (2.0f * variance * variance) * inv_n;
+        const float raw = out(j, b);
+        const bool inside = clip <= 0.0f || (raw > -clip && raw < clip);
+        actor_grad_(j, b) = inside ? mean_grad : 0.0f;
+      }
+    }
+    const Eigen::ArrayXXf std_squared = (2.0f * log_std_.array()).exp();
+    log_std_grad_ = ((sde_latent_ * noise_grad.transpose()).array() * sde_exploration_.array() +
+                     2.0f * (sde_latent_.cwiseAbs2() * variance_grad.transpose()).array() *
+                         std_squared)
+                        .matrix();
+    if (options_.sde_learn_features) {
+      latent_grad_.noalias() = sde_exploration_ * noise_grad;
+      latent_grad_.array() +=
+          2.0f * sde_latent_.array() * (std_squared.matrix() * variance_grad).array();
+      actor_.Backward(actor_grad_, latent_grad_, true, nullptr);
+    } else {
+      actor_.Backward(actor_grad_, true, nullptr);
+    }
+    return actor_loss * inv_n;
+  }
+  // dL/dμ_i = (α·2a_i − g_i(1 − a_i²))/B and dL/d(log σ_i) = (α(2a_i σ_i ε_i − 1) −
+  // g_i(1 − a_i²)σ_i ε_i)/B with g = ∂min_j Q_j/∂a (zero for log σ outside the clamp), using
+  // ∂log π/∂u = 2 tanh u and ∂log π/∂log σ = −1 at fixed ε.
+  actor_grad_.resize(2 * a, n);
+  for (int b = 0; b < n; ++b) {
+    for (int i = 0; i < a; ++i) {
+      const float g = input_grad_[0](o + i, b) + input_grad_[1](o + i, b);
+      const float action = actions_pi_(i, b);
+      const float raw_log_std = out(a + i, b);
+      const float log_std = std::clamp(raw_log_std, kLogStdMin, kLogStdMax);
+      const float sigma_eps = std::exp(log_std) * noise(i, b);
+      const float dtanh = 1.0f - action * action;
+      actor_grad_(i, b) = (alpha_value * 2.0f * action - g * dtanh) * inv_n;
+      const bool inside = raw_log_std > kLogStdMin && raw_log_std < kLogStdMax;
+      actor_grad_(a + i, b) =
+          inside ? (alpha_value * (2.0f * action * sigma_eps - 1.0f) - g * dtanh * sigma_eps) * inv_n
+                 : 0.0f;
+    }
+  }
+  actor_.Backward(actor_grad_, true, nullptr);
+  return actor_loss * inv_n;
+}
+
 UpdateStats Sac::Update(const Batch& batch) {
   const int o = obs_dim();
   const int a = action_dim();
   const int n = batch.size();
   const float inv_n = 1.0f / static_cast<float>(n);
-  const float alpha_value = std::exp(log_alpha_);
   UpdateStats stats;
 
-  // 1. The critic target with a' ~ π(·|o') from the target critics (no gradient).
-  FillNoise(noise_, a, n);
+  // 1. The critic target with a' ~ π(·|o') from the target critics (no gradient). gSDE: one
+  // exploration matrix for the minibatch, kept for the actor in step 3 (SB3 draws it once per
+  // gradient step too).
+  if (options_.use_sde) {
+    FillNoise(noise_, latent_dim(), a);
+  } else {
+    FillNoise(noise_, a, n);
+  }
   target_ = CriticTarget(batch, noise_);
 
   // 2. Each critic: one Adam step on ½ mean (Q_j − y)².
@@ -281,43 +457,16 @@ UpdateStats Sac::Update(const Batch& batch) {
     critic_adams_[j].Step(critics_[j].parameters(), critics_[j].gradient());
   }
 
-  // 3. The actor: reparameterised ã = tanh(μ + σε) through the updated critics.
-  FillNoise(noise_, a, n);
-  SampleAction(batch.observations, noise_, actions_pi_, log_prob_pi_);
-  critic_input_.bottomRows(a) = actions_pi_;
-  for (int j = 0; j < 2; ++j) q_pi_[j] = critics_[j].Forward(critic_input_);
-  MatrixF min_grad[2] = {MatrixF(1, n), MatrixF(1, n)};
-  double actor_loss = 0.0;
-  for (int b = 0; b < n; ++b) {
-    const bool first = q_pi_[0](0, b) <= q_pi_[1](0, b);
-    min_grad[0](0, b) = first ? 1.0f : 0.0f;
-    min_grad[1](0, b) = first ? 0.0f : 1.0f;
-    actor_loss += alpha_value * log_prob_pi_[b] - std::min(q_pi_[0](0, b), q_pi_[1](0, b));
-  }
-  stats.actor_loss = actor_loss * inv_n;
-  for (int j = 0; j < 2; ++j) critics_[j].Backward(min_grad[j], false, &input_grad_[j]);
-  // dL/dμ_i = (α·2a_i − g_i(1 − a_i²))/B and dL/d(log σ_i) = (α(2a_i σ_i ε_i − 1) −
-  // g_i(1 − a_i²)σ_i ε_i)/B with g = ∂min_j Q_j/∂a (zero for log σ outside the clamp), using
-  // ∂log π/∂u = 2 tanh u and ∂log π/∂log σ = −1 at fixed ε.
-  const MatrixF& out = actor_.output();  // the actor's pass of SampleAction on o
-  actor_grad_.resize(2 * a, n);
-  for (int b = 0; b < n; ++b) {
-    for (int i = 0; i < a; ++i) {
-      const float g = input_grad_[0](o + i, b) + input_grad_[1](o + i, b);
-      const float action = actions_pi_(i, b);
-      const float raw_log_std = out(a + i, b);
-      const float log_std = std::clamp(raw_log_std, kLogStdMin, kLogStdMax);
-      const float sigma_eps = std::exp(log_std) * noise_(i, b);
-      const float dtanh = 1.0f - action * action;
-      actor_grad_(i, b) = (alpha_value * 2.0f * action - g * dtanh) * inv_n;
-      const bool inside = raw_log_std > kLogStdMin && raw_log_std < kLogStdMax;
-      actor_grad_(a + i, b) =
-          inside ? (alpha_value * (2.0f * action * sigma_eps - 1.0f) - g * dtanh * sigma_eps) * inv_n
-                 : 0.0f;
-    }
-  }
-  actor_.Backward(actor_grad_, true, nullptr);
+  // 3. The actor: reparameterised ã = tanh(μ + σε) (gSDE: tanh(μ + Eᵀz), the E of step 1)
+  // through the updated critics.
+  if (!options_.use_sde) FillNoise(noise_, a, n);
+  stats.actor_loss = ActorLossAndGradient(batch.observations, noise_);
   actor_adam_.Step(actor_.parameters(), actor_.gradient());
+  if (options_.use_sde) {
+    Eigen::Map<VectorF> log_std(log_std_.data(), log_std_.size());
+    const Eigen::Map<const VectorF> gradient(log_std_grad_.data(), log_std_grad_.size());
+    log_std_adam_.Step(log_std, gradient);
+  }
 
   // 4. α: d/d log α of mean[−log α (log π + H̄)] is −mean(log π + H̄).
   const double mean_log_prob = static_cast<double>(log_prob_pi_.mean());
@@ -340,10 +489,33 @@ UpdateStats Sac::Update(const Batch& batch) {
 
 void Sac::Write(std::ostream& out) const {
   WriteLearnedState(out, rng_, actor_, actor_adam_, critics_, target_critics_, critic_adams_, log_alpha_, alpha_adam_);
+  if (options_.use_sde) {  // appended, so that a Sac without gSDE writes the old layout
+    WriteMatrix(out, log_std_);
+    log_std_adam_.Write(out);
+    WriteMatrix(out, exploration_);
+  }
 }
 
 void Sac::Read(std::istream& in) {
   ReadLearnedState(in, rng_, actor_, actor_adam_, critics_, target_critics_, critic_adams_, log_alpha_, alpha_adam_);
+  if (options_.use_sde) {
+    const auto read_matrix = [&](const char* what) {
+      MatrixF matrix;
+      ReadMatrix(in, matrix);
+      if (matrix.rows() != latent_dim() || matrix.cols() != action_dim()) {
+        throw std::runtime_error("checkpoint: the gSDE " + std::string(what) + " is " +
+                                 std::to_string(matrix.rows()) + " × " +
+                                 std::to_string(matrix.cols()) + "; expected " +
+                                 std::to_string(latent_dim()) + " × " +
+                                 std::to_string(action_dim()));
+      }
+      return matrix;
+    };
+    MatrixF log_std = read_matrix("log std matrix");
+    log_std_adam_.Read(in);
+    exploration_ = read_matrix("exploration matrix");
+    log_std_ = std::move(log_std);
+  }
 }
 
 }  // namespace rl
@@ -354,6 +526,11 @@ DiscreteSac::DiscreteSac(int obs_dim, int num_actions, const SacOptions& options
                          std::uint64_t seed)
     : options_(options), rng_(seed) {
   options_.Validate();
+  if (options_.use_sde) {
+    throw std::invalid_argument(
+        "DiscreteSac: SacOptions::use_sde is set, but gSDE perturbs a continuous action; "
+        "expected use_sde = false for Discrete actions");
+  }
   if (obs_dim < 1 || num_actions < 2) {
     throw std::invalid_argument("DiscreteSac: obs_dim " + std::to_string(obs_dim) +
                                 " and num_actions " + std::to_string(num_actions) +

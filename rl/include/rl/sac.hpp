@@ -12,6 +12,22 @@
 //   critic loss    ½ Σ_j mean (Q_j(o, a) − y)²
 //   actor loss     mean [ α log π(ã|o) − min_j Q_j(o, ã) ],  ã ~ π(·|o) (reparameterised)
 //   α loss         mean [ −log α · (log π(ã|o) + H̄) ],  H̄ the target entropy (default −A)
+//
+// generalised State-Dependent Exploration (gSDE; Raffin, Kober & Stulp 2021, "Smooth Exploration
+// for Robotic Reinforcement Learning", CoRL, arXiv:2005.05719), as Stable-Baselines3's SAC has it
+// (SacOptions::use_sde). The actor's last hidden layer gives the latent features z(o) (H = the
+// last hidden width) and its output layer the mean alone, clipped: μ(o) = clip(W z + b, ±c). A
+// learned matrix log S (H × A) sets the spread; an exploration matrix E (H × A), E_ij ~
+// N(0, S_ij²), drawn by ResetExplorationNoise, fixes the noise between draws as a function of the
+// state:
+//   u = μ(o) + Eᵀ z(o),  a = tanh u,     so the same o gives the same a until the next draw;
+//   u_j | o ~ N(μ_j, σ_j²) over E,        σ_j² = Σ_i z_i² S_ij² + 10⁻⁶;
+//   log π(a|o) = Σ_j [ log N(u_j; μ_j, σ_j) − log(1 − tanh² u_j + 10⁻⁶) ].
+// The tanh correction keeps SB3's ε = 10⁻⁶ here (the non-gSDE path uses the exact stable form of
+// SquashedGaussianLogDensity); 1 − tanh² u is computed as sech² u without cancellation. Each
+// update draws its own E = S ∘ ε (ε standard normal, one H × A matrix for the whole minibatch),
+// used for a' in the critic target and for ã in the actor loss; the loss is differentiated
+// through E with respect to log S (reparameterised) as well as through σ² (see SampleAction).
 
 #include <Eigen/Core>
 #include <iosfwd>
@@ -43,6 +59,21 @@ struct SacOptions {
   /// Initial α; with `auto_entropy` it is tuned from there, else it stays fixed.
   double initial_alpha = 1.0;
   bool auto_entropy = true;
+  /// gSDE exploration (header comment) instead of the independent per-step Gaussian: the actor
+  /// outputs the mean only and log S replaces the log σ head. Box actions only (DiscreteSac
+  /// rejects it). Default false, the plain SAC of the references.
+  bool use_sde = false;
+  /// gSDE: the initial value of every entry of log S (finite); S = e^{−3.67} ≈ 0.025 is
+  /// rl-baselines3-zoo's tuned value for MountainCarContinuous-v0 (SB3's own default is −3).
+  double log_std_init = -3.67;
+  /// gSDE: the mean is clipped to [−c, c] before the squash (SB3's clip_mean, a Hardtanh; its
+  /// gradient is 0 outside), c = sde_clip_mean >= 0, finite; 0 turns the clip off.
+  double sde_clip_mean = 2.0;
+  /// gSDE: whether the actor loss is differentiated through z(o) in the noise Eᵀz and in σ²
+  /// (true, SB3's SAC: its actor builds the distribution with learn_features=True), or only
+  /// through the mean, z treated as a constant there (false, SB3's learn_features=False, the
+  /// default of its on-policy algorithms). The value of every quantity is the same either way.
+  bool sde_learn_features = true;
   /// Throws std::invalid_argument naming the first field out of range.
   void Validate() const;
 };
@@ -90,6 +121,19 @@ class Agent {
   virtual double target_entropy() const = 0;
   virtual void Write(std::ostream& out) const = 0;
   virtual void Read(std::istream& in) = 0;
+  /// gSDE: draws a new exploration matrix from the agent's generator; the trainer calls it at the
+  /// start of every episode and every train_frequency steps. Agents without gSDE (the default,
+  /// and DiscreteSac) do nothing and draw nothing. (SB3 keeps one matrix, which every gradient
+  /// step redraws and every rollout collection, of train_freq steps, redraws first; the acting
+  /// noise there is therefore a fresh matrix every train_freq steps, which this call reproduces.)
+  virtual void ResetExplorationNoise() {}
+};
+
+/// The gradient of Sac::ActorLoss with respect to the actor's parameters (Mlp::parameters()
+/// layout) and, with gSDE, the matrix log S (latent_dim × A; empty without gSDE).
+struct ActorLossGradient {
+  VectorF actor;
+  MatrixF log_std;
 };
 
 /// Continuous SAC for Box actions.
@@ -108,14 +152,23 @@ class Sac final : public Agent {
   double alpha() const override;
   double target_entropy() const override { return target_entropy_; }
 
+  /// With gSDE the stochastic action is tanh(μ + Eᵀz) with the current exploration matrix (no
+  /// draw: a function of the observation until ResetExplorationNoise) and the deterministic one
+  /// tanh μ with μ clipped.
   void Act(const Eigen::Ref<const Eigen::VectorXd>& observation, bool deterministic,
            Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> env_action) override;
+  /// Throws std::logic_error with gSDE, whose noise is the exploration matrix, not one value per
+  /// action component: a trainer must not combine use_sde with correlated policy noise
+  /// (TrainOptions::policy_noise_correlation > 0), and its options' validation can refuse that.
   void ActWithNoise(const Eigen::Ref<const Eigen::VectorXd>& observation,
                     const Eigen::Ref<const Eigen::VectorXd>& noise,
                     Eigen::Ref<Eigen::VectorXd> stored,
                     Eigen::Ref<Eigen::VectorXd> env_action) override;
   void RandomAction(Eigen::Ref<Eigen::VectorXd> stored,
                     Eigen::Ref<Eigen::VectorXd> env_action) override;
+  /// gSDE: E ← S ∘ ε with ε a fresh H × A standard normal draw (the acting matrix only; updates
+  /// draw their own). Without gSDE nothing happens and the generator is not touched.
+  void ResetExplorationNoise() override;
   /// a = 2 (clip(action) − low)/(high − low) − 1.
   void StoredAction(const Eigen::Ref<const Eigen::VectorXd>& env_action,
                     Eigen::Ref<Eigen::VectorXd> stored) const override;
@@ -125,24 +178,51 @@ class Sac final : public Agent {
                    Eigen::Ref<Eigen::VectorXd> env_action) const;
 
   /// The critic target y of the header comment for every column of `batch`, with the policy noise
-  /// ε of a' given (A × B, standard normal). Exposed so that a test can recompute it by hand.
+  /// of a' given as SampleAction takes it. Exposed so that a test can recompute it by hand.
   VectorF CriticTarget(const Batch& batch, const MatrixF& noise);
-  /// The squashed sample and its log-probability for observations O (obs_dim × B) and noise ε:
-  /// writes a (A × B) and log π (B).
+  /// The squashed sample and its log-probability for observations O (obs_dim × B) and standard
+  /// normal noise ε: writes a (A × B) and log π (B). Without gSDE ε is A × B, one value per
+  /// component and sample (u = μ + σ ε); with gSDE it is latent_dim × A and gives the one
+  /// exploration matrix E = S ∘ ε of the whole batch (u = μ + Eᵀz).
   void SampleAction(const MatrixF& observations, const MatrixF& noise, MatrixF& actions,
                     VectorF& log_prob);
+  /// The actor loss of the header comment, mean_b [α log π(ã_b|o_b) − min_j Q_j(o_b, ã_b)], for
+  /// observations O (obs_dim × B) with ã drawn by SampleAction from `noise`, through the current
+  /// critics and α. With `gradient` non-null also writes its gradient (the one Update steps
+  /// along); changes no parameter and draws nothing. With gSDE and ε fixed:
+  ///   ∂L/∂log S_ij = Σ_b [ ∂L/∂n_jb z_ib E_ij + 2 ∂L/∂σ²_jb z_ib² S_ij² ],  n = Eᵀz = u − μ,
+  /// and, with sde_learn_features, the same two paths into z(o) and the network below it.
+  double ActorLoss(const MatrixF& observations, const MatrixF& noise,
+                   ActorLossGradient* gradient = nullptr);
 
-  /// The networks (tests, checkpoints). Actor output: μ (first A rows) and log σ (next A rows,
-  /// clamped to [−20, 2] when used).
+  /// The networks (tests, checkpoints). Actor output: μ (first A rows) and, without gSDE, log σ
+  /// (next A rows, clamped to [−20, 2] when used).
   Mlp& actor() { return actor_; }
   Mlp& critic(int j) { return critics_[j]; }
   Mlp& target_critic(int j) { return target_critics_[j]; }
+  /// gSDE: H, the width of the actor's last hidden layer (the size of z).
+  int latent_dim() const { return options_.hidden.back(); }
+  /// gSDE: the learned log S (latent_dim × A) and the exploration matrix E that Act uses now
+  /// (latent_dim × A); both empty without gSDE.
+  MatrixF& log_std() { return log_std_; }
+  const MatrixF& log_std() const { return log_std_; }
+  const MatrixF& exploration_matrix() const { return exploration_; }
 
+  /// The learned state in binary: generator, actor, critics, targets, their Adams and log α, in
+  /// the layout of the versions before gSDE (so their checkpoints still load); with gSDE log S,
+  /// its Adam and the acting matrix E follow. Read needs an agent of the same dimensions and
+  /// use_sde (throws std::runtime_error otherwise: the actor's sizes differ).
   void Write(std::ostream& out) const override;
   void Read(std::istream& in) override;
 
  private:
   void FillNoise(MatrixF& noise, int rows, int cols);
+  // gSDE forward on O with exploration matrix E (H × A): fills sde_latent_ (z), sde_mean_
+  // (clipped μ), sde_noise_ (n = Eᵀz), sde_variance_ (σ²) and pre_tanh_ (u = μ + n).
+  void SdeForward(const MatrixF& observations, const MatrixF& exploration);
+  // ActorLoss without the copy of the gradient: leaves dL/dθ in actor_.gradient() and, with
+  // gSDE, dL/d log S in log_std_grad_.
+  double ActorLossAndGradient(const MatrixF& observations, const MatrixF& noise);
 
   SacOptions options_;
   Eigen::VectorXd action_low_, action_high_;
@@ -155,10 +235,16 @@ class Sac final : public Agent {
   Adam critic_adams_[2];
   float log_alpha_ = 0.0f;
   Adam alpha_adam_;
+  // gSDE only (empty otherwise): log S, its Adam, the acting exploration matrix E.
+  MatrixF log_std_;
+  Adam log_std_adam_;
+  MatrixF exploration_;
   // Scratch (kept to avoid allocation per update).
   MatrixF noise_, next_actions_, critic_input_, actions_pi_, critic_grad_, input_grad_[2],
       actor_grad_, q_pi_[2], pre_tanh_;
   VectorF next_log_prob_, log_prob_pi_, target_;
+  MatrixF sde_exploration_, sde_latent_, sde_mean_, sde_noise_, sde_variance_, latent_grad_,
+      log_std_grad_;
 };
 
 /// Discrete SAC (Christodoulou 2019) for Discrete(n) actions: the actor outputs n logits z,
@@ -171,7 +257,8 @@ class Sac final : public Agent {
 /// The stored action is the index (a 1-vector), as Env::Step takes it.
 class DiscreteSac final : public Agent {
  public:
-  /// Throws std::invalid_argument for num_actions < 2, obs_dim < 1 or bad options.
+  /// Throws std::invalid_argument for num_actions < 2, obs_dim < 1, bad options or use_sde
+  /// (gSDE perturbs a continuous action).
   DiscreteSac(int obs_dim, int num_actions, const SacOptions& options, std::uint64_t seed);
 
   int stored_action_dim() const override { return 1; }
