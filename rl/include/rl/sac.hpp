@@ -21,13 +21,16 @@
 // N(0, S_ij²), drawn by ResetExplorationNoise, fixes the noise between draws as a function of the
 // state:
 //   u = μ(o) + Eᵀ z(o),  a = tanh u,     so the same o gives the same a until the next draw;
-//   u_j | o ~ N(μ_j, σ_j²) over E,        σ_j² = Σ_i z_i² S_ij² + 10⁻⁶;
-//   log π(a|o) = Σ_j [ log N(u_j; μ_j, σ_j) − log(1 − tanh² u_j + 10⁻⁶) ].
-// The tanh correction keeps SB3's ε = 10⁻⁶ here (the non-gSDE path uses the exact stable form of
-// SquashedGaussianLogDensity); 1 − tanh² u is computed as sech² u without cancellation. Each
-// update draws its own E = S ∘ ε (ε standard normal, one H × A matrix for the whole minibatch),
-// used for a' in the critic target and for ã in the actor loss; the loss is differentiated
-// through E with respect to log S (reparameterised) as well as through σ² (see SampleAction).
+//   over draws of E, u_j − μ_j ~ N(0, Σ_i z_i² S_ij²): the spread grows with |z(o)|;
+//   log π(a|o) = Σ_j [ log N(u_j; μ_j, σ_j) − log(1 − tanh² u_j + 10⁻⁶) ],
+//   σ_j² = Σ_i z_i² S_ij² + 10⁻⁶  (SB3 adds the 10⁻⁶ to the variance of the density).
+// The tanh correction keeps SB3's ε = 10⁻⁶ (the non-gSDE path uses the exact stable form of
+// SquashedGaussianLogDensity); 1 − tanh² u is computed as sech² u, without cancellation. log π is
+// evaluated at u itself; SB3 recovers u as atanh of the action clamped to 1 − 2⁻²³, which is the
+// same except for |u| > 8, where float tanh rounds to ±1. Each update draws its own
+// E = S ∘ ε (ε standard normal, one H × A matrix for the whole minibatch), used for a' in the
+// critic target and for ã in the actor loss; the loss is differentiated through E with respect
+// to log S (reparameterised) as well as through σ² (Sac::ActorLoss).
 
 #include <Eigen/Core>
 #include <iosfwd>
