@@ -390,6 +390,14 @@ void AddTrainCommand(CLI::App& app) {
                   "ensemble; Box actions only)")
       ->capture_default_str();
   cmd->add_option("--seed", args->config.seed, "Seed of every random choice")->capture_default_str();
+  cmd->add_option("--hyperparameters", args->config.hyperparameters,
+                  "default, or rl-zoo: sac with the rl-baselines3-zoo's tuned settings for the "
+                  "env (Pendulum-v1: lr 1e-3, 100 random steps; MountainCarContinuous-v0: gSDE "
+                  "exploration, 64x64 networks, batch 512, fixed alpha 0.1, gamma 0.9999, 32 "
+                  "updates every 32 steps); it replaces --hidden, --batch-size, --lr, --gamma, "
+                  "--tau, --buffer-size, --target-entropy, --updates-per-step and "
+                  "--learning-starts, which are refused next to it")
+      ->capture_default_str();
   cmd->add_option("--out", args->out, "Output directory (default train-ENV-AGENT-seedS)");
   cmd->add_option("--resume", args->resume, "Continue the run in this directory from its "
                                             "checkpoint (its config.json gives the options)");
@@ -466,6 +474,16 @@ void AddTrainCommand(CLI::App& app) {
         throw UsageError(name + " cannot be given with --resume: the run continues with the " +
                          "options in " +
                          (std::filesystem::path(args->resume) / "config.json").string());
+      }
+    }
+    if (args->config.hyperparameters == "rl-zoo") {
+      for (const char* name : {"--hidden", "--batch-size", "--lr", "--gamma", "--tau",
+                               "--buffer-size", "--target-entropy", "--updates-per-step",
+                               "--learning-starts"}) {
+        if (cmd->count(name) > 0) {
+          throw UsageError(std::string(name) + " cannot be given with --hyperparameters rl-zoo: "
+                           "the preset sets it (use --hyperparameters default to choose it)");
+        }
       }
     }
     RunTrain(*args);

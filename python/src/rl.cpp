@@ -182,7 +182,18 @@ rl::RunConfig ReadConfig(const std::string& env, const std::string& agent, std::
     else if (key == "force") c.force_unvalidated = py::cast<bool>(value);
     else if (key == "checkpoint_seconds") c.checkpoint_seconds = py::cast<double>(value);
     else if (key == "model_rollouts") c.model_rollouts = py::cast<long>(value);
+    else if (key == "hyperparameters") c.hyperparameters = py::cast<std::string>(value);
     else throw std::invalid_argument("unknown training option '" + key + "'");
+  }
+  if (c.hyperparameters == "rl-zoo") {
+    for (const char* key : {"hidden", "batch_size", "learning_rate", "gamma", "tau", "buffer_size",
+                            "target_entropy", "updates_per_step", "learning_starts"}) {
+      if (given.contains(key)) {
+        throw std::invalid_argument(std::string(key) +
+                                    ": the rl-zoo hyperparameters set it; give "
+                                    "hyperparameters='default' to choose it");
+      }
+    }
   }
   if (agent == "sac" || agent == "mbpo") {
     if (model_steps) {

@@ -369,6 +369,11 @@ void TrainOptions::Validate() const {
   if (total_steps < 1) fail("total_steps", total_steps, ">= 1");
   if (learning_starts < 0) fail("learning_starts", learning_starts, ">= 0");
   if (updates_per_step < 1) fail("updates_per_step", updates_per_step, ">= 1");
+  if (train_frequency < 1) fail("train_frequency", train_frequency, ">= 1");
+  if (sac.use_sde && policy_noise_correlation != 0.0) {
+    fail("policy_noise_correlation", policy_noise_correlation,
+         "0 with gSDE exploration (sac.use_sde: the noise is the exploration matrix's)");
+  }
   if (replay_capacity < 1) fail("replay_capacity", replay_capacity, ">= 1");
   if (!(warmup_correlation >= 0.0 && warmup_correlation < 1.0)) {
     fail("warmup_correlation", warmup_correlation, "in [0, 1)");
@@ -432,6 +437,32 @@ TrainOptions EnvTrainOptions(const envs::EnvSpec& spec, AgentKind agent) {
     options.policy_noise_correlation = 0.9;
   }
   return options;
+}
+
+std::optional<TrainOptions> RlZooSacOptions(const envs::EnvSpec& spec) {
+  TrainOptions options = EnvTrainOptions(spec, AgentKind::kSac);
+  if (spec.id == "Pendulum-v1") {
+    options.sac.learning_rate = 1e-3;
+    options.learning_starts = 100;
+    return options;
+  }
+  if (spec.id == "MountainCarContinuous-v0") {
+    options.sac.learning_rate = 3e-4;
+    options.sac.hidden = {64, 64};
+    options.sac.batch_size = 512;
+    options.sac.gamma = 0.9999;
+    options.sac.tau = 0.01;
+    options.sac.auto_entropy = false;
+    options.sac.initial_alpha = 0.1;
+    options.sac.use_sde = true;
+    options.sac.log_std_init = -3.67;
+    options.replay_capacity = 50000;
+    options.train_frequency = 32;
+    options.updates_per_step = 32;
+    options.learning_starts = 0;
+    return options;
+  }
+  return std::nullopt;
 }
 
 Trainer::Trainer(std::unique_ptr<envs::Env> env, const TrainOptions& options, std::uint64_t seed,
@@ -516,6 +547,7 @@ void Trainer::Evaluate() {
 
 void Trainer::Train() {
   if (training_steps_ < options_.learning_starts || replay_.size() < 1) return;
+  if (training_steps_ % options_.train_frequency != 0) return;
   for (int k = 0; k < options_.updates_per_step; ++k) {
     if (options_.agent == AgentKind::kMbpo) {
       SampleMixed(replay_, model_replay_, options_.sac.batch_size, options_.mbpo.real_ratio, rng_,
@@ -686,6 +718,11 @@ void Trainer::WarmupAction(bool episode_start, Eigen::Ref<Eigen::VectorXd> store
 
 void Trainer::PolicyAction(int k, const Eigen::VectorXd& observation,
                            Eigen::Ref<Eigen::VectorXd> stored, Eigen::Ref<Eigen::VectorXd> action) {
+  // gSDE: a new exploration matrix at the start of every training block (SB3's rollout
+  // collection of train_freq steps).
+  if (options_.sac.use_sde && training_steps_ % options_.train_frequency == 0) {
+    agent_->ResetExplorationNoise();
+  }
   if (options_.policy_noise_correlation == 0.0) {
     agent_->Act(observation, false, stored, action);
     return;

@@ -149,6 +149,7 @@ std::string RunConfigJson(const RunConfig& a) {
   json j = {{"env", a.env},
             {"agent", a.agent},
             {"seed", a.seed},
+            {"hyperparameters", a.hyperparameters},
             {"steps", a.steps},
             {"eval_interval", a.eval_interval},
             {"eval_episodes", a.eval_episodes},
@@ -190,6 +191,7 @@ RunConfig ParseRunConfig(std::string_view text, const std::string& source) {
     a.env = j.at("env").get<std::string>();
     a.agent = j.at("agent").get<std::string>();
     a.seed = j.at("seed").get<std::uint64_t>();
+    a.hyperparameters = j.value("hyperparameters", std::string("default"));
     a.steps = j.at("steps").get<long>();
     a.eval_interval = j.at("eval_interval").get<long>();
     a.eval_episodes = j.at("eval_episodes").get<int>();
@@ -255,6 +257,10 @@ TrainOptions ResolveOptions(const RunConfig& a, const envs::EnvSpec& spec) {
   if (a.fit != "best-subset" && a.fit != "stlsq") {
     throw std::invalid_argument("--fit '" + a.fit + "': expected best-subset or stlsq");
   }
+  if (a.hyperparameters != "default" && a.hyperparameters != "rl-zoo") {
+    throw std::invalid_argument("--hyperparameters '" + a.hyperparameters +
+                                "': expected default or rl-zoo");
+  }
   // The per-env defaults; what the user gave overrides them.
   TrainOptions options = EnvTrainOptions(spec, agent);
   options.sac.hidden = a.hidden;
@@ -294,6 +300,24 @@ TrainOptions ResolveOptions(const RunConfig& a, const envs::EnvSpec& spec) {
   options.eval_interval = a.eval_interval;
   options.eval_episodes = a.eval_episodes;
   if (a.return_threshold) options.return_threshold = *a.return_threshold;
+  if (a.hyperparameters == "rl-zoo") {
+    if (agent != AgentKind::kSac) {
+      throw std::invalid_argument("--hyperparameters rl-zoo: the rl-baselines3-zoo settings are "
+                                  "for --agent sac");
+    }
+    const std::optional<TrainOptions> zoo = RlZooSacOptions(spec);
+    if (!zoo) {
+      throw std::invalid_argument("--hyperparameters rl-zoo: no rl-baselines3-zoo SAC settings "
+                                  "for " + spec.id +
+                                  " here (Pendulum-v1 and MountainCarContinuous-v0 have them)");
+    }
+    // The zoo's agent and training loop; the run's budget, evaluation and threshold stay.
+    options.sac = zoo->sac;
+    options.learning_starts = zoo->learning_starts;
+    options.updates_per_step = zoo->updates_per_step;
+    options.train_frequency = zoo->train_frequency;
+    options.replay_capacity = zoo->replay_capacity;
+  }
   options.Validate();
   if (agent == AgentKind::kDynaSindy) {
     // The env-specific checks of the exploration policy (balance needs theta and theta_dot,
@@ -319,6 +343,7 @@ std::string RunSummaryJson(const RunSummary& s) {
   json summary = {{"env", s.env},
                   {"agent", s.agent},
                   {"seed", s.seed},
+                  {"hyperparameters", s.hyperparameters},
                   {"threshold", Optional(s.threshold)},
                   {"real_steps_to_threshold", Optional(s.real_steps_to_threshold)},
                   {"real_steps_to_stay_solved", Optional(s.real_steps_to_stay_solved)},
@@ -431,7 +456,8 @@ TrainingRun TrainingRun::Start(const fs::path& dir, const RunConfig& config,
                    {"policy_noise_correlation", o.policy_noise_correlation},
                    {"warmup_correlation", o.warmup_correlation},
                    {"return_threshold", Optional(state->trainer->threshold())},
-                   {"updates_per_step", o.updates_per_step}};
+                   {"updates_per_step", o.updates_per_step},
+                   {"train_frequency", o.train_frequency}};
   if (config.agent == "mbpo") resolved["model_rollouts"] = o.mbpo.rollout_batch_size;
   if (config.agent == "dyna-sindy") {
     resolved["library"] = o.dyna.library;
@@ -507,6 +533,7 @@ RunSummary TrainingRun::Summary(TrainStatus status) const {
   s.env = state_->spec.id;
   s.agent = state_->config.agent;
   s.seed = state_->config.seed;
+  s.hyperparameters = state_->config.hyperparameters;
   s.threshold = trainer.threshold();
   s.real_steps_to_threshold = trainer.RealStepsToThreshold();
   s.real_steps_to_stay_solved = trainer.RealStepsToStaySolved();

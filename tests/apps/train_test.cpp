@@ -416,6 +416,18 @@ BOOST_AUTO_TEST_CASE(bad_input_exits_2_naming_the_option) {
   r = RunSindy("train", dir.path());
   BOOST_TEST(r.exit_code == 2);
   BOOST_TEST(Contains(r.err, "--env is required"));
+  // The rl-zoo preset sets the networks, rates and loop: naming one of them next to it is an error.
+  r = RunSindy("train --env pendulum --agent sac --hyperparameters rl-zoo --lr 0.1 --out " + out,
+               dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "--lr cannot be given with --hyperparameters rl-zoo"));
+  r = RunSindy("train --env cartpole --agent sac --hyperparameters rl-zoo --out " + out, dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "no rl-baselines3-zoo SAC settings for CartPole-v1"));
+  r = RunSindy("train --env cartpole --agent mbpo --out " + out, dir.path());
+  BOOST_TEST(r.exit_code == 2);
+  BOOST_TEST(Contains(r.err, "needs a Box action space"));
+  BOOST_TEST(!std::filesystem::exists(dir / "x"));
 }
 
 BOOST_AUTO_TEST_SUITE_END()

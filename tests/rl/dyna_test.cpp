@@ -780,4 +780,44 @@ BOOST_AUTO_TEST_CASE(mbpo_needs_box_actions_and_takes_mbpos_settings) {
                         test_util::MessageContains("real_ratio"));
 }
 
+// SB3's train_freq and gradient_steps: the zoo's MountainCar SAC trains 32 times after every
+// 32nd real step (none before: learning_starts 0, the first block is the policy's), with gSDE
+// exploration; a checkpoint mid-run resumes to the same result (the acting matrix is in it).
+BOOST_AUTO_TEST_CASE(train_frequency_and_gsde_in_the_trainer) {
+  const envs::EnvSpec& spec = envs::GetTask("MountainCarContinuous-v0").spec();
+  rl::TrainOptions options = *rl::RlZooSacOptions(spec);
+  options.total_steps = 1400;
+  options.eval_interval = 700;
+  options.eval_episodes = 1;
+  options.sac.hidden = {16, 16};
+  options.sac.batch_size = 64;
+  rl::Trainer whole(envs::MakeEnv(spec.id), options, 2);
+  BOOST_REQUIRE(whole.Run() == rl::TrainStatus::kFinished);
+  BOOST_TEST(whole.updates() == (1400 / 32) * 32);
+  std::atomic<bool> stop{false};
+  rl::Trainer first(envs::MakeEnv(spec.id), options, 2);
+  BOOST_REQUIRE(first.Run(&stop, [&](const rl::Progress&) { stop = true; }) ==
+                rl::TrainStatus::kStopped);
+  std::stringstream checkpoint;
+  first.Write(checkpoint);
+  rl::Trainer second(envs::MakeEnv(spec.id), options, 2);
+  second.Read(checkpoint);
+  BOOST_REQUIRE(second.Run() == rl::TrainStatus::kFinished);
+  BOOST_TEST(second.updates() == whole.updates());
+  BOOST_REQUIRE(second.curve().size() == whole.curve().size());
+  for (std::size_t i = 0; i < whole.curve().size(); ++i) {
+    BOOST_TEST(second.curve()[i].return_mean == whole.curve()[i].return_mean);
+  }
+  // gSDE does not combine with correlated policy noise; a zero frequency is refused.
+  rl::TrainOptions bad = options;
+  bad.policy_noise_correlation = 0.5;
+  BOOST_CHECK_EXCEPTION(bad.Validate(), std::invalid_argument,
+                        test_util::MessageContains("policy_noise_correlation"));
+  bad = options;
+  bad.train_frequency = 0;
+  BOOST_CHECK_EXCEPTION(bad.Validate(), std::invalid_argument,
+                        test_util::MessageContains("train_frequency"));
+  BOOST_TEST(!rl::RlZooSacOptions(envs::GetTask("CartPole-v1").spec()).has_value());
+}
+
 BOOST_AUTO_TEST_SUITE_END()

@@ -121,6 +121,58 @@ BOOST_AUTO_TEST_CASE(bad_options_name_themselves) {
   BOOST_TEST(!std::filesystem::exists(dir.path() / "run"));
 }
 
+// The rl-zoo preset: the zoo's SAC for Pendulum-v1 and MountainCarContinuous-v0 (what
+// rl::RlZooSacOptions says, the source's values written out here as well), recorded in
+// config.json; refused for other agents and for envs without zoo settings.
+BOOST_AUTO_TEST_CASE(rl_zoo_hyperparameters_are_the_zoos) {
+  const envs::EnvSpec& car = envs::GetTask("MountainCarContinuous-v0").spec();
+  rl::RunConfig c;
+  c.env = car.id;
+  c.agent = "sac";
+  c.hyperparameters = "rl-zoo";
+  const rl::TrainOptions o = rl::ResolveOptions(c, car);
+  BOOST_TEST(o.sac.use_sde);
+  BOOST_TEST(o.sac.log_std_init == -3.67);
+  BOOST_TEST(o.sac.hidden == (std::vector<int>{64, 64}), boost::test_tools::per_element());
+  BOOST_TEST(o.sac.batch_size == 512);
+  BOOST_TEST(o.sac.gamma == 0.9999);
+  BOOST_TEST(o.sac.tau == 0.01);
+  BOOST_TEST(!o.sac.auto_entropy);
+  BOOST_TEST(o.sac.initial_alpha == 0.1);
+  BOOST_TEST(o.sac.learning_rate == 3e-4);
+  BOOST_TEST(o.replay_capacity == 50000);
+  BOOST_TEST(o.train_frequency == 32);
+  BOOST_TEST(o.updates_per_step == 32);
+  BOOST_TEST(o.learning_starts == 0);
+  BOOST_TEST(o.total_steps == c.steps);  // the budget stays the run's
+  const envs::EnvSpec& pendulum = envs::GetTask("Pendulum-v1").spec();
+  c.env = pendulum.id;
+  const rl::TrainOptions p = rl::ResolveOptions(c, pendulum);
+  BOOST_TEST(p.sac.learning_rate == 1e-3);
+  BOOST_TEST(p.learning_starts == 100);
+  BOOST_TEST(!p.sac.use_sde);
+  BOOST_TEST(p.train_frequency == 1);
+  BOOST_TEST(p.updates_per_step == 1);
+  BOOST_TEST(p.sac.hidden == (std::vector<int>{256, 256}), boost::test_tools::per_element());
+  const rl::RunConfig back = rl::ParseRunConfig(rl::RunConfigJson(c), "config.json");
+  BOOST_TEST(back.hyperparameters == "rl-zoo");
+  nlohmann::json old = nlohmann::json::parse(rl::RunConfigJson(c));
+  old.erase("hyperparameters");  // configs from before the preset
+  BOOST_TEST(rl::ParseRunConfig(old.dump(), "config.json").hyperparameters == "default");
+
+  c.agent = "dyna-sindy";
+  BOOST_CHECK_EXCEPTION(rl::ResolveOptions(c, pendulum), std::invalid_argument,
+                        MessageContains("for --agent sac"));
+  c.agent = "sac";
+  c.env = "CartPole-v1";
+  BOOST_CHECK_EXCEPTION(rl::ResolveOptions(c, envs::GetTask("CartPole-v1").spec()),
+                        std::invalid_argument, MessageContains("no rl-baselines3-zoo SAC settings"));
+  c.env = pendulum.id;
+  c.hyperparameters = "tuned";
+  BOOST_CHECK_EXCEPTION(rl::ResolveOptions(c, pendulum), std::invalid_argument,
+                        MessageContains("--hyperparameters 'tuned'"));
+}
+
 // Interrupted after two episodes, then resumed from the checkpoint: the same learning curve and
 // model as the uninterrupted run, bit for bit (every random choice is in the checkpoint).
 BOOST_AUTO_TEST_CASE(resumed_run_ends_as_the_uninterrupted_one) {

@@ -212,9 +212,14 @@ struct TrainOptions {
   /// Steps with uniformly random actions before the policy acts and updates begin (SB3's
   /// learning_starts); for Dyna-SINDy they are model steps.
   long learning_starts = 1000;
-  /// Gradient updates per training step (>= 1); MBPO's G (20 in its configs, 10 for
+  /// Gradient updates per training (>= 1); MBPO's G (20 in its configs, 10 for
   /// InvertedPendulum).
   int updates_per_step = 1;
+  /// Train every this many training steps (>= 1), updates_per_step updates each time (SB3's
+  /// train_freq and gradient_steps; the rl-zoo's MountainCar SAC: 32 and 32). With gSDE
+  /// (sac.use_sde) the agent's exploration matrix is drawn anew at every training step that is a
+  /// multiple of it, before the action (SB3 draws it at the start of each rollout collection).
+  int train_frequency = 1;
   /// Temporal correlation ρ ∈ [0, 1) of the warm-up actions. 0: independent uniform draws (SB3).
   /// ρ > 0: each action component is low + (high − low)·u_k with u from CorrelatedUniform,
   /// restarted at each episode: still uniform at every step, but pushing one way for π/arccos(ρ)
@@ -279,6 +284,17 @@ DynaOptions PaperDynaOptions(const envs::EnvSpec& spec);
 ///   real env keeps SB3's settings (independent noise, 1000 warm-up steps: correlated pushes
 ///   there cost real steps).
 TrainOptions EnvTrainOptions(const envs::EnvSpec& spec, AgentKind agent);
+
+/// The rl-baselines3-zoo's tuned SAC for an env (its hyperparams/sac.yml, on top of
+/// Stable-Baselines3's defaults), as EnvTrainOptions(spec, kSac) changed where the zoo differs;
+/// none for an env the zoo has no SAC entry for here. The two this project uses:
+/// - Pendulum-v1: learning rate 1e-3 (actor, critics and α), 100 random steps first (SB3's
+///   learning_starts); everything else SB3's defaults, which are TrainOptions' (256×256, batch
+///   256, τ 0.005, γ 0.99, automatic entropy, one update per step).
+/// - MountainCarContinuous-v0: gSDE exploration (use_sde, log_std_init −3.67), networks 64×64,
+///   batch 512, buffer 50,000, a fixed entropy coefficient α = 0.1, γ 0.9999, τ 0.01, 32 updates
+///   every 32 steps, no random steps first, learning rate 3e-4.
+std::optional<TrainOptions> RlZooSacOptions(const envs::EnvSpec& spec);
 
 /// One point of the learning curve.
 struct CurvePoint {

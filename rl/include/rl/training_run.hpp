@@ -33,6 +33,11 @@ struct RunConfig {
   std::string env;                 // Gymnasium id or alias
   std::string agent = "dyna-sindy";  // "dyna-sindy", "sac" or "mbpo"
   std::uint64_t seed = 0;
+  /// "default" (this table's and `sindy train`'s defaults) or "rl-zoo": sac with the
+  /// rl-baselines3-zoo's tuned settings for the env (rl::RlZooSacOptions; Pendulum-v1 and
+  /// MountainCarContinuous-v0), which then replace the network, batch, learning-rate, τ, γ,
+  /// buffer, entropy, update and warm-up options (the caller refuses those next to it).
+  std::string hyperparameters = "default";
   long steps = 20000;              // training steps: real (sac) or real + model (dyna-sindy)
   long eval_interval = 1000;
   int eval_episodes = 10;
@@ -101,6 +106,8 @@ struct RunSummary {
   std::string env;
   std::string agent;
   std::uint64_t seed = 0;
+  /// RunConfig::hyperparameters ("default" or "rl-zoo").
+  std::string hyperparameters = "default";
   std::optional<double> threshold;
   std::optional<long> real_steps_to_threshold;
   /// The real steps of the evaluation from which the mean return stays at or above the threshold
