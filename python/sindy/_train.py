@@ -62,7 +62,7 @@ _OPTIONS = ("eval_interval", "eval_episodes", "learning_starts", "updates_per_st
             "target_entropy", "return_threshold", "exploration_rollouts", "model_episodes",
             "max_real_episodes", "real_when_solved", "refit", "region_margin", "exploration",
             "warmup_correlation", "policy_noise_correlation", "library", "threshold", "gate",
-            "fit", "gate_min_fit", "force")
+            "fit", "gate_min_fit", "force", "hyperparameters", "model_rollouts")
 
 
 def train(env="Pendulum-v1", agent="dyna-sindy", seed=1, *, real_steps=None, model_steps=None,
@@ -72,7 +72,8 @@ def train(env="Pendulum-v1", agent="dyna-sindy", seed=1, *, real_steps=None, mod
           exploration_rollouts=None, model_episodes=None, max_real_episodes=None,
           real_when_solved=None, refit=None, region_margin=None, exploration=None,
           warmup_correlation=None, policy_noise_correlation=None, library=None, threshold=None,
-          gate=None, fit=None, gate_min_fit=None, force=None, out=None, resume=None):
+          gate=None, fit=None, gate_min_fit=None, force=None, hyperparameters=None,
+          model_rollouts=None, out=None, resume=None):
     """Trains a policy as ``sindy train --env ENV --agent AGENT --seed S`` does.
 
     agent "dyna-sindy": ``real_steps`` real steps of exploration (R; default the protocol
@@ -81,7 +82,11 @@ def train(env="Pendulum-v1", agent="dyna-sindy", seed=1, *, real_steps=None, mod
     ``real_steps``, "free-run" or "none"; ``force=True`` trains on a refused model), then SAC
     trains for
     ``model_steps`` steps (default 20000) on the learned model. agent "sac": SAC on the real env
-    for ``real_steps`` steps (default 20000). Every other option is the ``sindy train`` option of
+    for ``real_steps`` steps (default 20000); ``hyperparameters="rl-zoo"`` gives it the
+    rl-baselines3-zoo's tuned settings (Pendulum-v1, MountainCarContinuous-v0), which replace the
+    network, rate, discount and update options (naming one of them too is an error). agent
+    "mbpo": model-based policy optimisation for ``real_steps`` real steps, with
+    ``model_rollouts`` start observations per rollout round (default 100,000). Every other option is the ``sindy train`` option of
     the same name (``--lr`` is learning_rate, ``--force`` force); unset options take the per-env
     defaults. Evaluation: the deterministic policy on the real env, ``eval_episodes`` episodes
     every ``eval_interval`` training steps and at the end.
@@ -106,7 +111,8 @@ def train(env="Pendulum-v1", agent="dyna-sindy", seed=1, *, real_steps=None, mod
                   warmup_correlation=warmup_correlation,
                   policy_noise_correlation=policy_noise_correlation, library=library,
                   threshold=threshold, gate=gate, fit=fit, gate_min_fit=gate_min_fit,
-                  force=force, real_steps=real_steps, model_steps=model_steps)
+                  force=force, hyperparameters=hyperparameters, model_rollouts=model_rollouts,
+                  real_steps=real_steps, model_steps=model_steps)
     settings = {key: value for key, value in values.items() if value is not None}
     if resume is not None:
         text, run = _core.train(env, agent, int(seed), settings, progress, "", str(resume))

@@ -58,6 +58,24 @@ def test_sac_trains_on_the_real_env():
         sindy.train("Pendulum-v1", "sac", model_steps=10)
 
 
+def test_mbpo_and_the_rl_zoo_preset():
+    # MBPO: 300 real steps, the ensemble trained and rolled out before step 100 (after the 100
+    # random steps) with 200 start observations; two SAC updates per real step.
+    result = sindy.train("Pendulum-v1", "mbpo", seed=0, real_steps=300, hidden=(16, 16),
+                         learning_starts=100, eval_interval=300, eval_episodes=1,
+                         model_rollouts=200, updates_per_step=2)
+    summary = result.summary
+    assert (result.real_steps, result.model_steps) == (300, 200)
+    assert summary["model_trainings"] == 1 and summary["updates"] == (300 - 100 + 1) * 2
+    assert summary["model_parameters"] > 800_000  # 7 members of 4 x 200
+    # The rl-zoo preset sets the network: naming it next to the preset is an error.
+    with pytest.raises(ValueError, match="hidden: the rl-zoo hyperparameters set it"):
+        sindy.train("Pendulum-v1", "sac", hyperparameters="rl-zoo", hidden=(8, 8))
+    zoo = sindy.train("MountainCarContinuous-v0", "sac", seed=0, hyperparameters="rl-zoo",
+                      real_steps=128, eval_interval=128, eval_episodes=1)
+    assert zoo.summary["hyperparameters"] == "rl-zoo" and zoo.summary["updates"] == 128
+
+
 def test_a_refused_model_and_an_interrupt(tmp_path):
     # A free-run gate that asks for more than a perfect fit (100%) refuses every model.
     with pytest.raises(RuntimeError, match="the gate refused the SINDy model"):
