@@ -15,8 +15,9 @@
 //
 // --aggregate DIR reads every summary.json under DIR (recursively) with its learning_curve.csv
 // and writes DIR/aggregate.csv, DIR/summary.md and per env DIR/ENV.gp (+ DIR/ENV.png when gnuplot
-// is installed): the rl library's sweep aggregation (rl/sweep.hpp, where the statistics are
-// defined), which this file only calls.
+// is installed): the rl library's sweep aggregation (rl/sweep.hpp, where the statistics, the
+// groups by agent and hyperparameter preset and the comparisons of dyna-sindy with SAC and MBPO
+// are defined), which this file only calls.
 #include <fcntl.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -288,7 +289,9 @@ class JobRunner {
 // The checks of the options, and the env ids they name.
 std::vector<std::string> CheckedEnvs(const SweepArgs& args, const std::vector<std::string>& extras) {
   if (args.envs.empty()) throw UsageError("--env is required (or --aggregate DIR)");
-  if (args.agents.empty()) throw UsageError("--agent is required (dyna-sindy, sac or both)");
+  if (args.agents.empty()) {
+    throw UsageError("--agent is required (dyna-sindy, sac, mbpo; comma-separated)");
+  }
   if (args.seeds.empty()) throw UsageError("--seeds is required (A..B)");
   if (args.out.empty()) throw UsageError("--out is required");
   if (args.jobs < 1) throw UsageError("--jobs " + std::to_string(args.jobs) + ": expected >= 1");
@@ -414,12 +417,14 @@ const CommandRegistration kRegistration{90, &AddSweepCommand};
 void AddSweepCommand(CLI::App& app) {
   auto args = std::make_shared<SweepArgs>();
   CLI::App* cmd = app.add_subcommand(
-      "sweep", "Run a grid of sindy train runs (env x agent x seed) here, write it as a GNU "
-               "parallel job list and a Slurm array script, or merge finished runs "
-               "(--aggregate): mean +- std curves, real steps to threshold, speedup");
+      "sweep",
+      "Run a grid of sindy train runs (env x agent x seed) here, write it as a GNU "
+      "parallel job list and a Slurm array script, or merge finished runs "
+      "(--aggregate): mean +- std curves, real steps to threshold, speedups over SAC and "
+      "MBPO");
   cmd->add_option("--env", args->envs, "Environments (comma-separated ids or aliases)")
       ->delimiter(',');
-  cmd->add_option("--agent", args->agents, "Agents: dyna-sindy, sac (comma-separated)")
+  cmd->add_option("--agent", args->agents, "Agents: dyna-sindy, sac, mbpo (comma-separated)")
       ->delimiter(',');
   cmd->add_option("--seeds", args->seeds, "Seeds A..B (inclusive), or one seed");
   cmd->add_option("--out", args->out, "Sweep directory (runs in OUT/ENV/AGENT/seedS)");

@@ -29,6 +29,7 @@ std::vector<EnvProtocol> MakeProtocols() {
     p.real_step_budget = 30;
     p.fine_tuning_episodes = 2;
     p.paper_speedup = "5×";
+    p.paper_mbpo_speedup = "-";  // MBPO was not run on CartPole (discrete actions)
     table.push_back(p);
   }
   {
@@ -47,6 +48,7 @@ std::vector<EnvProtocol> MakeProtocols() {
     p.real_step_budget = 20;
     p.fine_tuning_episodes = 0;
     p.paper_speedup = "60×";
+    p.paper_mbpo_speedup = "40×";
     table.push_back(p);
   }
   {
@@ -64,6 +66,7 @@ std::vector<EnvProtocol> MakeProtocols() {
     p.comparison_threshold = 90.0;
     p.real_step_budget = 100;
     p.paper_speedup = "500×";
+    p.paper_mbpo_speedup = "200×";
     table.push_back(p);
   }
   {
@@ -83,6 +86,7 @@ std::vector<EnvProtocol> MakeProtocols() {
     p.real_step_budget = 30;
     p.fine_tuning_episodes = 1;
     p.paper_speedup = "15–375×";
+    p.paper_mbpo_speedup = "4–100×";
     table.push_back(p);
   }
   for (EnvProtocol& p : table) p.return_threshold = GetTask(p.env_id).spec().reward_threshold;

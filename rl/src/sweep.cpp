@@ -29,8 +29,8 @@ constexpr double kInfinity = std::numeric_limits<double>::infinity();
 // Per env, what the comparison is measured against, from the protocol table (envs/protocol.hpp,
 // the one validate and train read): the threshold for runs that recorded none (the issue's;
 // Pendulum has no reward_threshold), the issue's goal for dyna-sindy (real-step budgets) and the
-// paper's speedup of Dyna-SINDy over SAC in real steps (Arora, da Silva & Moss 2022). Envs
-// without a protocol (names read from summary files) have none of them.
+// paper's speedups of Dyna-SINDy over SAC and over MBPO in real steps (Arora, da Silva & Moss
+// 2022). Envs without a protocol (names read from summary files) have none of them.
 std::optional<double> DefaultThreshold(const std::string& env) {
   const envs::EnvProtocol* protocol = envs::FindProtocol(env);
   return protocol ? std::optional<double>(protocol->comparison_threshold) : std::nullopt;
@@ -39,6 +39,17 @@ std::string PaperSpeedup(const std::string& env) {
   const envs::EnvProtocol* protocol = envs::FindProtocol(env);
   return protocol ? protocol->paper_speedup : "-";
 }
+std::string PaperMbpoSpeedup(const std::string& env) {
+  const envs::EnvProtocol* protocol = envs::FindProtocol(env);
+  return protocol ? protocol->paper_mbpo_speedup : "-";
+}
+
+// The labels the comparisons look for: the SAC baselines (tuned and default) and MBPO, against
+// dyna-sindy.
+const std::string kDynaSindy = "dyna-sindy";
+const std::string kSac = "sac";
+const std::string kTunedSac = "sac (rl-zoo)";
+const std::string kMbpo = "mbpo";
 std::string Goal(const std::string& env) {
   const envs::EnvProtocol* protocol = envs::FindProtocol(env);
   return protocol ? protocol->Goal() : "";
@@ -97,6 +108,46 @@ std::string StepsText(const SweepStats& stats) {
   return Grouped(stats.mean) + " ± " + Grouped(stats.std);
 }
 
+// A label inside a Markdown table cell: a '|' would end the cell.
+std::string CellText(const std::string& text) {
+  std::string cell;
+  for (const char c : text) {
+    if (c == '|') cell += '\\';
+    cell += c;
+  }
+  return cell;
+}
+
+// A gnuplot single-quoted string: inside one, only a quote is special, written twice.
+std::string GnuplotString(const std::string& text) {
+  std::string quoted = "'";
+  for (const char c : text) {
+    quoted += c;
+    if (c == '\'') quoted += '\'';
+  }
+  return quoted + "'";
+}
+
+// A part of a file name: letters, digits, '.', '_' and '-' are kept, every run of other
+// characters (spaces, parentheses, slashes) becomes one '-', dropped at either end:
+// "sac (rl-zoo)" -> "sac-rl-zoo".
+std::string FileNamePart(const std::string& text) {
+  std::string part;
+  bool pending = false;
+  for (const char c : text) {
+    const bool kept = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                      c == '.' || c == '_' || c == '-';
+    if (!kept) {
+      pending = true;
+      continue;
+    }
+    if (pending && !part.empty()) part += '-';
+    pending = false;
+    part += c;
+  }
+  return part;
+}
+
 // The summary.json keys the aggregation reads.
 void ReadSummary(const fs::path& path, SweepRun& run) {
   std::ifstream in(path);
@@ -115,6 +166,16 @@ void ReadSummary(const fs::path& path, SweepRun& run) {
     }
     if (summary.contains("gate_real_steps") && !summary["gate_real_steps"].is_null()) {
       run.gate_real_steps = summary["gate_real_steps"].get<double>();
+    }
+    if (summary.contains("updates") && !summary["updates"].is_null()) {
+      run.updates = summary["updates"].get<double>();
+    }
+    if (summary.contains("model_parameters") && !summary["model_parameters"].is_null()) {
+      run.model_parameters = summary["model_parameters"].get<double>();
+    }
+    if (summary.contains("hyperparameters") && !summary["hyperparameters"].is_null()) {
+      run.hyperparameters = summary["hyperparameters"].get<std::string>();
+      if (run.hyperparameters.empty()) run.hyperparameters = "default";
     }
   } catch (const json::exception& e) {
     throw std::runtime_error(path.string() + ": " + e.what());
@@ -158,6 +219,8 @@ SweepRunResult Evaluate(const SweepRun& run) {
   r.wall_seconds = run.wall_seconds;
   r.gate = run.gate;
   r.gate_real_steps = run.gate_real_steps;
+  r.updates = run.updates;
+  r.model_parameters = run.model_parameters;
   if (!run.curve.empty()) {
     r.final_return = run.curve.back().return_mean;
     r.real_steps = run.curve.back().real_steps;
@@ -207,7 +270,8 @@ std::vector<SweepCurvePoint> MeanCurve(const std::vector<SweepRun>& runs) {
 void Finish(SweepGroup& group) {
   std::stable_sort(group.runs.begin(), group.runs.end(),
                    [](const SweepRun& a, const SweepRun& b) { return a.seed < b.seed; });
-  std::vector<double> real_to, model_to, wall_to, wall, final_return, gate_steps, stay_to;
+  std::vector<double> real_to, model_to, wall_to, wall, final_return, gate_steps, stay_to, updates,
+      model_parameters;
   group.shortest_budget = kInfinity;
   group.results.clear();
   group.gates.clear();
@@ -216,13 +280,16 @@ void Finish(SweepGroup& group) {
     SweepRunResult r = Evaluate(run);
     group.threshold = r.threshold;
     if (!r.gate) {
-      if (run.agent != "sac") ++group.gate_not_recorded;
+      if (run.agent != kSac && run.agent != kMbpo) ++group.gate_not_recorded;
     } else if (!r.gate->empty() &&
                std::find(group.gates.begin(), group.gates.end(), *r.gate) == group.gates.end()) {
       group.gates.push_back(*r.gate);
     }
     if (r.gate && !r.gate->empty() && r.gate_real_steps) gate_steps.push_back(*r.gate_real_steps);
     wall.push_back(r.wall_seconds);
+    if (r.updates) updates.push_back(*r.updates);
+    if (r.model_parameters && *r.model_parameters > 0)
+      model_parameters.push_back(*r.model_parameters);
     if (r.final_return) final_return.push_back(*r.final_return);
     if (r.real_steps) group.shortest_budget = std::min(group.shortest_budget, *r.real_steps);
     if (r.threshold_point) {
@@ -238,38 +305,17 @@ void Finish(SweepGroup& group) {
   group.wall_seconds_to_threshold = Summarize(std::move(wall_to));
   group.real_steps_to_stay_solved = Summarize(std::move(stay_to));
   group.wall_seconds = Summarize(std::move(wall));
+  group.updates = Summarize(std::move(updates));
+  group.model_parameters = Summarize(std::move(model_parameters));
   group.final_return = Summarize(std::move(final_return));
   group.gate_real_steps = Summarize(std::move(gate_steps));
   group.curve = MeanCurve(group.runs);
 }
 
-// The speedup in the real steps of `steps` (SweepGroup::real_steps_to_threshold, or
-// real_steps_to_stay_solved): over the runs that have them.
-SweepSpeedup Speedup(const SweepEnv& env, SweepStats SweepGroup::*steps) {
-  SweepSpeedup s;
-  const auto sac = env.agents.find("sac");
-  const auto dyna = env.agents.find("dyna-sindy");
-  if (sac == env.agents.end() || dyna == env.agents.end()) return s;
-  const SweepGroup& a = sac->second;
-  const SweepGroup& d = dyna->second;
-  const std::size_t a_count = (a.*steps).count, d_count = (d.*steps).count;
-  s.sac_runs = a.runs.size();
-  s.sac_budget = a.shortest_budget;
-  if (a_count > 0 && d_count > 0) {
-    s.kind = SweepSpeedup::Kind::kRatio;
-    s.value = (a.*steps).mean / (d.*steps).mean;
-    s.partial = a_count < a.runs.size() || d_count < d.runs.size();
-  } else if (!a.runs.empty() && d_count > 0) {
-    // SAC never got there: its budget bounds the speedup from below.
-    if (std::isfinite(a.shortest_budget)) {
-      s.kind = SweepSpeedup::Kind::kLowerBound;
-      s.value = a.shortest_budget / (d.*steps).mean;
-      s.partial = d_count < d.runs.size();
-    } else {
-      s.kind = SweepSpeedup::Kind::kNoSacEvaluations;
-    }
-  }
-  return s;
+// The statistics a metric compares.
+const SweepStats& MetricSteps(const SweepGroup& group, SweepSpeedupMetric metric) {
+  return metric == SweepSpeedupMetric::kThreshold ? group.real_steps_to_threshold
+                                                  : group.real_steps_to_stay_solved;
 }
 
 // The ratio as the tables show it: "10", "> 60", "-".
@@ -286,7 +332,7 @@ std::string RatioText(const SweepSpeedup& s) {
 
 // What qualifies the ratio, in the env's section; the words say what was reached: "reached the
 // threshold", "reached it", "at the threshold" (first crossing) or "stayed solved" (twice) and
-// "that stayed solved".
+// "that stayed solved". The groups are named by their labels.
 std::string RatioNote(const SweepSpeedup& s, const std::string& reached = "reached the threshold",
                       const std::string& reach = "reached it",
                       const std::string& seed_that = "at the threshold") {
@@ -294,28 +340,36 @@ std::string RatioNote(const SweepSpeedup& s, const std::string& reached = "reach
     case SweepSpeedup::Kind::kRatio:
       return s.partial ? " (over the seeds that " + reached + " only)" : "";
     case SweepSpeedup::Kind::kLowerBound: {
-      std::string note = " (sac " + reached + " in none of its " + std::to_string(s.sac_runs) +
-                         " runs of at least " + Grouped(s.sac_budget) + " real steps";
-      if (s.partial) note += "; dyna-sindy over the seeds that " + reach + " only";
+      std::string note = " (" + s.baseline + " " + reached + " in none of its " +
+                         std::to_string(s.baseline_runs) + " runs of at least " +
+                         Grouped(s.baseline_budget) + " real steps";
+      if (s.partial) note += "; " + s.agent + " over the seeds that " + reach + " only";
       return note + ")";
     }
-    case SweepSpeedup::Kind::kNoSacEvaluations:
-      return " (the sac runs have no evaluations)";
+    case SweepSpeedup::Kind::kNoBaselineEvaluations:
+      return " (the " + s.baseline + " runs have no evaluations)";
     default:
       return " (needs both agents with at least one seed " + seed_that + ")";
   }
 }
 
+// The stays-solved note's words.
+std::string StayNote(const SweepSpeedup& s) {
+  return RatioNote(s, "stayed solved", "stayed solved", "that stayed solved");
+}
+
 std::string WithTimes(const std::string& ratio) { return ratio + (ratio == "-" ? "" : "×"); }
 
-// The overview's cell of real steps to threshold for one agent, with its gate (if any).
-std::string StepsCell(const SweepEnv& env, const char* agent) {
+// The overview's cell of real steps to threshold for one group, with its gate (if any) and its
+// preset when not the default ("rl-zoo").
+std::string StepsCell(const SweepEnv& env, const std::string& agent) {
   const auto it = env.agents.find(agent);
   if (it == env.agents.end() || it->second.runs.empty()) return "-";
   const SweepGroup& g = it->second;
   const std::string reached = std::to_string(g.reached()) + "/" + std::to_string(g.runs.size());
   const std::string gate = SweepGateText(g);
-  const std::string gate_note = gate.empty() ? "" : "; " + gate;
+  std::string gate_note = gate.empty() ? "" : "; " + gate;
+  if (g.hyperparameters != "default") gate_note += "; " + CellText(g.hyperparameters);
   if (g.reached() == 0) {
     return "not reached (" + reached + " in " + Grouped(g.shortest_budget) + " real steps" +
            gate_note + ")";
@@ -325,7 +379,7 @@ std::string StepsCell(const SweepEnv& env, const char* agent) {
 
 // The overview's cell of real steps to stay solved for one agent: "mean ± std (k/n)", "never
 // (0/n)", "-" without runs.
-std::string StaySolvedCell(const SweepEnv& env, const char* agent) {
+std::string StaySolvedCell(const SweepEnv& env, const std::string& agent) {
   const auto it = env.agents.find(agent);
   if (it == env.agents.end() || it->second.runs.empty()) return "-";
   const SweepGroup& g = it->second;
@@ -335,15 +389,41 @@ std::string StaySolvedCell(const SweepEnv& env, const char* agent) {
   return StepsText(g.real_steps_to_stay_solved) + " (" + stayed + ")";
 }
 
-std::string WallCell(const SweepEnv& env, const char* agent) {
+std::string WallCell(const SweepEnv& env, const std::string& agent) {
   const auto it = env.agents.find(agent);
   if (it == env.agents.end() || it->second.wall_seconds_to_threshold.count == 0) return "-";
   return Grouped(it->second.wall_seconds_to_threshold.mean);
 }
 
-std::string FinalCell(const SweepEnv& env, const char* agent) {
+std::string FinalCell(const SweepEnv& env, const std::string& agent) {
   const auto it = env.agents.find(agent);
   return it == env.agents.end() ? "-" : MeanStdText(it->second.final_return);
+}
+
+// The overview's compute of one group, means per finished run: "247 s, 18,900 updates", with
+// "(k/n)" when only k of its n runs recorded their updates; the wall seconds alone when none
+// did; "-" without finished runs.
+std::string ComputeCell(const SweepEnv& env, const std::string& agent) {
+  const auto it = env.agents.find(agent);
+  if (it == env.agents.end() || it->second.runs.empty()) return "-";
+  const SweepGroup& g = it->second;
+  std::string cell = Grouped(g.wall_seconds.mean) + " s";
+  if (g.updates.count > 0) cell += ", " + Grouped(g.updates.mean) + " updates";
+  if (g.updates.count > 0 && g.updates.count < g.runs.size()) {
+    cell += " (" + std::to_string(g.updates.count) + "/" + std::to_string(g.runs.size()) + ")";
+  }
+  return cell;
+}
+
+// A group's updates per run in its env's table: "mean ± std", with "(k/n)" when only k of its n
+// finished runs recorded them; "-" when none did.
+std::string UpdatesText(const SweepGroup& g) {
+  if (g.updates.count == 0) return "-";
+  std::string text = StepsText(g.updates);
+  if (g.updates.count < g.runs.size()) {
+    text += " (" + std::to_string(g.updates.count) + "/" + std::to_string(g.runs.size()) + ")";
+  }
+  return text;
 }
 
 json Nullable(double value) { return std::isfinite(value) ? json(value) : json(); }
@@ -380,6 +460,8 @@ json GroupJson(const SweepGroup& g) {
                        {"real_steps", Nullable(r.real_steps)},
                        {"gate", r.gate ? (r.gate->empty() ? json() : json(*r.gate)) : json()},
                        {"gate_real_steps", Nullable(r.gate_real_steps)},
+                       {"updates", Nullable(r.updates)},
+                       {"model_parameters", Nullable(r.model_parameters)},
                        {"wall_seconds", r.wall_seconds}});
   }
   json curve = json::array();
@@ -391,6 +473,10 @@ json GroupJson(const SweepGroup& g) {
                      {"wall_seconds", p.wall_seconds}});
   }
   return {{"runs", g.runs.size()},
+          {"agent", g.run_agent},
+          {"hyperparameters", g.hyperparameters},
+          {"updates", StatsJson(g.updates)},
+          {"model_parameters", StatsJson(g.model_parameters)},
           {"gates", g.gates},
           {"gate_real_steps", StatsJson(g.gate_real_steps)},
           {"gate_not_recorded", g.gate_not_recorded},
@@ -410,17 +496,36 @@ json GroupJson(const SweepGroup& g) {
           {"curve", curve}};
 }
 
-const char* KindName(SweepSpeedup::Kind kind) {
-  switch (kind) {
+// The kind's JSON name; kNoBaselineEvaluations names the baseline's agent:
+// "no_sac_evaluations", "no_mbpo_evaluations".
+std::string KindName(const SweepSpeedup& s) {
+  switch (s.kind) {
     case SweepSpeedup::Kind::kRatio:
       return "ratio";
     case SweepSpeedup::Kind::kLowerBound:
       return "lower_bound";
-    case SweepSpeedup::Kind::kNoSacEvaluations:
-      return "no_sac_evaluations";
+    case SweepSpeedup::Kind::kNoBaselineEvaluations:
+      return "no_" + s.baseline_agent + "_evaluations";
     default:
       return "undefined";
   }
+}
+
+// A speedup as JSON. `sac_keys`: also under the names from before the baseline was general,
+// "sac_runs" and "sac_budget" (the speedups over a SAC group).
+json SpeedupJson(const SweepSpeedup& s, bool sac_keys) {
+  json j = {{"kind", KindName(s)},
+            {"value", Nullable(s.value)},
+            {"partial", s.partial},
+            {"baseline", s.baseline},
+            {"agent", s.agent},
+            {"baseline_runs", s.baseline_runs},
+            {"baseline_budget", Nullable(s.baseline_budget)}};
+  if (sac_keys) {
+    j["sac_runs"] = s.baseline_runs;
+    j["sac_budget"] = Nullable(s.baseline_budget);
+  }
+  return j;
 }
 
 }  // namespace
@@ -446,6 +551,47 @@ double Quantile(std::vector<double> values, double p) {
   }
   std::sort(values.begin(), values.end());
   return SortedQuantile(values, p);
+}
+
+std::string SweepAgentLabel(const std::string& agent, const std::string& hyperparameters) {
+  if (hyperparameters.empty() || hyperparameters == "default") return agent;
+  return agent + " (" + hyperparameters + ")";
+}
+
+std::string SweepAgentLabel(const SweepRun& run) {
+  return SweepAgentLabel(run.agent, run.hyperparameters);
+}
+
+SweepSpeedup SweepSpeedupOver(const SweepEnv& env, const std::string& baseline,
+                              const std::string& agent, SweepSpeedupMetric metric) {
+  SweepSpeedup s;
+  s.baseline = baseline;
+  s.agent = agent;
+  const auto base = env.agents.find(baseline);
+  const auto over = env.agents.find(agent);
+  if (base == env.agents.end() || over == env.agents.end()) return s;
+  const SweepGroup& b = base->second;
+  const SweepGroup& a = over->second;
+  s.baseline_agent = b.run_agent;
+  const SweepStats& b_steps = MetricSteps(b, metric);
+  const SweepStats& a_steps = MetricSteps(a, metric);
+  s.baseline_runs = b.runs.size();
+  s.baseline_budget = b.shortest_budget;
+  if (b_steps.count > 0 && a_steps.count > 0) {
+    s.kind = SweepSpeedup::Kind::kRatio;
+    s.value = b_steps.mean / a_steps.mean;
+    s.partial = b_steps.count < b.runs.size() || a_steps.count < a.runs.size();
+  } else if (!b.runs.empty() && a_steps.count > 0) {
+    // The baseline never got there: its budget bounds the speedup from below.
+    if (std::isfinite(b.shortest_budget)) {
+      s.kind = SweepSpeedup::Kind::kLowerBound;
+      s.value = b.shortest_budget / a_steps.mean;
+      s.partial = a_steps.count < a.runs.size();
+    } else {
+      s.kind = SweepSpeedup::Kind::kNoBaselineEvaluations;
+    }
+  }
+  return s;
 }
 
 SweepRun ReadSweepRun(const fs::path& dir) {
@@ -475,23 +621,38 @@ SweepAggregate AggregateRuns(std::vector<SweepRun> runs) {
   SweepAggregate aggregate;
   for (SweepRun& run : runs) {
     SweepEnv& env = aggregate.envs[run.env];
-    SweepGroup& group = env.agents[run.agent];
+    const std::string label = SweepAgentLabel(run);
+    SweepGroup& group = env.agents[label];
     group.env = run.env;
-    group.agent = run.agent;
+    group.agent = label;
+    group.run_agent = run.agent;
+    group.hyperparameters = run.hyperparameters.empty() ? "default" : run.hyperparameters;
     (run.status == "finished" ? group.runs : group.not_finished).push_back(std::move(run));
   }
   for (auto& [name, env] : aggregate.envs) {
     env.env = name;
     env.goal = Goal(name);
     env.paper_speedup = PaperSpeedup(name);
+    env.paper_mbpo_speedup = PaperMbpoSpeedup(name);
     for (auto& [agent, group] : env.agents) {
       Finish(group);
       for (const SweepRunResult& r : group.results) {
         if (r.threshold) env.threshold = r.threshold;
       }
     }
-    env.speedup = Speedup(env, &SweepGroup::real_steps_to_threshold);
-    env.stay_solved_speedup = Speedup(env, &SweepGroup::real_steps_to_stay_solved);
+    // The SAC baseline: the tuned group where it has finished runs.
+    const auto tuned = env.agents.find(kTunedSac);
+    env.baseline = tuned != env.agents.end() && !tuned->second.runs.empty() ? kTunedSac : kSac;
+    env.speedup = SweepSpeedupOver(env, env.baseline, kDynaSindy, SweepSpeedupMetric::kThreshold);
+    env.stay_solved_speedup =
+        SweepSpeedupOver(env, env.baseline, kDynaSindy, SweepSpeedupMetric::kStaySolved);
+    env.untuned_speedup.reset();
+    if (env.baseline != kSac && env.agents.count(kSac) > 0) {
+      env.untuned_speedup = SweepSpeedupOver(env, kSac, kDynaSindy, SweepSpeedupMetric::kThreshold);
+    }
+    env.mbpo_speedup = SweepSpeedupOver(env, kMbpo, kDynaSindy, SweepSpeedupMetric::kThreshold);
+    env.mbpo_stay_solved_speedup =
+        SweepSpeedupOver(env, kMbpo, kDynaSindy, SweepSpeedupMetric::kStaySolved);
   }
   return aggregate;
 }
@@ -536,14 +697,16 @@ std::string SweepCurveData(const SweepGroup& group) {
 }
 
 std::string SweepCurveDataName(const SweepGroup& group) {
-  return "curve-" + group.env + "-" + group.agent + ".dat";
+  return "curve-" + FileNamePart(group.env) + "-" + FileNamePart(group.agent) + ".dat";
 }
 
 std::string SweepPlotScript(const SweepEnv& env) {
   std::ostringstream gp;
   gp << "# gnuplot " << env.env << ".gp  (run in this directory)\n"
-     << "set terminal pngcairo size 1400,600\nset output '" << env.env << ".png'\n"
-     << "set multiplot layout 1,2 title '" << env.env << ": mean +- std over seeds'\n"
+     << "set terminal pngcairo noenhanced size 1400,600\nset output "
+     << GnuplotString(env.env + ".png") << "\n"
+     << "set multiplot layout 1,2 title " << GnuplotString(env.env + ": mean +- std over seeds")
+     << "\n"
      << "set key bottom right\nset grid\nset ylabel 'evaluation return'\n";
   for (int panel = 0; panel < 2; ++panel) {
     if (panel == 0) gp << "set logscale x\nset xlabel 'real-environment steps'\n";
@@ -552,8 +715,9 @@ std::string SweepPlotScript(const SweepEnv& env) {
     const char* separator = "";
     for (const auto& [agent, group] : env.agents) {
       if (group.runs.empty()) continue;
-      gp << separator << "'" << SweepCurveDataName(group) << "' using " << (panel + 1)
-         << ":3:4 with yerrorlines title '" << agent << " (" << group.runs.size() << " seeds)'";
+      gp << separator << GnuplotString(SweepCurveDataName(group)) << " using " << (panel + 1)
+         << ":3:4 with yerrorlines title "
+         << GnuplotString(agent + " (" + std::to_string(group.runs.size()) + " seeds)");
       separator = ", ";
     }
     if (env.threshold) gp << separator << Number(*env.threshold) << " title 'threshold' dt 2";
@@ -588,20 +752,28 @@ std::string SweepGateText(const SweepGroup& group) {
 
 std::string SweepOverviewMarkdown(const SweepAggregate& aggregate) {
   std::ostringstream overview;
-  overview << "\n## Dyna-SINDy against SAC\n\n"
+  overview << "\n## Dyna-SINDy against SAC and MBPO\n\n"
            << "| env (goal for dyna-sindy) | dyna-sindy: real steps to threshold (the gate's "
-              "included; which gate) | sac: real steps to threshold | ratio | paper | real steps "
-              "to stay solved, dyna-sindy / sac (ratio) | wall s to threshold, dyna-sindy / sac | "
-              "final return, dyna-sindy / sac |\n"
-              "|---|---|---|---|---|---|---|---|\n";
+              "included; which gate) | sac: real steps to threshold (its preset when tuned) | "
+              "ratio | paper | mbpo: real steps to threshold | ratio vs mbpo | paper vs mbpo | "
+              "real steps to stay solved, dyna-sindy / sac (ratio) | wall s to threshold, "
+              "dyna-sindy / sac | final return, dyna-sindy / sac | wall s and updates per run, "
+              "dyna-sindy / sac / mbpo |\n"
+              "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& [name, env] : aggregate.envs) {
+    const std::string& sac = env.baseline;
+    const auto mbpo = env.agents.find(kMbpo);
+    const bool mbpo_ran = mbpo != env.agents.end() && !mbpo->second.runs.empty();
     overview << "| " << name << (env.goal.empty() ? "" : " (" + env.goal + ")") << " | "
-             << StepsCell(env, "dyna-sindy") << " | " << StepsCell(env, "sac") << " | "
+             << StepsCell(env, kDynaSindy) << " | " << StepsCell(env, sac) << " | "
              << WithTimes(RatioText(env.speedup)) << " | " << env.paper_speedup << " | "
-             << StaySolvedCell(env, "dyna-sindy") << " / " << StaySolvedCell(env, "sac") << " ("
-             << WithTimes(RatioText(env.stay_solved_speedup)) << ") | "
-             << WallCell(env, "dyna-sindy") << " / " << WallCell(env, "sac") << " | "
-             << FinalCell(env, "dyna-sindy") << " / " << FinalCell(env, "sac") << " |\n";
+             << StepsCell(env, kMbpo) << " | " << WithTimes(RatioText(env.mbpo_speedup)) << " | "
+             << (mbpo_ran ? env.paper_mbpo_speedup : "-") << " | "
+             << StaySolvedCell(env, kDynaSindy) << " / " << StaySolvedCell(env, sac) << " ("
+             << WithTimes(RatioText(env.stay_solved_speedup)) << ") | " << WallCell(env, kDynaSindy)
+             << " / " << WallCell(env, sac) << " | " << FinalCell(env, kDynaSindy) << " / "
+             << FinalCell(env, sac) << " | " << ComputeCell(env, kDynaSindy) << " / "
+             << ComputeCell(env, sac) << " / " << ComputeCell(env, kMbpo) << " |\n";
   }
   return overview.str();
 }
@@ -612,11 +784,11 @@ std::string SweepEnvMarkdown(const SweepEnv& env, bool plotted) {
   if (env.threshold) md << " (threshold " << Number(*env.threshold) << ")";
   md << "\n\n| agent | runs | reached | gate | real steps to threshold (the gate's included) | "
         "model steps to threshold | wall s to threshold | real steps to stay solved | wall s "
-        "per run | final return |\n"
-     << "|---|---|---|---|---|---|---|---|---|---|\n";
+        "per run | updates per run | final return |\n"
+     << "|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& [agent, group] : env.agents) {
     const std::string gate = SweepGateText(group);
-    md << "| " << agent << " | " << group.runs.size();
+    md << "| " << CellText(agent) << " | " << group.runs.size();
     if (!group.not_finished.empty()) md << " (+" << group.not_finished.size() << " not finished)";
     md << " | " << group.reached() << "/" << group.runs.size() << " | "
        << (gate.empty() ? "-" : gate) << " | " << StepsText(group.real_steps_to_threshold) << " | "
@@ -624,17 +796,31 @@ std::string SweepEnvMarkdown(const SweepEnv& env, bool plotted) {
        << MeanStdText(group.wall_seconds_to_threshold) << " | "
        << StepsText(group.real_steps_to_stay_solved) << " (" << group.stayed_solved() << "/"
        << group.runs.size() << ") | " << MeanStdText(group.wall_seconds) << " | "
-       << MeanStdText(group.final_return) << " |\n";
+       << UpdatesText(group) << " | " << MeanStdText(group.final_return) << " |\n";
   }
+  bool listed = false;
   for (const auto& [agent, group] : env.agents) {
     for (const SweepRun& run : group.not_finished) {
       md << "\n" << agent << " seed " << run.seed << ": status " << run.status << " ("
          << run.dir.string() << ")";
+      listed = true;
     }
   }
-  md << "\n\nSpeedup in real steps to threshold (sac / dyna-sindy): "
-     << WithTimes(RatioText(env.speedup)) << RatioNote(env.speedup);
-  const auto dyna = env.agents.find("dyna-sindy");
+  // The size of the learned network models (mbpo's ensemble), a paragraph of its own.
+  const char* paragraph = listed ? "\n\n" : "\n";
+  for (const auto& [agent, group] : env.agents) {
+    const SweepStats& parameters = group.model_parameters;
+    if (parameters.count == 0) continue;
+    md << paragraph << agent << ": "
+       << (parameters.min == parameters.max
+               ? "model of " + Grouped(parameters.min)
+               : "models of " + Grouped(parameters.min) + "–" + Grouped(parameters.max))
+       << " parameters";
+    paragraph = "\n";
+  }
+  md << "\n\nSpeedup in real steps to threshold (" << env.baseline << " / " << kDynaSindy
+     << "): " << WithTimes(RatioText(env.speedup)) << RatioNote(env.speedup);
+  const auto dyna = env.agents.find(kDynaSindy);
   if (env.speedup.kind != SweepSpeedup::Kind::kUndefined && dyna != env.agents.end()) {
     const SweepGroup& d = dyna->second;
     if (!d.gates.empty()) {
@@ -648,11 +834,22 @@ std::string SweepEnvMarkdown(const SweepEnv& env, bool plotted) {
     }
   }
   md << "; the paper's: " << env.paper_speedup << "\n";
-  md << "\nSpeedup in real steps to stay solved (sac / dyna-sindy): "
-     << WithTimes(RatioText(env.stay_solved_speedup))
-     << RatioNote(env.stay_solved_speedup, "stayed solved", "stayed solved",
-                  "that stayed solved")
+  if (env.untuned_speedup) {
+    md << "\nSpeedup in real steps to threshold against the untuned " << kSac << " (" << kSac
+       << " / " << kDynaSindy << "): " << WithTimes(RatioText(*env.untuned_speedup))
+       << RatioNote(*env.untuned_speedup) << "\n";
+  }
+  md << "\nSpeedup in real steps to stay solved (" << env.baseline << " / " << kDynaSindy
+     << "): " << WithTimes(RatioText(env.stay_solved_speedup)) << StayNote(env.stay_solved_speedup)
      << "\n";
+  if (env.agents.count(kMbpo) > 0) {
+    md << "\nSpeedup over mbpo in real steps to threshold (" << kMbpo << " / " << kDynaSindy
+       << "): " << WithTimes(RatioText(env.mbpo_speedup)) << RatioNote(env.mbpo_speedup)
+       << "; the paper's: " << env.paper_mbpo_speedup << "\n"
+       << "\nSpeedup over mbpo in real steps to stay solved (" << kMbpo << " / " << kDynaSindy
+       << "): " << WithTimes(RatioText(env.mbpo_stay_solved_speedup))
+       << StayNote(env.mbpo_stay_solved_speedup) << "\n";
+  }
   if (plotted) md << "\n![" << env.env << "](" << env.env << ".png)\n";
   return md.str();
 }
@@ -668,7 +865,11 @@ std::string SweepSummaryMarkdown(const SweepAggregate& aggregate,
       "runs). Model steps and wall seconds are taken at the same evaluation. Real steps to stay "
       "solved: at the first evaluation after which the mean return never drops below the "
       "threshold again (none when the last evaluation is below it); over the seeds that stay "
-      "solved (k/n). Final return: the last evaluation, mean ± std over seeds.\n";
+      "solved (k/n). Final return: the last evaluation, mean ± std over seeds. Updates: the "
+      "agent's gradient updates per run, over the runs that recorded them. Runs trained with a "
+      "hyperparameter preset other than the default form a group of their own, labelled with "
+      "it (\"sac (rl-zoo)\"); dyna-sindy's ratio against SAC uses the tuned sac (rl-zoo) where "
+      "an env has it, and the untuned sac's is given next to it.\n";
   text += SweepOverviewMarkdown(aggregate);
   for (const auto& [name, env] : aggregate.envs) {
     text += SweepEnvMarkdown(env, plotted.count(name) > 0);
@@ -681,22 +882,18 @@ std::string SweepAggregateJson(const SweepAggregate& aggregate) {
   for (const auto& [name, env] : aggregate.envs) {
     json agents = json::object();
     for (const auto& [agent, group] : env.agents) agents[agent] = GroupJson(group);
-    const SweepSpeedup& s = env.speedup;
-    const SweepSpeedup& stay = env.stay_solved_speedup;
-    envs[name] = {{"threshold", Nullable(env.threshold)},
-                  {"goal", env.goal},
-                  {"paper_speedup", env.paper_speedup},
-                  {"speedup", {{"kind", KindName(s.kind)},
-                               {"value", Nullable(s.value)},
-                               {"partial", s.partial},
-                               {"sac_runs", s.sac_runs},
-                               {"sac_budget", Nullable(s.sac_budget)}}},
-                  {"stay_solved_speedup", {{"kind", KindName(stay.kind)},
-                                           {"value", Nullable(stay.value)},
-                                           {"partial", stay.partial},
-                                           {"sac_runs", stay.sac_runs},
-                                           {"sac_budget", Nullable(stay.sac_budget)}}},
-                  {"agents", agents}};
+    envs[name] = {
+        {"threshold", Nullable(env.threshold)},
+        {"goal", env.goal},
+        {"paper_speedup", env.paper_speedup},
+        {"paper_mbpo_speedup", env.paper_mbpo_speedup},
+        {"baseline", env.baseline},
+        {"speedup", SpeedupJson(env.speedup, true)},
+        {"stay_solved_speedup", SpeedupJson(env.stay_solved_speedup, true)},
+        {"untuned_speedup", env.untuned_speedup ? SpeedupJson(*env.untuned_speedup, true) : json()},
+        {"mbpo_speedup", SpeedupJson(env.mbpo_speedup, false)},
+        {"mbpo_stay_solved_speedup", SpeedupJson(env.mbpo_stay_solved_speedup, false)},
+        {"agents", agents}};
   }
   return json{{"envs", envs}}.dump(2) + "\n";
 }

@@ -46,12 +46,16 @@ void FakeRun(const std::filesystem::path& dir, const std::string& agent, int see
              const std::string& env = "Pendulum-v1") {
   std::filesystem::create_directories(dir);
   // The gate keys as sindy train writes them: dyna-sindy's free-run gate takes no real step, sac
-  // has none.
-  const nlohmann::json summary = {
-      {"env", env},         {"agent", agent},       {"seed", seed},
-      {"threshold", nullptr}, {"status", status},   {"wall_seconds", wall},
-      {"gate", agent == "sac" ? nlohmann::json() : nlohmann::json("free-run")},
-      {"gate_real_steps", 0}};
+  // and mbpo have none.
+  const bool gated = agent != "sac" && agent != "mbpo";
+  const nlohmann::json summary = {{"env", env},
+                                  {"agent", agent},
+                                  {"seed", seed},
+                                  {"threshold", nullptr},
+                                  {"status", status},
+                                  {"wall_seconds", wall},
+                                  {"gate", gated ? nlohmann::json("free-run") : nlohmann::json()},
+                                  {"gate_real_steps", 0}};
   std::ofstream(dir / "summary.json") << summary.dump(2);
   std::ofstream curve(dir / "learning_curve.csv");
   curve << "real_steps,model_steps,return_mean,return_std,wall_seconds\n";
@@ -247,15 +251,17 @@ BOOST_AUTO_TEST_CASE(aggregate_computes_the_documented_means) {
   BOOST_TEST(Contains(summary, "| 20 ± 10 |"));  // sac's wall seconds per run: 10 and 30
   BOOST_TEST(Contains(summary, "(sac / dyna-sindy): 10×"));
   BOOST_TEST(Contains(summary, "the paper's: 60×"));
-  // The overview row (the README's table), before the per-env sections. Wall seconds at the
-  // threshold: the fabricated wall column is the evaluation's index, dyna-sindy 1 and 2 (mean 1.5,
-  // rounded to 2), sac 2. Final returns: dyna-sindy -150 and -180, sac -150 and -250. Stays
-  // solved: dyna-sindy from points 1 and 2 (20 real steps each), sac seed 0 from point 2 (200),
-  // seed 1 never (it ends at -250).
-  BOOST_TEST(Contains(summary, "| Pendulum-v1 (20 real steps, no fine-tuning) | 20 ± 0 (2/2; "
-                               "free-run gate, no real steps) | 200 ± 0 (1/2) | 10× | 60× | "
-                               "20 ± 0 (2/2) / 200 ± 0 (1/2) (10×) | 2 / 2 | -165 ± 15 / "
-                               "-200 ± 50 |"));
+  // The overview row (the README's table), before the per-env sections. No mbpo runs: its
+  // three cells are "-". Wall seconds at the threshold: the fabricated wall column is the
+  // evaluation's index, dyna-sindy 1 and 2 (mean 1.5, rounded to 2), sac 2. Final returns:
+  // dyna-sindy -150 and -180, sac -150 and -250. Stays solved: dyna-sindy from points 1 and 2
+  // (20 real steps each), sac seed 0 from point 2 (200), seed 1 never (it ends at -250). Wall
+  // seconds per run: dyna-sindy 5, sac 20 (10 and 30); no summary records updates.
+  BOOST_TEST(Contains(summary,
+                      "| Pendulum-v1 (20 real steps, no fine-tuning) | 20 ± 0 (2/2; "
+                      "free-run gate, no real steps) | 200 ± 0 (1/2) | 10× | 60× | - | - "
+                      "| - | 20 ± 0 (2/2) / 200 ± 0 (1/2) (10×) | 2 / 2 | -165 ± 15 / "
+                      "-200 ± 50 | 5 s / 20 s / - |"));
   BOOST_TEST(summary.find("## Dyna-SINDy against SAC") < summary.find("## Pendulum-v1"));
   BOOST_TEST(Contains(summary, "status model_rejected"));
   BOOST_TEST(std::filesystem::exists(root / "Pendulum-v1.gp"));
@@ -279,15 +285,17 @@ BOOST_AUTO_TEST_CASE(aggregate_bounds_the_speedup_when_sac_never_reaches_the_thr
   BOOST_TEST(Contains(summary, "| sac | 2 | 0/2 | - | - |"));  // no gate, not reached
   BOOST_TEST(Contains(summary, "(sac / dyna-sindy): > 60× (sac reached the threshold in none of "
                                "its 2 runs of at least 3,000 real steps)"), summary);
-  BOOST_TEST(Contains(summary, "| MountainCarContinuous-v0 (100 real steps) | 50 ± 0 (1/1; "
-                               "free-run gate, no real steps) | not reached (0/2 in 3,000 real "
-                               "steps) | > 60× | 500× | 50 ± 0 (1/1) / never (0/2) (> 60×) | "
-                               "1 / - |"));
+  BOOST_TEST(Contains(summary,
+                      "| MountainCarContinuous-v0 (100 real steps) | 50 ± 0 (1/1; "
+                      "free-run gate, no real steps) | not reached (0/2 in 3,000 real "
+                      "steps) | > 60× | 500× | - | - | - | 50 ± 0 (1/1) / never (0/2) "
+                      "(> 60×) | 1 / - |"));
 }
 
-// The aggregate's per-env threshold (for runs that recorded none), goal and paper speedup are the
-// protocol table's, the one validate and train read (envs::Protocol): one fabricated run per env
-// and agent, none of them recording a threshold.
+// The aggregate's per-env threshold (for runs that recorded none), goal and paper speedups (over
+// SAC and over MBPO) are the protocol table's, the one validate and train read (envs::Protocol):
+// one fabricated run per env and agent, none of them recording a threshold. mbpo never reaches
+// it in 1000 real steps, dyna-sindy at 20: the speedup over mbpo is > 50×.
 BOOST_AUTO_TEST_CASE(aggregate_reads_thresholds_and_goals_from_the_protocol_table) {
   TempDir dir;
   const auto root = dir / "sweep";
@@ -297,6 +305,8 @@ BOOST_AUTO_TEST_CASE(aggregate_reads_thresholds_and_goals_from_the_protocol_tabl
             {-1e4, -1e4}, env);
     FakeRun(root / env / "dyna-sindy" / "seed0", "dyna-sindy", 0, "finished", 5.0, {20, 20},
             {0, 1000}, {-1e4, 1e4}, env);
+    FakeRun(root / env / "mbpo" / "seed0", "mbpo", 0, "finished", 10.0, {0, 1000}, {0, 0},
+            {-1e4, -1e4}, env);
   }
   const auto result = RunSindy("sweep --aggregate " + Quote(root), dir.path());
   BOOST_TEST_REQUIRE(result.exit_code == 0, result.err);
@@ -309,6 +319,14 @@ BOOST_AUTO_TEST_CASE(aggregate_reads_thresholds_and_goals_from_the_protocol_tabl
     BOOST_TEST(Contains(summary, "| " + protocol.env_id + " (" + protocol.Goal() + ") | 20 ± 0 (1/1;"),
                protocol.env_id);
     BOOST_TEST(Contains(summary, "| " + protocol.paper_speedup + " |"), protocol.env_id);
+    BOOST_TEST(Contains(summary, "| not reached (0/1 in 1,000 real steps) | > 50× | " +
+                                     protocol.paper_mbpo_speedup + " |"),
+               protocol.env_id);
+    BOOST_TEST(Contains(summary,
+                        "(mbpo / dyna-sindy): > 50× (mbpo reached the threshold in none "
+                        "of its 1 runs of at least 1,000 real steps); the paper's: " +
+                            protocol.paper_mbpo_speedup + "\n"),
+               protocol.env_id);
   }
   BOOST_TEST(Contains(summary, "## Pendulum-v1 (threshold -200)"));
   BOOST_TEST(Contains(summary, "| MountainCarContinuous-v0 (100 real steps) |"));

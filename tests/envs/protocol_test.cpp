@@ -92,4 +92,18 @@ BOOST_AUTO_TEST_CASE(goals_read_as_the_issue_states_them) {
   BOOST_TEST(envs::Protocol("Pendulum-v1").paper_speedup == "60×");
 }
 
+// The paper's speedups of Dyna-SINDy over SAC and over MBPO, in the sweep's words ("×", en dash
+// for a range); the paper ran no MBPO on CartPole (discrete actions): "-".
+BOOST_AUTO_TEST_CASE(paper_speedups_over_sac_and_mbpo_are_the_papers) {
+  BOOST_TEST(envs::Protocol("CartPole-v1").paper_speedup == "5×");
+  BOOST_TEST(envs::Protocol("Pendulum-v1").paper_speedup == "60×");
+  BOOST_TEST(envs::Protocol("MountainCarContinuous-v0").paper_speedup == "500×");
+  BOOST_TEST(envs::Protocol("InvertedPendulum-v4").paper_speedup == "15–375×");
+  BOOST_TEST(envs::Protocol("CartPole-v1").paper_mbpo_speedup == "-");
+  BOOST_TEST(envs::Protocol("Pendulum-v1").paper_mbpo_speedup == "40×");
+  BOOST_TEST(envs::Protocol("MountainCarContinuous-v0").paper_mbpo_speedup == "200×");
+  BOOST_TEST(envs::Protocol("InvertedPendulum-v4").paper_mbpo_speedup == "4–100×");
+  for (const envs::EnvProtocol& p : envs::Protocols()) BOOST_TEST(!p.paper_mbpo_speedup.empty());
+}
+
 BOOST_AUTO_TEST_SUITE_END()

@@ -55,6 +55,33 @@ fs::path WriteRun(const fs::path& root, const std::string& env, const std::strin
   return dir;
 }
 
+// A finished run in root/env/dir_name/seedS whose summary.json has, besides the keys WriteRun
+// writes, those of `extra` ("updates", "model_parameters", "hyperparameters", "gate", ...).
+fs::path WriteRunWith(const fs::path& root, const std::string& env, const std::string& agent,
+                      const std::string& dir_name, int seed, double wall,
+                      const std::vector<Row>& rows, const nlohmann::json& extra) {
+  const fs::path dir = root / env / dir_name / ("seed" + std::to_string(seed));
+  fs::create_directories(dir);
+  nlohmann::json summary = {{"env", env},           {"agent", agent},       {"seed", seed},
+                            {"status", "finished"}, {"wall_seconds", wall}, {"threshold", nullptr}};
+  if (!extra.is_null()) summary.update(extra);  // `{}` reads as null
+  std::ofstream(dir / "summary.json") << summary.dump(2);
+  WriteCurve(dir, rows);
+  return dir;
+}
+
+// Evaluations every `interval` real steps, `points` of them, with return -1000 before
+// `reach` real steps and `solved` from then on (never when reach is 0); wall seconds = the
+// point's number (1, 2, ...).
+std::vector<Row> RealStepCurve(double interval, int points, double reach, double solved) {
+  std::vector<Row> rows;
+  for (int i = 1; i <= points; ++i) {
+    const double real = interval * i;
+    rows.push_back({real, 0, (reach > 0 && real >= reach) ? solved : -1000.0, 1, double(i)});
+  }
+  return rows;
+}
+
 // Pendulum-v1 (the protocol's threshold -200: no run records one).
 //  sac, 5 finished runs, evaluations every 1000 real steps (wall seconds = real steps / 100),
 //  return -1000 until the run reaches the threshold and -150 from then on:
@@ -229,8 +256,8 @@ BOOST_AUTO_TEST_CASE(aggregate_of_run_directories_matches_hand_computed_statisti
   BOOST_TEST(*car.threshold == 90.0);
   BOOST_TEST((car.speedup.kind == rl::SweepSpeedup::Kind::kLowerBound));
   BOOST_TEST(car.speedup.value == 60.0);
-  BOOST_TEST(car.speedup.sac_budget == 3000.0);
-  BOOST_TEST(car.speedup.sac_runs == 2u);
+  BOOST_TEST(car.speedup.baseline_budget == 3000.0);
+  BOOST_TEST(car.speedup.baseline_runs == 2u);
   BOOST_TEST(!car.speedup.partial);
   BOOST_TEST(car.agents.at("sac").reached() == 0u);
 
@@ -273,20 +300,25 @@ BOOST_AUTO_TEST_CASE(renderings_show_the_statistics) {
   const std::string md = rl::SweepSummaryMarkdown(a);
   BOOST_TEST(Contains(md, "## Pendulum-v1 (threshold -200)\n"));
   // Every run that reaches the threshold stays above it (return -150 from then on): its real
-  // steps to stay solved are those to threshold.
-  BOOST_TEST(Contains(md, "| sac | 5 | 4/5 | - | 3,000 ± 1,871 | 0 ± 0 | 30 ± 18.71 | "
-                          "3,000 ± 1,871 (4/5) | 30 ± 14.14 | -320 ± 340 |\n"));
-  BOOST_TEST(Contains(md, "| dyna-sindy | 3 (+1 not finished) | 2/3 | free-run gate, no real "
-                          "steps | 20 ± 0 | 2,000 ± 1,000 | 3 ± 1 | 20 ± 0 (2/3) | 6 ± 0.8165 | "
-                          "-433.3 ± 400.7 |\n"));
+  // steps to stay solved are those to threshold. Updates per run: only seed 4's summary (written
+  // by rl::RunSummaryJson) has the key, with 0; dyna-sindy's have none.
+  BOOST_TEST(Contains(md,
+                      "| sac | 5 | 4/5 | - | 3,000 ± 1,871 | 0 ± 0 | 30 ± 18.71 | "
+                      "3,000 ± 1,871 (4/5) | 30 ± 14.14 | 0 ± 0 (1/5) | -320 ± 340 |\n"));
+  BOOST_TEST(Contains(md,
+                      "| dyna-sindy | 3 (+1 not finished) | 2/3 | free-run gate, no real "
+                      "steps | 20 ± 0 | 2,000 ± 1,000 | 3 ± 1 | 20 ± 0 (2/3) | 6 ± 0.8165 | "
+                      "- | -433.3 ± 400.7 |\n"));
   BOOST_TEST(Contains(md, "dyna-sindy seed 3: status stopped (" + s.stopped_dir.string() + ")"));
   BOOST_TEST(Contains(md, "(sac / dyna-sindy): 150× (over the seeds that reached the threshold "
                           "only); dyna-sindy's real steps include its gate's (free-run gate, no "
                           "real steps); the paper's: 60×\n"));
-  BOOST_TEST(Contains(md, "| Pendulum-v1 (20 real steps, no fine-tuning) | 20 ± 0 (2/3; free-run "
-                          "gate, no real steps) | 3,000 ± 1,871 (4/5) | 150× | 60× | 20 ± 0 (2/3) "
-                          "/ 3,000 ± 1,871 (4/5) (150×) | 3 / 30 | -433.3 ± 400.7 / -320 ± 340 "
-                          "|\n"));
+  // No mbpo runs: its three cells are "-"; wall seconds per run 6 and 30.
+  BOOST_TEST(Contains(md,
+                      "| Pendulum-v1 (20 real steps, no fine-tuning) | 20 ± 0 (2/3; free-run "
+                      "gate, no real steps) | 3,000 ± 1,871 (4/5) | 150× | 60× | - | - | - | "
+                      "20 ± 0 (2/3) / 3,000 ± 1,871 (4/5) (150×) | 3 / 30 | -433.3 ± 400.7 / "
+                      "-320 ± 340 | 6 s / 30 s, 0 updates (1/5) / - |\n"));
   BOOST_TEST(Contains(md, "Speedup in real steps to stay solved (sac / dyna-sindy): 150× (over the "
                           "seeds that stayed solved only)\n"));
   BOOST_TEST(Contains(md, "(sac / dyna-sindy): > 60× (sac reached the threshold in none of its 2 "
@@ -494,6 +526,401 @@ BOOST_AUTO_TEST_CASE(bad_run_directories_give_errors_naming_the_file) {
                         MessageContains((temp / "nothing").string() + ": no summary.json below it"));
   BOOST_CHECK_EXCEPTION(rl::AggregateSweep(temp / "nowhere"), std::invalid_argument,
                         MessageContains((temp / "nowhere").string() + ": not a directory"));
+}
+
+// dyna-sindy against mbpo, next to the paper's speedup over MBPO (the protocol table).
+// Pendulum-v1 (threshold -200, the paper's 40×):
+//  mbpo, 3 runs, evaluations every 250 real steps (6 of them, wall seconds = point number),
+//    reaching -150 at 500, 1500 and 1000 real steps (seeds 0, 1, 2) and staying there: real
+//    steps to threshold mean 1000, population std sqrt((500² + 500² + 0) / 3) = 408.2; wall
+//    seconds to threshold 2, 6, 4: 4 ± 1.633; wall seconds per run 100, 200, 300: 200 ± 81.65;
+//    updates 10000, 30000, 20000: 20,000 ± 8,165; an ensemble of 862,464 parameters;
+//  dyna-sindy, 2 runs of 20 real steps (free-run gate), at -150 from 1000 model steps on;
+//    updates 1000 and 3000 (2,000 ± 1,000), model parameters 0 (no network model).
+//  Speedup over mbpo: 1000 / 20 = 50, first crossing and stays solved alike.
+// MountainCarContinuous-v0 (threshold 90, the paper's 200×): mbpo never reaches it in runs of
+//  2000 and 3000 real steps, dyna-sindy seed 0 at 50 real steps and seed 1 never: a lower bound
+//  2000 / 50 = 40, over dyna-sindy's seeds that reached it only.
+// InvertedPendulum-v4 (threshold 950, the paper's 4–100×): mbpo reaches it at 500, dyna-sindy
+//  never: undefined.
+BOOST_AUTO_TEST_CASE(mbpo_rows_and_the_speedup_over_mbpo) {
+  TempDir temp("sindy_rl_sweep");
+  const fs::path root = temp / "sweep";
+  const std::string p = "Pendulum-v1";
+  const double mbpo_reach[3] = {500, 1500, 1000}, mbpo_updates[3] = {10000, 30000, 20000};
+  for (int seed = 0; seed < 3; ++seed) {
+    WriteRunWith(root, p, "mbpo", "mbpo", seed, 100.0 * (seed + 1),
+                 RealStepCurve(250, 6, mbpo_reach[seed], -150),
+                 {{"gate", nullptr},
+                  {"gate_real_steps", 0},
+                  {"updates", mbpo_updates[seed]},
+                  {"model_parameters", 862464},
+                  {"model_trainings", 4},
+                  {"model_holdout_mse", 0.01}});
+  }
+  for (int seed = 0; seed < 2; ++seed) {
+    WriteRunWith(root, p, "dyna-sindy", "dyna-sindy", seed, 5,
+                 {{20, 0, -1000, 1, 1}, {20, 1000, -150, 1, 2}},
+                 {{"gate", "free-run"},
+                  {"gate_real_steps", 0},
+                  {"updates", 1000 + 2000 * seed},
+                  {"model_parameters", 0}});
+  }
+  const std::string m = "MountainCarContinuous-v0";
+  WriteRunWith(root, m, "mbpo", "mbpo", 0, 10, RealStepCurve(1000, 2, 0, 0), {{"gate", nullptr}});
+  WriteRunWith(root, m, "mbpo", "mbpo", 1, 10, RealStepCurve(1000, 3, 0, 0), {{"gate", nullptr}});
+  WriteRunWith(root, m, "dyna-sindy", "dyna-sindy", 0, 5, {{50, 0, -1, 1, 0}, {50, 1000, 93, 1, 1}},
+               {{"gate", "free-run"}, {"gate_real_steps", 0}});
+  WriteRunWith(root, m, "dyna-sindy", "dyna-sindy", 1, 5, {{50, 0, -1, 1, 0}, {50, 1000, 3, 1, 1}},
+               {{"gate", "free-run"}, {"gate_real_steps", 0}});
+  const std::string ip = "InvertedPendulum-v4";
+  WriteRunWith(root, ip, "mbpo", "mbpo", 0, 10, RealStepCurve(250, 2, 500, 1000), {});
+  WriteRunWith(root, ip, "dyna-sindy", "dyna-sindy", 0, 5,
+               {{30, 0, 10, 1, 0}, {30, 1000, 20, 1, 1}},
+               {{"gate", "free-run"}, {"gate_real_steps", 0}});
+  const rl::SweepAggregate a = rl::AggregateSweep(root);
+
+  const rl::SweepEnv& pendulum = a.envs.at(p);
+  BOOST_TEST(pendulum.paper_mbpo_speedup == "40×");
+  const rl::SweepGroup& mbpo = pendulum.agents.at("mbpo");
+  BOOST_TEST(mbpo.agent == "mbpo");
+  BOOST_TEST(mbpo.run_agent == "mbpo");
+  BOOST_TEST(mbpo.reached() == 3u);
+  BOOST_TEST(mbpo.real_steps_to_threshold.values == (std::vector<double>{500, 1500, 1000}));
+  BOOST_TEST(mbpo.real_steps_to_threshold.mean == 1000.0);
+  BOOST_TEST(mbpo.gates.empty());
+  BOOST_TEST(mbpo.gate_not_recorded == 0u);  // mbpo has no gate
+  BOOST_TEST(mbpo.updates.values == (std::vector<double>{10000, 30000, 20000}));
+  BOOST_TEST(mbpo.model_parameters.count == 3u);
+  BOOST_TEST(mbpo.model_parameters.min == 862464.0);
+  BOOST_TEST(mbpo.model_parameters.max == 862464.0);
+  BOOST_TEST(pendulum.agents.at("dyna-sindy").model_parameters.count == 0u);  // 0: no network
+  BOOST_TEST((pendulum.mbpo_speedup.kind == rl::SweepSpeedup::Kind::kRatio));
+  BOOST_TEST(pendulum.mbpo_speedup.value == 50.0);
+  BOOST_TEST(!pendulum.mbpo_speedup.partial);
+  BOOST_TEST(pendulum.mbpo_speedup.baseline == "mbpo");
+  BOOST_TEST(pendulum.mbpo_speedup.agent == "dyna-sindy");
+  BOOST_TEST(pendulum.mbpo_speedup.baseline_runs == 3u);
+  BOOST_TEST(pendulum.mbpo_speedup.baseline_budget == 1500.0);
+  BOOST_TEST((pendulum.mbpo_stay_solved_speedup.kind == rl::SweepSpeedup::Kind::kRatio));
+  BOOST_TEST(pendulum.mbpo_stay_solved_speedup.value == 50.0);
+  // No sac ran: the SAC speedup is undefined, its baseline the default label.
+  BOOST_TEST(pendulum.baseline == "sac");
+  BOOST_TEST((pendulum.speedup.kind == rl::SweepSpeedup::Kind::kUndefined));
+  BOOST_TEST(!pendulum.untuned_speedup);
+
+  const rl::SweepEnv& car = a.envs.at(m);
+  BOOST_TEST((car.mbpo_speedup.kind == rl::SweepSpeedup::Kind::kLowerBound));
+  BOOST_TEST(car.mbpo_speedup.value == 40.0);
+  BOOST_TEST(car.mbpo_speedup.partial);
+  BOOST_TEST(car.mbpo_speedup.baseline_budget == 2000.0);
+  const rl::SweepEnv& inverted = a.envs.at(ip);
+  BOOST_TEST((inverted.mbpo_speedup.kind == rl::SweepSpeedup::Kind::kUndefined));
+  BOOST_TEST(std::isnan(inverted.mbpo_speedup.value));
+
+  const std::string md = rl::SweepSummaryMarkdown(a);
+  BOOST_TEST(Contains(md, "| mbpo: real steps to threshold | ratio vs mbpo | paper vs mbpo |"));
+  BOOST_TEST(Contains(md, "| wall s and updates per run, dyna-sindy / sac / mbpo |\n"));
+  BOOST_TEST(Contains(md,
+                      "| Pendulum-v1 (20 real steps, no fine-tuning) | 20 ± 0 (2/2; free-run "
+                      "gate, no real steps) | - | - | 60× | 1,000 ± 408 (3/3) | 50× | 40× | "),
+             md);
+  BOOST_TEST(Contains(md, "| 5 s, 2,000 updates / - / 200 s, 20,000 updates |\n"));
+  BOOST_TEST(Contains(md,
+                      "| mbpo | 3 | 3/3 | - | 1,000 ± 408 | 0 ± 0 | 4 ± 1.633 | "
+                      "1,000 ± 408 (3/3) | 200 ± 81.65 | 20,000 ± 8,165 | -150 ± 0 |\n"));
+  BOOST_TEST(Contains(md,
+                      "| dyna-sindy | 2 | 2/2 | free-run gate, no real steps | 20 ± 0 | "
+                      "1,000 ± 0 | 2 ± 0 | 20 ± 0 (2/2) | 5 ± 0 | 2,000 ± 1,000 | -150 ± 0 |"));
+  BOOST_TEST(Contains(md, "\n\nmbpo: model of 862,464 parameters\n"));
+  BOOST_TEST(!Contains(md, "dyna-sindy: model of"));
+  BOOST_TEST(Contains(md,
+                      "\nSpeedup over mbpo in real steps to threshold (mbpo / dyna-sindy): "
+                      "50×; the paper's: 40×\n"));
+  BOOST_TEST(Contains(md,
+                      "\nSpeedup over mbpo in real steps to stay solved (mbpo / dyna-sindy): "
+                      "50×\n"));
+  BOOST_TEST(Contains(md,
+                      "| MountainCarContinuous-v0 (100 real steps) | 50 ± 0 (1/2; free-run "
+                      "gate, no real steps) | - | - | 500× | not reached (0/2 in 2,000 real "
+                      "steps) | > 40× | 200× | "));
+  BOOST_TEST(Contains(md,
+                      "(mbpo / dyna-sindy): > 40× (mbpo reached the threshold in none of its 2 "
+                      "runs of at least 2,000 real steps; dyna-sindy over the seeds that "
+                      "reached it only); the paper's: 200×\n"));
+  BOOST_TEST(Contains(md, "| 500 ± 0 (1/1) | - | 4–100× | "));
+  BOOST_TEST(Contains(md,
+                      "(mbpo / dyna-sindy): - (needs both agents with at least one seed at the "
+                      "threshold); the paper's: 4–100×\n"));
+
+  const nlohmann::json j = nlohmann::json::parse(rl::SweepAggregateJson(a));
+  const nlohmann::json& pj = j["envs"][p];
+  BOOST_TEST(pj["paper_mbpo_speedup"] == "40×");
+  BOOST_TEST(pj["mbpo_speedup"]["kind"] == "ratio");
+  BOOST_TEST(pj["mbpo_speedup"]["value"] == 50.0);
+  BOOST_TEST(pj["mbpo_speedup"]["baseline"] == "mbpo");
+  BOOST_TEST(pj["mbpo_speedup"]["baseline_runs"] == 3);
+  BOOST_TEST(!pj["mbpo_speedup"].contains("sac_runs"));
+  BOOST_TEST(pj["mbpo_stay_solved_speedup"]["value"] == 50.0);
+  BOOST_TEST(pj["baseline"] == "sac");
+  BOOST_TEST(pj["speedup"]["kind"] == "undefined");
+  BOOST_TEST(pj["untuned_speedup"].is_null());
+  BOOST_TEST(pj["agents"]["mbpo"]["updates"]["mean"] == 20000.0);
+  BOOST_TEST(pj["agents"]["mbpo"]["model_parameters"]["values"][2] == 862464.0);
+  BOOST_TEST(pj["agents"]["mbpo"]["per_run"][1]["updates"] == 30000.0);
+  BOOST_TEST(pj["agents"]["mbpo"]["per_run"][1]["model_parameters"] == 862464.0);
+  BOOST_TEST(pj["agents"]["dyna-sindy"]["model_parameters"]["count"] == 0);
+  BOOST_TEST(j["envs"][m]["mbpo_speedup"]["kind"] == "lower_bound");
+  BOOST_TEST(j["envs"][m]["mbpo_speedup"]["partial"] == true);
+  BOOST_TEST(j["envs"][ip]["mbpo_speedup"]["value"].is_null());
+
+  // An mbpo run without evaluations bounds nothing (runs built in memory: a curve file needs a
+  // row).
+  std::vector<rl::SweepRun> runs;
+  rl::SweepRun dyna;
+  dyna.env = p;
+  dyna.agent = "dyna-sindy";
+  dyna.curve = {{20, 1000, -150, 1, 1}};
+  runs.push_back(dyna);
+  rl::SweepRun empty = dyna;
+  empty.agent = "mbpo";
+  empty.curve.clear();
+  runs.push_back(empty);
+  const rl::SweepAggregate none = rl::AggregateRuns(runs);
+  const rl::SweepSpeedup& unbounded = none.envs.at(p).mbpo_speedup;
+  BOOST_TEST((unbounded.kind == rl::SweepSpeedup::Kind::kNoBaselineEvaluations));
+  BOOST_TEST(Contains(rl::SweepEnvMarkdown(none.envs.at(p)),
+                      "(mbpo / dyna-sindy): - (the mbpo runs have no evaluations)"));
+  BOOST_TEST(nlohmann::json::parse(rl::SweepAggregateJson(
+                 none))["envs"][p]["mbpo_speedup"]["kind"] == "no_mbpo_evaluations");
+}
+
+// SAC with rl-baselines3-zoo's tuned settings is a group of its own, "sac (rl-zoo)", and the
+// baseline of dyna-sindy's speedup where an env has it; the untuned sac keeps its row and gets a
+// speedup line of its own. CartPole-v1 (threshold 475, the paper's 5×): sac reaches it at 20,000
+// and 30,000 real steps (25,000 ± 5,000), sac (rl-zoo) at 5,000 and 7,000 (6,000 ± 1,000),
+// dyna-sindy at 30: speedup 6000 / 30 = 200, against the untuned sac 25000 / 30 = 833.3.
+BOOST_AUTO_TEST_CASE(the_tuned_sac_is_the_baseline_and_the_untuned_one_is_kept) {
+  TempDir temp("sindy_rl_sweep");
+  const fs::path root = temp / "sweep";
+  const std::string c = "CartPole-v1";
+  const double sac_reach[2] = {20000, 30000}, zoo_reach[2] = {5000, 7000};
+  for (int seed = 0; seed < 2; ++seed) {
+    // The untuned runs: one older summary without the key, one saying "default".
+    WriteRunWith(
+        root, c, "sac", "sac", seed, 100, RealStepCurve(1000, 30, sac_reach[seed], 500),
+        seed == 0 ? nlohmann::json::object() : nlohmann::json{{"hyperparameters", "default"}});
+    WriteRunWith(root, c, "sac", "sac-rl-zoo", seed, 50,
+                 RealStepCurve(1000, 10, zoo_reach[seed], 500),
+                 {{"hyperparameters", "rl-zoo"}, {"updates", 10000}});
+  }
+  WriteRunWith(root, c, "dyna-sindy", "dyna-sindy", 0, 5,
+               {{30, 0, 10, 1, 1}, {30, 1000, 500, 1, 2}},
+               {{"gate", "free-run"}, {"gate_real_steps", 0}});
+  const rl::SweepAggregate a = rl::AggregateSweep(root);
+  const rl::SweepEnv& env = a.envs.at(c);
+  BOOST_TEST_REQUIRE(env.agents.size() == 3u);  // sac, sac (rl-zoo), dyna-sindy
+  const rl::SweepGroup& untuned = env.agents.at("sac");
+  const rl::SweepGroup& tuned = env.agents.at("sac (rl-zoo)");
+  BOOST_TEST(untuned.runs.size() == 2u);  // absent and "default" are one group
+  BOOST_TEST(untuned.hyperparameters == "default");
+  BOOST_TEST(tuned.agent == "sac (rl-zoo)");
+  BOOST_TEST(tuned.run_agent == "sac");
+  BOOST_TEST(tuned.hyperparameters == "rl-zoo");
+  BOOST_TEST(tuned.runs[0].hyperparameters == "rl-zoo");
+  BOOST_TEST(tuned.gate_not_recorded == 0u);  // a sac: no gate
+  BOOST_TEST(tuned.real_steps_to_threshold.mean == 6000.0);
+  BOOST_TEST(env.baseline == "sac (rl-zoo)");
+  BOOST_TEST((env.speedup.kind == rl::SweepSpeedup::Kind::kRatio));
+  BOOST_TEST(env.speedup.value == 200.0);
+  BOOST_TEST(env.speedup.baseline == "sac (rl-zoo)");
+  BOOST_TEST(env.stay_solved_speedup.value == 200.0);
+  BOOST_TEST_REQUIRE(env.untuned_speedup.has_value());
+  BOOST_TEST(env.untuned_speedup->baseline == "sac");
+  BOOST_TEST(env.untuned_speedup->value == 25000.0 / 30.0);
+
+  const std::string md = rl::SweepSummaryMarkdown(a);
+  BOOST_TEST(
+      Contains(md, "| sac: real steps to threshold (its preset when tuned) | ratio | paper |"));
+  BOOST_TEST(Contains(md,
+                      "| CartPole-v1 (30 real steps + 2 episodes) | 30 ± 0 (1/1; free-run gate, "
+                      "no real steps) | 6,000 ± 1,000 (2/2; rl-zoo) | 200× | 5× | - | - | - | "
+                      "30 ± 0 (1/1) / 6,000 ± 1,000 (2/2) (200×) | 2 / 6 | 500 ± 0 / 500 ± 0 "
+                      "| 5 s / 50 s, 10,000 updates / - |\n"),
+             md);
+  BOOST_TEST(Contains(md, "| sac | 2 | 2/2 | - | 25,000 ± 5,000 |"));
+  BOOST_TEST(Contains(md, "| sac (rl-zoo) | 2 | 2/2 | - | 6,000 ± 1,000 |"));
+  BOOST_TEST(Contains(md,
+                      "Speedup in real steps to threshold (sac (rl-zoo) / dyna-sindy): 200×; "
+                      "dyna-sindy's real steps include its gate's (free-run gate, no real "
+                      "steps); the paper's: 5×\n"));
+  BOOST_TEST(Contains(md,
+                      "\nSpeedup in real steps to threshold against the untuned sac (sac / "
+                      "dyna-sindy): 833.3×\n"));
+  BOOST_TEST(
+      Contains(md, "Speedup in real steps to stay solved (sac (rl-zoo) / dyna-sindy): 200×\n"));
+  BOOST_TEST(!Contains(md, "Speedup over mbpo"));  // no mbpo runs, no mbpo lines
+
+  const nlohmann::json j = nlohmann::json::parse(rl::SweepAggregateJson(a));
+  const nlohmann::json& e = j["envs"][c];
+  BOOST_TEST(e["baseline"] == "sac (rl-zoo)");
+  BOOST_TEST(e["speedup"]["value"] == 200.0);
+  BOOST_TEST(e["speedup"]["baseline"] == "sac (rl-zoo)");
+  BOOST_TEST(e["speedup"]["sac_runs"] == 2);  // the keys of before, for the tuned baseline
+  BOOST_TEST(e["speedup"]["sac_budget"] == 10000.0);
+  BOOST_TEST(e["untuned_speedup"]["baseline"] == "sac");
+  BOOST_TEST(e["untuned_speedup"]["value"] == 25000.0 / 30.0);
+  BOOST_TEST(e["agents"]["sac (rl-zoo)"]["agent"] == "sac");
+  BOOST_TEST(e["agents"]["sac (rl-zoo)"]["hyperparameters"] == "rl-zoo");
+  BOOST_TEST(e["agents"]["sac"]["hyperparameters"] == "default");
+
+  // The files and the plot show the label; the curve file's name is safe.
+  const rl::SweepGroup& zoo = env.agents.at("sac (rl-zoo)");
+  BOOST_TEST(rl::SweepCurveDataName(zoo) == "curve-CartPole-v1-sac-rl-zoo.dat");
+  BOOST_TEST(Contains(rl::SweepPlotScript(env),
+                      "'curve-CartPole-v1-sac-rl-zoo.dat' using 1:3:4 with "
+                      "yerrorlines title 'sac (rl-zoo) (2 seeds)'"));
+  BOOST_TEST(Contains(rl::SweepCurveCsv(a), "\nCartPole-v1,sac (rl-zoo),0,2,1000,0,-1000,0,1\n"));
+  rl::WriteSweepAggregate(a, root);
+  BOOST_TEST(test_util::ReadText(root / "curve-CartPole-v1-sac-rl-zoo.dat") ==
+             rl::SweepCurveData(zoo));
+  BOOST_TEST(fs::exists(root / "curve-CartPole-v1-sac.dat"));
+
+  // A tuned group without finished runs is no baseline: the untuned sac is, with no second line.
+  std::vector<rl::SweepRun> runs;
+  for (const auto& [label, group] : env.agents) {
+    for (rl::SweepRun run : group.runs) {
+      if (label == "sac (rl-zoo)") run.status = "stopped";
+      runs.push_back(run);
+    }
+  }
+  const rl::SweepAggregate stopped = rl::AggregateRuns(runs);
+  const rl::SweepEnv& fallback = stopped.envs.at(c);
+  BOOST_TEST(fallback.baseline == "sac");
+  BOOST_TEST(fallback.speedup.value == 25000.0 / 30.0);
+  BOOST_TEST(!fallback.untuned_speedup);
+  BOOST_TEST(!Contains(rl::SweepEnvMarkdown(fallback), "against the untuned"));
+}
+
+// Summaries of binaries before the compute keys and the presets (no "updates",
+// "model_parameters", "hyperparameters") aggregate as before: the label is the agent, no run
+// counts for the updates, the table's updates cell is "-" and the compute cell has the seconds
+// alone; the JSON has the new keys, empty or null.
+BOOST_AUTO_TEST_CASE(summaries_without_the_new_keys_aggregate_as_before) {
+  TempDir temp("sindy_rl_sweep");
+  const fs::path root = temp / "sweep";
+  const std::string p = "Pendulum-v1";
+  WriteRun(root, p, "sac", 0, "finished", 10, {{1000, 0, -1000, 1, 1}, {2000, 0, -150, 1, 2}});
+  WriteRun(root, p, "sac", 1, "finished", 30, {{1000, 0, -150, 1, 1}, {2000, 0, -150, 1, 2}});
+  WriteRun(root, p, "dyna-sindy", 0, "finished", 5, {{20, 0, -1000, 1, 1}, {20, 1000, -150, 1, 2}},
+           std::nullopt, std::string("free-run"));
+  const rl::SweepRun read = rl::ReadSweepRun(root / p / "sac" / "seed0");
+  BOOST_TEST(read.hyperparameters == "default");
+  BOOST_TEST(!read.updates);
+  BOOST_TEST(!read.model_parameters);
+  BOOST_TEST(rl::SweepAgentLabel(read) == "sac");
+  const rl::SweepAggregate a = rl::AggregateSweep(root);
+  const rl::SweepEnv& env = a.envs.at(p);
+  BOOST_TEST_REQUIRE(env.agents.size() == 2u);
+  const rl::SweepGroup& sac = env.agents.at("sac");
+  BOOST_TEST(sac.agent == "sac");
+  BOOST_TEST(sac.run_agent == "sac");
+  BOOST_TEST(sac.updates.count == 0u);
+  BOOST_TEST(sac.updates.values.empty());
+  BOOST_TEST(sac.model_parameters.count == 0u);
+  BOOST_TEST(sac.real_steps_to_threshold.values == (std::vector<double>{2000, 1000}));
+  BOOST_TEST(env.baseline == "sac");
+  BOOST_TEST(env.speedup.value == 1500.0 / 20.0);
+  BOOST_TEST(env.speedup.baseline_runs == 2u);
+  BOOST_TEST(!env.untuned_speedup);
+  BOOST_TEST((env.mbpo_speedup.kind == rl::SweepSpeedup::Kind::kUndefined));
+  const std::string md = rl::SweepSummaryMarkdown(a);
+  BOOST_TEST(Contains(md,
+                      "| sac | 2 | 2/2 | - | 1,500 ± 500 | 0 ± 0 | 1.5 ± 0.5 | 1,500 ± 500 "
+                      "(2/2) | 20 ± 10 | - | -150 ± 0 |\n"));
+  BOOST_TEST(Contains(md, "| 5 s / 20 s / - |\n"));
+  BOOST_TEST(Contains(md, "Speedup in real steps to threshold (sac / dyna-sindy): 75×"));
+  BOOST_TEST(!Contains(md, "parameters\n"));
+  const nlohmann::json j = nlohmann::json::parse(rl::SweepAggregateJson(a));
+  const nlohmann::json& group = j["envs"][p]["agents"]["sac"];
+  BOOST_TEST(group["updates"]["count"] == 0);
+  BOOST_TEST(group["updates"]["mean"].is_null());
+  BOOST_TEST(group["per_run"][0]["updates"].is_null());
+  BOOST_TEST(group["hyperparameters"] == "default");
+  BOOST_TEST(j["envs"][p]["speedup"]["sac_runs"] == 2);
+  BOOST_TEST(j["envs"][p]["mbpo_speedup"]["kind"] == "undefined");
+}
+
+// Updates per run: statistics over the finished runs that recorded them, in their seeds' order;
+// the tables say how many did. sac seeds 0, 1, 2 recorded 100, none and 300: mean 200,
+// population std 100, the table's cell "200 ± 100 (2/3)".
+BOOST_AUTO_TEST_CASE(updates_statistics_are_over_the_runs_that_recorded_them) {
+  std::vector<rl::SweepRun> runs;
+  const std::optional<double> updates[3] = {100.0, std::nullopt, 300.0};
+  for (std::uint64_t seed = 0; seed < 3; ++seed) {
+    rl::SweepRun run;
+    run.env = "Pendulum-v1";
+    run.agent = "sac";
+    run.seed = seed;
+    run.wall_seconds = 4.0;
+    run.updates = updates[seed];
+    run.curve = {{100, 0, -150, 0, 1}};
+    runs.push_back(run);
+  }
+  rl::SweepRun stopped = runs[0];  // not finished: not counted
+  stopped.seed = 3;
+  stopped.status = "stopped";
+  stopped.updates = 1e6;
+  runs.push_back(stopped);
+  const rl::SweepAggregate a = rl::AggregateRuns(runs);
+  const rl::SweepGroup& sac = a.envs.at("Pendulum-v1").agents.at("sac");
+  BOOST_TEST(sac.updates.count == 2u);
+  BOOST_TEST(sac.updates.values == (std::vector<double>{100, 300}));
+  BOOST_TEST(sac.updates.mean == 200.0);
+  BOOST_TEST(sac.updates.std == 100.0);
+  BOOST_TEST(sac.updates.median == 200.0);
+  BOOST_TEST(*sac.results[0].updates == 100.0);
+  BOOST_TEST(!sac.results[1].updates);
+  const std::string md = rl::SweepSummaryMarkdown(a);
+  BOOST_TEST(Contains(md, "| 4 ± 0 | 200 ± 100 (2/3) | -150 ± 0 |\n"));
+  BOOST_TEST(Contains(md, "| - / 4 s, 200 updates (2/3) / - |\n"));
+  BOOST_TEST(Contains(md, "| wall s per run | updates per run | final return |\n"));
+}
+
+// The label of a run with any preset, and the names it gives to files: a curve file name keeps
+// letters, digits, '.', '_' and '-' and makes every other run of characters one '-'; the plot
+// script quotes the label as gnuplot reads it (a quote doubled inside '...').
+BOOST_AUTO_TEST_CASE(labels_with_spaces_and_parentheses_make_safe_file_names) {
+  BOOST_TEST(rl::SweepAgentLabel("sac", "default") == "sac");
+  BOOST_TEST(rl::SweepAgentLabel("sac", "") == "sac");
+  BOOST_TEST(rl::SweepAgentLabel("sac", "rl-zoo") == "sac (rl-zoo)");
+  BOOST_TEST(rl::SweepAgentLabel("mbpo", "my preset/2") == "mbpo (my preset/2)");
+  std::vector<rl::SweepRun> runs;
+  for (const char* preset : {"rl-zoo", "my preset/2", "it's"}) {
+    rl::SweepRun run;
+    run.env = "Pendulum-v1";
+    run.agent = "sac";
+    run.hyperparameters = preset;
+    run.curve = {{100, 0, -150, 0, 1}};
+    runs.push_back(run);
+  }
+  const rl::SweepAggregate a = rl::AggregateRuns(runs);
+  const rl::SweepEnv& env = a.envs.at("Pendulum-v1");
+  BOOST_TEST(rl::SweepCurveDataName(env.agents.at("sac (rl-zoo)")) ==
+             "curve-Pendulum-v1-sac-rl-zoo.dat");
+  BOOST_TEST(rl::SweepCurveDataName(env.agents.at("sac (my preset/2)")) ==
+             "curve-Pendulum-v1-sac-my-preset-2.dat");
+  BOOST_TEST(rl::SweepCurveDataName(env.agents.at("sac (it's)")) ==
+             "curve-Pendulum-v1-sac-it-s.dat");
+  const std::string gp = rl::SweepPlotScript(env);
+  BOOST_TEST(Contains(gp, "set terminal pngcairo noenhanced "));
+  BOOST_TEST(Contains(gp,
+                      "'curve-Pendulum-v1-sac-it-s.dat' using 1:3:4 with yerrorlines title "
+                      "'sac (it''s) (1 seeds)'"));
+  BOOST_TEST(Contains(gp,
+                      "'curve-Pendulum-v1-sac-my-preset-2.dat' using 2:3:4 with yerrorlines "
+                      "title 'sac (my preset/2) (1 seeds)'"));
+  BOOST_TEST(Contains(rl::SweepEnvMarkdown(env), "| sac (my preset/2) | 1 | 1/1 |"));
 }
 
 BOOST_AUTO_TEST_SUITE_END()

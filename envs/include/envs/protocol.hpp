@@ -117,6 +117,11 @@ struct EnvProtocol {
   /// The paper's speedup of Dyna-SINDy over SAC in real steps to the threshold (its results), as
   /// the sweep prints it next to ours: "5×", "60×", "500×", "15–375×".
   std::string paper_speedup;
+  /// The paper's speedup of Dyna-SINDy over MBPO (Janner et al. 2019) in real steps to the
+  /// threshold, as the sweep prints it next to ours: Pendulum "40×", MountainCar "200×",
+  /// InvertedPendulum "4–100×"; CartPole "-": the paper did not run MBPO there (its actions are
+  /// discrete).
+  std::string paper_mbpo_speedup;
 
   /// The goal in words, from real_step_budget and fine_tuning_episodes: "30 real steps + 2
   /// episodes", "20 real steps, no fine-tuning", "100 real steps".
