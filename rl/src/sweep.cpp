@@ -44,16 +44,17 @@ std::string PaperMbpoSpeedup(const std::string& env) {
   return protocol ? protocol->paper_mbpo_speedup : "-";
 }
 
-// The labels the comparisons look for: the SAC baselines (tuned and default) and MBPO, against
-// dyna-sindy.
-const std::string kDynaSindy = "dyna-sindy";
-const std::string kSac = "sac";
-const std::string kTunedSac = "sac (rl-zoo)";
-const std::string kMbpo = "mbpo";
 std::string Goal(const std::string& env) {
   const envs::EnvProtocol* protocol = envs::FindProtocol(env);
   return protocol ? protocol->Goal() : "";
 }
+
+// The group labels the comparisons look for: dyna-sindy against the SAC baselines (the tuned
+// one and the default one) and against MBPO.
+constexpr char kDynaSindy[] = "dyna-sindy";
+constexpr char kSac[] = "sac";
+constexpr char kTunedSac[] = "sac (rl-zoo)";
+constexpr char kMbpo[] = "mbpo";
 
 // Mean and population standard deviation (ddof 0) of the values, summed in their order.
 std::pair<double, double> MeanStd(const std::vector<double>& values) {

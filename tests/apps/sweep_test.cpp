@@ -1,9 +1,9 @@
 // `sindy sweep`: the job files of a dry run, a small local sweep where one job fails, a sweep
 // stopped by a signal to itself alone, a rerun that resumes, the aggregation of fabricated
-// run directories whose means and standard deviations are known, the per-env thresholds and
-// goals of the aggregate read from the protocol table (envs/protocol.hpp), and --aggregate as a
-// thin shell over the rl library's sweep aggregation (rl/sweep.hpp; its statistics are tested in
-// tests/rl/sweep_test.cpp).
+// run directories whose means and standard deviations are known, the per-env thresholds, goals
+// and paper speedups (over SAC and MBPO) of the aggregate read from the protocol table
+// (envs/protocol.hpp), and --aggregate as a thin shell over the rl library's sweep aggregation
+// (rl/sweep.hpp; its statistics are tested in tests/rl/sweep_test.cpp).
 #include <signal.h>
 #include <sys/wait.h>
 

@@ -1,8 +1,10 @@
 // Tests of rl/sweep.hpp, the aggregation of `sindy sweep`: summary statistics (medians and
-// quartiles by linear interpolation, population std), per env and agent real steps to threshold,
+// quartiles by linear interpolation, population std), per env and group real steps to threshold,
 // reached and not-reached counts, runs not finished counted apart, the speedup and its lower
-// bound, the protocol table's thresholds and goals, the renderings (summary.md, aggregate.csv,
-// JSON), and errors naming the file at fault. Every run directory is written by hand in a
+// bound, dyna-sindy against mbpo (ratio, lower bound, undefined), the tuned "sac (rl-zoo)" as the
+// baseline over the untuned sac, updates and model parameters per group, summaries without the
+// newer keys, labels made into file names, the protocol table's thresholds and goals, the
+// renderings (summary.md, aggregate.csv, JSON), and errors naming the file at fault. Every run directory is written by hand in a
 // temporary directory, with statistics worked out by hand in the comments.
 #include "rl/sweep.hpp"
 
