@@ -172,7 +172,7 @@ const std::vector<BadCase>& Cases() {
       // train: every option is checked before the output directory is made.
       {"train an unknown env", "", "train --env Acrobot-v9 --out OUT", {"--env", "Acrobot-v9"}},
       {"train an unknown agent", "", "train --env pendulum --agent ppo --out OUT",
-       {"--agent 'ppo'", "dyna-sindy or sac"}},
+       {"--agent 'ppo'", "dyna-sindy, sac or mbpo"}},
       {"train with a negative step budget", "", "train --env pendulum --steps -5 --out OUT",
        {"total_steps = -5", "--steps"}},
       {"train with a zero-width network", "", "train --env pendulum --hidden 0 --out OUT",
