@@ -1,0 +1,72 @@
+// docs/paper-vs-project.md: its per-env table is the protocol table the code reads
+// (envs::Protocol), cell by cell, and the MBPO parameter count it quotes is the ensemble's.
+#include <boost/test/unit_test.hpp>
+#include <filesystem>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "envs/protocol.hpp"
+#include "rl/gaussian_ensemble.hpp"
+#include "test_util.hpp"
+
+namespace {
+
+// The cells of a markdown table row "| a | b |" (trimmed).
+std::vector<std::string> Cells(const std::string& row) {
+  std::vector<std::string> cells;
+  std::stringstream in(row.substr(1));
+  for (std::string cell; std::getline(in, cell, '|');) {
+    const auto begin = cell.find_first_not_of(' ');
+    const auto end = cell.find_last_not_of(' ');
+    cells.push_back(begin == std::string::npos ? "" : cell.substr(begin, end - begin + 1));
+  }
+  return cells;
+}
+
+std::string Shortest(double value) {
+  std::ostringstream out;
+  out << value;
+  return out.str();
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(paper_vs_project)
+
+BOOST_AUTO_TEST_CASE(the_per_env_table_is_the_protocol_table) {
+  const std::string doc =
+      test_util::ReadText(std::filesystem::path(SINDY_DOCS_DIR) / "paper-vs-project.md");
+  int rows = 0;
+  std::istringstream in(doc);
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("| ", 0) != 0) continue;
+    const std::vector<std::string> cells = Cells(line);
+    const envs::EnvProtocol* protocol = envs::FindProtocol(cells[0]);
+    if (protocol == nullptr) continue;  // the header
+    BOOST_TEST_CONTEXT(protocol->env_id) {
+      ++rows;
+      BOOST_TEST_REQUIRE(cells.size() >= 9u);
+      BOOST_TEST(cells[1] == protocol->library_spec);
+      BOOST_TEST(cells[2] == std::to_string(protocol->paper_parameters) + " / " +
+                                 std::to_string(protocol->paper_nonzero));
+      BOOST_TEST(cells[4] == std::to_string(protocol->rollout_steps));
+      std::string validate = protocol->validation_exploration;
+      if (!protocol->validation_fallback_exploration.empty()) {
+        validate += " (then " + protocol->validation_fallback_exploration + ")";
+      }
+      BOOST_TEST(cells[5] == validate);
+      BOOST_TEST(cells[6] == protocol->training_exploration);
+      BOOST_TEST(cells[7] == Shortest(protocol->region_margin));
+      BOOST_TEST(cells[8] == Shortest(protocol->comparison_threshold));
+    }
+  }
+  BOOST_TEST(rows == static_cast<int>(envs::Protocols().size()));
+  // The MBPO ensemble it quotes: Pendulum's 3 observations and 1 action in, Δobservation and
+  // reward out, MBPO's defaults.
+  const rl::GaussianEnsemble pendulum(3 + 1, 3 + 1, rl::GaussianEnsembleOptions{});
+  BOOST_TEST(pendulum.num_parameters() == 862464);
+  BOOST_TEST(test_util::Contains(doc, "862,464"));
+}
+
+BOOST_AUTO_TEST_SUITE_END()
