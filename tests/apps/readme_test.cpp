@@ -3,6 +3,7 @@
 // RMSE below 1 mV.
 #include <boost/test/unit_test.hpp>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "sanitized.hpp"
 #include "sysid/model.hpp"
@@ -99,6 +100,46 @@ BOOST_AUTO_TEST_CASE(silverbox_readme_numbers_are_what_the_commands_print,
       {"refined linear", test_util::Fixed(rmse(at("linear.json"), "linear", "rmse") * 1e3, 1) + " mV"}};
   for (const auto& [what, text] : numbers) {
     BOOST_TEST(Contains(section, text), what << ": the README does not say " << text);
+  }
+}
+
+// The demo's output lines that the README quotes ("## Two commands"), from the commands
+// scripts/demo runs; the wall time ("0:00:04 wall") is the machine's and is not compared.
+BOOST_AUTO_TEST_CASE(demo_lines_are_what_the_demo_prints, *test_util::kNotSanitized) {
+  std::vector<std::string> quoted = test_util::ReadmeTextLines("## Two commands");
+  BOOST_TEST_REQUIRE(quoted.size() >= 8u, "the README's demo output was not found");
+  test_util::TempDir dir;
+  const auto at = [&](const char* name) { return "'" + (dir / name).string() + "'"; };
+  const std::string examples = std::string(SINDY_DOCS_DIR) + "/examples/";
+  std::string printed;
+  for (const std::string& args :
+       {"simulate '" + examples + "lorenz_true.json' --x0 -8,8,27 --t-end 10 --dt 0.002 "
+            "--rtol 1e-12 --atol 1e-12 -o " + at("lorenz.csv"),
+        "fit " + at("lorenz.csv") + " --state x,y,z --library poly:2 --derivative fd4 "
+            "--threshold 0.1 -o " + at("lorenz_model.json"),
+        "record --env Pendulum-v1 --steps 20 --episodes 1 --seed 1 --policy random -o " +
+            at("pendulum.csv"),
+        "fit " + at("pendulum.csv") + " --state theta,theta_dot --control torque --discrete "
+            "--library poly:1 --term 'sin(theta)' --term 'cos(theta)' --threshold 0.0009 -o " +
+            at("pendulum_model.json"),
+        "train --env Pendulum-v1 --agent dyna-sindy --seed 1 --steps 10000 --hidden 64,64 "
+            "--eval-interval 2500 --out " + at("train")}) {
+    const auto r = RunSindy(args, dir.path());
+    BOOST_TEST_REQUIRE(r.exit_code == 0, args << ": " << r.err);
+    printed += r.out + r.err;
+  }
+  const auto without_wall = [](std::string line) {
+    const auto wall = line.find(" wall");
+    const auto comma = line.rfind(", ", wall);
+    if (wall != std::string::npos && comma != std::string::npos) line.erase(comma, wall - comma);
+    return line;
+  };
+  std::istringstream lines(printed);
+  printed.clear();
+  for (std::string line; std::getline(lines, line);) printed += without_wall(line) + "\n";
+  for (const std::string& q : quoted) {
+    if (q == "..." || q.rfind("-- ", 0) == 0) continue;  // elisions and the demo's own headings
+    BOOST_TEST(Contains(printed, without_wall(q)), "README line not printed: " << q);
   }
 }
 
