@@ -756,7 +756,7 @@ void CompiledExpressions::EvaluatePoint(const double* point, double* out) const 
 
 void CompiledExpressions::EvaluatePointInMode(const double* point, const double* mode,
                                               double* out) const {
-  std::array<double, 64> fixed{};
+  std::array<double, 64> fixed;  // not zeroed: every slot is written before it is read
   std::vector<double> dynamic;
   double* stack = fixed.data();
   if (max_stack_ > static_cast<int>(fixed.size())) {
