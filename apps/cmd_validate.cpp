@@ -1,6 +1,7 @@
 // `sindy validate [--env NAME|all] [--seed S] [--json] [--report DIR]`: the paper's identification
 // protocol per env (envs::Protocol, envs/protocol.hpp) and the validation gate
-// (validation/accuracy.hpp). Exit 1 when a gate fails.
+// (validation/accuracy.hpp). Exit 1 when a gate fails. `sindy validate --ablation [--seeds N]`:
+// the recipe ablation (validation::RecipeAblation), a report that exits 0.
 
 #include <CLI/CLI.hpp>
 #include <cmath>
@@ -32,6 +33,9 @@ struct ValidateCliOptions {
   double tolerance = 5e-5;
   bool noise_table = false;
   std::string stick_slip_data;
+  bool ablation = false;
+  int seeds = 5;  // --seeds: of the ablation
+  bool seeds_given = false;
 };
 
 // The horizons printed in the human and markdown reports.
@@ -98,6 +102,44 @@ void PrintNoiseTable(std::uint64_t seed) {
               << Short(100.0 * row.worst_relative_max) << "% | "
               << Short(100.0 * row.relative_error_median) << "% | "
               << Short(100.0 * row.relative_error_max) << "% |\n";
+  }
+}
+
+// `--ablation`: the markdown table of validation::RecipeAblation for `ids`, or its JSON.
+void PrintAblation(const std::vector<std::string>& ids, int seeds,
+                   const validation::ValidationOptions& options, bool json) {
+  std::vector<validation::AblationRow> rows;
+  for (const std::string& id : ids) {
+    for (validation::AblationRow& row : validation::RecipeAblation(id, seeds, options)) {
+      rows.push_back(std::move(row));
+    }
+  }
+  if (json) {
+    std::cout << validation::RecipeAblationJson(rows) << '\n';
+    return;
+  }
+  const std::uint64_t last = options.seed + static_cast<std::uint64_t>(seeds) - 1;
+  std::cout << "Recipe ablation over seeds " << options.seed << "-" << last
+            << ": the fitting rollout explored as the paper does or as the gated recipe does "
+               "(project's), fitted by the literal recipe's STLSQ or the gated recipe's "
+               "best-subset selection, judged by the gate. Medians are over the seeds (the "
+               "lower one for an even count); '> H' means the error never passed 5% of the range "
+               "within the H steps evaluated.\n\n"
+            << "| env | exploration | fitter | gate passed | median P' | median max coef. error "
+               "| valid horizon (median) |\n"
+            << "|---|---|---|---|---|---|---|\n";
+  for (const validation::AblationRow& row : rows) {
+    std::string exploration =
+        row.exploration == validation::AblationExploration::kPaper ? "paper's" : "project's";
+    if (row.exploration == validation::AblationExploration::kProject && row.same_as_paper) {
+      exploration += " = paper's";
+    }
+    std::cout << "| " << row.env_id << " | " << exploration << " (" << row.policy << ") | "
+              << validation::ToString(row.fitter) << " | " << row.passed << "/"
+              << row.seeds.size() << " | " << row.median_nonzero << " | "
+              << (row.median_max_coefficient_error ? Short(*row.median_max_coefficient_error)
+                                                   : std::string("n/a"))
+              << " | " << (row.median_never_passed ? "> " : "") << row.median_horizon << " |\n";
   }
 }
 
@@ -299,6 +341,19 @@ void WriteStickSlipData(const ValidateCliOptions& options) {
 }
 
 void RunValidate(const ValidateCliOptions& options) {
+  if (options.ablation &&
+      (options.noise_table || !options.stick_slip_data.empty() || !options.report_dir.empty())) {
+    throw UsageError(
+        "--ablation prints its own table; it takes --env, --seed, --seeds, --tolerance and --json "
+        "only (not --noise-table, --stick-slip-data or --report)");
+  }
+  if (!options.ablation && options.seeds_given) {
+    throw UsageError("--seeds " + std::to_string(options.seeds) +
+                     ": applies to --ablation only (validate runs one seed: --seed)");
+  }
+  if (options.seeds < 1) {
+    throw UsageError("--seeds " + std::to_string(options.seeds) + ": expected an integer >= 1");
+  }
   if (!options.stick_slip_data.empty()) {
     WriteStickSlipData(options);
     return;
@@ -334,6 +389,10 @@ void RunValidate(const ValidateCliOptions& options) {
   validation::ValidationOptions validation_options;
   validation_options.seed = options.seed;
   validation_options.coefficient_tolerance = options.tolerance;
+  if (options.ablation) {
+    PrintAblation(ids, options.seeds, validation_options, options.json);
+    return;  // a report, not a gate: exit 0
+  }
   std::vector<validation::EnvValidation> results;
   bool passed = true;
   for (const std::string& id : ids) {
@@ -384,11 +443,21 @@ void AddValidateCommand(CLI::App& app) {
       "Write FILE (CSV: t, x, F): 25 s of a simulated linear drive with Coulomb and viscous "
       "friction at 1 kHz, a 10 um encoder and timing jitter (seed --seed, 0 means 1): the data of "
       "the README's stick-slip walk-through");
+  command->add_flag(
+      "--ablation", options->ablation,
+      "Print the recipe ablation (markdown): per env, the paper's and the gated recipe's "
+      "exploration crossed with STLSQ and best-subset selection, gate passes over --seeds seeds "
+      "from --seed; exit 0");
+  command->add_option("--seeds", options->seeds, "Seeds of --ablation (>= 1)")
+      ->capture_default_str();
   command->add_flag("--json", options->json, "Print one JSON object instead of the report");
   command->add_option(
       "--report", options->report_dir,
       "Write DIR/report.md with the tables and gnuplot plots of the prediction error");
-  command->callback([options] { RunValidate(*options); });
+  command->callback([options, command] {
+    options->seeds_given = command->count("--seeds") > 0;
+    RunValidate(*options);
+  });
 }
 
 }  // namespace app

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <random>
@@ -402,14 +403,15 @@ ModelCheck CheckModel(const sysid::SparseModel& model, std::string_view env_name
 
 namespace {
 
-// One recipe on one rollout: the literal STLSQ fit, or best-subset selection.
-RecipeResult RunRecipe(const std::string& name, const Rollout& rollout, const envs::Task& task,
+// One recipe on one rollout: the literal STLSQ fit, or best-subset selection. Named "paper" and
+// "best-subset" (RecipeResult::name) after the recipes of ValidateEnv that use these fitters.
+RecipeResult RunRecipe(AblationFitter fitter, const Rollout& rollout, const envs::Task& task,
                        const std::vector<Rollout>& tests, const ValidationOptions& options,
                        int min_horizon, Coverage coverage) {
   const envs::EnvSpec& spec = task.spec();
   const envs::EnvProtocol& protocol = envs::Protocol(spec.id);
   RecipeResult recipe;
-  recipe.name = name;
+  recipe.name = fitter == AblationFitter::kStlsq ? "paper" : "best-subset";
   const sysid::Trajectory trajectory = FittingTrajectory(rollout, spec, coverage);
   recipe.coverage = coverage;
   const sysid::Library library =
@@ -423,7 +425,7 @@ RecipeResult RunRecipe(const std::string& name, const Rollout& rollout, const en
   const sysid::FitResult fit = sysid::FitModel(trajectory, library, fit_options);
   recipe.rank_deficient = fit.stlsq.status == sysid::StlsqStatus::kRankDeficient;
   recipe.rank = fit.stlsq.conditioning.rank;
-  if (name == "paper") {
+  if (fitter == AblationFitter::kStlsq) {
     // STLSQ with the paper's threshold and PySINDy's ridge 0.05 on the whole library, even where
     // it is rank-deficient on these few samples.
     recipe.description = "STLSQ, threshold " + Number(protocol.fit_threshold) + ", ridge " +
@@ -456,6 +458,117 @@ RecipeResult RunRecipe(const std::string& name, const Rollout& rollout, const en
   return recipe;
 }
 
+// The real data of the protocol for one seed (options.seed), shared by ValidateEnv and
+// RecipeAblation: the fresh test rollouts, the prediction gate's horizon, and the two fitting
+// rollouts, the paper's and the gated recipe's (the project's).
+struct ProtocolData {
+  std::vector<Rollout> tests;
+  long cut = 0;  // test transitions after a clip or wall, not scored
+  int min_horizon = 0;
+  std::string paper_policy;
+  Rollout paper_rollout;
+  Coverage paper_coverage;  // after_termination only; the rest is filled by the fit
+  std::string project_policy;
+  Rollout project_rollout;
+  Coverage project_coverage;
+};
+
+ProtocolData CollectProtocolData(envs::Env& env, const ValidationOptions& options) {
+  const envs::Task& task = env.task();
+  const envs::EnvProtocol& protocol = envs::Protocol(env.spec().id);
+  ProtocolData data;
+  data.min_horizon =
+      options.min_horizon > 0 ? options.min_horizon : SurvivalHorizon(env, options.seed);
+  data.tests = TestRollouts(env, options, &data.cut);
+
+  // The paper's one real rollout (N_e = 1) of R steps, stepped on after a termination.
+  data.paper_policy = protocol.validation_exploration;
+  data.paper_rollout = RunRollout(env, data.paper_policy, options.seed, protocol.rollout_steps,
+                                  /*continue_past_termination=*/true,
+                                  &data.paper_coverage.after_termination);
+
+  // The gated recipe's rollout: the same one, except for the approximate envs when the paper's
+  // open-loop pushes end the episode within R steps (the pole falls in ~15 steps under them and
+  // the rest of the rollout lies outside the small-angle region the library assumes): then a
+  // rollout of the protocol's fallback exploration ("balance": noisy PD pushes toward the pole's
+  // lean), with the same R and seed.
+  if (task.TrueModel().empty() && data.paper_coverage.after_termination > 0 &&
+      !protocol.validation_fallback_exploration.empty()) {
+    data.project_policy = protocol.validation_fallback_exploration;
+    data.project_rollout = RunRollout(env, data.project_policy, options.seed,
+                                      protocol.rollout_steps, true,
+                                      &data.project_coverage.after_termination);
+  } else {
+    data.project_policy = data.paper_policy;
+    data.project_rollout = data.paper_rollout;
+    data.project_coverage.after_termination = data.paper_coverage.after_termination;
+  }
+  return data;
+}
+
+// The recipe `fitter` on the rollout of `exploration`, checked on the seed's test rollouts.
+RecipeResult RunOn(const ProtocolData& data, AblationExploration exploration,
+                   AblationFitter fitter, const envs::Task& task,
+                   const ValidationOptions& options) {
+  const bool paper = exploration == AblationExploration::kPaper;
+  RecipeResult recipe = RunRecipe(fitter, paper ? data.paper_rollout : data.project_rollout, task,
+                                  data.tests, options, data.min_horizon,
+                                  paper ? data.paper_coverage : data.project_coverage);
+  recipe.exploration = paper ? data.paper_policy : data.project_policy;
+  recipe.check.prediction.transitions_at_limits = data.cut;
+  return recipe;
+}
+
+// The lower median of `values` under `less`: the ⌈N/2⌉-th smallest. `values` is not empty.
+template <typename T, typename Less>
+T LowerMedian(std::vector<T> values, Less less) {
+  std::sort(values.begin(), values.end(), less);
+  return values[(values.size() - 1) / 2];
+}
+
+// The row's summary numbers from its seeds (AblationRow's definitions).
+void Summarise(AblationRow& row) {
+  std::vector<std::pair<std::string, int>> policies;  // in order of first use, with counts
+  std::vector<int> nonzero;
+  std::vector<double> errors;
+  row.passed = 0;
+  for (const AblationSeed& s : row.seeds) {
+    const auto it = std::find_if(policies.begin(), policies.end(),
+                                 [&](const auto& p) { return p.first == s.policy; });
+    if (it == policies.end()) {
+      policies.emplace_back(s.policy, 1);
+    } else {
+      ++it->second;
+    }
+    row.passed += s.passed;
+    nonzero.push_back(s.num_nonzero);
+    if (s.max_coefficient_error) errors.push_back(*s.max_coefficient_error);
+  }
+  row.policy.clear();
+  for (const auto& [policy, count] : policies) {
+    if (!row.policy.empty()) row.policy += ", ";
+    row.policy += policy;
+    if (policies.size() > 1) {
+      row.policy += " on " + std::to_string(count) + (count == 1 ? " seed" : " seeds");
+    }
+  }
+  row.median_nonzero = LowerMedian(nonzero, std::less<int>());
+  if (!errors.empty()) row.median_max_coefficient_error = LowerMedian(errors, std::less<double>());
+  // h_s: the valid horizon, or horizons_evaluated + 1 when the error never passed.
+  const auto reached = [](const AblationSeed& s) {
+    return s.valid_horizon.value_or(s.horizons_evaluated + 1);
+  };
+  const auto shorter = [&](const AblationSeed& a, const AblationSeed& b) {
+    return reached(a) < reached(b);
+  };
+  const AblationSeed median = LowerMedian(row.seeds, shorter);
+  row.median_horizon = median.valid_horizon.value_or(median.horizons_evaluated);
+  row.median_never_passed = !median.valid_horizon.has_value();
+  const AblationSeed shortest = *std::min_element(row.seeds.begin(), row.seeds.end(), shorter);
+  row.min_horizon = shortest.valid_horizon.value_or(shortest.horizons_evaluated);
+  row.min_never_passed = !shortest.valid_horizon.has_value();
+}
+
 }  // namespace
 
 EnvValidation ValidateEnv(std::string_view env_name, const ValidationOptions& options) {
@@ -472,41 +585,67 @@ EnvValidation ValidateEnv(std::string_view env_name, const ValidationOptions& op
   result.paper_parameters = protocol.paper_parameters;
   result.paper_nonzero = protocol.paper_nonzero;
   result.fit_threshold = protocol.fit_threshold;
-  result.min_horizon =
-      options.min_horizon > 0 ? options.min_horizon : SurvivalHorizon(*env, options.seed);
-  long cut = 0;
-  const std::vector<Rollout> tests = TestRollouts(*env, options, &cut);
-
-  // The paper's one real rollout (N_e = 1) of R steps, stepped on after a termination.
-  Coverage coverage;
-  const Rollout rollout =
-      RunRollout(*env, result.policy, options.seed, result.rollout_steps,
-                 /*continue_past_termination=*/true, &coverage.after_termination);
-  result.paper = RunRecipe("paper", rollout, task, tests, options, result.min_horizon, coverage);
-  result.paper.exploration = result.policy;
-
-  // The gated recipe: best-subset selection on the same rollout. For the approximate envs, when
-  // the paper's open-loop pushes end the episode within R steps (the pole falls in ~15 steps
-  // under them and the rest of the rollout lies outside the small-angle region the library
-  // assumes), the gated rollout uses the protocol's fallback exploration instead ("balance":
-  // noisy PD pushes toward the pole's lean), with the same R and seed.
-  Coverage gated_coverage;
-  Rollout gated_rollout = rollout;
-  std::string gated_policy = result.policy;
-  if (task.TrueModel().empty() && coverage.after_termination > 0 &&
-      !protocol.validation_fallback_exploration.empty()) {
-    gated_policy = protocol.validation_fallback_exploration;
-    gated_rollout = RunRollout(*env, gated_policy, options.seed, result.rollout_steps, true,
-                               &gated_coverage.after_termination);
-  } else {
-    gated_coverage.after_termination = coverage.after_termination;
-  }
-  result.gated = RunRecipe("best-subset", gated_rollout, task, tests, options, result.min_horizon,
-                           gated_coverage);
-  result.gated.exploration = gated_policy;
-  result.paper.check.prediction.transitions_at_limits = cut;
-  result.gated.check.prediction.transitions_at_limits = cut;
+  const ProtocolData data = CollectProtocolData(*env, options);
+  result.min_horizon = data.min_horizon;
+  // The literal recipe: STLSQ on the paper's rollout; the gated one: best-subset selection on the
+  // project's (the paper's, or for the cart-poles the fallback's).
+  result.paper = RunOn(data, AblationExploration::kPaper, AblationFitter::kStlsq, task, options);
+  result.gated =
+      RunOn(data, AblationExploration::kProject, AblationFitter::kBestSubset, task, options);
   return result;
+}
+
+const char* ToString(AblationExploration exploration) {
+  return exploration == AblationExploration::kPaper ? "paper" : "project";
+}
+
+const char* ToString(AblationFitter fitter) {
+  return fitter == AblationFitter::kStlsq ? "STLSQ" : "best-subset";
+}
+
+std::vector<AblationRow> RecipeAblation(std::string_view env_name, int seeds,
+                                        const ValidationOptions& options) {
+  options.Validate();
+  if (seeds < 1) {
+    throw std::invalid_argument("RecipeAblation: seeds = " + std::to_string(seeds) +
+                                "; must be >= 1");
+  }
+  std::unique_ptr<envs::Env> env = envs::MakeEnv(env_name);
+  const envs::Task& task = env->task();
+  std::vector<AblationRow> rows;
+  for (AblationExploration exploration : {AblationExploration::kPaper, AblationExploration::kProject}) {
+    for (AblationFitter fitter : {AblationFitter::kStlsq, AblationFitter::kBestSubset}) {
+      AblationRow row;
+      row.env_id = env->spec().id;
+      row.exploration = exploration;
+      row.fitter = fitter;
+      rows.push_back(row);
+    }
+  }
+  bool same = true;
+  for (int i = 0; i < seeds; ++i) {
+    ValidationOptions seed_options = options;
+    seed_options.seed = options.seed + static_cast<std::uint64_t>(i);
+    const ProtocolData data = CollectProtocolData(*env, seed_options);
+    same = same && data.project_policy == data.paper_policy;
+    for (AblationRow& row : rows) {
+      const RecipeResult recipe = RunOn(data, row.exploration, row.fitter, task, seed_options);
+      AblationSeed outcome;
+      outcome.seed = seed_options.seed;
+      outcome.policy = recipe.exploration;
+      outcome.passed = recipe.check.gate.passed;
+      outcome.num_nonzero = recipe.check.num_nonzero;
+      outcome.max_coefficient_error = recipe.check.max_coefficient_error;
+      outcome.valid_horizon = recipe.check.prediction.valid_horizon;
+      outcome.horizons_evaluated = static_cast<int>(recipe.check.prediction.multi_step_error.rows());
+      row.seeds.push_back(outcome);
+    }
+  }
+  for (AblationRow& row : rows) {
+    row.same_as_paper = same;
+    Summarise(row);
+  }
+  return rows;
 }
 
 }  // namespace validation
@@ -889,6 +1028,33 @@ json EnvJson(const EnvValidation& v) {
   return env;
 }
 
+json AblationRowJson(const AblationRow& row) {
+  json seeds = json::array();
+  for (const AblationSeed& s : row.seeds) {
+    seeds.push_back({{"seed", s.seed},
+                     {"policy", s.policy},
+                     {"passed", s.passed},
+                     {"P_nonzero", s.num_nonzero},
+                     {"max_coefficient_error", Nullable(s.max_coefficient_error)},
+                     {"valid_horizon", s.valid_horizon ? json(*s.valid_horizon) : json(nullptr)},
+                     {"horizons_evaluated", s.horizons_evaluated}});
+  }
+  return {{"env", row.env_id},
+          {"exploration", ToString(row.exploration)},
+          {"policy", row.policy},
+          {"same_as_paper", row.same_as_paper},
+          {"fitter", ToString(row.fitter)},
+          {"passed", row.passed},
+          {"seeds", row.seeds.size()},
+          {"median_P_nonzero", row.median_nonzero},
+          {"median_max_coefficient_error", Nullable(row.median_max_coefficient_error)},
+          {"median_valid_horizon", row.median_horizon},
+          {"median_never_passed", row.median_never_passed},
+          {"min_valid_horizon", row.min_horizon},
+          {"min_never_passed", row.min_never_passed},
+          {"per_seed", seeds}};
+}
+
 }  // namespace
 
 std::string ValidationReportJson(const std::vector<EnvValidation>& results, std::uint64_t seed) {
@@ -898,6 +1064,16 @@ std::string ValidationReportJson(const std::vector<EnvValidation>& results, std:
     if (!v.passed()) report["passed"] = false;
   }
   return report.dump();
+}
+
+std::string RecipeAblationJson(const std::vector<AblationRow>& rows) {
+  nlohmann::json seeds = nlohmann::json::array();
+  if (!rows.empty()) {
+    for (const AblationSeed& s : rows.front().seeds) seeds.push_back(s.seed);
+  }
+  nlohmann::json out = {{"seeds", seeds}, {"rows", nlohmann::json::array()}};
+  for (const AblationRow& row : rows) out["rows"].push_back(AblationRowJson(row));
+  return out.dump();
 }
 
 }  // namespace validation

@@ -150,6 +150,84 @@ const std::vector<std::string>& ValidatedEnvIds();
 /// invalid options. Runs in well under a second per env.
 EnvValidation ValidateEnv(std::string_view env, const ValidationOptions& options = {});
 
+/// The recipe ablation (`sindy validate --ablation`). ValidateEnv's two recipes differ for the
+/// cart-poles in two things at once, the exploration of the fitting rollout and the fitter; the
+/// ablation crosses them, so that each one's effect is seen alone:
+///   exploration ∈ {paper's, project's} × fitter ∈ {STLSQ, best-subset},
+/// every cell on the same seeds, the same fresh test rollouts and the same gate.
+///  - The paper's exploration: EnvProtocol::validation_exploration, R steps, stepped on after a
+///    termination (ValidateEnv's literal recipe's rollout).
+///  - The project's exploration: the gated recipe's rollout of ValidateEnv. For the cart-poles it
+///    is the fallback "balance" (noisy pushes toward the pole's lean) on each seed whose paper's
+///    rollout terminates before R steps, and the paper's rollout on the others; for Pendulum and
+///    MountainCar it is always the paper's rollout, so the two exploration rows are the same data
+///    and only the fitter varies.
+///  - STLSQ: the literal recipe's fit (EnvProtocol::fit_threshold, fit_ridge, the whole library);
+///    best-subset: the gated recipe's (EnvProtocol::subset_max_terms, subset_threshold,
+///    subset_rank_tolerance).
+///  - The gate: CheckModel's, as ValidateEnv applies it to the gated recipe (coefficients within
+///    ValidationOptions::coefficient_tolerance and the exact support where the truth exists,
+///    the valid horizon ≥ the survival horizon elsewhere, and a one-step error ≤ horizon_error).
+enum class AblationExploration { kPaper, kProject };
+const char* ToString(AblationExploration exploration);  // "paper", "project"
+enum class AblationFitter { kStlsq, kBestSubset };
+const char* ToString(AblationFitter fitter);  // "STLSQ", "best-subset"
+
+/// One seed of one cell of the ablation.
+struct AblationSeed {
+  std::uint64_t seed = 0;
+  std::string policy;  // the exploration policy of this seed's fitting rollout
+  bool passed = false;  // the gate
+  int num_nonzero = 0;  // P'
+  std::optional<double> max_coefficient_error;  // where the env has an exact model
+  /// The valid horizon (PredictionSummary::valid_horizon) [steps], or nullopt when the error
+  /// never passed horizon_error up to horizons_evaluated (the longest test rollout).
+  std::optional<int> valid_horizon;
+  int horizons_evaluated = 0;
+};
+
+/// One cell of the ablation over seeds s_0 … s_{N−1}. The medians are lower medians: the
+/// ⌈N/2⌉-th smallest of the N per-seed values, so that each is one seed's value (for odd N, the
+/// median). Horizons are ordered by h_s = valid_horizon, or horizons_evaluated + 1 for a seed whose
+/// error never passed (its horizon is at least that), as the gate orders them.
+struct AblationRow {
+  std::string env_id;
+  AblationExploration exploration = AblationExploration::kPaper;
+  AblationFitter fitter = AblationFitter::kStlsq;
+  /// The exploration policy of the seeds' rollouts: one name ("balance") when every seed ran
+  /// the same, else each with its count, in order of first use ("balance on 1 seed, alternating
+  /// on 4 seeds": CartPole's paper's rollout outlives R steps on some seeds, and then the gated
+  /// recipe keeps it). AblationSeed::policy says which seed ran which.
+  std::string policy;
+  /// The project's exploration ran the paper's rollout on every seed (Pendulum, MountainCar).
+  bool same_as_paper = false;
+  std::vector<AblationSeed> seeds;
+  int passed = 0;  // seeds that pass the gate
+  int median_nonzero = 0;  // of P'
+  std::optional<double> median_max_coefficient_error;  // where the env has an exact model
+  /// The median valid horizon [steps]; when median_never_passed, the median seed's error never
+  /// passed and the number is its horizons_evaluated (the horizon is longer).
+  int median_horizon = 0;
+  bool median_never_passed = false;
+  /// The shortest valid horizon over the seeds (min of h_s) [steps], with the same convention.
+  int min_horizon = 0;
+  bool min_never_passed = false;
+};
+
+/// The four cells of the ablation for one env (id or alias), in the order (paper's, STLSQ),
+/// (paper's, best-subset), (project's, STLSQ), (project's, best-subset), over the seeds
+/// options.seed … options.seed + seeds − 1 (each with its own fitting and test rollouts, as
+/// ValidateEnv with that seed). The cells (paper's, STLSQ) and (project's, best-subset) of a seed
+/// are ValidateEnv's literal and gated recipes. Throws std::invalid_argument for an unknown env,
+/// seeds < 1 or invalid options. Takes about twice ValidateEnv's time per seed.
+std::vector<AblationRow> RecipeAblation(std::string_view env, int seeds = 5,
+                                        const ValidationOptions& options = {});
+
+/// The JSON object of `sindy validate --ablation --json` (docs/CLI.md): "seeds" (those of the
+/// first row) and "rows", one per AblationRow with its per-seed outcomes; undefined numbers are
+/// null.
+std::string RecipeAblationJson(const std::vector<AblationRow>& rows);
+
 /// The JSON object of `sindy validate --json` (docs/CLI.md) for these envs' results: "passed"
 /// (every gate), "seed", and "envs": {id: the gated recipe's check, coverage, Table 1's P and P',
 /// and "literal_recipe"}. Undefined numbers are null.
