@@ -1,9 +1,11 @@
 #include "validation/accuracy.hpp"
 
+#include <algorithm>
 #include <boost/test/unit_test.hpp>
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "envs/env.hpp"
 #include "envs/protocol.hpp"
@@ -36,6 +38,29 @@ void CheckAgainstTruth(const sysid::SparseModel& model, const std::string& env) 
                  "support of " << model.library().names()[i] << " in " << model.state_names()[j]);
     }
   }
+}
+
+// The outcome of one seed of an ablation cell against the recipe ValidateEnv ran on that seed.
+void CheckSameAsRecipe(const validation::AblationSeed& seed, const validation::RecipeResult& recipe) {
+  BOOST_TEST(seed.policy == recipe.exploration);
+  BOOST_TEST(seed.passed == recipe.check.gate.passed);
+  BOOST_TEST(seed.num_nonzero == recipe.check.num_nonzero);
+  BOOST_TEST(seed.max_coefficient_error.has_value() ==
+             recipe.check.max_coefficient_error.has_value());
+  if (seed.max_coefficient_error && recipe.check.max_coefficient_error) {
+    // The same data and fit: equal to the bit.
+    BOOST_TEST(*seed.max_coefficient_error == *recipe.check.max_coefficient_error);
+  }
+  BOOST_TEST(seed.valid_horizon.value_or(-1) == recipe.check.prediction.valid_horizon.value_or(-1));
+  BOOST_TEST(seed.horizons_evaluated == recipe.check.prediction.multi_step_error.rows());
+}
+
+// The lower median of the row's per-seed P', computed here from the seeds.
+int LowerMedianNonzero(const validation::AblationRow& row) {
+  std::vector<int> values;
+  for (const auto& s : row.seeds) values.push_back(s.num_nonzero);
+  std::sort(values.begin(), values.end());
+  return values[(values.size() - 1) / 2];
 }
 
 }  // namespace
@@ -185,6 +210,140 @@ BOOST_AUTO_TEST_CASE(validate_runs_the_protocol_tables_settings) {
     BOOST_TEST(v.gated.coverage.samples + v.gated.coverage.excluded <=
                protocol.rollout_steps);
   }
+}
+
+// Pendulum's gated recipe fits the paper's rollout, so the ablation's two exploration rows are
+// the same data: they agree seed by seed and only the fitter differs. Each seed's literal and
+// gated cells are ValidateEnv's recipes for that seed.
+BOOST_AUTO_TEST_CASE(pendulum_ablation_varies_the_fitter_only) {
+  const int seeds = 5;
+  const std::vector<validation::AblationRow> rows = validation::RecipeAblation("pendulum", seeds);
+  BOOST_TEST_REQUIRE(rows.size() == 4u);
+  using E = validation::AblationExploration;
+  using F = validation::AblationFitter;
+  const std::vector<std::pair<E, F>> order = {
+      {E::kPaper, F::kStlsq}, {E::kPaper, F::kBestSubset}, {E::kProject, F::kStlsq},
+      {E::kProject, F::kBestSubset}};
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    BOOST_TEST_CONTEXT("row " << r) {
+      const validation::AblationRow& row = rows[r];
+      BOOST_TEST(row.env_id == "Pendulum-v1");
+      BOOST_TEST((row.exploration == order[r].first));
+      BOOST_TEST((row.fitter == order[r].second));
+      BOOST_TEST(row.same_as_paper);
+      BOOST_TEST(row.policy == "random");
+      BOOST_TEST_REQUIRE(row.seeds.size() == static_cast<std::size_t>(seeds));
+      int passed = 0;
+      for (int i = 0; i < seeds; ++i) {
+        BOOST_TEST(row.seeds[i].seed == static_cast<std::uint64_t>(i));
+        passed += row.seeds[i].passed;
+      }
+      BOOST_TEST(row.passed == passed);
+      BOOST_TEST(row.median_nonzero == LowerMedianNonzero(row));
+      BOOST_TEST(row.median_max_coefficient_error.has_value());
+    }
+  }
+  // The two exploration rows of each fitter agree on every seed.
+  for (int f = 0; f < 2; ++f) {
+    const validation::AblationRow& paper = rows[f];
+    const validation::AblationRow& project = rows[2 + f];
+    BOOST_TEST(paper.passed == project.passed);
+    BOOST_TEST(paper.median_nonzero == project.median_nonzero);
+    BOOST_TEST(*paper.median_max_coefficient_error == *project.median_max_coefficient_error);
+    for (int i = 0; i < seeds; ++i) {
+      BOOST_TEST(paper.seeds[i].num_nonzero == project.seeds[i].num_nonzero);
+      BOOST_TEST(*paper.seeds[i].max_coefficient_error == *project.seeds[i].max_coefficient_error);
+      BOOST_TEST(paper.seeds[i].passed == project.seeds[i].passed);
+    }
+  }
+  // Best-subset passes every seed with the 7 true terms; the error never passes 5% of the range
+  // within the 200 steps of an episode, so the median horizon is the evaluated one, censored.
+  for (int r : {1, 3}) {
+    BOOST_TEST(rows[r].passed == seeds);
+    BOOST_TEST(rows[r].median_nonzero == 7);
+    BOOST_TEST(*rows[r].median_max_coefficient_error <= 5e-5);
+    BOOST_TEST(rows[r].median_never_passed);
+    BOOST_TEST(rows[r].median_horizon == 200);
+  }
+  // STLSQ: seed 2 is refused (the literal recipe keeps all 36 terms there), the others pass.
+  BOOST_TEST(rows[0].passed == seeds - 1);
+  BOOST_TEST(!rows[0].seeds[2].passed);
+  BOOST_TEST(rows[0].seeds[2].num_nonzero == 36);
+  for (int i = 0; i < seeds; ++i) {
+    validation::ValidationOptions options;
+    options.seed = static_cast<std::uint64_t>(i);
+    const validation::EnvValidation v = validation::ValidateEnv("pendulum", options);
+    BOOST_TEST_CONTEXT("seed " << i) {
+      CheckSameAsRecipe(rows[0].seeds[i], v.paper);
+      CheckSameAsRecipe(rows[3].seeds[i], v.gated);
+    }
+  }
+}
+
+// InvertedPendulum-v4: the paper's alternating pushes drop the pole on every seed, so the gated
+// recipe fits a "balance" rollout on all five. Neither change alone passes the gate: STLSQ is
+// refused on the balance data and best-subset on the alternating data; only both together pass.
+BOOST_AUTO_TEST_CASE(inverted_pendulum_ablation_needs_both_the_exploration_and_the_fitter) {
+  const int seeds = 5;
+  const std::vector<validation::AblationRow> rows =
+      validation::RecipeAblation("InvertedPendulum-v4", seeds);
+  BOOST_TEST_REQUIRE(rows.size() == 4u);
+  BOOST_TEST(rows[0].policy == "alternating");
+  BOOST_TEST(rows[2].policy == "balance");
+  BOOST_TEST(!rows[2].same_as_paper);
+  BOOST_TEST(rows[0].passed == 0);  // paper's exploration, STLSQ (the literal recipe)
+  BOOST_TEST(rows[1].passed == 0);  // paper's exploration, best-subset
+  BOOST_TEST(rows[2].passed == 0);  // balance, STLSQ
+  BOOST_TEST(rows[3].passed == seeds);  // balance, best-subset (the gated recipe)
+  for (const validation::AblationRow& row : rows) {
+    BOOST_TEST(!row.median_max_coefficient_error.has_value());  // no exact model
+    BOOST_TEST(row.median_nonzero == LowerMedianNonzero(row));
+    int shortest = row.seeds.front().valid_horizon.value_or(0);
+    for (const auto& s : row.seeds) {
+      BOOST_TEST_REQUIRE(s.valid_horizon.has_value());  // every fit's error passes 5% at last
+      shortest = std::min(shortest, *s.valid_horizon);
+    }
+    BOOST_TEST(row.min_horizon == shortest);
+    BOOST_TEST(row.min_horizon <= row.median_horizon);
+  }
+  // The refused cells fail at once (horizon 1); the gated recipe holds the survival horizon (5).
+  BOOST_TEST(rows[2].median_horizon == 1);
+  BOOST_TEST(rows[3].min_horizon >= 5);
+}
+
+// CartPole-v1: the paper's alternating rollout outlives R = 30 steps on seeds 1-4 and the gated
+// recipe keeps it there (balance on seed 0 only); best-subset passes the gate on the paper's own
+// exploration on every seed, STLSQ on none, whichever the exploration: the fitter decides here.
+BOOST_AUTO_TEST_CASE(cartpole_ablation_is_decided_by_the_fitter) {
+  const int seeds = 5;
+  const std::vector<validation::AblationRow> rows = validation::RecipeAblation("cartpole", seeds);
+  BOOST_TEST_REQUIRE(rows.size() == 4u);
+  BOOST_TEST(rows[0].passed == 0);
+  BOOST_TEST(rows[1].passed == seeds);
+  BOOST_TEST(rows[2].passed == 0);
+  BOOST_TEST(rows[3].passed == seeds);
+  BOOST_TEST(rows[3].policy == "balance on 1 seed, alternating on 4 seeds");
+  for (int i = 0; i < seeds; ++i) {
+    validation::ValidationOptions options;
+    options.seed = static_cast<std::uint64_t>(i);
+    const validation::EnvValidation v = validation::ValidateEnv("cartpole", options);
+    BOOST_TEST_CONTEXT("seed " << i) {
+      BOOST_TEST(rows[3].seeds[i].policy == (i == 0 ? "balance" : "alternating"));
+      CheckSameAsRecipe(rows[0].seeds[i], v.paper);
+      CheckSameAsRecipe(rows[3].seeds[i], v.gated);
+    }
+  }
+}
+
+BOOST_AUTO_TEST_CASE(ablation_refuses_bad_arguments) {
+  BOOST_CHECK_EXCEPTION(validation::RecipeAblation("pendulum", 0), std::invalid_argument,
+                        MessageContains("seeds = 0"));
+  BOOST_CHECK_EXCEPTION(validation::RecipeAblation("nosuch", 1), std::invalid_argument,
+                        MessageContains("unknown env"));
+  validation::ValidationOptions options;
+  options.horizon_error = 0.0;
+  BOOST_CHECK_EXCEPTION(validation::RecipeAblation("pendulum", 1, options), std::invalid_argument,
+                        MessageContains("ValidationOptions::horizon_error"));
 }
 
 BOOST_AUTO_TEST_CASE(check_model_rejects_a_model_of_another_env) {
