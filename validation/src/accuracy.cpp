@@ -1011,6 +1011,14 @@ json RecipeJson(const RecipeResult& recipe) {
           {"coefficients", coefficients}};
 }
 
+json CoverageJson(const Coverage& coverage) {
+  return {{"low", Values(coverage.low)},
+          {"high", Values(coverage.high)},
+          {"samples", coverage.samples},
+          {"excluded", coverage.excluded},
+          {"after_termination", coverage.after_termination}};
+}
+
 json EnvJson(const EnvValidation& v) {
   json env = RecipeJson(v.gated);
   env["paper_table1"] = {{"P", v.paper_parameters}, {"P_nonzero", v.paper_nonzero}};
@@ -1019,12 +1027,9 @@ json EnvJson(const EnvValidation& v) {
   env["library"] = v.library_spec;
   // The prediction gate applies to the envs without an exact model only.
   env["min_horizon"] = v.gated.check.max_coefficient_error ? json(nullptr) : json(v.min_horizon);
-  env["coverage"] = {{"low", Values(v.gated.coverage.low)},
-                     {"high", Values(v.gated.coverage.high)},
-                     {"samples", v.gated.coverage.samples},
-                     {"excluded", v.gated.coverage.excluded},
-                     {"after_termination", v.gated.coverage.after_termination}};
+  env["coverage"] = CoverageJson(v.gated.coverage);
   env["literal_recipe"] = RecipeJson(v.paper);
+  env["literal_recipe"]["coverage"] = CoverageJson(v.paper.coverage);
   return env;
 }
 
