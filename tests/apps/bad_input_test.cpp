@@ -169,6 +169,12 @@ const std::vector<BadCase>& Cases() {
        {"--tolerance", "-1"}},
       {"validate into an unwritable report directory", "", "validate --env pendulum --report MODEL/rep",
        {"--report", "rep"}},
+      {"validate --ablation with a report directory", "", "validate --ablation --report OUT",
+       {"--ablation", "--report"}},
+      {"validate --ablation with no seeds", "", "validate --ablation --seeds 0 --report OUT",
+       {"--ablation", "--report"}},
+      {"validate --seeds without --ablation", "", "validate --env pendulum --seeds 3 --report OUT",
+       {"--seeds 3", "--ablation"}},
       // train: every option is checked before the output directory is made.
       {"train an unknown env", "", "train --env Acrobot-v9 --out OUT", {"--env", "Acrobot-v9"}},
       {"train an unknown agent", "", "train --env pendulum --agent ppo --out OUT",
