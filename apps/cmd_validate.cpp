@@ -341,6 +341,9 @@ void WriteStickSlipData(const ValidateCliOptions& options) {
 }
 
 void RunValidate(const ValidateCliOptions& options) {
+  if (options.seeds < 1) {
+    throw UsageError("--seeds " + std::to_string(options.seeds) + ": expected an integer >= 1");
+  }
   if (options.ablation &&
       (options.noise_table || !options.stick_slip_data.empty() || !options.report_dir.empty())) {
     throw UsageError(
@@ -350,9 +353,6 @@ void RunValidate(const ValidateCliOptions& options) {
   if (!options.ablation && options.seeds_given) {
     throw UsageError("--seeds " + std::to_string(options.seeds) +
                      ": applies to --ablation only (validate runs one seed: --seed)");
-  }
-  if (options.seeds < 1) {
-    throw UsageError("--seeds " + std::to_string(options.seeds) + ": expected an integer >= 1");
   }
   if (!options.stick_slip_data.empty()) {
     WriteStickSlipData(options);

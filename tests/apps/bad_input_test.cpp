@@ -172,7 +172,7 @@ const std::vector<BadCase>& Cases() {
       {"validate --ablation with a report directory", "", "validate --ablation --report OUT",
        {"--ablation", "--report"}},
       {"validate --ablation with no seeds", "", "validate --ablation --seeds 0 --report OUT",
-       {"--ablation", "--report"}},
+       {"--seeds 0", ">= 1"}},
       {"validate --seeds without --ablation", "", "validate --env pendulum --seeds 3 --report OUT",
        {"--seeds 3", "--ablation"}},
       // train: every option is checked before the output directory is made.
