@@ -218,7 +218,10 @@ BOOST_AUTO_TEST_CASE(ablation_is_a_report_that_exits_0) {
   const nlohmann::json& rows = report.at("rows");
   BOOST_TEST_REQUIRE(rows.size() == 4u);
   const std::vector<std::pair<std::string, std::string>> order = {
-      {"paper", "STLSQ"}, {"paper", "best-subset"}, {"project", "STLSQ"}, {"project", "best-subset"}};
+      {"paper", "STLSQ"},
+      {"paper", "best-subset"},
+      {"project", "STLSQ"},
+      {"project", "best-subset"}};
   for (std::size_t r = 0; r < rows.size(); ++r) {
     const nlohmann::json& row = rows[r];
     BOOST_TEST(row.at("env").get<std::string>() == "Pendulum-v1");

@@ -41,7 +41,8 @@ void CheckAgainstTruth(const sysid::SparseModel& model, const std::string& env) 
 }
 
 // The outcome of one seed of an ablation cell against the recipe ValidateEnv ran on that seed.
-void CheckSameAsRecipe(const validation::AblationSeed& seed, const validation::RecipeResult& recipe) {
+void CheckSameAsRecipe(const validation::AblationSeed& seed,
+                       const validation::RecipeResult& recipe) {
   BOOST_TEST(seed.policy == recipe.exploration);
   BOOST_TEST(seed.passed == recipe.check.gate.passed);
   BOOST_TEST(seed.num_nonzero == recipe.check.num_nonzero);

@@ -613,7 +613,8 @@ std::vector<AblationRow> RecipeAblation(std::string_view env_name, int seeds,
   std::unique_ptr<envs::Env> env = envs::MakeEnv(env_name);
   const envs::Task& task = env->task();
   std::vector<AblationRow> rows;
-  for (AblationExploration exploration : {AblationExploration::kPaper, AblationExploration::kProject}) {
+  for (AblationExploration exploration :
+       {AblationExploration::kPaper, AblationExploration::kProject}) {
     for (AblationFitter fitter : {AblationFitter::kStlsq, AblationFitter::kBestSubset}) {
       AblationRow row;
       row.env_id = env->spec().id;
@@ -637,7 +638,8 @@ std::vector<AblationRow> RecipeAblation(std::string_view env_name, int seeds,
       outcome.num_nonzero = recipe.check.num_nonzero;
       outcome.max_coefficient_error = recipe.check.max_coefficient_error;
       outcome.valid_horizon = recipe.check.prediction.valid_horizon;
-      outcome.horizons_evaluated = static_cast<int>(recipe.check.prediction.multi_step_error.rows());
+      outcome.horizons_evaluated =
+          static_cast<int>(recipe.check.prediction.multi_step_error.rows());
       row.seeds.push_back(outcome);
     }
   }

@@ -219,7 +219,8 @@ struct AblationRow {
 /// options.seed … options.seed + seeds − 1 (each with its own fitting and test rollouts, as
 /// ValidateEnv with that seed). The cells (paper's, STLSQ) and (project's, best-subset) of a seed
 /// are ValidateEnv's literal and gated recipes. Throws std::invalid_argument for an unknown env,
-/// seeds < 1 or invalid options. Takes about twice ValidateEnv's time per seed.
+/// seeds < 1 or invalid options. Takes about twice ValidateEnv's time per seed: measured, 5
+/// seeds of the cart-poles ≈ 4 s each, of Pendulum and MountainCar < 1 s.
 std::vector<AblationRow> RecipeAblation(std::string_view env, int seeds = 5,
                                         const ValidationOptions& options = {});
 
