@@ -262,7 +262,7 @@ void RunTrain(const TrainArgs& args) {
   }
   long episodes = 0;
   std::atomic<bool> stop_requested{false};
-  ProgressLine line(run.config().steps, run.trainer().wall_seconds());
+  ProgressLine line(run.options().total_steps, run.trainer().wall_seconds());
   const rl::TrainStatus status = run.Run(&stop_requested, [&](const rl::Progress& p) {
     ++episodes;
     line(p);
@@ -401,7 +401,12 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--out", args->out, "Output directory (default train-ENV-AGENT-seedS)");
   cmd->add_option("--resume", args->resume, "Continue the run in this directory from its "
                                             "checkpoint (its config.json gives the options)");
-  cmd->add_option("--steps", args->config.steps, "Training steps (real + model)")->capture_default_str();
+  cmd->add_option("--steps", args->config.steps,
+                  "Training steps: real + model for dyna-sindy, real for sac and mbpo (" +
+                      PerEnvDefaults("", [](const rl::TrainOptions& o) {
+                        return std::to_string(o.total_steps);
+                      }) +
+                      "; with --hyperparameters rl-zoo the zoo's 20000 and 50000)");
   cmd->add_option("--eval-interval", args->config.eval_interval, "Evaluate every this many training steps")
       ->capture_default_str();
   cmd->add_option("--eval-episodes", args->config.eval_episodes,

@@ -15,6 +15,9 @@ std::vector<EnvProtocol> MakeProtocols() {
   {
     EnvProtocol p;
     p.env_id = "CartPole-v1";
+    p.dyna_steps = 60000;
+    p.sac_steps = 50000;
+    p.mbpo_steps = 0;
     p.library_spec = "paper:cartpole";
     p.paper_parameters = 100;
     p.paper_nonzero = 70;
@@ -35,6 +38,9 @@ std::vector<EnvProtocol> MakeProtocols() {
   {
     EnvProtocol p;
     p.env_id = "Pendulum-v1";
+    p.dyna_steps = 10000;
+    p.sac_steps = 12000;
+    p.mbpo_steps = 6000;
     p.library_spec = "paper:pendulum";
     p.paper_parameters = 64;
     p.paper_nonzero = 10;
@@ -54,6 +60,9 @@ std::vector<EnvProtocol> MakeProtocols() {
   {
     EnvProtocol p;
     p.env_id = "MountainCarContinuous-v0";
+    p.dyna_steps = 30000;
+    p.sac_steps = 30000;
+    p.mbpo_steps = 10000;
     p.library_spec = "paper:mountaincar";
     p.paper_parameters = 81;
     p.paper_nonzero = 7;
@@ -72,6 +81,9 @@ std::vector<EnvProtocol> MakeProtocols() {
   {
     EnvProtocol p;
     p.env_id = "InvertedPendulum-v4";
+    p.dyna_steps = 25000;
+    p.sac_steps = 50000;
+    p.mbpo_steps = 4000;
     p.library_spec = "paper:cartpole";
     p.paper_parameters = 100;
     p.paper_nonzero = 50;

@@ -81,8 +81,9 @@ def train(env="Pendulum-v1", agent="dyna-sindy", seed=1, *, real_steps=None, mod
     "validation", whose fresh test rollouts are real steps too and counted in the result's
     ``real_steps``, "free-run" or "none"; ``force=True`` trains on a refused model), then SAC
     trains for
-    ``model_steps`` steps (default 20000) on the learned model. agent "sac": SAC on the real env
-    for ``real_steps`` steps (default 20000); ``hyperparameters="rl-zoo"`` gives it the
+    ``model_steps`` steps on the learned model. agent "sac": SAC on the real env for
+    ``real_steps`` steps (the defaults of both: the env's run length in the protocol table,
+    ``sindy train --help``); ``hyperparameters="rl-zoo"`` gives it the
     rl-baselines3-zoo's tuned settings (Pendulum-v1, MountainCarContinuous-v0), which replace the
     network, rate, discount and update options (naming one of them too is an error). agent
     "mbpo": model-based policy optimisation for ``real_steps`` real steps, with

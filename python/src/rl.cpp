@@ -200,10 +200,10 @@ rl::RunConfig ReadConfig(const std::string& env, const std::string& agent, std::
       throw std::invalid_argument("model_steps: agent '" + agent +
                                   "' counts its budget in real steps; give real_steps");
     }
-    c.steps = real_steps.value_or(c.steps);
+    if (real_steps) c.steps = *real_steps;
   } else {
     if (real_steps) c.exploration_steps = static_cast<int>(*real_steps);
-    c.steps = model_steps.value_or(c.steps);
+    if (model_steps) c.steps = *model_steps;
   }
   return c;
 }

@@ -410,7 +410,13 @@ TrainOptions EnvTrainOptions(const envs::EnvSpec& spec, AgentKind agent) {
   options.agent = agent;
   options.dyna = PaperDynaOptions(spec);
   options.dyna.fit_method = DynaFitMethod::kBestSubset;
-  options.return_threshold = envs::Protocol(spec.id).comparison_threshold;
+  const envs::EnvProtocol& protocol = envs::Protocol(spec.id);
+  options.return_threshold = protocol.comparison_threshold;
+  // The protocol's run lengths (the sweep's budgets, which leave the policy solved).
+  const long steps = agent == AgentKind::kDynaSindy ? protocol.dyna_steps
+                     : agent == AgentKind::kSac     ? protocol.sac_steps
+                                                    : protocol.mbpo_steps;
+  if (steps > 0) options.total_steps = steps;
   if (spec.id == "CartPole-v1") {
     options.sac.gamma = 0.995;
     options.sac.target_entropy = 0.7 * std::log(static_cast<double>(spec.action_space.num_choices));
@@ -444,6 +450,7 @@ std::optional<TrainOptions> RlZooSacOptions(const envs::EnvSpec& spec) {
   if (spec.id == "Pendulum-v1") {
     options.sac.learning_rate = 1e-3;
     options.learning_starts = 100;
+    options.total_steps = 20000;  // the zoo's n_timesteps
     return options;
   }
   if (spec.id == "MountainCarContinuous-v0") {
@@ -460,6 +467,7 @@ std::optional<TrainOptions> RlZooSacOptions(const envs::EnvSpec& spec) {
     options.train_frequency = 32;
     options.updates_per_step = 32;
     options.learning_starts = 0;
+    options.total_steps = 50000;  // the zoo's n_timesteps
     return options;
   }
   return std::nullopt;

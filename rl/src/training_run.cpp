@@ -61,6 +61,7 @@ void ApplyResolved(const json& r, RunConfig& a) {
   if (!a.exploration_steps && r.contains("exploration_steps")) {
     a.exploration_steps = r["exploration_steps"].get<int>();
   }
+  if (!a.steps && r.contains("steps")) a.steps = r["steps"].get<long>();
   if (!a.updates_per_step && r.contains("updates_per_step")) {
     a.updates_per_step = r["updates_per_step"].get<int>();
   }
@@ -150,7 +151,7 @@ std::string RunConfigJson(const RunConfig& a) {
             {"agent", a.agent},
             {"seed", a.seed},
             {"hyperparameters", a.hyperparameters},
-            {"steps", a.steps},
+            {"steps", Optional(a.steps)},
             {"eval_interval", a.eval_interval},
             {"eval_episodes", a.eval_episodes},
             {"learning_starts", Optional(a.learning_starts)},
@@ -192,7 +193,7 @@ RunConfig ParseRunConfig(std::string_view text, const std::string& source) {
     a.agent = j.at("agent").get<std::string>();
     a.seed = j.at("seed").get<std::uint64_t>();
     a.hyperparameters = j.value("hyperparameters", std::string("default"));
-    a.steps = j.at("steps").get<long>();
+    if (!j.at("steps").is_null()) a.steps = j["steps"].get<long>();
     a.eval_interval = j.at("eval_interval").get<long>();
     a.eval_episodes = j.at("eval_episodes").get<int>();
     if (!j.at("learning_starts").is_null()) a.learning_starts = j["learning_starts"].get<long>();
@@ -287,7 +288,7 @@ TrainOptions ResolveOptions(const RunConfig& a, const envs::EnvSpec& spec) {
   options.dyna.fit.stlsq.threshold = a.threshold;
   options.dyna.fit_method = a.fit == "stlsq" ? DynaFitMethod::kStlsq : DynaFitMethod::kBestSubset;
   options.dyna.force_unvalidated = a.force_unvalidated;
-  options.total_steps = a.steps;
+  if (a.steps) options.total_steps = *a.steps;
   if (a.learning_starts) options.learning_starts = *a.learning_starts;
   if (a.updates_per_step) options.updates_per_step = *a.updates_per_step;
   if (a.model_rollouts) {
@@ -317,6 +318,7 @@ TrainOptions ResolveOptions(const RunConfig& a, const envs::EnvSpec& spec) {
     options.updates_per_step = zoo->updates_per_step;
     options.train_frequency = zoo->train_frequency;
     options.replay_capacity = zoo->replay_capacity;
+    if (!a.steps) options.total_steps = zoo->total_steps;
   }
   options.Validate();
   if (agent == AgentKind::kDynaSindy) {
@@ -457,7 +459,8 @@ TrainingRun TrainingRun::Start(const fs::path& dir, const RunConfig& config,
                    {"warmup_correlation", o.warmup_correlation},
                    {"return_threshold", Optional(state->trainer->threshold())},
                    {"updates_per_step", o.updates_per_step},
-                   {"train_frequency", o.train_frequency}};
+                   {"train_frequency", o.train_frequency},
+                   {"steps", o.total_steps}};
   if (config.agent == "mbpo") resolved["model_rollouts"] = o.mbpo.rollout_batch_size;
   if (config.agent == "dyna-sindy") {
     resolved["library"] = o.dyna.library;

@@ -144,7 +144,10 @@ BOOST_AUTO_TEST_CASE(rl_zoo_hyperparameters_are_the_zoos) {
   BOOST_TEST(o.train_frequency == 32);
   BOOST_TEST(o.updates_per_step == 32);
   BOOST_TEST(o.learning_starts == 0);
-  BOOST_TEST(o.total_steps == c.steps);  // the budget stays the run's
+  BOOST_TEST(o.total_steps == 50000);  // the zoo's n_timesteps, unless given
+  c.steps = 777;
+  BOOST_TEST(rl::ResolveOptions(c, car).total_steps == 777);
+  c.steps.reset();
   const envs::EnvSpec& pendulum = envs::GetTask("Pendulum-v1").spec();
   c.env = pendulum.id;
   const rl::TrainOptions p = rl::ResolveOptions(c, pendulum);
@@ -171,6 +174,30 @@ BOOST_AUTO_TEST_CASE(rl_zoo_hyperparameters_are_the_zoos) {
   c.hyperparameters = "tuned";
   BOOST_CHECK_EXCEPTION(rl::ResolveOptions(c, pendulum), std::invalid_argument,
                         MessageContains("--hyperparameters 'tuned'"));
+}
+
+// Unset, --steps is the protocol's run length for the env and agent (the sweep's budgets), and a
+// resumed run keeps what it resolved to.
+BOOST_AUTO_TEST_CASE(unset_steps_are_the_protocols_run_lengths) {
+  for (const envs::EnvProtocol& protocol : envs::Protocols()) {
+    const envs::EnvSpec& spec = envs::GetTask(protocol.env_id).spec();
+    rl::RunConfig c;
+    c.env = protocol.env_id;
+    c.agent = "dyna-sindy";
+    BOOST_TEST(rl::ResolveOptions(c, spec).total_steps == protocol.dyna_steps, protocol.env_id);
+    c.agent = "sac";
+    BOOST_TEST(rl::ResolveOptions(c, spec).total_steps == protocol.sac_steps, protocol.env_id);
+    if (protocol.mbpo_steps > 0) {
+      c.agent = "mbpo";
+      BOOST_TEST(rl::ResolveOptions(c, spec).total_steps == protocol.mbpo_steps, protocol.env_id);
+    }
+  }
+  BOOST_TEST(envs::Protocol("CartPole-v1").dyna_steps == 60000);
+  nlohmann::json config = nlohmann::json::parse(rl::RunConfigJson(rl::RunConfig{}));
+  BOOST_TEST(config["steps"].is_null());
+  config["env"] = "pendulum";
+  config["resolved"] = {{"steps", 1234}};
+  BOOST_TEST(*rl::ParseRunConfig(config.dump(), "config.json").steps == 1234);
 }
 
 // Interrupted after two episodes, then resumed from the checkpoint: the same learning curve and

@@ -107,6 +107,18 @@ struct EnvProtocol {
   /// train did); Gymnasium defines no reward_threshold for Pendulum-v1, so this is not one.
   double comparison_threshold = 0.0;
 
+  // --- Run lengths: the default budget of `sindy train` per agent -----------------------------
+  /// Training steps (dyna-sindy: real + model; sac and mbpo: real) that leave the policy solved,
+  /// the budgets of the sweep (scripts/rl-sweep), where the last evaluations of every seed are at
+  /// the threshold unless the table says otherwise (docs/results/rl_sweep.md): dyna-sindy
+  /// CartPole 60,000 (at 20,000 seed 11 first crossed 475 and ended at 352), Pendulum 10,000,
+  /// MountainCar 30,000, InvertedPendulum 25,000; sac (this project's defaults) 50,000 for the
+  /// cart-poles, 12,000 Pendulum, 30,000 MountainCar (it never solves it); mbpo Pendulum 6,000,
+  /// InvertedPendulum 4,000, MountainCar 10,000 (not run here), CartPole 0 (no Box actions).
+  long dyna_steps = 20000;
+  long sac_steps = 20000;
+  long mbpo_steps = 0;
+
   // --- The issue's goal for Dyna-SINDy, and the paper's result ------------------------------
   /// Real steps of SINDy data the issue allows Dyna-SINDy: CartPole 30, Pendulum 20, MountainCar
   /// 100 (train's default uses 50 of them), InvertedPendulum 30.

@@ -257,6 +257,8 @@ DynaOptions PaperDynaOptions(const envs::EnvSpec& spec);
 
 /// The per-env defaults of `sindy train`, for either agent (what differs from TrainOptions{} and
 /// SacOptions{} is measured on seed 0 and stated):
+/// - total_steps = the protocol's run length for the agent (envs::EnvProtocol::dyna_steps,
+///   sac_steps, mbpo_steps: the sweep's budgets, which leave the policy solved);
 /// - dyna = PaperDynaOptions(spec) with fit_method kBestSubset (the recipe the validation gate
 ///   accepts on every env; `sindy validate` shows the literal STLSQ recipe failing on three);
 /// - return_threshold = the protocol's (envs::EnvProtocol::comparison_threshold: Gymnasium's
@@ -294,6 +296,7 @@ TrainOptions EnvTrainOptions(const envs::EnvSpec& spec, AgentKind agent);
 /// - MountainCarContinuous-v0: gSDE exploration (use_sde, log_std_init −3.67), networks 64×64,
 ///   batch 512, buffer 50,000, a fixed entropy coefficient α = 0.1, γ 0.9999, τ 0.01, 32 updates
 ///   every 32 steps, no random steps first, learning rate 3e-4.
+/// total_steps is the zoo's n_timesteps (20,000 and 50,000).
 std::optional<TrainOptions> RlZooSacOptions(const envs::EnvSpec& spec);
 
 /// One point of the learning curve.

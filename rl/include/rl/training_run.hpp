@@ -38,7 +38,9 @@ struct RunConfig {
   /// MountainCarContinuous-v0), which then replace the network, batch, learning-rate, τ, γ,
   /// buffer, entropy, update and warm-up options (the caller refuses those next to it).
   std::string hyperparameters = "default";
-  long steps = 20000;              // training steps: real (sac) or real + model (dyna-sindy)
+  /// Training steps: real (sac, mbpo) or real + model (dyna-sindy). Unset: the protocol's run
+  /// length for the env and agent (EnvTrainOptions; the zoo's n_timesteps with rl-zoo).
+  std::optional<long> steps;
   long eval_interval = 1000;
   int eval_episodes = 10;
   std::optional<long> learning_starts;
