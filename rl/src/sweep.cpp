@@ -416,6 +416,35 @@ std::string ComputeCell(const SweepEnv& env, const std::string& agent) {
   return cell;
 }
 
+// dyna-sindy's real steps to threshold without its gate's (the paper has no gate; the gate's test
+// rollouts come before training and train nothing, so a gate that took no real step, such as
+// --gate free-run where it accepts the same model, gives the curve shifted left by them), over
+// the runs that reached the threshold and recorded their gate's steps, with the ratios of the
+// baseline's and mbpo's mean real steps to threshold to it: "20 ± 0 (170× / 143.8×)"; "-" when
+// no such run took a gate step (nothing to remove), a ratio "-" when that agent has no run at
+// the threshold.
+std::string WithoutGateCell(const SweepEnv& env) {
+  const auto dyna = env.agents.find(kDynaSindy);
+  if (dyna == env.agents.end()) return "-";
+  std::vector<double> steps;
+  double gate_total = 0.0;
+  for (const SweepRunResult& r : dyna->second.results) {
+    if (!r.real_steps_to_threshold || !r.gate_real_steps) continue;
+    steps.push_back(*r.real_steps_to_threshold - *r.gate_real_steps);
+    gate_total += *r.gate_real_steps;
+  }
+  if (steps.empty() || gate_total == 0.0) return "-";
+  const SweepStats without = Summarize(steps);
+  const auto ratio = [&](const std::string& agent) {
+    const auto it = env.agents.find(agent);
+    if (it == env.agents.end() || it->second.real_steps_to_threshold.count == 0) {
+      return std::string("-");
+    }
+    return Number(it->second.real_steps_to_threshold.mean / without.mean) + "×";
+  };
+  return StepsText(without) + " (" + ratio(env.baseline) + " / " + ratio(kMbpo) + ")";
+}
+
 // A group's updates per run in its env's table: "mean ± std", with "(k/n)" when only k of its n
 // finished runs recorded them; "-" when none did.
 std::string UpdatesText(const SweepGroup& g) {
@@ -758,9 +787,10 @@ std::string SweepOverviewMarkdown(const SweepAggregate& aggregate) {
               "included; which gate) | sac: real steps to threshold (its preset when tuned) | "
               "ratio | paper | mbpo: real steps to threshold | ratio vs mbpo | paper vs mbpo | "
               "real steps to stay solved, dyna-sindy / sac (ratio) | wall s to threshold, "
-              "dyna-sindy / sac | final return, dyna-sindy / sac | wall s and updates per run, "
+              "dyna-sindy / sac | final return, dyna-sindy / sac | without the gate's real "
+              "steps: dyna-sindy (ratio vs sac / mbpo) | wall s and updates per run, "
               "dyna-sindy / sac / mbpo |\n"
-              "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& [name, env] : aggregate.envs) {
     const std::string& sac = env.baseline;
     const auto mbpo = env.agents.find(kMbpo);
@@ -773,7 +803,8 @@ std::string SweepOverviewMarkdown(const SweepAggregate& aggregate) {
              << StaySolvedCell(env, kDynaSindy) << " / " << StaySolvedCell(env, sac) << " ("
              << WithTimes(RatioText(env.stay_solved_speedup)) << ") | " << WallCell(env, kDynaSindy)
              << " / " << WallCell(env, sac) << " | " << FinalCell(env, kDynaSindy) << " / "
-             << FinalCell(env, sac) << " | " << ComputeCell(env, kDynaSindy) << " / "
+             << FinalCell(env, sac) << " | " << WithoutGateCell(env) << " | "
+             << ComputeCell(env, kDynaSindy) << " / "
              << ComputeCell(env, sac) << " / " << ComputeCell(env, kMbpo) << " |\n";
   }
   return overview.str();

@@ -261,7 +261,7 @@ BOOST_AUTO_TEST_CASE(aggregate_computes_the_documented_means) {
                       "| Pendulum-v1 (20 real steps, no fine-tuning) | 20 ± 0 (2/2; "
                       "free-run gate, no real steps) | 200 ± 0 (1/2) | 10× | 60× | - | - "
                       "| - | 20 ± 0 (2/2) / 200 ± 0 (1/2) (10×) | 2 / 2 | -165 ± 15 / "
-                      "-200 ± 50 | 5 s / 20 s / - |"));
+                      "-200 ± 50 | - | 5 s / 20 s / - |"));
   BOOST_TEST(summary.find("## Dyna-SINDy against SAC") < summary.find("## Pendulum-v1"));
   BOOST_TEST(Contains(summary, "status model_rejected"));
   BOOST_TEST(std::filesystem::exists(root / "Pendulum-v1.gp"));

@@ -320,7 +320,7 @@ BOOST_AUTO_TEST_CASE(renderings_show_the_statistics) {
                       "| Pendulum-v1 (20 real steps, no fine-tuning) | 20 ± 0 (2/3; free-run "
                       "gate, no real steps) | 3,000 ± 1,871 (4/5) | 150× | 60× | - | - | - | "
                       "20 ± 0 (2/3) / 3,000 ± 1,871 (4/5) (150×) | 3 / 30 | -433.3 ± 400.7 / "
-                      "-320 ± 340 | 6 s / 30 s, 0 updates (1/5) / - |\n"));
+                      "-320 ± 340 | - | 6 s / 30 s, 0 updates (1/5) / - |\n"));
   BOOST_TEST(Contains(md, "Speedup in real steps to stay solved (sac / dyna-sindy): 150× (over the "
                           "seeds that stayed solved only)\n"));
   BOOST_TEST(Contains(md, "(sac / dyna-sindy): > 60× (sac reached the threshold in none of its 2 "
@@ -748,7 +748,7 @@ BOOST_AUTO_TEST_CASE(the_tuned_sac_is_the_baseline_and_the_untuned_one_is_kept) 
                       "| CartPole-v1 (30 real steps + 2 episodes) | 30 ± 0 (1/1; free-run gate, "
                       "no real steps) | 6,000 ± 1,000 (2/2; rl-zoo) | 200× | 5× | - | - | - | "
                       "30 ± 0 (1/1) / 6,000 ± 1,000 (2/2) (200×) | 2 / 6 | 500 ± 0 / 500 ± 0 "
-                      "| 5 s / 50 s, 10,000 updates / - |\n"),
+                      "| - | 5 s / 50 s, 10,000 updates / - |\n"),
              md);
   BOOST_TEST(Contains(md, "| sac | 2 | 2/2 | - | 25,000 ± 5,000 |"));
   BOOST_TEST(Contains(md, "| sac (rl-zoo) | 2 | 2/2 | - | 6,000 ± 1,000 |"));
@@ -923,6 +923,40 @@ BOOST_AUTO_TEST_CASE(labels_with_spaces_and_parentheses_make_safe_file_names) {
                       "'curve-Pendulum-v1-sac-my-preset-2.dat' using 2:3:4 with yerrorlines "
                       "title 'sac (my preset/2) (1 seeds)'"));
   BOOST_TEST(Contains(rl::SweepEnvMarkdown(env), "| sac (my preset/2) | 1 | 1/1 |"));
+}
+
+// The overview's "without the gate's real steps" cell: dyna-sindy's real steps to threshold less
+// its gate's, per run: seeds at 1,220 and 1,230 real steps with gates of 1,200 give 20 and 30
+// (25 ± 5); sac (rl-zoo) reaches it at 3,000 and 4,000 (3,500): 3,500 / 25 = 140×; mbpo at
+// 2,500: 100×. With the validation gate counted the ratio is 3,500 / 1,225 = 2.857×.
+BOOST_AUTO_TEST_CASE(overview_gives_the_ratio_without_the_gates_real_steps) {
+  TempDir temp("sindy_rl_sweep");
+  const fs::path root = temp.path();
+  const std::string env = "Pendulum-v1";
+  // dyna-sindy: first evaluation at R + gate steps reaching the threshold.
+  const std::vector<Row> dyna0 = {{1220, 0, -150, 0, 1}};
+  const std::vector<Row> dyna1 = {{1230, 0, -150, 0, 1}};
+  WriteRunWith(root, env, "dyna-sindy", "dyna-sindy", 0, 5, dyna0,
+               {{"gate", "validation"}, {"gate_real_steps", 1200}});
+  WriteRunWith(root, env, "dyna-sindy", "dyna-sindy", 1, 5, dyna1,
+               {{"gate", "validation"}, {"gate_real_steps", 1200}});
+  WriteRunWith(root, env, "sac", "zoo", 0, 5, {{1000, 0, -900, 0, 1}, {3000, 0, -150, 0, 2}},
+               {{"hyperparameters", "rl-zoo"}});
+  WriteRunWith(root, env, "sac", "zoo2", 1, 5, {{1000, 0, -900, 0, 1}, {4000, 0, -150, 0, 2}},
+               {{"hyperparameters", "rl-zoo"}});
+  WriteRunWith(root, env, "mbpo", "mbpo", 0, 5, {{2500, 0, -150, 0, 1}}, {});
+  const rl::SweepAggregate a = rl::AggregateSweep(root);
+  const std::string overview = rl::SweepOverviewMarkdown(a);
+  BOOST_TEST(Contains(overview, "| without the gate's real steps: dyna-sindy (ratio vs sac / "
+                                "mbpo) | wall s and updates per run"));
+  BOOST_TEST(Contains(overview, "| 2.857× | 60× |"), overview);
+  BOOST_TEST(Contains(overview, "| 25 ± 5 (140× / 100×) |"), overview);
+  // Without any gate step there is nothing to remove.
+  TempDir other("sindy_rl_sweep");
+  WriteRunWith(other.path(), env, "dyna-sindy", "dyna-sindy", 0, 5, {{20, 0, -150, 0, 1}},
+               {{"gate", "free-run"}, {"gate_real_steps", 0}});
+  const std::string free_run = rl::SweepOverviewMarkdown(rl::AggregateSweep(other.path()));
+  BOOST_TEST(Contains(free_run, "| -150 ± 0 / - | - | 5 s / - / - |"), free_run);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

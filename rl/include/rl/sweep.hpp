@@ -48,7 +48,12 @@
 //       finished runs of it, else the default "sac" (SweepEnv::baseline names the one used);
 //       with the tuned one, the speedup over the untuned "sac" is given too
 //       (SweepEnv::untuned_speedup);
-//     - mbpo (SweepEnv::mbpo_speedup), next to the paper's speedup over MBPO.
+//     - mbpo (SweepEnv::mbpo_speedup), next to the paper's speedup over MBPO;
+//     - in the overview, the same ratios without the gate's real steps (the paper has no
+//       gate): per dyna-sindy run that reached the threshold and recorded its gate's steps, its
+//       real steps to threshold less them (the gate's test rollouts come before any training
+//       and train nothing), mean ± std, and the baseline's and mbpo's mean real steps to
+//       threshold over that mean; "-" when no such run took a gate step.
 // Statistics: population std (ddof 0); median and quartiles by linear interpolation between the
 // order statistics (NumPy's default: the p-quantile of the sorted x_0..x_{n-1} is at position
 // p·(n − 1)).
