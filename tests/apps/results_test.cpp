@@ -1,0 +1,71 @@
+// The RL results shipped with the project (docs/results/rl-runs: each run's summary.json,
+// learning_curve.csv and config.json, as `sindy train` wrote them) are the source of the
+// README's RL table and of docs/results/rl_sweep.md: both must be what the sweep aggregation
+// computes from them today (scripts/results --quick rewrites them), so that neither can go stale.
+#include <boost/test/unit_test.hpp>
+#include <filesystem>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "rl/sweep.hpp"
+#include "test_util.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kResults = fs::path(SINDY_DOCS_DIR) / "results";
+
+// The lines of `text` that are table rows ("|...").
+std::vector<std::string> TableLines(const std::string& text) {
+  std::vector<std::string> lines;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("|", 0) == 0) lines.push_back(line);
+  }
+  return lines;
+}
+
+// The README's lines between "<!-- NAME -->" and "<!-- /NAME -->".
+std::vector<std::string> ReadmeBlock(const std::string& name) {
+  std::istringstream in(test_util::ReadText(fs::path(SINDY_SOURCE_DIR) / "README.md"));
+  std::vector<std::string> lines;
+  bool inside = false;
+  for (std::string line; std::getline(in, line);) {
+    if (line == "<!-- " + name + " -->") {
+      inside = true;
+    } else if (line == "<!-- /" + name + " -->") {
+      break;
+    } else if (inside) {
+      lines.push_back(line);
+    }
+  }
+  return lines;
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_SUITE(results)
+
+BOOST_AUTO_TEST_CASE(rl_table_and_summary_are_the_aggregate_of_the_shipped_runs) {
+  const rl::SweepAggregate aggregate = rl::AggregateSweep(kResults / "rl-runs");
+  BOOST_TEST_REQUIRE(aggregate.envs.size() == 4u);
+  std::set<std::string> plotted;
+  for (const auto& [name, env] : aggregate.envs) {
+    if (fs::exists(kResults / (name + ".png"))) plotted.insert(name);
+    // Every shipped run finished (scripts/results ships no other), so no path is printed.
+    for (const auto& [agent, group] : env.agents) BOOST_TEST(group.not_finished.empty());
+  }
+  const std::string summary = rl::SweepSummaryMarkdown(aggregate, plotted);
+  BOOST_TEST(test_util::ReadText(kResults / "rl_sweep.md") == summary,
+             "docs/results/rl_sweep.md is not the aggregate of docs/results/rl-runs: run "
+             "scripts/results --quick");
+  const std::vector<std::string> overview = TableLines(rl::SweepOverviewMarkdown(aggregate));
+  const std::vector<std::string> readme = ReadmeBlock("rl-table");
+  BOOST_TEST_REQUIRE(overview.size() == 6u);  // header, separator, four envs
+  BOOST_TEST(readme == overview, boost::test_tools::per_element());
+}
+
+BOOST_AUTO_TEST_SUITE_END()
