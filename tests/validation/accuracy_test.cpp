@@ -9,6 +9,7 @@
 
 #include "envs/env.hpp"
 #include "envs/protocol.hpp"
+#include "sanitized.hpp"
 #include "test_util.hpp"
 
 using test_util::MessageContains;
@@ -284,7 +285,10 @@ BOOST_AUTO_TEST_CASE(pendulum_ablation_varies_the_fitter_only) {
 // InvertedPendulum-v4: the paper's alternating pushes drop the pole on every seed, so the gated
 // recipe fits a "balance" rollout on all five. Neither change alone passes the gate: STLSQ is
 // refused on the balance data and best-subset on the alternating data; only both together pass.
-BOOST_AUTO_TEST_CASE(inverted_pendulum_ablation_needs_both_the_exploration_and_the_fitter) {
+// The cart-pole ablations check numbers only and take minutes under the sanitizers; the Pendulum
+// one runs the same code there.
+BOOST_AUTO_TEST_CASE(inverted_pendulum_ablation_needs_both_the_exploration_and_the_fitter,
+                     *test_util::kNotSanitized) {
   const int seeds = 5;
   const std::vector<validation::AblationRow> rows =
       validation::RecipeAblation("InvertedPendulum-v4", seeds);
@@ -315,7 +319,7 @@ BOOST_AUTO_TEST_CASE(inverted_pendulum_ablation_needs_both_the_exploration_and_t
 // CartPole-v1: the paper's alternating rollout outlives R = 30 steps on seeds 1-4 and the gated
 // recipe keeps it there (balance on seed 0 only); best-subset passes the gate on the paper's own
 // exploration on every seed, STLSQ on none, whichever the exploration: the fitter decides here.
-BOOST_AUTO_TEST_CASE(cartpole_ablation_is_decided_by_the_fitter) {
+BOOST_AUTO_TEST_CASE(cartpole_ablation_is_decided_by_the_fitter, *test_util::kNotSanitized) {
   const int seeds = 5;
   const std::vector<validation::AblationRow> rows = validation::RecipeAblation("cartpole", seeds);
   BOOST_TEST_REQUIRE(rows.size() == 4u);

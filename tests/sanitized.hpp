@@ -7,14 +7,26 @@
 
 #include <boost/test/unit_test.hpp>
 
+// apps_tests gets SINDY_SANITIZED from CMake; every test executable also sees GCC's and clang's
+// own marker of an AddressSanitizer build.
 #ifndef SINDY_SANITIZED
 #define SINDY_SANITIZED 0
+#endif
+#if defined(__SANITIZE_ADDRESS__)
+#define SINDY_UNDER_SANITIZERS 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define SINDY_UNDER_SANITIZERS 1
+#endif
+#endif
+#ifndef SINDY_UNDER_SANITIZERS
+#define SINDY_UNDER_SANITIZERS SINDY_SANITIZED
 #endif
 
 namespace test_util {
 
 inline boost::test_tools::assertion_result NotSanitized(boost::unit_test::test_unit_id) {
-  boost::test_tools::assertion_result result(!SINDY_SANITIZED);
+  boost::test_tools::assertion_result result(!SINDY_UNDER_SANITIZERS);
   result.message() << "skipped under the sanitizers (it checks numbers only)";
   return result;
 }
