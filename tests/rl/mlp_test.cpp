@@ -47,6 +47,29 @@ Eigen::MatrixXd RandomMatrix(int rows, int cols, std::mt19937_64& rng) {
   return m;
 }
 
+// The analytic gradients against central differences of `loss(θ, X)` with step h, in every
+// parameter and every input: within 1e-5 × `scale` (the largest gradient component), float
+// accumulation of a few dozen products.
+template <typename Loss>
+void CompareWithCentralDifferences(const Loss& loss, const Eigen::VectorXd& theta,
+                                   const Eigen::MatrixXd& input, const rl::VectorF& gradient,
+                                   const rl::MatrixF& input_gradient, double h, double scale) {
+  for (long i = 0; i < theta.size(); ++i) {
+    Eigen::VectorXd plus = theta, minus = theta;
+    plus[i] += h;
+    minus[i] -= h;
+    const double numeric = (loss(plus, input) - loss(minus, input)) / (2 * h);
+    BOOST_TEST(std::abs(numeric - gradient[i]) < 1e-5 * scale, "parameter " << i);
+  }
+  for (long i = 0; i < input.size(); ++i) {
+    Eigen::MatrixXd plus = input, minus = input;
+    plus.data()[i] += h;
+    minus.data()[i] -= h;
+    const double numeric = (loss(theta, plus) - loss(theta, minus)) / (2 * h);
+    BOOST_TEST(std::abs(numeric - input_gradient.data()[i]) < 1e-5 * scale, "input " << i);
+  }
+}
+
 // Central differences in double of L(θ) = Σ G∘f(X; θ) with h = 1e-6: truncation error
 // O(h²·f''') ~ 1e-12 and rounding O(ε_double/h) ~ 1e-10, far below float rounding of the
 // analytic gradient (~1e-6 relative), which is what the test tolerates.
@@ -66,21 +89,7 @@ void CheckGradients(rl::Activation activation) {
   const double h = 1e-6;
   const double scale = net.gradient().cwiseAbs().maxCoeff();
   BOOST_TEST(scale > 0.1);  // the check is not vacuous
-  for (long i = 0; i < theta.size(); ++i) {
-    Eigen::VectorXd plus = theta, minus = theta;
-    plus[i] += h;
-    minus[i] -= h;
-    const double numeric = (loss(plus, input) - loss(minus, input)) / (2 * h);
-    // 1e-5 × the largest gradient: float accumulation of a few dozen products.
-    BOOST_TEST(std::abs(numeric - net.gradient()[i]) < 1e-5 * scale, "parameter " << i);
-  }
-  for (long i = 0; i < input.size(); ++i) {
-    Eigen::MatrixXd plus = input, minus = input;
-    plus.data()[i] += h;
-    minus.data()[i] -= h;
-    const double numeric = (loss(theta, plus) - loss(theta, minus)) / (2 * h);
-    BOOST_TEST(std::abs(numeric - input_gradient.data()[i]) < 1e-5 * scale, "input " << i);
-  }
+  CompareWithCentralDifferences(loss, theta, input, net.gradient(), input_gradient, h, scale);
 }
 
 // Backward with a direct gradient K on the last hidden activations H, for
@@ -115,20 +124,7 @@ void CheckHiddenGradients(rl::Activation activation) {
   const double h = 1e-6;
   const double scale = with_hidden.cwiseAbs().maxCoeff();
   BOOST_TEST(scale > 0.1);
-  for (long i = 0; i < theta.size(); ++i) {
-    Eigen::VectorXd plus = theta, minus = theta;
-    plus[i] += h;
-    minus[i] -= h;
-    const double numeric = (loss(plus, input) - loss(minus, input)) / (2 * h);
-    BOOST_TEST(std::abs(numeric - with_hidden[i]) < 1e-5 * scale, "parameter " << i);
-  }
-  for (long i = 0; i < input.size(); ++i) {
-    Eigen::MatrixXd plus = input, minus = input;
-    plus.data()[i] += h;
-    minus.data()[i] -= h;
-    const double numeric = (loss(theta, plus) - loss(theta, minus)) / (2 * h);
-    BOOST_TEST(std::abs(numeric - input_gradient.data()[i]) < 1e-5 * scale, "input " << i);
-  }
+  CompareWithCentralDifferences(loss, theta, input, with_hidden, input_gradient, h, scale);
 }
 
 }  // namespace
