@@ -603,10 +603,12 @@ void Trainer::TrainModelAndRollout() {
     sac.SampleAction(states, noise, actions, log_prob);
   };
   const envs::Task& task = *task_;
-  const TerminationFunction terminated = [&task](const Eigen::Ref<const VectorF>&,
-                                                 const Eigen::Ref<const VectorF>&,
-                                                 const Eigen::Ref<const VectorF>& next) {
-    return task.ObservationTerminated(next.cast<double>());
+  Eigen::VectorXd next_double(obs);  // reused: no allocation per transition
+  const TerminationFunction terminated = [&](const Eigen::Ref<const VectorF>&,
+                                             const Eigen::Ref<const VectorF>&,
+                                             const Eigen::Ref<const VectorF>& next) {
+    next_double = next.cast<double>();
+    return task.ObservationTerminated(next_double);
   };
   // In chunks, so that the networks' activations stay small (10,000 columns: ~20 MB a layer).
   constexpr long kChunk = 10000;

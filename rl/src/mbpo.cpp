@@ -91,10 +91,7 @@ int RolloutLength(int epoch, const RolloutSchedule& schedule) {
 }
 
 void ModelTransitions::AddTo(ReplayBuffer& buffer) const {
-  for (long j = 0; j < size(); ++j) {
-    buffer.Add(states.col(j).cast<double>(), actions.col(j).cast<double>(), rewards[j],
-               next_states.col(j).cast<double>(), dones[j] != 0.0f, false);
-  }
+  buffer.AddColumns(states, actions, rewards, next_states, dones);
 }
 
 ModelTransitions BranchedRollouts(GaussianEnsemble& model, const MatrixF& start_states, int length,

@@ -26,6 +26,34 @@ void ReplayBuffer::Add(const Eigen::Ref<const Eigen::VectorXd>& observation,
   assert(observation.size() == obs_dim() && next_observation.size() == obs_dim());
   assert(action.size() == action_dim());
   (void)truncated;  // truncation is not termination: the target bootstraps (see the header)
+  const long slot = TakeSlot();
+  observations_.col(slot) = observation.cast<float>();
+  actions_.col(slot) = action.cast<float>();
+  next_observations_.col(slot) = next_observation.cast<float>();
+  rewards_[slot] = static_cast<float>(reward);
+  dones_[slot] = terminated ? 1.0f : 0.0f;
+}
+
+void ReplayBuffer::AddColumns(const MatrixF& observations, const MatrixF& actions,
+                              const VectorF& rewards, const MatrixF& next_observations,
+                              const VectorF& dones) {
+  const long count = rewards.size();
+  if (observations.rows() != obs_dim() || next_observations.rows() != obs_dim() ||
+      actions.rows() != action_dim() || observations.cols() != count ||
+      actions.cols() != count || next_observations.cols() != count || dones.size() != count) {
+    throw std::invalid_argument("ReplayBuffer::AddColumns: mismatched sizes");
+  }
+  for (long j = 0; j < count; ++j) {
+    const long slot = TakeSlot();
+    observations_.col(slot) = observations.col(j);
+    actions_.col(slot) = actions.col(j);
+    next_observations_.col(slot) = next_observations.col(j);
+    rewards_[slot] = rewards[j];
+    dones_[slot] = dones[j] != 0.0f ? 1.0f : 0.0f;
+  }
+}
+
+long ReplayBuffer::TakeSlot() {
   if (next_ >= observations_.cols()) {
     // Grow geometrically up to the capacity.
     const long grown = std::min(capacity_, std::max<long>(1024, 2 * observations_.cols()));
@@ -35,13 +63,10 @@ void ReplayBuffer::Add(const Eigen::Ref<const Eigen::VectorXd>& observation,
     rewards_.conservativeResize(grown);
     dones_.conservativeResize(grown);
   }
-  observations_.col(next_) = observation.cast<float>();
-  actions_.col(next_) = action.cast<float>();
-  next_observations_.col(next_) = next_observation.cast<float>();
-  rewards_[next_] = static_cast<float>(reward);
-  dones_[next_] = terminated ? 1.0f : 0.0f;
+  const long slot = next_;
   next_ = (next_ + 1) % capacity_;
   size_ = std::min(size_ + 1, capacity_);
+  return slot;
 }
 
 void ReplayBuffer::Sample(int batch_size, std::mt19937_64& rng, Batch& batch) const {

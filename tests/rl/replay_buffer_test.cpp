@@ -145,4 +145,30 @@ BOOST_AUTO_TEST_CASE(resize_keeps_the_newest_transitions_in_order) {
   BOOST_CHECK_THROW(buffer.Resize(0), std::invalid_argument);
 }
 
+// AddColumns stores what Add stores column by column, through the ring's wrap (capacity 5, 7
+// transitions), and refuses mismatched sizes.
+BOOST_AUTO_TEST_CASE(add_columns_is_add_per_column) {
+  rl::ReplayBuffer one(5, 2, 1), many(5, 2, 1);
+  rl::MatrixF obs(2, 7), actions(1, 7), next(2, 7);
+  rl::VectorF rewards(7), dones(7);
+  for (int j = 0; j < 7; ++j) {
+    obs.col(j) << j, -j;
+    actions(0, j) = 0.5f * j;
+    next.col(j) << j + 0.5f, 1.0f;
+    rewards[j] = 10.0f * j;
+    dones[j] = j % 3 == 0 ? 1.0f : 0.0f;
+    one.Add(obs.col(j).cast<double>(), actions.col(j).cast<double>(), rewards[j],
+            next.col(j).cast<double>(), dones[j] != 0.0f, false);
+  }
+  many.AddColumns(obs, actions, rewards, next, dones);
+  BOOST_TEST(many.size() == one.size());
+  BOOST_TEST((many.observations() - one.observations()).cwiseAbs().maxCoeff() == 0.0f);
+  BOOST_TEST((many.actions() - one.actions()).cwiseAbs().maxCoeff() == 0.0f);
+  BOOST_TEST((many.next_observations() - one.next_observations()).cwiseAbs().maxCoeff() == 0.0f);
+  BOOST_TEST((many.rewards() - one.rewards()).cwiseAbs().maxCoeff() == 0.0f);
+  for (long j = 0; j < one.size(); ++j) BOOST_TEST(many.done(j) == one.done(j));
+  BOOST_CHECK_THROW(many.AddColumns(obs, actions, rewards.head(3), next, dones),
+                    std::invalid_argument);
+}
+
 BOOST_AUTO_TEST_SUITE_END()

@@ -39,6 +39,12 @@ class ReplayBuffer {
            const Eigen::Ref<const Eigen::VectorXd>& next_observation, bool terminated,
            bool truncated);
 
+  /// Stores transitions given one per column, already in float (MBPO's model rollouts): the same
+  /// as Add for each column in order, with dones[j] != 0 as terminated, without converting
+  /// through double. Throws std::invalid_argument on mismatched sizes.
+  void AddColumns(const MatrixF& observations, const MatrixF& actions, const VectorF& rewards,
+                  const MatrixF& next_observations, const VectorF& dones);
+
   /// Draws `batch_size` indices uniformly from the stored transitions, with replacement, and
   /// fills `batch`. Throws std::logic_error when the buffer is empty.
   void Sample(int batch_size, std::mt19937_64& rng, Batch& batch) const;
@@ -70,6 +76,8 @@ class ReplayBuffer {
   void Read(std::istream& in);
 
  private:
+  // The slot the next transition goes to (storage grown if needed); advances the ring.
+  long TakeSlot();
   long capacity_ = 0;
   long size_ = 0;
   long next_ = 0;
