@@ -132,11 +132,13 @@ bool Task::ObservationTerminated(const Eigen::Ref<const Eigen::VectorXd>& observ
     throw std::invalid_argument(env.id + ": observation has " + std::to_string(observation.size()) +
                                 " entries; expected " + std::to_string(env.observation_dim()));
   }
-  if (env.observation_dim() != env.state_dim()) {
-    throw std::logic_error(env.id + ": the observation is not the state; the env must override "
-                           "Task::ObservationTerminated");
-  }
+  if (env.observation_dim() != env.state_dim()) return TerminatedObservation(observation);
   return Terminated(observation);
+}
+
+bool Task::TerminatedObservation(const Eigen::Ref<const Eigen::VectorXd>& /*observation*/) const {
+  throw std::logic_error(spec().id + ": the observation is not the state; the env must override "
+                         "Task::TerminatedObservation");
 }
 
 Eigen::VectorXd Task::Observation(const Eigen::Ref<const Eigen::VectorXd>& state) const {

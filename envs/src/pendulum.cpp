@@ -81,13 +81,8 @@ bool PendulumTask::Terminated(const Eigen::Ref<const Eigen::VectorXd>& /*state*/
   return false;
 }
 
-bool PendulumTask::ObservationTerminated(
-    const Eigen::Ref<const Eigen::VectorXd>& observation) const {
-  if (observation.size() != spec().observation_dim()) {
-    throw std::invalid_argument(spec().id + ": observation has " +
-                                std::to_string(observation.size()) + " entries; expected " +
-                                std::to_string(spec().observation_dim()));
-  }
+bool PendulumTask::TerminatedObservation(
+    const Eigen::Ref<const Eigen::VectorXd>& /*observation*/) const {
   return false;
 }
 

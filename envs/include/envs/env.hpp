@@ -133,11 +133,10 @@ class Task {
   /// The termination rule applied to a (new) state.
   virtual bool Terminated(const Eigen::Ref<const Eigen::VectorXd>& state) const = 0;
   /// The same rule on an observation, for agents that model observations (MBPO's termination
-  /// functions). Default: where the observation is the state itself (CartPole, MountainCar,
-  /// InvertedPendulum: observation_dim() == state_dim()), Terminated(observation); envs whose
-  /// observation differs override it (Pendulum never terminates). Throws std::invalid_argument for
-  /// an observation of the wrong size.
-  virtual bool ObservationTerminated(const Eigen::Ref<const Eigen::VectorXd>& observation) const;
+  /// functions). Where the observation is the state itself (CartPole, MountainCar,
+  /// InvertedPendulum: observation_dim() == state_dim()), Terminated(observation); otherwise
+  /// TerminatedObservation. Throws std::invalid_argument for an observation of the wrong size.
+  bool ObservationTerminated(const Eigen::Ref<const Eigen::VectorXd>& observation) const;
   /// The observation of `state`, as Gymnasium returns it (float32 values where Gymnasium casts).
   virtual void Observe(const Eigen::Ref<const Eigen::VectorXd>& state,
                        Eigen::Ref<Eigen::VectorXd> observation) const = 0;
@@ -162,6 +161,12 @@ class Task {
   /// Allocating conveniences around ActionToControl and Observe.
   Eigen::VectorXd Control(const Eigen::Ref<const Eigen::VectorXd>& action) const;
   Eigen::VectorXd Observation(const Eigen::Ref<const Eigen::VectorXd>& state) const;
+
+ protected:
+  /// ObservationTerminated for an env whose observation is not its state, given an observation
+  /// of the right size. The default throws std::logic_error (such an env must override it;
+  /// Pendulum does: it never terminates).
+  virtual bool TerminatedObservation(const Eigen::Ref<const Eigen::VectorXd>& observation) const;
 };
 
 /// Why a step ended the way it did.

@@ -49,8 +49,6 @@ class PendulumTask final : public Task {
                 const Eigen::Ref<const Eigen::VectorXd>& next_state) const override;
   /// Always false.
   bool Terminated(const Eigen::Ref<const Eigen::VectorXd>& state) const override;
-  /// Never: the pendulum does not terminate.
-  bool ObservationTerminated(const Eigen::Ref<const Eigen::VectorXd>& observation) const override;
   void Observe(const Eigen::Ref<const Eigen::VectorXd>& state,
                Eigen::Ref<Eigen::VectorXd> observation) const override;
   void SampleInitialState(std::mt19937_64& rng, Eigen::Ref<Eigen::VectorXd> state) const override;
@@ -60,6 +58,10 @@ class PendulumTask final : public Task {
   /// 0.0375 sin(theta) + 0.0075 torque, plus the effect terms (e.g. viscous b adds
   /// -0.15 b theta_dot and -0.0075 b theta_dot).
   std::vector<TrueTerm> TrueModel(const Effects& effects = {}) const override;
+
+ protected:
+  /// Never: the pendulum does not terminate.
+  bool TerminatedObservation(const Eigen::Ref<const Eigen::VectorXd>& observation) const override;
 };
 
 /// The Pendulum-v1 env.
