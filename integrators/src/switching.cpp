@@ -15,6 +15,7 @@ SwitchingModes::SwitchingModes(const OdeSystem& system)
     : system_(system),
       n_(system.state_dim()),
       q_(system.switch_dim()),
+      time_invariant_(system.time_invariant()),
       state_(static_cast<std::size_t>(q_), 1),
       mode_(Eigen::VectorXd::Ones(q_)),
       directions_(static_cast<std::size_t>(2 * q_), -1),
@@ -23,6 +24,7 @@ SwitchingModes::SwitchingModes(const OdeSystem& system)
       gdot_(q_),
       trial_(q_),
       dg_(q_, n_) {
+  last_event_.reserve(static_cast<std::size_t>(q_));
   SetDirections();
 }
 
@@ -143,12 +145,8 @@ void SwitchingModes::SolveSliding(double t, const Eigen::Ref<const Eigen::Vector
 
 bool SwitchingModes::CacheHit(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                               const Eigen::Ref<const Eigen::VectorXd>& u) const {
-  // The same state and control bit for bit, no event since, and the same time to rounding (the
-  // end of one step and the start of the next are computed along different sums).
-  return cache_valid_ && cache_events_ == events_ && cache_x_.size() == x.size() &&
-         cache_u_.size() == u.size() && (cache_x_.array() == x.array()).all() &&
-         (cache_u_.array() == u.array()).all() &&
-         std::abs(cache_t_ - t) <= 1e-12 * std::max(std::abs(t), 1.0);
+  // The same point (SamePoint) with no event since.
+  return cache_valid_ && cache_events_ == events_ && SamePoint(t, x, u, cache_t_, cache_x_, cache_u_);
 }
 
 void SwitchingModes::SetDirections() {
@@ -233,8 +231,7 @@ void SwitchingModes::Update(double t, const Eigen::Ref<const Eigen::VectorXd>& x
 
 void SwitchingModes::OnEvent(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                              const Eigen::Ref<const Eigen::VectorXd>& u, const int* fired) {
-  std::ostringstream log;
-  log << std::setprecision(10);
+  last_event_.clear();
   for (int i = 0; i < q_; ++i) {
     const bool first = fired[2 * i] != 0;
     const bool second = fired[2 * i + 1] != 0;
@@ -249,12 +246,21 @@ void SwitchingModes::OnEvent(double t, const Eigen::Ref<const Eigen::VectorXd>& 
     state_[static_cast<std::size_t>(i)] = next;
     if (next != 0) mode_[i] = next;
     SetDirections();
-    log << (log.tellp() > 0 ? "; " : "") << "switch " << i
-        << (next == 0 ? " sliding" : next > 0 ? " to side +1" : " to side -1") << " at t = " << t;
+    last_event_.push_back({i, next, t});
   }
   SolveSliding(t, x, u);
   ++events_;
-  last_event_ = log.str();
+}
+
+std::string SwitchingModes::last_event() const {
+  std::ostringstream log;
+  log << std::setprecision(10);
+  for (const Switch& s : last_event_) {
+    log << (log.tellp() > 0 ? "; " : "") << "switch " << s.surface
+        << (s.next == 0 ? " sliding" : s.next > 0 ? " to side +1" : " to side -1")
+        << " at t = " << s.t;
+  }
+  return log.str();
 }
 
 bool SwitchingModes::ProjectOntoSurfaces(double t, Eigen::Ref<Eigen::VectorXd> x,
@@ -315,15 +321,13 @@ namespace {
 
 // One RK4 step of length h in the current modes; false at a non-finite stage.
 bool PlainStep(SwitchingModes& modes, double t, double h, Eigen::VectorXd& x,
-               const Eigen::Ref<const Eigen::VectorXd>& u, Eigen::VectorXd& work,
-               Eigen::VectorXd& stage_x) {
+               const Eigen::Ref<const Eigen::VectorXd>& u, Eigen::VectorXd& work) {
   const int n = static_cast<int>(x.size());
   const auto rhs = [&](Rk4Stage stage, const double* state, double* dxdt) {
     const double ts = stage == Rk4Stage::kStart ? t : stage == Rk4Stage::kMiddle ? t + 0.5 * h
                                                                                  : t + h;
-    stage_x = Eigen::Map<const Eigen::VectorXd>(state, n);
     Eigen::Map<Eigen::VectorXd> out(dxdt, n);
-    modes.Rhs(ts, stage_x, u, out);
+    modes.Rhs(ts, Eigen::Map<const Eigen::VectorXd>(state, n), u, out);
     return out.allFinite();
   };
   return Rk4Step(n, h, x.data(), work.data(), rhs) == 0;
@@ -335,7 +339,8 @@ bool Rk4StepWithEvents(SwitchingModes& modes, double t, double h, Eigen::Ref<Eig
                        const Eigen::Ref<const Eigen::VectorXd>& u) {
   const int n = static_cast<int>(x.size());
   const int e = modes.num_event_functions();
-  thread_local Eigen::VectorXd start, trial, work, stage_x, r0, r1, rt;
+  thread_local Eigen::VectorXd start, trial, work, r0, r1, rt, r_lo, r_hi;
+  thread_local std::vector<int> fired;
   // The event functions at the end of this thread's last step without an event.
   thread_local bool cache_valid = false;
   thread_local const SwitchingModes* cache_owner = nullptr;
@@ -346,7 +351,6 @@ bool Rk4StepWithEvents(SwitchingModes& modes, double t, double h, Eigen::Ref<Eig
   start.resize(n);
   trial.resize(n);
   work.resize(5 * n);
-  stage_x.resize(n);
   r0.resize(e);
   r1.resize(e);
   rt.resize(e);
@@ -354,7 +358,7 @@ bool Rk4StepWithEvents(SwitchingModes& modes, double t, double h, Eigen::Ref<Eig
   for (long events = 0; events <= SwitchingModes::kMaxEventsPerInterval; ++events) {
     start = x;
     trial = start;
-    if (!PlainStep(modes, t, remaining, trial, u, work, stage_x)) return false;
+    if (!PlainStep(modes, t, remaining, trial, u, work)) return false;
     if (e == 0) {
       x = trial;
       return true;
@@ -362,9 +366,7 @@ bool Rk4StepWithEvents(SwitchingModes& modes, double t, double h, Eigen::Ref<Eig
     // The event functions at the start are those at the end of the previous step when nothing
     // changed since (same point, same modes): one evaluation per step instead of two.
     if (!(cache_valid && cache_owner == &modes && cache_generation == modes.generation() &&
-          cache_size == e &&
-          (cache_x.array() == start.array()).all() && (cache_u.array() == u.array()).all() &&
-          std::abs(cache_t - t) <= 1e-12 * std::max(std::abs(t), 1.0))) {
+          cache_size == e && modes.SamePoint(t, start, u, cache_t, cache_x, cache_u))) {
       modes.EventFunctions(t, start, u, r0.data());
     } else {
       r0 = cache_r;
@@ -387,7 +389,8 @@ bool Rk4StepWithEvents(SwitchingModes& modes, double t, double h, Eigen::Ref<Eig
     // Illinois method on the step fraction θ ∈ (0, 1] for the earliest crossing: the bracket
     // [lo, hi] holds a crossing of at least one function; each trial is a step of θ·remaining.
     double lo = 0.0, hi = 1.0;
-    Eigen::VectorXd r_lo = r0, r_hi = r1;
+    r_lo = r0;
+    r_hi = r1;
     bool bisect = false;
     for (int iteration = 0; iteration < 200 && (hi - lo) > 1e-12; ++iteration) {
       // The earliest zero of the crossing functions by linear interpolation (regula falsi); a
@@ -404,7 +407,7 @@ bool Rk4StepWithEvents(SwitchingModes& modes, double t, double h, Eigen::Ref<Eig
       theta = std::clamp(theta, lo + 1e-3 * (hi - lo), hi - 1e-3 * (hi - lo));
       const double width = hi - lo;
       trial = start;
-      if (!PlainStep(modes, t, theta * remaining, trial, u, work, stage_x)) return false;
+      if (!PlainStep(modes, t, theta * remaining, trial, u, work)) return false;
       modes.EventFunctions(t + theta * remaining, trial, u, rt.data());
       bool crossed = false;
       for (int j = 0; j < e; ++j) crossed = crossed || modes.Crossed(j, r_lo[j], rt[j]);
@@ -419,8 +422,8 @@ bool Rk4StepWithEvents(SwitchingModes& modes, double t, double h, Eigen::Ref<Eig
     }
     // Advance to the crossing (the end of the bracket, where the function has crossed).
     trial = start;
-    if (!PlainStep(modes, t, hi * remaining, trial, u, work, stage_x)) return false;
-    std::vector<int> fired(static_cast<std::size_t>(e), 0);
+    if (!PlainStep(modes, t, hi * remaining, trial, u, work)) return false;
+    fired.assign(static_cast<std::size_t>(e), 0);
     for (int j = 0; j < e; ++j) fired[static_cast<std::size_t>(j)] = modes.Crossed(j, r_lo[j], r_hi[j]);
     x = trial;
     const double advanced = hi * remaining;

@@ -73,6 +73,7 @@ class ModelOde final : public integrators::OdeSystem {
                 Eigen::Ref<Eigen::MatrixXd> jacobian) const override {
     model_.Jacobian(x.data(), u.data(), jacobian);
   }
+  bool time_invariant() const override { return true; }  // Θ(x; u) has no time column
   int switch_dim() const override { return model_.switch_dim(); }
   void Switches(double, const Eigen::Ref<const Eigen::VectorXd>& x,
                 const Eigen::Ref<const Eigen::VectorXd>& u,

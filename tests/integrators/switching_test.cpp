@@ -25,9 +25,10 @@ using VectorRef = Eigen::Ref<Eigen::VectorXd>;
 // One switching function, g = v.
 class CoulombMass final : public integrators::OdeSystem {
  public:
-  CoulombMass(double mass, double friction, double viscous = 0.0)
-      : mass_(mass), friction_(friction), viscous_(viscous) {}
+  CoulombMass(double mass, double friction, double viscous = 0.0, bool time_invariant = false)
+      : mass_(mass), friction_(friction), viscous_(viscous), time_invariant_(time_invariant) {}
   int state_dim() const override { return 2; }
+  bool time_invariant() const override { return time_invariant_; }
   int control_dim() const override { return 1; }
   void Rhs(double, const ConstRef& x, const ConstRef& u, VectorRef dxdt) const override {
     const double s = x[1] > 0.0 ? 1.0 : x[1] < 0.0 ? -1.0 : 0.0;
@@ -46,6 +47,7 @@ class CoulombMass final : public integrators::OdeSystem {
 
  private:
   double mass_, friction_, viscous_;
+  bool time_invariant_;
 };
 
 // The exact solution of the frictional mass without viscous damping under a force held over each
@@ -180,6 +182,41 @@ BOOST_AUTO_TEST_CASE(a_mass_at_rest_sticks_until_the_force_exceeds_friction) {
     BOOST_TEST(std::abs(run.states(k, 1) - 0.5 * tau) < 1e-7);
     BOOST_TEST(std::abs(run.states(k, 0) - (0.3 + 0.25 * tau * tau)) < 1e-7);
   }
+}
+
+BOOST_AUTO_TEST_CASE(a_time_invariant_stuck_state_is_solved_once_not_at_every_stage) {
+  // A mass stuck by friction (|F| = 0.5 < μ = 1) repeats the same (x, u) at every RK4 stage.
+  // Declared time invariant, the sliding solve is cached across stages and steps: the same
+  // states to the bit with a fixed number of evaluations instead of a few per stage.
+  const auto run = [](bool time_invariant, long& evaluations) {
+    const CoulombMass system(1.0, 1.0, 0.2, time_invariant);
+    integrators::SwitchingModes modes(system);
+    Eigen::VectorXd x(2);
+    x << 0.3, 0.0;
+    const Eigen::VectorXd u = Eigen::VectorXd::Constant(1, 0.5);
+    modes.Reset(0.0, x, u);
+    std::vector<double> states;
+    for (int k = 0; k < 200; ++k) {
+      BOOST_TEST_REQUIRE(integrators::Rk4StepWithEvents(modes, 1e-3 * k, 1e-3, x, u));
+      states.push_back(x[0]);
+      states.push_back(x[1]);
+    }
+    BOOST_TEST(modes.sliding(0));
+    evaluations = modes.rhs_evaluations();
+    return states;
+  };
+  long plain = 0, invariant = 0;
+  const std::vector<double> a = run(false, plain);
+  const std::vector<double> b = run(true, invariant);
+  BOOST_TEST(a == b);  // bit for bit: f does not depend on t
+  BOOST_TEST(a[398] == 0.3);
+  BOOST_TEST(a[399] == 0.0);
+  // Time-dependent: each step has two new stage times (the middle, shared by k2 and k3, and the
+  // end, which the next step starts from), each a solve of 3 evaluations (the two side velocities
+  // and the check): at least 2·3·200. Time invariant: Reset's decision at g = 0 (2 side
+  // velocities) and one solve (3), cached from then on.
+  BOOST_TEST(plain >= 1200);
+  BOOST_TEST(invariant <= 5);
 }
 
 BOOST_AUTO_TEST_CASE(a_damped_mass_stops_in_finite_time_and_stays) {

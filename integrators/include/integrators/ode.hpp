@@ -42,6 +42,11 @@ class OdeSystem {
   // integrators then locate the crossings (events), restart there in the new mode, and hold a
   // state on a surface both sides push towards (Filippov sliding: a velocity stuck by friction).
 
+  /// True when f, g and ∂g/∂x do not depend on t (every SINDy model: Θ(x; u) has no time
+  /// column). Caches keyed on (t, x, u) then ignore t: a state stuck on a sliding surface repeats
+  /// the same (x, u) at every RK4 stage, at different times. Default false.
+  virtual bool time_invariant() const { return false; }
+
   /// q, the number of switching functions (0: f is smooth, nothing below is called).
   virtual int switch_dim() const { return 0; }
   /// Writes g(t, x, u) (size q). The default throws std::logic_error (q = 0).

@@ -26,6 +26,8 @@
 // states under a held control, the case of every model here).
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
 #include <string>
 #include <utility>
 #include <vector>
@@ -92,8 +94,23 @@ class SwitchingModes {
   /// Changes with every change of the modes (Reset, Update, OnEvent): a key for caches of values
   /// that depend on them.
   long generation() const { return generation_; }
+  /// The system's time_invariant(): caches keyed on (t, x, u) ignore t.
+  bool time_invariant() const { return time_invariant_; }
+  /// True when (t, x, u) and (t2, x2, u2) are the same point for the caches: the same state and
+  /// control bit for bit, and (unless time_invariant()) the same time to rounding (the end of
+  /// one step and the start of the next are computed along different sums).
+  bool SamePoint(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
+                 const Eigen::Ref<const Eigen::VectorXd>& u, double t2,
+                 const Eigen::Ref<const Eigen::VectorXd>& x2,
+                 const Eigen::Ref<const Eigen::VectorXd>& u2) const {
+    return x.size() == x2.size() && u.size() == u2.size() && (x.array() == x2.array()).all() &&
+           (u.array() == u2.array()).all() &&
+           (time_invariant_ || std::abs(t - t2) <= 1e-12 * std::max(std::abs(t), 1.0));
+  }
   /// "v: stuck at t = 0.1234" style log of the last event (for messages and tests).
-  const std::string& last_event() const { return last_event_; }
+  /// Formatted on demand: OnEvent only records the switches (no stream per event, which would
+  /// touch the global locale from every thread of the k-step windows).
+  std::string last_event() const;
 
  private:
   // ġ_i = ∇g_i·f for every i, f evaluated in mode `mode`, with ∇g (dg_) as it is: the switching
@@ -125,6 +142,7 @@ class SwitchingModes {
   const OdeSystem& system_;
   int n_;
   int q_;
+  bool time_invariant_;
   std::vector<int> state_;  // +1 / −1: that side; 0: sliding
   Eigen::VectorXd mode_;
   std::vector<int> directions_;
@@ -132,7 +150,13 @@ class SwitchingModes {
   long events_ = 0;
   long evaluations_ = 0;
   long generation_ = 0;
-  std::string last_event_;
+  // The switches of the last OnEvent: surface, new state (+1, −1, 0 sliding), time.
+  struct Switch {
+    int surface;
+    int next;
+    double t;
+  };
+  std::vector<Switch> last_event_;
   // Scratch.
   Eigen::VectorXd g_, f_, gdot_, trial_;
   Eigen::MatrixXd dg_;
