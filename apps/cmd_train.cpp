@@ -172,7 +172,9 @@ class ProgressLine {
   ProgressLine(long total_steps, double start) : total_(total_steps), last_log_(start),
                                                  last_time_(start) {}
   void operator()(const rl::Progress& p) {
-    const long steps = p.real_steps + p.model_steps;
+    // The rate of the steps --steps counts (real for sac and mbpo, whose model steps come in
+    // bursts; real and model for dyna-sindy), so that the time left is of the same steps.
+    const long steps = p.training_steps;
     if (p.wall_seconds > last_time_ + 1.0) {
       rate_ = static_cast<double>(steps - last_steps_) / (p.wall_seconds - last_time_);
       last_steps_ = steps;
