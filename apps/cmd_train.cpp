@@ -484,12 +484,9 @@ void AddTrainCommand(CLI::App& app) {
       }
     }
     if (args->config.hyperparameters == "rl-zoo") {
-      for (const char* name : {"--hidden", "--batch-size", "--lr", "--gamma", "--tau",
-                               "--buffer-size", "--target-entropy", "--updates-per-step",
-                               "--learning-starts"}) {
-        if (cmd->count(name) > 0) {
-          throw UsageError(std::string(name) + " cannot be given with --hyperparameters rl-zoo: "
-                           "the preset sets it (use --hyperparameters default to choose it)");
+      for (const rl::PresetSetting& setting : rl::RlZooPresetSettings()) {
+        if (cmd->count(setting.option) > 0) {
+          throw UsageError(rl::RlZooPresetConflict(setting.option));
         }
       }
     }

@@ -186,12 +186,9 @@ rl::RunConfig ReadConfig(const std::string& env, const std::string& agent, std::
     else throw std::invalid_argument("unknown training option '" + key + "'");
   }
   if (c.hyperparameters == "rl-zoo") {
-    for (const char* key : {"hidden", "batch_size", "learning_rate", "gamma", "tau", "buffer_size",
-                            "target_entropy", "updates_per_step", "learning_starts"}) {
-      if (given.contains(key)) {
-        throw std::invalid_argument(std::string(key) +
-                                    ": the rl-zoo hyperparameters set it; give "
-                                    "hyperparameters='default' to choose it");
+    for (const rl::PresetSetting& setting : rl::RlZooPresetSettings()) {
+      if (given.contains(setting.keyword)) {
+        throw std::invalid_argument(rl::RlZooPresetConflict(setting.keyword));
       }
     }
   }

@@ -17,6 +17,21 @@
 
 namespace rl {
 
+const std::vector<PresetSetting>& RlZooPresetSettings() {
+  static const std::vector<PresetSetting> settings = {
+      {"--hidden", "hidden"},           {"--batch-size", "batch_size"},
+      {"--lr", "learning_rate"},        {"--gamma", "gamma"},
+      {"--tau", "tau"},                 {"--buffer-size", "buffer_size"},
+      {"--target-entropy", "target_entropy"}, {"--updates-per-step", "updates_per_step"},
+      {"--learning-starts", "learning_starts"}};
+  return settings;
+}
+
+std::string RlZooPresetConflict(const std::string& name) {
+  return name + " cannot be given with the rl-zoo hyperparameters: the preset sets it (choose it "
+                "with the default hyperparameters instead)";
+}
+
 namespace fs = std::filesystem;
 using nlohmann::json;
 

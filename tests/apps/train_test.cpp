@@ -1,6 +1,7 @@
 // `sindy train`, run as a user runs it: the output directory of the contract, resume after an
 // interruption to the same result, the validation gate's refusal, and bad input.
 #include <boost/test/unit_test.hpp>
+
 #include <vector>
 #include <cmath>
 #include <iomanip>
@@ -10,6 +11,7 @@
 #include <string>
 
 #include "envs/protocol.hpp"
+#include "rl/training_run.hpp"
 #include "rl/metrics.hpp"
 #include "sysid/csv.hpp"
 #include "sysid/model.hpp"
@@ -417,10 +419,22 @@ BOOST_AUTO_TEST_CASE(bad_input_exits_2_naming_the_option) {
   BOOST_TEST(r.exit_code == 2);
   BOOST_TEST(Contains(r.err, "--env is required"));
   // The rl-zoo preset sets the networks, rates and loop: naming one of them next to it is an error.
-  r = RunSindy("train --env pendulum --agent sac --hyperparameters rl-zoo --lr 0.1 --out " + out,
-               dir.path());
-  BOOST_TEST(r.exit_code == 2);
-  BOOST_TEST(Contains(r.err, "--lr cannot be given with --hyperparameters rl-zoo"));
+  // Every setting the preset replaces (rl::RlZooPresetSettings), each with a value the option
+  // itself accepts, so that only the conflict can refuse it.
+  for (const rl::PresetSetting& setting : rl::RlZooPresetSettings()) {
+    const std::string option = setting.option;
+    const std::string value = option == "--hidden" ? "64,64"
+                              : option == "--gamma" || option == "--tau" || option == "--lr"
+                                  ? "0.5"
+                                  : option == "--target-entropy" ? "-1"
+                                                                 : "512";
+    r = RunSindy("train --env pendulum --agent sac --hyperparameters rl-zoo " + option + " " +
+                     value + " --out " + out,
+                 dir.path());
+    BOOST_TEST(r.exit_code == 2, option);
+    BOOST_TEST(Contains(r.err, option + " cannot be given with the rl-zoo hyperparameters"),
+               r.err);
+  }
   r = RunSindy("train --env cartpole --agent sac --hyperparameters rl-zoo --out " + out, dir.path());
   BOOST_TEST(r.exit_code == 2);
   BOOST_TEST(Contains(r.err, "no rl-baselines3-zoo SAC settings for CartPole-v1"));

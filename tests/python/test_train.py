@@ -69,8 +69,10 @@ def test_mbpo_and_the_rl_zoo_preset():
     assert summary["model_trainings"] == 1 and summary["updates"] == (300 - 100 + 1) * 2
     assert summary["model_parameters"] > 800_000  # 7 members of 4 x 200
     # The rl-zoo preset sets the network: naming it next to the preset is an error.
-    with pytest.raises(ValueError, match="hidden: the rl-zoo hyperparameters set it"):
+    with pytest.raises(ValueError, match="hidden cannot be given with the rl-zoo hyperparameters"):
         sindy.train("Pendulum-v1", "sac", hyperparameters="rl-zoo", hidden=(8, 8))
+    with pytest.raises(ValueError, match="learning_starts cannot be given with the rl-zoo"):
+        sindy.train("Pendulum-v1", "sac", hyperparameters="rl-zoo", learning_starts=10)
     zoo = sindy.train("MountainCarContinuous-v0", "sac", seed=0, hyperparameters="rl-zoo",
                       real_steps=128, eval_interval=128, eval_episodes=1)
     assert zoo.summary["hyperparameters"] == "rl-zoo" and zoo.summary["updates"] == 128

@@ -27,6 +27,18 @@
 
 namespace rl {
 
+/// A RunConfig setting that a hyperparameter preset (RunConfig::hyperparameters) sets itself,
+/// named as the command line and the Python module name it.
+struct PresetSetting {
+  const char* option;   // "--lr"
+  const char* keyword;  // "learning_rate"
+};
+/// The settings `--hyperparameters rl-zoo` replaces, which the front ends refuse next to it
+/// (giving one is a contradiction, not an override).
+const std::vector<PresetSetting>& RlZooPresetSettings();
+/// The error for setting `name` given together with the rl-zoo preset.
+std::string RlZooPresetConflict(const std::string& name);
+
 /// What a user sets for a run. Unset optionals take the per-env defaults (EnvTrainOptions); the
 /// others' defaults are those of `sindy train` (docs/CLI.md).
 struct RunConfig {
