@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "sanitized.hpp"
+#include "readme_util.hpp"
 #include "test_util.hpp"
 
 using test_util::Contains;
@@ -54,9 +55,7 @@ BOOST_AUTO_TEST_CASE(readme_walk_through_prints_what_the_readme_quotes,
     BOOST_TEST_REQUIRE(r.exit_code == 0, args << ": " << r.err);
     printed += r.out + r.err;
   }
-  for (const std::string& q : quoted) {
-    BOOST_TEST(Contains(printed, q), "README line not printed: " << q);
-  }
+  test_util::CheckQuotedLines("## Unmeasured states", quoted, printed);
   // The diagnosis prints the command that adds its winner, the one the README runs next.
   BOOST_TEST(Contains(printed, "--add 'all:x1-10.69+abs(x1-10.69)'"));
   BOOST_TEST(Contains(printed, "--add 'y_V:x1*y_V'"));

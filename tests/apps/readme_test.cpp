@@ -3,8 +3,10 @@
 // RMSE below 1 mV.
 #include <boost/test/unit_test.hpp>
 #include <nlohmann/json.hpp>
+#include <regex>
 #include <sstream>
 
+#include "readme_util.hpp"
 #include "sanitized.hpp"
 #include "sysid/model.hpp"
 #include "test_util.hpp"
@@ -13,6 +15,25 @@ using test_util::Contains;
 using test_util::RunSindy;
 
 BOOST_AUTO_TEST_SUITE(readme)
+
+// The shapes by which scripts/results finds a stale text to rewrite: numbers free (signs,
+// thousands groups, exponents), words and units fixed, a line break read as a space.
+BOOST_AUTO_TEST_CASE(a_stale_text_is_found_by_its_shape_with_only_the_numbers_free) {
+  const auto matches = [](const std::string& pattern_of, const std::string& text) {
+    return std::regex_search(text, std::regex(test_util::ShapePattern(pattern_of)));
+  };
+  BOOST_TEST(matches("RMSE 0.92 mV (98.3% fit)", "RMSE 1.5 mV (97% fit)"));
+  BOOST_TEST(!matches("RMSE 0.92 mV (98.3% fit)", "RMSE 0.92 V (98.3% fit)"));
+  BOOST_TEST(matches("1,220 real steps", "12,345,678 real steps"));
+  BOOST_TEST(matches("an offset of \xE2\x88\x92" "4.4 mV", "an offset of -4.75 mV"));
+  BOOST_TEST(matches("error 1.03e-15 on", "error 2.2e-16 on"));
+  BOOST_TEST(matches("stops at 7.0 mV.", "stops\nat 6.9 mV."));
+  BOOST_TEST(!matches("stops at 7.0 mV.", "stops at 7.0 mV!"));
+  const std::vector<std::string> pieces = test_util::SplitNumbers("x1-10.69 from 1,220 to -3e-2");
+  BOOST_TEST(pieces == (std::vector<std::string>{"x", "1", "", "-10.69", " from ", "1,220",
+                                                 " to ", "-3e-2", ""}),
+             boost::test_tools::per_element());
+}
 
 BOOST_AUTO_TEST_CASE(silverbox_walk_through) {
   test_util::TempDir dir;
@@ -61,7 +82,6 @@ BOOST_AUTO_TEST_CASE(silverbox_walk_through) {
 // same commands there).
 BOOST_AUTO_TEST_CASE(silverbox_readme_numbers_are_what_the_commands_print,
                      *test_util::kNotSanitized) {
-  const std::string section = test_util::ReadmeSection("## Walk-through: the Silverbox");
   const std::vector<std::string> quoted = test_util::ReadmeTextLines("## Walk-through: the Silverbox");
   BOOST_TEST_REQUIRE(quoted.size() >= 10u, "the README's Silverbox section was not found");
   test_util::TempDir dir;
@@ -91,15 +111,19 @@ BOOST_AUTO_TEST_CASE(silverbox_readme_numbers_are_what_the_commands_print,
   run(common("poly:3") + refine + " -o " + at("refined.json"));
   run("compare " + at("refined.json") + " " + test_file + " --hold linear --skip 50");
   run(common("poly:1") + refine + " -o " + at("linear.json"));
-  for (const std::string& q : quoted) BOOST_TEST(Contains(printed, q), "README line not printed: " << q);
-  const std::vector<std::pair<std::string, std::string>> numbers = {
-      {"STLSQ, linear hold", test_util::Fixed(rmse(at("sb.json"), "linear", "rmse") * 1e3, 1) + " mV"},
-      {"STLSQ, held input", test_util::Fixed(rmse(at("sb.json"), "zoh", "rmse") * 1e3, 1) + " mV"},
-      {"refined", test_util::Fixed(rmse(at("refined.json"), "linear", "rmse") * 1e3, 2) + " mV"},
-      {"refined fit", "(" + test_util::Fixed(rmse(at("refined.json"), "linear", "fit_percent"), 1) + "% fit)"},
-      {"refined linear", test_util::Fixed(rmse(at("linear.json"), "linear", "rmse") * 1e3, 1) + " mV"}};
-  for (const auto& [what, text] : numbers) {
-    BOOST_TEST(Contains(section, text), what << ": the README does not say " << text);
+  const std::string heading = "## Walk-through: the Silverbox";
+  test_util::CheckQuotedLines(heading, quoted, printed);
+  const auto mv = [](double volts, int decimals) { return test_util::Fixed(volts * 1e3, decimals); };
+  const std::string stlsq = mv(rmse(at("sb.json"), "linear", "rmse"), 1);
+  const std::string held = mv(rmse(at("sb.json"), "zoh", "rmse"), 1);
+  const std::string refined = mv(rmse(at("refined.json"), "linear", "rmse"), 2);
+  const std::string refined_fit = test_util::Fixed(rmse(at("refined.json"), "linear", "fit_percent"), 1);
+  const std::string linear = mv(rmse(at("linear.json"), "linear", "rmse"), 1);
+  for (const std::string& text :
+       {"A free-run RMSE of " + stlsq + " mV.", "nearly doubles the error, " + held + " mV)",
+        "**Free-run test RMSE " + refined + " mV** (" + refined_fit + "% fit), from " + stlsq + " mV",
+        "the same refinement of the linear model (`--library poly:1`) stops at " + linear + " mV."}) {
+    test_util::CheckReadmeText(heading, text);
   }
 }
 
@@ -134,13 +158,12 @@ BOOST_AUTO_TEST_CASE(demo_lines_are_what_the_demo_prints, *test_util::kNotSaniti
     if (wall != std::string::npos && comma != std::string::npos) line.erase(comma, wall - comma);
     return line;
   };
-  std::istringstream lines(printed);
-  printed.clear();
-  for (std::string line; std::getline(lines, line);) printed += without_wall(line) + "\n";
-  for (const std::string& q : quoted) {
-    if (q == "..." || q.rfind("-- ", 0) == 0) continue;  // elisions and the demo's own headings
-    BOOST_TEST(Contains(printed, without_wall(q)), "README line not printed: " << q);
-  }
+  test_util::CheckQuotedLines(
+      "## Two commands", quoted, printed,
+      [](const std::string& q) {
+        return q == "..." || q.rfind("-- ", 0) == 0;  // elisions and the demo's own headings
+      },
+      without_wall);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "sanitized.hpp"
+#include "readme_util.hpp"
 #include "test_util.hpp"
 
 using test_util::Contains;
@@ -161,7 +162,7 @@ BOOST_AUTO_TEST_CASE(readme_lines_are_what_the_commands_print,
     BOOST_TEST_REQUIRE(r.exit_code == 0, args << ": " << r.err);
     printed += r.out + r.err;
   }
-  for (const std::string& q : quoted) BOOST_TEST(Contains(printed, q), "README line not printed: " << q);
+  test_util::CheckQuotedLines("## Stick-slip", quoted, printed);
 }
 
 BOOST_AUTO_TEST_SUITE_END()

@@ -12,12 +12,15 @@
 #include <vector>
 
 #include "sanitized.hpp"
+#include "readme_util.hpp"
 #include "test_util.hpp"
 
 namespace {
 
 using test_util::RunSindy;
 using test_util::TempDir;
+
+const std::string kValidateHeading = "## Is the model right? `sindy validate`";
 
 // The cells of the markdown table rows of `text` ("| a | b |" lines, header and rule excluded),
 // keyed by their first `key_columns` cells joined.
@@ -390,7 +393,11 @@ BOOST_AUTO_TEST_CASE(readme_validate_table_is_what_validate_computes, *test_util
       const auto it = expected.find(id);
       BOOST_TEST_REQUIRE((it != expected.end()), "no such env in the table");
       BOOST_TEST_REQUIRE(cells.size() == it->second.size());
-      for (std::size_t c = 0; c < cells.size(); ++c) BOOST_TEST(cells[c] == it->second[c]);
+      std::string row = "|";
+      for (const std::string& cell : it->second) row += " " + cell + " |";
+      if (cells != it->second && !test_util::UpdateReadmeLine(kValidateHeading, table[i], row)) {
+        for (std::size_t c = 0; c < cells.size(); ++c) BOOST_TEST(cells[c] == it->second[c]);
+      }
       expected.erase(it);
     }
   }
@@ -413,15 +420,16 @@ BOOST_AUTO_TEST_CASE(readme_validate_table_is_what_validate_computes, *test_util
       "the " + std::to_string(pendulum.at("P").get<int>() / 2) + "-term pendulum library has " +
       rank_on(pendulum.at("literal_recipe")) + " samples, the mountain-car one " +
       rank_on(car.at("literal_recipe")) + ")";
-  BOOST_TEST(test_util::Contains(flat, prose));
+  test_util::CheckReadmeText(kValidateHeading, prose);
   const auto max_terms = [](const nlohmann::json& e) {
     const std::string d = e.at("description").get<std::string>();
     const std::size_t at = d.find("up to ") + 6;
     return d.substr(at, d.find(' ', at) - at);
   };
-  BOOST_TEST(test_util::Contains(
-      flat, "up to " + max_terms(pendulum) + " terms (" + max_terms(cartpole) + " for the " +
-                std::to_string(cartpole.at("P").get<int>() / 4) + "-term cart-pole library)"));
+  test_util::CheckReadmeText(
+      kValidateHeading, "up to " + max_terms(pendulum) + " terms (" + max_terms(cartpole) +
+                            " for the " + std::to_string(cartpole.at("P").get<int>() / 4) +
+                            "-term cart-pole library)");
   // MountainCar seed 3: the gated fit refused, with sin(velocity) in place of velocity in the
   // position equation.
   BOOST_TEST(!car3.at("passed").get<bool>());
