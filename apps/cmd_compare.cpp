@@ -153,6 +153,7 @@ std::string HumanReport(const CompareArgs& args, const sysid::SparseModel& model
     line("one-step", state.one_step, pair ? &pair->baseline.one_step : nullptr, own.one_step,
          own_old ? &own_old->one_step : nullptr);
     for (std::size_t h = 0; h < result.horizons.size(); ++h) {
+      if (result.horizons[h] == 1) continue;  // the one-step row, by construction (same windows)
       line(std::to_string(result.horizons[h]) + "-step", state.k_step[h],
            pair ? &pair->baseline.k_step[h] : nullptr, own.k_step[h],
            own_old ? &own_old->k_step[h] : nullptr);

@@ -109,47 +109,92 @@ inline std::pair<std::size_t, std::size_t> SectionRange(const std::string& readm
   return {begin, end == std::string::npos ? readme.size() : end + 1};
 }
 
+// The parts of a quoted line between its elisions ("..."), in order; a line without one is
+// one part.
+inline std::vector<std::string> QuotedParts(const std::string& q) {
+  std::vector<std::string> parts;
+  std::size_t at = 0;
+  for (std::size_t dots = q.find("..."); dots != std::string::npos; dots = q.find("...", at)) {
+    parts.push_back(q.substr(at, dots - at));
+    at = dots + 3;
+  }
+  parts.push_back(q.substr(at));
+  return parts;
+}
+
+// Whether `line` holds every part of `parts` in order (an elided quote matches the line it
+// shortens).
+inline bool HoldsInOrder(const std::string& line, const std::vector<std::string>& parts) {
+  std::size_t at = 0;
+  for (const std::string& part : parts) {
+    const std::size_t found = line.find(part, at);
+    if (found == std::string::npos) return false;
+    at = found + part.size();
+  }
+  return true;
+}
+
+// The text of `line` that an elided quote of shape `parts` stands for, with the line's numbers:
+// each part's match by shape, in order, joined by "..."; empty when the line does not match.
+inline std::string MatchByShape(const std::string& line, const std::vector<std::string>& parts) {
+  std::string out;
+  auto from = line.cbegin();
+  for (std::size_t k = 0; k < parts.size(); ++k) {
+    std::smatch m;
+    if (parts[k].empty()) {
+      if (k > 0) out += "...";
+      continue;
+    }
+    if (!std::regex_search(from, line.cend(), m, std::regex(ShapePattern(parts[k])))) return "";
+    out += (k > 0 ? "..." : "") + m.str();
+    from = m[0].second;
+  }
+  return out;
+}
+
 /// Every line of the ```text blocks under `heading` (ReadmeTextLines) was printed (`printed`, the
-/// commands' output), except those `skip` accepts; `normalize` is applied to both sides before
-/// they are compared (e.g. to drop a wall time). In update mode a quoted line that was not
-/// printed is replaced by the printed line of its shape, taken in order: the first such line after
-/// the one that matched the quoted line before it.
+/// commands' output), except a line "..." and those `skip` accepts. A quoted line with "..." in it
+/// stands for a printed line holding its parts in that order. `normalize` is applied to both sides
+/// before they are compared (e.g. to drop a wall time, or to write a temporary path as the README
+/// does). In update mode a quoted line that was not printed is replaced by the printed line
+/// of its shape (elisions kept), taken in order: the first such line after the one that matched
+/// the quoted line before it.
 template <typename Skip, typename Normalize>
 void CheckQuotedLines(const std::string& heading, const std::vector<std::string>& quoted,
                       const std::string& printed, Skip skip, Normalize normalize) {
-  std::vector<std::string> lines, normalized;
+  std::vector<std::string> raw, lines;
   {
     std::istringstream in(printed);
     for (std::string line; std::getline(in, line);) {
-      lines.push_back(line);
-      normalized.push_back(normalize(line));
+      raw.push_back(line);
+      lines.push_back(normalize(line));
     }
   }
   std::size_t next = 0;  // the printed line after the last quoted one found
   std::string readme = UpdatingReadme() ? ReadWholeReadme() : std::string();
   bool changed = false;
   for (const std::string& q : quoted) {
-    if (skip(q)) continue;
+    if (q == "..." || skip(q)) continue;
     const std::string wanted = normalize(q);
+    const std::vector<std::string> parts = QuotedParts(wanted);
     bool found = false;
     for (std::size_t i = 0; i < lines.size() && !found; ++i) {
       const std::size_t at = (next + i) % lines.size();  // in order first, then anywhere
-      if (normalized[at].find(wanted) != std::string::npos) {
+      if (HoldsInOrder(lines[at], parts)) {
         if (at >= next) next = at + 1;
         found = true;
       }
     }
     if (found) continue;
     if (UpdatingReadme()) {
-      const std::regex shape(ShapePattern(q));
+      // The printed line as normalized, unless normalizing changes the quote itself (a wall
+      // time both sides drop): then as printed, so that the README keeps what it quotes.
+      const bool as_printed = wanted != q;
+      const std::vector<std::string> quote_parts = QuotedParts(q);
       std::string replacement;
       for (std::size_t i = next; i < lines.size() && replacement.empty(); ++i) {
-        std::smatch m;
-        if (std::regex_search(lines[i], m, shape)) {
-          // The quoted line may be a part of the printed one: keep the part it quoted.
-          replacement = m.str();
-          next = i + 1;
-        }
+        replacement = as_printed ? MatchByShape(raw[i], quote_parts) : MatchByShape(lines[i], parts);
+        if (!replacement.empty()) next = i + 1;
       }
       const auto [begin, end] = SectionRange(readme, heading);
       const std::size_t at =

@@ -126,6 +126,10 @@ BOOST_AUTO_TEST_CASE(human_report_and_baseline_side_by_side) {
   BOOST_TEST_REQUIRE(human.exit_code == 0, human.err);
   BOOST_TEST(human.out.find("base fit [%]") != std::string::npos);
   BOOST_TEST(human.out.find("free run") != std::string::npos);
+  // The default horizons are 1, 10 and 50: horizon 1 is the one-step row, printed once.
+  BOOST_TEST(human.out.find("  one-step ") != std::string::npos);
+  BOOST_TEST(human.out.find("  10-step ") != std::string::npos);
+  BOOST_TEST(human.out.find("  1-step ") == std::string::npos, human.out);
   const auto json = RunSindy(args + " --json", dir.path());
   BOOST_TEST_REQUIRE(json.exit_code == 0, json.err);
   const nlohmann::json doc = nlohmann::json::parse(json.out);

@@ -127,6 +127,67 @@ BOOST_AUTO_TEST_CASE(silverbox_readme_numbers_are_what_the_commands_print,
   }
 }
 
+// The diagnosis walk-through ("## Where does a model fail"): the Silverbox model without the cubic
+// spring, refined; its diagnosis; the refit it prints, run as printed; the comparison against the
+// old model. Every quoted line is printed, and the prose's errors are the comparison's. Commands
+// run in the source folder with its relative data paths, as the README's do; the printed
+// temporary folder and program path are written as the README writes them.
+BOOST_AUTO_TEST_CASE(diagnose_walk_through_prints_what_the_readme_quotes,
+                     *test_util::kNotSanitized) {
+  const std::string heading = "## Where does a model fail";
+  const std::vector<std::string> quoted = test_util::ReadmeTextLines(heading);
+  BOOST_TEST_REQUIRE(quoted.size() >= 10u, "the README's diagnose section was not found");
+  test_util::TempDir dir;
+  const std::string tmp = dir.path().string() + "/";
+  const std::string exe = test_util::SindyExe();
+  const auto in_source = [&](const std::string& command) {
+    const auto r = test_util::RunCommand(
+        "cd " + test_util::Quote(SINDY_SOURCE_DIR) + " && " + command, dir.path());
+    BOOST_TEST_REQUIRE(r.exit_code == 0, command << ": " << r.err);
+    return r.out + r.err;
+  };
+  const std::string train = "docs/data/Silverbox_train_multisine.csv";
+  in_source(exe + " fit " + train + " --time t_s --state V2_V,ydot --control V1_V --derive "
+            "'ydot=d(V2_V)' --derivative fd4 --library poly:1 --normalize --threshold 0.01 "
+            "--refine --refine-hold linear --refine-segment 50 -o '" + tmp + "linear.json'");
+  std::string printed = in_source(exe + " diagnose '" + tmp + "linear.json' " + train + " --hold linear");
+  // The refit command it prints, run as printed (with this build's program).
+  const std::size_t refit = printed.find("Refit with it:\n  ");
+  BOOST_TEST_REQUIRE(refit != std::string::npos, printed);
+  std::string command = printed.substr(refit + 17, printed.find('\n', refit + 17) - refit - 17);
+  BOOST_TEST_REQUIRE(command.rfind(exe + " fit ", 0) == 0, command);
+  in_source(command);
+  const std::string test_file = "docs/data/Silverbox_test_multisine.csv";
+  const std::string compare = in_source(exe + " compare '" + tmp + "linear_stiffness.json' " +
+                                        test_file + " --baseline '" + tmp +
+                                        "linear.json' --hold linear --skip 50");
+  printed += compare;
+  const auto as_in_readme = [&](std::string line) {
+    for (const std::string& from : {exe, tmp}) {
+      const std::string to = from == exe ? "build/sindy" : "";
+      for (std::size_t at = line.find(from); at != std::string::npos; at = line.find(from, at)) {
+        line.replace(at, from.size(), to);
+        at += to.size();
+      }
+    }
+    return line;
+  };
+  test_util::CheckQuotedLines(
+      heading, quoted, printed, [](const std::string&) { return false; }, as_in_readme);
+  // The prose's free-run errors [mV], from the comparison's JSON.
+  const nlohmann::json j = nlohmann::json::parse(in_source(
+      exe + " compare '" + tmp + "linear_stiffness.json' " + test_file + " --baseline '" + tmp +
+      "linear.json' --hold linear --skip 50 --json"));
+  const auto mv = [](const nlohmann::json& state, int decimals) {
+    return test_util::Fixed(state.at("simulation").at("rmse").get<double>() * 1e3, decimals);
+  };
+  const std::string before = mv(j.at("baseline").at("states").at("V2_V"), 1);
+  const std::string after = mv(j.at("states").at("V2_V"), 2);
+  test_util::CheckReadmeText(heading, before + " mV on the test file), and ask what it lacks");
+  test_util::CheckReadmeText(heading, "The free-run test RMSE falls from " + before + " mV to " +
+                                          after + " mV.");
+}
+
 // The demo's output lines that the README quotes ("## Two commands"), from the commands
 // scripts/demo runs; the wall time ("0:00:04 wall") is the machine's and is not compared.
 BOOST_AUTO_TEST_CASE(demo_lines_are_what_the_demo_prints, *test_util::kNotSanitized) {
