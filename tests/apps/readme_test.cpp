@@ -2,6 +2,7 @@
 // numbers cannot go stale: the fit keeps the cubic spring, and refinement brings the free-run test
 // RMSE below 1 mV.
 #include <boost/test/unit_test.hpp>
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <regex>
 #include <sstream>
@@ -119,8 +120,27 @@ BOOST_AUTO_TEST_CASE(silverbox_readme_numbers_are_what_the_commands_print,
   const std::string refined = mv(rmse(at("refined.json"), "linear", "rmse"), 2);
   const std::string refined_fit = test_util::Fixed(rmse(at("refined.json"), "linear", "fit_percent"), 1);
   const std::string linear = mv(rmse(at("linear.json"), "linear", "rmse"), 1);
+  // The Duffing parameters the prose reads off the fitted equation, at the digits it gives.
+  const sysid::SparseModel sb = sysid::SparseModel::Load(dir.path() / "sb.json");
+  const auto coefficient = [&](const char* term) {
+    return sb.coefficients()(sb.library().IndexOf(term), 1);
+  };
+  const auto times_1e5 = [](double value) {
+    return test_util::Fixed(value / 1e5, 2) + "·" "10⁵";  // "1.79·10⁵"
+  };
+  const double stiffness = -coefficient("V2_V");
+  const std::string resonance =
+      test_util::Fixed(std::sqrt(stiffness) / (2.0 * 3.14159265358979323846), 1);
+  const std::string offset_mv = test_util::Fixed(coefficient("1") / stiffness * 1e3, 1);
+  const std::string minus = "−";
   for (const std::string& text :
-       {"A free-run RMSE of " + stlsq + " mV.", "nearly doubles the error, " + held + " mV)",
+       {"a/m = " + times_1e5(stiffness) + " s⁻² (a resonance at",
+        "= " + resonance + " Hz), d/m = " + test_util::Fixed(-coefficient("ydot"), 0) + " s",
+        "an input gain 1/m = " + times_1e5(coefficient("V1_V")) + " s",
+        "the hardening cubic spring b/m = " + times_1e5(-coefficient("V2_V^3")),
+        "an offset of " + (offset_mv[0] == '-' ? minus + offset_mv.substr(1) : offset_mv) +
+            " mV in the output",
+        "A free-run RMSE of " + stlsq + " mV.", "nearly doubles the error, " + held + " mV)",
         "**Free-run test RMSE " + refined + " mV** (" + refined_fit + "% fit), from " + stlsq + " mV",
         "the same refinement of the linear model (`--library poly:1`) stops at " + linear + " mV."}) {
     test_util::CheckReadmeText(heading, text);
