@@ -203,7 +203,18 @@ BOOST_AUTO_TEST_CASE(the_noise_table_in_the_docs_is_what_the_code_computes,
     if (line.rfind("| Lorenz |", 0) == 0 || line.rfind("| forced oscillator |", 0) == 0 ||
         line.rfind("| Pendulum-v1 (discrete", 0) == 0 || line.rfind("| Lorenz (continuous)", 0) == 0) {
       ++quoted;
-      BOOST_TEST(doc.find(line) != std::string::npos, line);
+      if (doc.find(line) != std::string::npos) continue;
+      // Update mode: the docs' row of the same system, method, recipe and noise.
+      const std::string key = TableRows(line, 4).begin()->first;
+      std::string row;
+      std::istringstream doc_lines(doc);
+      for (std::string d; std::getline(doc_lines, d) && row.empty();) {
+        const auto one = TableRows(d, 4);
+        if (!one.empty() && one.begin()->first == key && one.begin()->second.size() == Cells(line).size()) row = d;
+      }
+      if (row.empty() || !test_util::UpdateReadmeLine("## Noisy data", line, row)) {
+        BOOST_TEST(false, "README row not in the docs' tables: " << line);
+      }
     }
   }
   BOOST_TEST(quoted > 0);
