@@ -435,14 +435,21 @@ std::string WithoutGateCell(const SweepEnv& env) {
   }
   if (steps.empty() || gate_total == 0.0) return "-";
   const SweepStats without = Summarize(steps);
-  const auto ratio = [&](const std::string& agent) {
+  // As the ratio columns: the baseline's mean real steps over these, or, when no baseline run
+  // reached the threshold, its shortest budget over them, a lower bound ("> 200×").
+  const auto ratio = [&](const std::string& agent, const SweepSpeedup& speedup) {
     const auto it = env.agents.find(agent);
-    if (it == env.agents.end() || it->second.real_steps_to_threshold.count == 0) {
-      return std::string("-");
+    if (it == env.agents.end()) return std::string("-");
+    if (it->second.real_steps_to_threshold.count > 0) {
+      return Number(it->second.real_steps_to_threshold.mean / without.mean) + "×";
     }
-    return Number(it->second.real_steps_to_threshold.mean / without.mean) + "×";
+    if (speedup.kind == SweepSpeedup::Kind::kLowerBound && std::isfinite(speedup.baseline_budget)) {
+      return "> " + Number(speedup.baseline_budget / without.mean) + "×";
+    }
+    return std::string("-");
   };
-  return StepsText(without) + " (" + ratio(env.baseline) + " / " + ratio(kMbpo) + ")";
+  return StepsText(without) + " (" + ratio(env.baseline, env.speedup) + " / " +
+         ratio(kMbpo, env.mbpo_speedup) + ")";
 }
 
 // A group's updates per run in its env's table: "mean ± std", with "(k/n)" when only k of its n

@@ -951,6 +951,18 @@ BOOST_AUTO_TEST_CASE(overview_gives_the_ratio_without_the_gates_real_steps) {
                                 "mbpo) | wall s and updates per run"));
   BOOST_TEST(Contains(overview, "| 2.857× | 60× |"), overview);
   BOOST_TEST(Contains(overview, "| 25 ± 5 (140× / 100×) |"), overview);
+  // An mbpo that never reaches the threshold in its 10,000 real steps: 10,000 / 25 = 400 is a
+  // lower bound, as in the ratio column ("> 8.163×" = 10,000 / 1,225 with the gate).
+  TempDir never("sindy_rl_sweep");
+  WriteRunWith(never.path(), env, "dyna-sindy", "dyna-sindy", 0, 5, dyna0,
+               {{"gate", "validation"}, {"gate_real_steps", 1200}});
+  WriteRunWith(never.path(), env, "dyna-sindy", "dyna-sindy", 1, 5, dyna1,
+               {{"gate", "validation"}, {"gate_real_steps", 1200}});
+  WriteRunWith(never.path(), env, "mbpo", "mbpo", 0, 5, {{5000, 0, -900, 0, 1}, {10000, 0, -800, 0, 2}},
+               {});
+  const std::string bound = rl::SweepOverviewMarkdown(rl::AggregateSweep(never.path()));
+  BOOST_TEST(Contains(bound, "| > 8.163× | 40× |"), bound);
+  BOOST_TEST(Contains(bound, "| 25 ± 5 (- / > 400×) |"), bound);
   // Without any gate step there is nothing to remove.
   TempDir other("sindy_rl_sweep");
   WriteRunWith(other.path(), env, "dyna-sindy", "dyna-sindy", 0, 5, {{20, 0, -150, 0, 1}},

@@ -53,7 +53,8 @@
 //       gate): per dyna-sindy run that reached the threshold and recorded its gate's steps, its
 //       real steps to threshold less them (the gate's test rollouts come before any training
 //       and train nothing), mean ± std, and the baseline's and mbpo's mean real steps to
-//       threshold over that mean; "-" when no such run took a gate step.
+//       threshold over that mean ("> B/mean" when no run of theirs reached it, B the shortest
+//       budget, as the lower bounds above); "-" when no such run took a gate step.
 // Statistics: population std (ddof 0); median and quartiles by linear interpolation between the
 // order statistics (NumPy's default: the p-quantile of the sorted x_0..x_{n-1} is at position
 // p·(n − 1)).
