@@ -234,7 +234,8 @@ inline bool UpdateReadmeLine(const std::string& heading, const std::string& old_
   return true;
 }
 
-/// The section under `heading` says `expected` (its line breaks read as spaces). In update mode a
+/// The section under `heading` says `expected` (runs of whitespace, line breaks included, read as
+/// one space). In update mode a
 /// section that does not, but has exactly one text of its shape, gets that text's numbers
 /// replaced by `expected`'s (the words and line breaks stay as they are).
 inline void CheckReadmeText(const std::string& heading, const std::string& expected) {
@@ -242,11 +243,17 @@ inline void CheckReadmeText(const std::string& heading, const std::string& expec
   const auto [begin, end] = SectionRange(readme, heading);
   BOOST_TEST_REQUIRE(begin != std::string::npos, "the README has no section " << heading);
   std::string section = readme.substr(begin, end - begin);
-  std::string flat = section;
-  for (char& c : flat) {
-    if (c == '\n') c = ' ';
-  }
-  if (flat.find(expected) != std::string::npos) return;
+  // Runs of whitespace (line breaks and a list item's indentation) read as one space.
+  const auto collapse = [](const std::string& text) {
+    std::string out;
+    for (const char c : text) {
+      const bool space = c == ' ' || c == '\n' || c == '\t';
+      if (space && !out.empty() && out.back() == ' ') continue;
+      out.push_back(space ? ' ' : c);
+    }
+    return out;
+  };
+  if (collapse(section).find(collapse(expected)) != std::string::npos) return;
   if (UpdatingReadme()) {
     const std::regex shape(ShapePattern(expected));
     const auto first = std::sregex_iterator(section.begin(), section.end(), shape);

@@ -70,8 +70,9 @@ BOOST_AUTO_TEST_CASE(silverbox_walk_through) {
       nlohmann::json::parse(refined.out)["states"]["V2_V"]["simulation"]["rmse"].get<double>();
   BOOST_TEST_MESSAGE("Silverbox free-run test RMSE: STLSQ " << plain_rmse * 1e3 << " mV, refined "
                                                             << refined_rmse * 1e3 << " mV");
-  // The README reports 16.5 mV and 0.91 mV; the bounds leave room for last-digit changes only
-  // in the derivative and solver arithmetic, not for a different result.
+  // The next case checks the README's values (16.5 mV and 0.92 mV) at their printed digits; this
+  // one also runs under the sanitizers (which skip that one) and checks the result's class only:
+  // the STLSQ model's free run within 20 mV, the refined one's below 1 mV.
   BOOST_TEST(plain_rmse < 0.020);
   BOOST_TEST(refined_rmse < 0.0010);
 }

@@ -13,6 +13,8 @@
 #include "sanitized.hpp"
 #include "readme_util.hpp"
 #include "test_util.hpp"
+#include "sysid/model.hpp"
+#include "validation/stick_slip.hpp"
 
 using test_util::Contains;
 using test_util::Quote;
@@ -162,7 +164,67 @@ BOOST_AUTO_TEST_CASE(readme_lines_are_what_the_commands_print,
     BOOST_TEST_REQUIRE(r.exit_code == 0, args << ": " << r.err);
     printed += r.out + r.err;
   }
-  test_util::CheckQuotedLines("## Stick-slip", quoted, printed);
+  const std::string heading = "## Stick-slip";
+  test_util::CheckQuotedLines(heading, quoted, printed);
+
+  // The prose's numbers, from the same commands.
+  // The candidates' printed coefficient and held-out errors: "N. NAME: + C * TERM; ...; held-out
+  // 10-step error A -> B, free run C -> D".
+  const auto candidate = [&](const std::string& start) {
+    const std::size_t at = printed.find(start);
+    BOOST_TEST_REQUIRE(at != std::string::npos, start);
+    return printed.substr(at, printed.find('\n', at) - at);
+  };
+  const auto after = [](const std::string& line, const std::string& key) {
+    const std::size_t at = line.find(key);
+    BOOST_TEST_REQUIRE(at != std::string::npos, key << " in " << line);
+    const std::size_t from = at + key.size();
+    return line.substr(from, line.find_first_of(" ,;)", from) - from);
+  };
+  const std::string coulomb = candidate("1. Coulomb friction in v: ");
+  const std::string smooth = candidate("2. smooth Coulomb friction in v: ");
+  // B of "KEY A -> B" in a candidate's line.
+  const auto arrow = [&](const std::string& line, const std::string& key) {
+    return after(line, key + after(line, key) + " -> ");
+  };
+  const double printed_coefficient = std::stod(after(coulomb, ": + "));
+  test_util::CheckReadmeText(heading, "The coefficient printed with a candidate, \u2212" +
+                                          test_util::Fixed(-printed_coefficient, 3) + " for sign(v)");
+  test_util::CheckReadmeText(
+      heading, "10-step error " + arrow(coulomb, "10-step error ") + " against " +
+                   arrow(smooth, "10-step error ") + ", free run " + arrow(coulomb, "free run ") +
+                   " against " + arrow(smooth, "free run "));
+  // The comparison's free-run fits and samples.
+  const auto json = RunSindy("compare " + at("coulomb.json") + " " + data + " --baseline " +
+                                 at("linear.json") + " --json",
+                             dir.path());
+  BOOST_TEST_REQUIRE(json.exit_code == 0, json.err);
+  const nlohmann::json c = nlohmann::json::parse(json.out);
+  const auto fit_of = [&](const nlohmann::json& model, const char* state) {
+    return test_util::Fixed(
+        model.at("states").at(state).at("simulation").at("fit_percent").get<double>(), 1);
+  };
+  const long samples = c.at("states").at("x").at("simulation").at("samples").get<long>();
+  std::string grouped = std::to_string(samples % 1000);
+  if (samples >= 1000) {
+    grouped = std::to_string(samples / 1000) + "," + std::string(3 - grouped.size(), '0') + grouped;
+  }
+  test_util::CheckReadmeText(
+      heading, "The free-run fit goes from " + fit_of(c.at("baseline"), "x") + "% to " +
+                   fit_of(c, "x") + "% in x and from " + fit_of(c.at("baseline"), "v") + "% to " +
+                   fit_of(c, "v") + "% in v, with both models scored on the same " + grouped +
+                   " samples.");
+  // With the switching rows kept, the Coulomb coefficient against the true −F_c/m.
+  const auto kept = RunSindy(fit + " --term 'sign(v)' --keep-switching-rows -o " +
+                                 at("kept.json"),
+                             dir.path());
+  BOOST_TEST_REQUIRE(kept.exit_code == 0, kept.err);
+  const sysid::SparseModel model = sysid::SparseModel::Load(dir.path() / "kept.json");
+  const validation::StickSlipOptions drive;
+  const double share =
+      model.coefficients()(model.library().IndexOf("sign(v)"), 1) / (-drive.coulomb / drive.mass);
+  test_util::CheckReadmeText(heading, "the Coulomb term comes out at " +
+                                          test_util::Fixed(100.0 * share, 0) + "% of its value");
 }
 
 BOOST_AUTO_TEST_SUITE_END()
