@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "rl/sweep.hpp"
+#include "readme_util.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -66,6 +67,34 @@ BOOST_AUTO_TEST_CASE(rl_table_and_summary_are_the_aggregate_of_the_shipped_runs)
   const std::vector<std::string> readme = ReadmeBlock("rl-table");
   BOOST_TEST_REQUIRE(overview.size() == 6u);  // header, separator, four envs
   BOOST_TEST(readme == overview, boost::test_tools::per_element());
+}
+
+// The README says which dyna-sindy runs do not end at the threshold at the protocol's run
+// lengths (envs::EnvProtocol::dyna_steps), from the shipped runs: their env, seed and final
+// return.
+BOOST_AUTO_TEST_CASE(readme_names_the_dyna_sindy_runs_that_do_not_end_solved) {
+  const rl::SweepAggregate aggregate = rl::AggregateSweep(kResults / "rl-runs");
+  std::vector<std::string> unsolved;
+  for (const auto& [name, env] : aggregate.envs) {
+    const auto dyna = env.agents.find("dyna-sindy");
+    BOOST_TEST_REQUIRE((dyna != env.agents.end()), name);
+    for (const rl::SweepRunResult& r : dyna->second.results) {
+      BOOST_TEST_REQUIRE((r.threshold && r.final_return), name << " seed " << r.seed);
+      if (*r.final_return >= *r.threshold) continue;
+      unsolved.push_back(name + " seed " + std::to_string(r.seed) + ", which ended at " +
+                         test_util::Fixed(*r.final_return, 1));
+    }
+  }
+  const std::string heading = "## Does a policy trained on the model work on the real system?";
+  if (unsolved.empty()) {
+    test_util::CheckReadmeText(heading, "Every dyna-sindy run ends at the threshold at its default "
+                                        "run length.");
+    return;
+  }
+  std::string list;
+  for (std::size_t i = 0; i < unsolved.size(); ++i) list += (i > 0 ? "; " : "") + unsolved[i];
+  test_util::CheckReadmeText(heading, "Every dyna-sindy run ends at the threshold at its default "
+                                      "run length except " + list + ":");
 }
 
 BOOST_AUTO_TEST_SUITE_END()

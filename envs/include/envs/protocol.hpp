@@ -110,7 +110,8 @@ struct EnvProtocol {
   // --- Run lengths: the default budget of `sindy train` per agent -----------------------------
   /// Training steps (dyna-sindy: real + model; sac and mbpo: real) that leave the policy solved,
   /// the budgets of the sweep (scripts/rl-sweep), where the last evaluations of every seed are at
-  /// the threshold unless the table says otherwise (docs/results/rl_sweep.md): dyna-sindy
+  /// the threshold unless the table says otherwise (docs/results/rl_sweep.md; the README names
+  /// the exceptions, today InvertedPendulum seed 4, which reached 1000 and fell back): dyna-sindy
   /// CartPole 60,000 (at 20,000 seed 11 first crossed 475 and ended at 352), Pendulum 10,000,
   /// MountainCar 30,000, InvertedPendulum 25,000; sac (this project's defaults) 50,000 for the
   /// cart-poles, 12,000 Pendulum, 30,000 MountainCar (it never solves it); mbpo Pendulum 6,000,
