@@ -792,12 +792,14 @@ std::string SweepOverviewMarkdown(const SweepAggregate& aggregate) {
   overview << "\n## Dyna-SINDy against SAC and MBPO\n\n"
            << "| env (goal for dyna-sindy) | dyna-sindy: real steps to threshold (the gate's "
               "included; which gate) | sac: real steps to threshold (its preset when tuned) | "
-              "ratio | paper | mbpo: real steps to threshold | ratio vs mbpo | paper vs mbpo | "
+              "ratio | paper | sac with this project's defaults, where the column before is "
+              "tuned: real steps to threshold (ratio) | mbpo: real steps to threshold | ratio vs "
+              "mbpo | paper vs mbpo | "
               "real steps to stay solved, dyna-sindy / sac (ratio) | wall s to threshold, "
               "dyna-sindy / sac | final return, dyna-sindy / sac | without the gate's real "
               "steps: dyna-sindy (ratio vs sac / mbpo) | wall s and updates per run, "
               "dyna-sindy / sac / mbpo |\n"
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& [name, env] : aggregate.envs) {
     const std::string& sac = env.baseline;
     const auto mbpo = env.agents.find(kMbpo);
@@ -805,7 +807,10 @@ std::string SweepOverviewMarkdown(const SweepAggregate& aggregate) {
     overview << "| " << name << (env.goal.empty() ? "" : " (" + env.goal + ")") << " | "
              << StepsCell(env, kDynaSindy) << " | " << StepsCell(env, sac) << " | "
              << WithTimes(RatioText(env.speedup)) << " | " << env.paper_speedup << " | "
-             << StepsCell(env, kMbpo) << " | " << WithTimes(RatioText(env.mbpo_speedup)) << " | "
+             << (env.untuned_speedup ? StepsCell(env, kSac) + " (" +
+                                           WithTimes(RatioText(*env.untuned_speedup)) + ")"
+                                     : std::string("-"))
+             << " | " << StepsCell(env, kMbpo) << " | " << WithTimes(RatioText(env.mbpo_speedup)) << " | "
              << (mbpo_ran ? env.paper_mbpo_speedup : "-") << " | "
              << StaySolvedCell(env, kDynaSindy) << " / " << StaySolvedCell(env, sac) << " ("
              << WithTimes(RatioText(env.stay_solved_speedup)) << ") | " << WallCell(env, kDynaSindy)

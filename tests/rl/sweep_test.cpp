@@ -318,7 +318,7 @@ BOOST_AUTO_TEST_CASE(renderings_show_the_statistics) {
   // No mbpo runs: its three cells are "-"; wall seconds per run 6 and 30.
   BOOST_TEST(Contains(md,
                       "| Pendulum-v1 (20 real steps, no fine-tuning) | 20 ± 0 (2/3; free-run "
-                      "gate, no real steps) | 3,000 ± 1,871 (4/5) | 150× | 60× | - | - | - | "
+                      "gate, no real steps) | 3,000 ± 1,871 (4/5) | 150× | 60× | - | - | - | - | "
                       "20 ± 0 (2/3) / 3,000 ± 1,871 (4/5) (150×) | 3 / 30 | -433.3 ± 400.7 / "
                       "-320 ± 340 | - | 6 s / 30 s, 0 updates (1/5) / - |\n"));
   BOOST_TEST(Contains(md, "Speedup in real steps to stay solved (sac / dyna-sindy): 150× (over the "
@@ -625,7 +625,7 @@ BOOST_AUTO_TEST_CASE(mbpo_rows_and_the_speedup_over_mbpo) {
   BOOST_TEST(Contains(md, "| wall s and updates per run, dyna-sindy / sac / mbpo |\n"));
   BOOST_TEST(Contains(md,
                       "| Pendulum-v1 (20 real steps, no fine-tuning) | 20 ± 0 (2/2; free-run "
-                      "gate, no real steps) | - | - | 60× | 1,000 ± 408 (3/3) | 50× | 40× | "),
+                      "gate, no real steps) | - | - | 60× | - | 1,000 ± 408 (3/3) | 50× | 40× | "),
              md);
   BOOST_TEST(Contains(md, "| 5 s, 2,000 updates / - / 200 s, 20,000 updates |\n"));
   BOOST_TEST(Contains(md,
@@ -644,7 +644,7 @@ BOOST_AUTO_TEST_CASE(mbpo_rows_and_the_speedup_over_mbpo) {
                       "50×\n"));
   BOOST_TEST(Contains(md,
                       "| MountainCarContinuous-v0 (100 real steps) | 50 ± 0 (1/2; free-run "
-                      "gate, no real steps) | - | - | 500× | not reached (0/2 in 2,000 real "
+                      "gate, no real steps) | - | - | 500× | - | not reached (0/2 in 2,000 real "
                       "steps) | > 40× | 200× | "));
   BOOST_TEST(Contains(md,
                       "(mbpo / dyna-sindy): > 40× (mbpo reached the threshold in none of its 2 "
@@ -746,7 +746,8 @@ BOOST_AUTO_TEST_CASE(the_tuned_sac_is_the_baseline_and_the_untuned_one_is_kept) 
       Contains(md, "| sac: real steps to threshold (its preset when tuned) | ratio | paper |"));
   BOOST_TEST(Contains(md,
                       "| CartPole-v1 (30 real steps + 2 episodes) | 30 ± 0 (1/1; free-run gate, "
-                      "no real steps) | 6,000 ± 1,000 (2/2; rl-zoo) | 200× | 5× | - | - | - | "
+                      "no real steps) | 6,000 ± 1,000 (2/2; rl-zoo) | 200× | 5× | 25,000 ± 5,000 (2/2) "
+                      "(833.3×) | - | - | - | "
                       "30 ± 0 (1/1) / 6,000 ± 1,000 (2/2) (200×) | 2 / 6 | 500 ± 0 / 500 ± 0 "
                       "| - | 5 s / 50 s, 10,000 updates / - |\n"),
              md);
