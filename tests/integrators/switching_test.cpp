@@ -1,7 +1,8 @@
 // Tests of integrators/switching.hpp: a mass with Coulomb friction under a held force that is
 // sometimes below and sometimes above the friction level, against its exact piecewise solution
 // (computed here, independently of the integrators); sticking at rest from the start; slipping off
-// when the force grows during a run; a dead zone (abs terms: continuous, kinked); CVODE, RK4 and
+// when the force grows during a run; a saturation and a dead zone (abs terms: continuous, kinked)
+// against their closed forms; CVODE, RK4 and
 // the automatic choice; a chattering (repulsive) surface reported, not looped on.
 
 #include "integrators/switching.hpp"
@@ -14,6 +15,7 @@
 #include "integrators/adaptive.hpp"
 #include "integrators/cvode.hpp"
 #include "integrators/rk4.hpp"
+#include "exact_coulomb.hpp"
 
 namespace {
 
@@ -50,54 +52,10 @@ class CoulombMass final : public integrators::OdeSystem {
   bool time_invariant_;
 };
 
-// The exact solution of the frictional mass without viscous damping under a force held over each
-// interval: constant acceleration on each piece, a stop where v reaches 0 while decelerating, and
-// sticking while |F| <= μ. Returns x and v at every sample time.
-Eigen::MatrixXd ExactCoulomb(double mass, double friction, const Eigen::VectorXd& times,
-                             const Eigen::VectorXd& force, double x0, double v0) {
-  Eigen::MatrixXd out(times.size(), 2);
-  double x = x0, v = v0;
-  out.row(0) << x, v;
-  for (Eigen::Index k = 0; k + 1 < times.size(); ++k) {
-    const double f = force[k];
-    double remaining = times[k + 1] - times[k];
-    while (remaining > 0.0) {
-      if (v == 0.0) {
-        if (std::abs(f) <= friction) break;  // stuck for the rest of the interval
-        const double a = (f - friction * (f > 0 ? 1.0 : -1.0)) / mass;
-        x += 0.5 * a * remaining * remaining;
-        v = a * remaining;
-        break;
-      }
-      const double direction = v > 0 ? 1.0 : -1.0;
-      const double a = (f - friction * direction) / mass;
-      if (a * direction < 0.0 && -v / a < remaining) {  // stops inside the interval
-        const double tau = -v / a;
-        x += v * tau + 0.5 * a * tau * tau;
-        v = 0.0;
-        remaining -= tau;
-        continue;
-      }
-      x += v * remaining + 0.5 * a * remaining * remaining;
-      v += a * remaining;
-      break;
-    }
-    out.row(k + 1) << x, v;
-  }
-  return out;
-}
+using test_util::ExactCoulomb;
 
-// A force that spends about half of the samples below the friction level 1 and half above, in
-// both directions, held 50 ms at a time.
-void Drive(Eigen::VectorXd& times, Eigen::MatrixXd& controls) {
-  const int count = 201;
-  times = Eigen::VectorXd::LinSpaced(count, 0.0, 10.0);
-  controls.resize(count, 1);
-  for (int k = 0; k < count; ++k) {
-    const double t = times[k];
-    controls(k, 0) = 1.8 * std::sin(1.3 * t) + 0.4 * std::sin(5.1 * t);
-  }
-}
+// The force of test_util::CoulombDrive.
+void Drive(Eigen::VectorXd& times, Eigen::MatrixXd& controls) { test_util::CoulombDrive(times, controls); }
 
 integrators::AdaptiveOptions Tight() {
   integrators::AdaptiveOptions options;
@@ -277,7 +235,7 @@ BOOST_AUTO_TEST_CASE(the_modes_follow_filippovs_rule) {
   BOOST_TEST(r[0] == -0.3);
 }
 
-BOOST_AUTO_TEST_CASE(a_dead_zone_of_abs_terms_is_integrated_to_its_kinks) {
+BOOST_AUTO_TEST_CASE(a_saturation_of_abs_terms_is_integrated_to_its_kinks) {
   // x' = −sat(x), the saturation written with abs terms, sat(x) = (|x + 1| − |x − 1|)/2 (two
   // switching functions, x − 1 and x + 1; f is continuous with kinks). From x0 = 3: x' = −1 until
   // x = 1 at t = 2, then x' = −x, x = e^{−(t − 2)}.
@@ -304,6 +262,53 @@ BOOST_AUTO_TEST_CASE(a_dead_zone_of_abs_terms_is_integrated_to_its_kinks) {
     const double t = times[k];
     const double exact = t <= 2.0 ? 3.0 - t : std::exp(-(t - 2.0));
     BOOST_TEST(std::abs(run.states(k, 0) - exact) < 1e-9, "t = " << t);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(a_dead_zone_of_abs_terms_is_integrated_through_both_kinks) {
+  // x' = −2 dz(x) − 0.5 with the dead zone dz(x) = x − (|x + 1| − |x − 1|)/2 (0 on [−1, 1], x ∓ 1
+  // outside; switching functions x − 1 and x + 1). From x0 = 3: x = 0.75 + 2.25 e^{−2t} until
+  // x = 1 at t1 = ln(9)/2; x = 1 − 0.5 (t − t1) across the dead zone until x = −1 at t2 = t1 + 4;
+  // then x = −1.25 + 0.25 e^{−2(t − t2)}.
+  class DeadZone final : public integrators::OdeSystem {
+   public:
+    int state_dim() const override { return 1; }
+    void Rhs(double, const ConstRef& x, const ConstRef&, VectorRef dxdt) const override {
+      dxdt[0] = -2.0 * (x[0] - 0.5 * (std::abs(x[0] + 1.0) - std::abs(x[0] - 1.0))) - 0.5;
+    }
+    int switch_dim() const override { return 2; }
+    void Switches(double, const ConstRef& x, const ConstRef&, VectorRef g) const override {
+      g << x[0] - 1.0, x[0] + 1.0;
+    }
+    void RhsInMode(double, const ConstRef& x, const ConstRef&, const ConstRef& mode,
+                   VectorRef dxdt) const override {
+      dxdt[0] = -2.0 * (x[0] - 0.5 * (mode[1] * (x[0] + 1.0) - mode[0] * (x[0] - 1.0))) - 0.5;
+    }
+  } system;
+  const double t1 = 0.5 * std::log(9.0), t2 = t1 + 4.0;
+  const Eigen::VectorXd times = Eigen::VectorXd::LinSpaced(61, 0.0, 6.0);
+  const auto exact = [&](double t) {
+    if (t <= t1) return 0.75 + 2.25 * std::exp(-2.0 * t);
+    if (t <= t2) return 1.0 - 0.5 * (t - t1);
+    return -1.25 + 0.25 * std::exp(-2.0 * (t - t2));
+  };
+  const SimulationResult run = integrators::AdaptiveIntegrator(Tight()).Integrate(
+      system, Eigen::VectorXd::Constant(1, 3.0), times, Eigen::MatrixXd(61, 0));
+  BOOST_TEST_REQUIRE(run.ok(), run.message);
+  BOOST_TEST(run.method_reason.find("event location") != std::string::npos);
+  // rtol 1e-11 over O(1) values with two located kinks (Tight()).
+  for (Eigen::Index k = 0; k < times.size(); ++k) {
+    BOOST_TEST(std::abs(run.states(k, 0) - exact(times[k])) < 1e-9, "t = " << times[k]);
+  }
+  // RK4 with events, 10 steps per sample: exact on the linear piece, O(h⁴) on the exponentials.
+  integrators::Rk4Options rk4;
+  rk4.max_step = 0.01;
+  const SimulationResult fixed = integrators::Rk4Integrator(rk4).Integrate(
+      system, Eigen::VectorXd::Constant(1, 3.0), times, Eigen::MatrixXd(61, 0));
+  BOOST_TEST_REQUIRE(fixed.ok(), fixed.message);
+  for (Eigen::Index k = 0; k < times.size(); ++k) {
+    // The local error of RK4 on e^{−2t} with h = 0.01 is about (2h)⁵/120 ≈ 3e-11 per step.
+    BOOST_TEST(std::abs(fixed.states(k, 0) - exact(times[k])) < 1e-8, "t = " << times[k]);
   }
 }
 

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <random>
 
+#include "exact_coulomb.hpp"
 #include "test_util.hpp"
 
 using test_util::MessageContains;
@@ -79,6 +80,56 @@ sysid::SparseModel FirstOrderModel(double rate) {
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(prediction)
+
+// compare's own path for a model with sign(v): a SparseModel of the mass with Coulomb friction
+// (m = 2, μ = 1: x' = v, v' = F/2 − sign(v)/2), its k-step windows (RK4 with event location and
+// sliding) and its free run (CVODE with root finding), against the exact piecewise solution of
+// tests/exact_coulomb.hpp under a force that is sometimes below the friction and sometimes above.
+BOOST_AUTO_TEST_CASE(a_coulomb_model_predicts_the_exact_stick_slip_solution) {
+  Eigen::VectorXd times;
+  Eigen::MatrixXd force;
+  test_util::CoulombDrive(times, force);
+  const Eigen::MatrixXd exact = test_util::ExactCoulomb(2.0, 1.0, times, force.col(0), 0.0, 0.0);
+  long stuck = 0;
+  for (Eigen::Index k = 1; k < exact.rows(); ++k) stuck += exact(k, 1) == 0.0;
+  BOOST_TEST_REQUIRE(stuck > 10);  // it sticks, and it slips
+  BOOST_TEST_REQUIRE(stuck < exact.rows() - 20);
+  const sysid::Trajectory data = OneEpisode({"x", "v"}, {"F"}, times, exact, force);
+  Eigen::MatrixXd xi = Eigen::MatrixXd::Zero(3, 2);
+  xi(0, 0) = 1.0;                    // x' = v
+  xi(1, 1) = 0.5, xi(2, 1) = -0.5;   // v' = F/m − (μ/m) sign(v)
+  const sysid::SparseModel model = Model(sysid::TimeKind::kContinuous, 0.05, {"x", "v"}, {"F"},
+                                         {"v", "F", "sign(v)"}, xi);
+  BOOST_TEST_REQUIRE(model.switch_dim() == 1);
+  validation::PredictionOptions options;
+  options.relative_tolerance = 1e-11;
+  options.absolute_tolerance = 1e-12;
+  const validation::KStepPredictions windows = validation::PredictKStep(model, data, {1, 10, 50}, options);
+  BOOST_TEST(windows.failed_windows == 0);
+  // RK4 integrates the piecewise quadratic x and linear v exactly; what remains is the event
+  // times' location (1e-12 of a step) and roundoff.
+  for (std::size_t h = 0; h < windows.horizons.size(); ++h) {
+    const Eigen::MatrixXd& predicted = windows.predicted[h].front();
+    double worst = 0.0;
+    for (Eigen::Index k = 0; k < predicted.rows(); ++k) {
+      if (predicted.row(k).allFinite()) worst = std::max(worst, (predicted.row(k) - exact.row(k)).cwiseAbs().maxCoeff());
+    }
+    BOOST_TEST(worst < 1e-9, windows.horizons[h] << "-step windows: max error " << worst);
+  }
+  // The free run: rtol 1e-11 over 10 s with about 60 events, as the OdeSystem test.
+  const std::vector<validation::FreeRun> runs = validation::SimulateEpisodes(model, data, options);
+  BOOST_TEST_REQUIRE(runs.size() == 1u);
+  BOOST_TEST_REQUIRE(!runs.front().diverged(), runs.front().message);
+  BOOST_TEST(runs.front().method_reason.find("event location") != std::string::npos);
+  const double free_error = (runs.front().states - exact).cwiseAbs().maxCoeff();
+  BOOST_TEST(free_error < 1e-7, "free run: max error " << free_error);
+  // Stuck samples stay exactly stuck (v' = 0 on the sliding surface, to roundoff).
+  for (Eigen::Index k = 1; k < exact.rows(); ++k) {
+    if (exact(k, 1) == 0.0 && exact(k - 1, 1) == 0.0) {
+      BOOST_TEST(std::abs(runs.front().states(k, 1)) < 1e-12, "sample " << k);
+    }
+  }
+}
 
 // y = [1 2 3 4], ŷ = [1 2 3 5]: ‖y − ŷ‖ = 1, ‖y − 2.5‖ = √5, so fit = 100(1 − 1/√5) and
 // RMSE = √(1/4) = 0.5.
