@@ -112,6 +112,18 @@ BOOST_AUTO_TEST_CASE(rebuilds_the_rows_of_a_discrete_model) {
     named = named || f.find("bias changes sign with u") != std::string::npos;
   }
   BOOST_TEST(named);
+  // The exact model: a residual at rounding level is skipped with its reason, and no finding (a
+  // bias or a non-white residual of 1e-17 would be noise) is reported.
+  xi << 0.9, 0.5;
+  const sysid::SparseModel exact(sysid::TimeKind::kDiscrete, 0.1, {"x"}, {"u"},
+                                 sysid::Library::FromStrings({"x", "u"}), xi);
+  const validation::ModelResiduals rounding = validation::ComputeModelResiduals(exact, data, {});
+  BOOST_TEST(rounding.residual.cwiseAbs().maxCoeff() < 1e-14);
+  const auto quiet = validation::AnalyseResiduals(rounding);
+  BOOST_TEST_REQUIRE(quiet.size() == 1u);
+  BOOST_TEST(quiet[0].skipped);
+  BOOST_TEST(quiet[0].skip_reason.find("rounding level") != std::string::npos, quiet[0].skip_reason);
+  BOOST_TEST(quiet[0].findings.empty());
 }
 
 BOOST_AUTO_TEST_CASE(rejects_bad_options_and_mismatched_signals) {
