@@ -9,6 +9,7 @@
 
 #include "readme_util.hpp"
 #include "sanitized.hpp"
+#include "sysid/csv.hpp"
 #include "sysid/model.hpp"
 #include "test_util.hpp"
 
@@ -205,6 +206,16 @@ BOOST_AUTO_TEST_CASE(diagnose_walk_through_prints_what_the_readme_quotes,
   const std::string before = mv(j.at("baseline").at("states").at("V2_V"), 1);
   const std::string after = mv(j.at("states").at("V2_V"), 2);
   test_util::CheckReadmeText(heading, before + " mV on the test file), and ask what it lacks");
+  // The tie with sin(V2_V): the output's amplitude, and the role that removes it.
+  const sysid::Table measured = sysid::ReadCsv(std::string(SINDY_SOURCE_DIR) + "/" + train);
+  const double amplitude = measured.values.col(measured.RequireColumn("V2_V", "output")).cwiseAbs().maxCoeff();
+  test_util::CheckReadmeText(heading, "the output stays within \u00B1" +
+                                          test_util::Fixed(amplitude, 2) + " V, where sin y");
+  const std::string positioned = in_source(exe + " diagnose '" + tmp + "linear.json' " + train +
+                                           " --hold linear --role V2_V=position");
+  BOOST_TEST(!Contains(positioned, "rotated frame"));
+  BOOST_TEST(!Contains(positioned, "a tie:"));
+  BOOST_TEST(Contains(positioned, "Most likely missing: cubic stiffness in V2_V"));
   test_util::CheckReadmeText(heading, "The free-run test RMSE falls from " + before + " mV to " +
                                           after + " mV.");
 }

@@ -226,6 +226,33 @@ BOOST_AUTO_TEST_CASE(automatic_substeps_keep_eight_for_a_fast_oscillator) {
   BOOST_TEST(validation::ChooseRk4Substeps(model, data, 50) == 1);
 }
 
+// A form outside the catalogue that the catalogue already proposes (x^3, cubic stiffness on the
+// position x) is that candidate, not a second one that would tie with it; a new form stays.
+BOOST_AUTO_TEST_CASE(a_form_the_catalogue_proposes_is_not_listed_twice) {
+  validation::StickSlipOptions options;
+  options.duration = 5.0;
+  const Measured m = Measure(options);
+  const sysid::SparseModel model = Fit(m, {}).model;
+  const validation::ModelResiduals residuals = validation::ComputeModelResiduals(model, m.data, {});
+  validation::EffectOptions effects;
+  effects.roles = {{"x", validation::VariableRole::kPosition}};
+  effects.form_terms = {"x^3", "x*F"};
+  const std::vector<validation::EffectCandidate> candidates =
+      validation::EffectCatalogue(model, residuals, effects);
+  long cubic = 0, cubic_forms = 0, product_forms = 0;
+  for (const validation::EffectCandidate& c : candidates) {
+    if (c.state != "v") continue;
+    if (c.term == "x^3") {
+      ++cubic;
+      cubic_forms += c.family == validation::EffectFamily::kForm;
+    }
+    product_forms += c.family == validation::EffectFamily::kForm && c.term == "x*F";
+  }
+  BOOST_TEST(cubic == 1);
+  BOOST_TEST(cubic_forms == 0);
+  BOOST_TEST(product_forms == 1);
+}
+
 BOOST_AUTO_TEST_CASE(declared_roles_choose_the_families) {
   validation::StickSlipOptions options;
   options.duration = 5.0;

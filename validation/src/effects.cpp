@@ -293,6 +293,13 @@ std::vector<EffectCandidate> EffectCatalogue(const sysid::SparseModel& model,
   for (const std::string& text : options.form_terms) {
     const sysid::Expression e = sysid::Expression::Parse(text);
     sysid::CompiledExpressions check({e}, residuals.variables);
+    // A form the catalogue (or a user term) already proposes is that candidate, not a second
+    // one: listed twice it would tie with itself.
+    const std::string term = Canonical(e.ToString());
+    const bool proposed = std::any_of(protos.begin(), protos.end(), [&](const Proto& p) {
+      return p.family != EffectFamily::kDelay && Canonical(p.term) == term;
+    });
+    if (proposed) continue;
     protos.push_back({EffectFamily::kForm, "",
                       "a term outside the catalogue, " + e.ToString(), e.ToString()});
   }

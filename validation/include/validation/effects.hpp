@@ -86,7 +86,8 @@ struct EffectOptions {
   /// Extra candidate terms (expressions over the model's variables), family kUser.
   std::vector<std::string> user_terms;
   /// Terms outside the catalogue, family kForm (validation::Diagnose fills it from the residual's
-  /// structure): scored like every candidate.
+  /// structure): scored like every candidate. A form whose term the catalogue or a user term
+  /// already proposes is dropped (it is that candidate).
   std::vector<std::string> form_terms;
   /// Equations for which no effect is proposed (identities by construction, residuals at
   /// rounding level: validation::Diagnose fills it), by state name.
