@@ -375,6 +375,13 @@ void PrintEffects(std::ostream& text, const DiagnoseArgs& args, const sysid::Spa
   const validation::EffectCandidate& w = ranking.candidates[*ranking.winner()];
   text << "\nMost likely missing: " << w.label << " in the " << w.state << " equation (" << w.term
        << ", coefficient " << Short(w.coefficient, 6) << ")\n";
+  if (w.simulation_check == 0 && options.confirm_top > 0) {
+    text << "  not checked by simulation ("
+         << (w.family == validation::EffectFamily::kDelay
+                 ? "a delay is not a term the model can simulate"
+                 : "no candidate checked before it was confirmed")
+         << "): only the regression supports it\n";
+  }
   const std::vector<std::size_t> ties = ranking.ties();
   if (!ties.empty()) {
     text << "  a tie: the held-out " << criterion << " does not decide (within 10) between it and";

@@ -252,14 +252,14 @@ BOOST_AUTO_TEST_CASE(aggregate_computes_the_documented_means) {
   BOOST_TEST(Contains(summary, "(sac / dyna-sindy): 10×"));
   BOOST_TEST(Contains(summary, "the paper's: 60×"));
   // The overview row (the README's table), before the per-env sections. No mbpo runs: its
-  // three cells are "-". Wall seconds at the threshold: the fabricated wall column is the
+  // three cells are "-", and so is the untuned-sac one (the sac column is untuned). Wall seconds at the threshold: the fabricated wall column is the
   // evaluation's index, dyna-sindy 1 and 2 (mean 1.5, rounded to 2), sac 2. Final returns:
   // dyna-sindy -150 and -180, sac -150 and -250. Stays solved: dyna-sindy from points 1 and 2
   // (20 real steps each), sac seed 0 from point 2 (200), seed 1 never (it ends at -250). Wall
   // seconds per run: dyna-sindy 5, sac 20 (10 and 30); no summary records updates.
   BOOST_TEST(Contains(summary,
                       "| Pendulum-v1 (20 real steps, no fine-tuning) | 20 ± 0 (2/2; "
-                      "free-run gate, no real steps) | 200 ± 0 (1/2) | 10× | 60× | - | - "
+                      "free-run gate, no real steps) | 200 ± 0 (1/2) | 10× | 60× | - | - | - "
                       "| - | 20 ± 0 (2/2) / 200 ± 0 (1/2) (10×) | 2 / 2 | -165 ± 15 / "
                       "-200 ± 50 | - | 5 s / 20 s / - |"));
   BOOST_TEST(summary.find("## Dyna-SINDy against SAC") < summary.find("## Pendulum-v1"));
@@ -288,7 +288,7 @@ BOOST_AUTO_TEST_CASE(aggregate_bounds_the_speedup_when_sac_never_reaches_the_thr
   BOOST_TEST(Contains(summary,
                       "| MountainCarContinuous-v0 (100 real steps) | 50 ± 0 (1/1; "
                       "free-run gate, no real steps) | not reached (0/2 in 3,000 real "
-                      "steps) | > 60× | 500× | - | - | - | 50 ± 0 (1/1) / never (0/2) "
+                      "steps) | > 60× | 500× | - | - | - | - | 50 ± 0 (1/1) / never (0/2) "
                       "(> 60×) | 1 / - |"));
 }
 

@@ -226,6 +226,34 @@ BOOST_AUTO_TEST_CASE(automatic_substeps_keep_eight_for_a_fast_oscillator) {
   BOOST_TEST(validation::ChooseRk4Substeps(model, data, 50) == 1);
 }
 
+// On the drive's linear model some significant candidates lower the held-out BIC but raise the
+// held-out simulation error: they are refuted, ranked after every candidate that is not, and the
+// winner is confirmed by simulation.
+BOOST_AUTO_TEST_CASE(a_candidate_the_simulation_refutes_is_never_first) {
+  validation::StickSlipOptions options;
+  options.duration = 5.0;
+  const Measured m = Measure(options);
+  const sysid::SparseModel model = Fit(m, {}).model;
+  const validation::Diagnosis d = validation::Diagnose(model, m.data, {});
+  const auto& candidates = d.ranking.candidates;
+  const auto winner = d.ranking.winner();
+  BOOST_TEST_REQUIRE(winner.has_value());
+  BOOST_TEST(candidates[*winner].simulation_check > 0);
+  long refuted = 0;
+  bool after_refuted = false;
+  for (const validation::EffectCandidate& c : candidates) {
+    if (!c.significant) break;
+    if (c.simulation_check < 0) {
+      ++refuted;
+      BOOST_TEST(c.criterion_change < -10.0);  // significant by the regression
+      after_refuted = true;
+    } else {
+      BOOST_TEST(!after_refuted, c.label << " follows a refuted candidate");
+    }
+  }
+  BOOST_TEST(refuted > 0);
+}
+
 // A form outside the catalogue that the catalogue already proposes (x^3, cubic stiffness on the
 // position x) is that candidate, not a second one that would tie with it; a new form stays.
 BOOST_AUTO_TEST_CASE(a_form_the_catalogue_proposes_is_not_listed_twice) {

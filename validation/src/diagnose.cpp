@@ -295,9 +295,14 @@ void ConfirmBySimulation(const sysid::SparseModel& model, const sysid::Trajector
   if (options.confirm_top == 0) return;
   const std::vector<long> rows = HeldOutRows(residuals.num_rows(), options.effects);
   std::optional<SimulationErrors> before;
-  int checked = 0;
+  // The first confirm_top; when none of them is confirmed, on down the ranking (up to three times
+  // as many), so that the winner is a confirmed candidate whenever one of those is.
+  int checked = 0, confirmed = 0;
   for (EffectCandidate& c : ranking.candidates) {
-    if (!c.significant || checked >= options.confirm_top) break;
+    if (!c.significant) break;
+    if (checked >= options.confirm_top && (confirmed > 0 || checked >= 3 * options.confirm_top)) {
+      break;
+    }
     if (c.family == EffectFamily::kDelay) continue;
     if (!before) before = HeldOutSimulation(model, data, residuals, rows, options);
     // A sign() candidate is refitted as a fit with it would be: off its switching surfaces.
@@ -313,6 +318,7 @@ void ConfirmBySimulation(const sysid::SparseModel& model, const sysid::Trajector
     c.free_run_after = after.free_run;
     c.simulation_check =
         SimulationVerdict(before->k_step, after.k_step, before->free_run, after.free_run);
+    confirmed += c.simulation_check > 0;
     ++checked;
   }
   // Significant and not refuted, then significant refuted, then the rest (each in its order).

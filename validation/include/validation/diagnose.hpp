@@ -43,10 +43,12 @@ struct DiagnoseOptions {
   ResidualKind residual = ResidualKind::kAuto;
   /// The control hold of the one-step predictions (default zero-order hold).
   PredictionOptions prediction;
-  /// The check by simulation: the first `confirm_top` significant candidates (not delays) are
-  /// added to the model, refitted, and the k-step (k = confirm_horizon samples) and free-run
-  /// errors on the held-out rows compared with the model's; one that raises either is refuted
-  /// (EffectCandidate::simulation_check). 0: no check. >= 0, confirm_horizon >= 1.
+  /// The check by simulation: the first `confirm_top` significant candidates (not delays, which
+  /// the model cannot simulate) are added to the model, refitted, and the k-step (k =
+  /// confirm_horizon samples) and free-run errors on the held-out rows compared with the model's;
+  /// one that raises either is refuted (EffectCandidate::simulation_check). When none of the
+  /// first confirm_top is confirmed, the check goes on down the ranking until one is, up to
+  /// 3·confirm_top checked. 0: no check. >= 0, confirm_horizon >= 1.
   int confirm_top = 5;
   int confirm_horizon = 10;
   /// Throws std::invalid_argument naming the first field out of range.
