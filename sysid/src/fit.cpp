@@ -404,7 +404,7 @@ FitResult FitModel(const Trajectory& trajectory, const Library& library, const F
   const bool relative_threshold = options.stlsq.normalize_columns;
   // (Not on a rank-deficient library: its warning names the collinear terms, and a control
   // collinear with others, e.g. constant, cannot be told apart from them.)
-  if (!subset && stlsq.status != StlsqStatus::kRankDeficient) {
+  if (stlsq.status != StlsqStatus::kRankDeficient) {
     Eigen::MatrixXd least_squares;  // the unthresholded fit, computed once if needed
     for (std::size_t c = 0; c < trajectory.control_names.size(); ++c) {
       const std::string& control = trajectory.control_names[c];
@@ -417,6 +417,16 @@ FitResult FitModel(const Trajectory& trajectory, const Library& library, const F
       bool any = false;
       for (int j : rows) any = any || (stlsq.coefficients.row(j).array() != 0.0).any();
       if (any) continue;
+      if (subset) {
+        // Best-subset selection chose supports without it by the information criterion: no
+        // threshold to blame, but the model still ignores its input.
+        warnings.push_back("every term of the control '" + control +
+                           "' was left out by best-subset selection: the model ignores its input "
+                           "(the information criterion preferred supports without it; if the "
+                           "input acts on the system, the library may lack the term it acts "
+                           "through, or the data do not excite it)");
+        continue;
+      }
       if (least_squares.size() == 0) {
         least_squares = normal.gram.completeOrthogonalDecomposition().solve(normal.moment);
       }

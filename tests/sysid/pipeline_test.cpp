@@ -3,6 +3,7 @@
 #include "sysid/pipeline.hpp"
 
 #include <boost/test/unit_test.hpp>
+#include <random>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -235,6 +236,25 @@ BOOST_AUTO_TEST_CASE(a_fit_that_drops_a_control_says_so) {
   const sysid::FitPipelineResult kept = sysid::RunFitPipeline(data, options);
   BOOST_TEST(std::abs(Coefficient(kept.model, "u", 1) - 0.01) < 1e-6);
   for (const std::string& w : kept.warnings) BOOST_TEST(w.find("control") == std::string::npos, w);
+  // Best-subset selection that leaves the control out says so too, with no threshold to blame:
+  // here the recorded input is replaced by an unrelated seeded signal, which no support needs.
+  sysid::Trajectory unrelated = ForcedOscillator();
+  std::mt19937 rng(3);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  for (sysid::Episode& e : unrelated.episodes) {
+    for (Eigen::Index k = 0; k < e.u.rows(); ++k) e.u(k, 0) = normal(rng);
+  }
+  sysid::FitPipelineOptions subset = Options();
+  subset.libraries = {"poly:1"};
+  subset.fit.method = sysid::FitMethod::kBestSubset;
+  const sysid::FitPipelineResult selected = sysid::RunFitPipeline(unrelated, subset);
+  BOOST_TEST(Coefficient(selected.model, "u", 1) == 0.0);
+  bool left_out = false;
+  for (const std::string& w : selected.warnings) {
+    left_out = left_out || w.find("every term of the control 'u' was left out by best-subset "
+                                  "selection") != std::string::npos;
+  }
+  BOOST_TEST(left_out);
 }
 
 // --exclude removes a term from the composed library (recorded in the provenance), refuses a
