@@ -314,6 +314,16 @@ BOOST_AUTO_TEST_CASE(cartpole_trains_with_discrete_sac) {
     BOOST_TEST(ret >= 1.0);  // CartPole pays 1 per step and an episode has at least one
   }
   BOOST_TEST(steps == (std::vector<long>{0, 200, 400}));
+  // And it learns: 2,000 real steps at 64×64 take the deterministic policy from 9.5 steps (it
+  // pushes one way) to 261 (seeds 5 and 7: 351 and 222). A uniformly random policy balances about
+  // 22 steps; 100 is well above it and well below what these runs reach.
+  const auto longer = RunSindy("train --env cartpole --agent sac --seed 2 --steps 2000 --hidden "
+                               "64,64 --eval-interval 1000 --eval-episodes 5 --learning-starts "
+                               "100 --json --out " + Quote(dir / "longer"),
+                               dir.path());
+  BOOST_TEST_REQUIRE(longer.exit_code == 0, longer.err);
+  const auto learned = nlohmann::json::parse(longer.out);
+  BOOST_TEST(learned["final_return_mean"].get<double>() > 100.0);
 }
 
 // A free-run gate no model can pass (fit >= 101%) refuses: exit 1, nothing trained, the report
