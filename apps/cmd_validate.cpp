@@ -121,7 +121,8 @@ void PrintAblation(const std::vector<std::string>& ids, int seeds,
   const std::uint64_t last = options.seed + static_cast<std::uint64_t>(seeds) - 1;
   std::cout << "Recipe ablation over seeds " << options.seed << "-" << last
             << ": the fitting rollout explored as the paper does or as the gated recipe does "
-               "(project's), fitted by the literal recipe's STLSQ or the gated recipe's "
+               "(project's) or, where it differs, as the RL trainer does (training's), fitted "
+               "by the literal recipe's STLSQ or the gated recipe's "
                "best-subset selection, judged by the gate. Medians are over the seeds (the "
                "lower one for an even count); '> H' means the error never passed 5% of the range "
                "within the H steps evaluated.\n\n"
@@ -129,8 +130,7 @@ void PrintAblation(const std::vector<std::string>& ids, int seeds,
                "| valid horizon (median) |\n"
             << "|---|---|---|---|---|---|---|\n";
   for (const validation::AblationRow& row : rows) {
-    std::string exploration =
-        row.exploration == validation::AblationExploration::kPaper ? "paper's" : "project's";
+    std::string exploration = std::string(validation::ToString(row.exploration)) + "'s";
     if (row.exploration == validation::AblationExploration::kProject && row.same_as_paper) {
       exploration += " = paper's";
     }

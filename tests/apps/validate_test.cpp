@@ -282,8 +282,9 @@ BOOST_AUTO_TEST_CASE(readme_ablation_table_is_what_the_command_prints,
   const std::vector<std::string> printed = TableLines(result.out, header);
   const std::string section = test_util::ReadmeSection("## Is the model right? `sindy validate`");
   const std::vector<std::string> written = TableLines(section, header);
-  // Four envs × four cells, the header and the rule.
-  BOOST_TEST_REQUIRE(printed.size() == 18u, result.out);
+  // Four cells per env and two more (the training's exploration) for MountainCar and the
+  // cart-poles: 22 rows, the header and the rule.
+  BOOST_TEST_REQUIRE(printed.size() == 24u, result.out);
   BOOST_TEST_REQUIRE(written.size() == printed.size(), "the README's ablation table has "
                                                            << written.size() << " lines");
   for (std::size_t i = 0; i < printed.size(); ++i) BOOST_TEST(written[i] == printed[i]);

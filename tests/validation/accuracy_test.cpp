@@ -292,7 +292,13 @@ BOOST_AUTO_TEST_CASE(inverted_pendulum_ablation_needs_both_the_exploration_and_t
   const int seeds = 5;
   const std::vector<validation::AblationRow> rows =
       validation::RecipeAblation("InvertedPendulum-v4", seeds);
-  BOOST_TEST_REQUIRE(rows.size() == 4u);
+  // The training exploration (balance) differs from the paper's: two more rows.
+  BOOST_TEST_REQUIRE(rows.size() == 6u);
+  BOOST_TEST((rows[4].exploration == validation::AblationExploration::kTraining));
+  BOOST_TEST(rows[4].policy == "balance");
+  BOOST_TEST(!rows[4].same_as_paper);
+  BOOST_TEST(rows[4].passed == 0);      // STLSQ alone on the training's balance data
+  BOOST_TEST(rows[5].passed == seeds);  // best-subset on it
   BOOST_TEST(rows[0].policy == "alternating");
   BOOST_TEST(rows[2].policy == "balance");
   BOOST_TEST(!rows[2].same_as_paper);
@@ -318,15 +324,21 @@ BOOST_AUTO_TEST_CASE(inverted_pendulum_ablation_needs_both_the_exploration_and_t
 
 // CartPole-v1: the paper's alternating rollout outlives R = 30 steps on seeds 1-4 and the gated
 // recipe keeps it there (balance on seed 0 only); best-subset passes the gate on the paper's own
-// exploration on every seed, STLSQ on none, whichever the exploration: the fitter decides here.
+// exploration on every seed, STLSQ on none, whichever the exploration (the training's balance on
+// every seed included): the fitter decides here.
 BOOST_AUTO_TEST_CASE(cartpole_ablation_is_decided_by_the_fitter, *test_util::kNotSanitized) {
   const int seeds = 5;
   const std::vector<validation::AblationRow> rows = validation::RecipeAblation("cartpole", seeds);
-  BOOST_TEST_REQUIRE(rows.size() == 4u);
+  BOOST_TEST_REQUIRE(rows.size() == 6u);
   BOOST_TEST(rows[0].passed == 0);
   BOOST_TEST(rows[1].passed == seeds);
   BOOST_TEST(rows[2].passed == 0);
   BOOST_TEST(rows[3].passed == seeds);
+  // On the data the RL trainer explores (balance on every seed) too: STLSQ fails every seed,
+  // best-subset passes every one.
+  BOOST_TEST(rows[4].policy == "balance");
+  BOOST_TEST(rows[4].passed == 0);
+  BOOST_TEST(rows[5].passed == seeds);
   BOOST_TEST(rows[3].policy == "balance on 1 seed, alternating on 4 seeds");
   for (int i = 0; i < seeds; ++i) {
     validation::ValidationOptions options;

@@ -471,9 +471,21 @@ struct ProtocolData {
   std::string project_policy;
   Rollout project_rollout;
   Coverage project_coverage;
+  // The RL trainer's exploration (EnvProtocol::training_exploration), when asked for.
+  std::string training_policy;
+  Rollout training_rollout;
+  Coverage training_coverage;
 };
 
-ProtocolData CollectProtocolData(envs::Env& env, const ValidationOptions& options) {
+// Whether the env's training exploration differs from its validation exploration (the ablation
+// then adds its rows).
+bool TrainingExplorationDiffers(const envs::EnvProtocol& protocol) {
+  return !protocol.training_exploration.empty() &&
+         protocol.training_exploration != protocol.validation_exploration;
+}
+
+ProtocolData CollectProtocolData(envs::Env& env, const ValidationOptions& options,
+                                 bool with_training = false) {
   const envs::Task& task = env.task();
   const envs::EnvProtocol& protocol = envs::Protocol(env.spec().id);
   ProtocolData data;
@@ -503,6 +515,12 @@ ProtocolData CollectProtocolData(envs::Env& env, const ValidationOptions& option
     data.project_rollout = data.paper_rollout;
     data.project_coverage.after_termination = data.paper_coverage.after_termination;
   }
+  if (with_training && TrainingExplorationDiffers(protocol)) {
+    data.training_policy = protocol.training_exploration;
+    data.training_rollout = RunRollout(env, data.training_policy, options.seed,
+                                       protocol.rollout_steps, true,
+                                       &data.training_coverage.after_termination);
+  }
   return data;
 }
 
@@ -511,10 +529,17 @@ RecipeResult RunOn(const ProtocolData& data, AblationExploration exploration,
                    AblationFitter fitter, const envs::Task& task,
                    const ValidationOptions& options) {
   const bool paper = exploration == AblationExploration::kPaper;
-  RecipeResult recipe = RunRecipe(fitter, paper ? data.paper_rollout : data.project_rollout, task,
-                                  data.tests, options, data.min_horizon,
-                                  paper ? data.paper_coverage : data.project_coverage);
-  recipe.exploration = paper ? data.paper_policy : data.project_policy;
+  const bool training = exploration == AblationExploration::kTraining;
+  const Rollout& rollout = paper      ? data.paper_rollout
+                           : training ? data.training_rollout
+                                      : data.project_rollout;
+  const Coverage& coverage = paper      ? data.paper_coverage
+                             : training ? data.training_coverage
+                                        : data.project_coverage;
+  RecipeResult recipe =
+      RunRecipe(fitter, rollout, task, data.tests, options, data.min_horizon, coverage);
+  recipe.exploration = paper ? data.paper_policy : training ? data.training_policy
+                                                            : data.project_policy;
   recipe.check.prediction.transitions_at_limits = data.cut;
   return recipe;
 }
@@ -596,7 +621,12 @@ EnvValidation ValidateEnv(std::string_view env_name, const ValidationOptions& op
 }
 
 const char* ToString(AblationExploration exploration) {
-  return exploration == AblationExploration::kPaper ? "paper" : "project";
+  switch (exploration) {
+    case AblationExploration::kPaper: return "paper";
+    case AblationExploration::kProject: return "project";
+    case AblationExploration::kTraining: return "training";
+  }
+  return "?";
 }
 
 const char* ToString(AblationFitter fitter) {
@@ -612,9 +642,12 @@ std::vector<AblationRow> RecipeAblation(std::string_view env_name, int seeds,
   }
   std::unique_ptr<envs::Env> env = envs::MakeEnv(env_name);
   const envs::Task& task = env->task();
+  const bool training = TrainingExplorationDiffers(envs::Protocol(env->spec().id));
+  std::vector<AblationExploration> explorations = {AblationExploration::kPaper,
+                                                   AblationExploration::kProject};
+  if (training) explorations.push_back(AblationExploration::kTraining);
   std::vector<AblationRow> rows;
-  for (AblationExploration exploration :
-       {AblationExploration::kPaper, AblationExploration::kProject}) {
+  for (AblationExploration exploration : explorations) {
     for (AblationFitter fitter : {AblationFitter::kStlsq, AblationFitter::kBestSubset}) {
       AblationRow row;
       row.env_id = env->spec().id;
@@ -627,7 +660,7 @@ std::vector<AblationRow> RecipeAblation(std::string_view env_name, int seeds,
   for (int i = 0; i < seeds; ++i) {
     ValidationOptions seed_options = options;
     seed_options.seed = options.seed + static_cast<std::uint64_t>(i);
-    const ProtocolData data = CollectProtocolData(*env, seed_options);
+    const ProtocolData data = CollectProtocolData(*env, seed_options, training);
     same = same && data.project_policy == data.paper_policy;
     for (AblationRow& row : rows) {
       const RecipeResult recipe = RunOn(data, row.exploration, row.fitter, task, seed_options);
@@ -644,7 +677,8 @@ std::vector<AblationRow> RecipeAblation(std::string_view env_name, int seeds,
     }
   }
   for (AblationRow& row : rows) {
-    row.same_as_paper = same;
+    // (A training row is other data by construction.)
+    row.same_as_paper = row.exploration != AblationExploration::kTraining && same;
     Summarise(row);
   }
   return rows;

@@ -153,7 +153,7 @@ EnvValidation ValidateEnv(std::string_view env, const ValidationOptions& options
 /// The recipe ablation (`sindy validate --ablation`). ValidateEnv's two recipes differ for the
 /// cart-poles in two things at once, the exploration of the fitting rollout and the fitter; the
 /// ablation crosses them, so that each one's effect is seen alone:
-///   exploration ∈ {paper's, project's} × fitter ∈ {STLSQ, best-subset},
+///   exploration ∈ {paper's, project's[, training's]} × fitter ∈ {STLSQ, best-subset},
 /// every cell on the same seeds, the same fresh test rollouts and the same gate.
 ///  - The paper's exploration: EnvProtocol::validation_exploration, R steps, stepped on after a
 ///    termination (ValidateEnv's literal recipe's rollout).
@@ -162,14 +162,18 @@ EnvValidation ValidateEnv(std::string_view env, const ValidationOptions& options
 ///    rollout terminates before R steps, and the paper's rollout on the others; for Pendulum and
 ///    MountainCar it is always the paper's rollout, so the two exploration rows are the same data
 ///    and only the fitter varies.
+///  - The training's exploration (only for envs whose EnvProtocol::training_exploration differs
+///    from validation_exploration: MountainCar's correlated pushes, the cart-poles' balance): a
+///    rollout of the RL trainer's exploration kind on every seed, R steps, as the data `sindy
+///    train` fits (its own random stream; the same kind of data, not the same rollout).
 ///  - STLSQ: the literal recipe's fit (EnvProtocol::fit_threshold, fit_ridge, the whole library);
 ///    best-subset: the gated recipe's (EnvProtocol::subset_max_terms, subset_threshold,
 ///    subset_rank_tolerance).
 ///  - The gate: CheckModel's, as ValidateEnv applies it to the gated recipe (coefficients within
 ///    ValidationOptions::coefficient_tolerance and the exact support where the truth exists,
 ///    the valid horizon ≥ the survival horizon elsewhere, and a one-step error ≤ horizon_error).
-enum class AblationExploration { kPaper, kProject };
-const char* ToString(AblationExploration exploration);  // "paper", "project"
+enum class AblationExploration { kPaper, kProject, kTraining };
+const char* ToString(AblationExploration exploration);  // "paper", "project", "training"
 enum class AblationFitter { kStlsq, kBestSubset };
 const char* ToString(AblationFitter fitter);  // "STLSQ", "best-subset"
 
@@ -199,7 +203,8 @@ struct AblationRow {
   /// on 4 seeds": CartPole's paper's rollout outlives R steps on some seeds, and then the gated
   /// recipe keeps it). AblationSeed::policy says which seed ran which.
   std::string policy;
-  /// The project's exploration ran the paper's rollout on every seed (Pendulum, MountainCar).
+  /// The project's exploration ran the paper's rollout on every seed (Pendulum, MountainCar);
+  /// always false on a training row.
   bool same_as_paper = false;
   std::vector<AblationSeed> seeds;
   int passed = 0;  // seeds that pass the gate
@@ -214,8 +219,9 @@ struct AblationRow {
   bool min_never_passed = false;
 };
 
-/// The four cells of the ablation for one env (id or alias), in the order (paper's, STLSQ),
-/// (paper's, best-subset), (project's, STLSQ), (project's, best-subset), over the seeds
+/// The cells of the ablation for one env (id or alias), in the order (paper's, STLSQ),
+/// (paper's, best-subset), (project's, STLSQ), (project's, best-subset), then (training's, STLSQ),
+/// (training's, best-subset) where the env's training exploration differs, over the seeds
 /// options.seed … options.seed + seeds − 1 (each with its own fitting and test rollouts, as
 /// ValidateEnv with that seed). The cells (paper's, STLSQ) and (project's, best-subset) of a seed
 /// are ValidateEnv's literal and gated recipes. Throws std::invalid_argument for an unknown env,
