@@ -3,6 +3,7 @@
 // Each asserts that the right effect is ranked first, that the free run improves, and that the
 // coefficient comes back; and, on data without a hidden effect, that nothing is significant.
 #include <boost/test/unit_test.hpp>
+#include <cstdio>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -12,6 +13,8 @@
 #include "integrators/cvode.hpp"
 #include "sysid/csv.hpp"
 #include "sysid/model.hpp"
+#include "readme_util.hpp"
+#include "sanitized.hpp"
 #include "test_util.hpp"
 
 using test_util::Contains;
@@ -224,6 +227,33 @@ const std::string kPendulumEnvFit =
 
 }  // namespace
 
+namespace {
+
+// The README's diagnosis section states these tests' numbers at the digits it prints; checked in
+// optimised builds only (a sanitizer build's arithmetic may differ in the last digits).
+const std::string kDiagnoseHeading = "## Where does a model fail";
+void CheckReadme(const std::string& text) {
+  if (!SINDY_UNDER_SANITIZERS) test_util::CheckReadmeText(kDiagnoseHeading, text);
+}
+// "−0.045000" as the README writes a negative number (U+2212).
+std::string Signed(double value, int decimals) {
+  const std::string digits = test_util::Fixed(std::abs(value), decimals);
+  return value < 0.0 ? "\u2212" + digits : digits;
+}
+// `value` to `digits` significant digits, trailing zeros kept ("0.281", "0.00030").
+std::string Significant(double value, int digits) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof buffer, "%#.*g", digits, value);
+  return buffer;
+}
+// A ratio to 2 significant digits, without an exponent ("950", "12", "1.5").
+std::string Ratio(double value) {
+  const double rounded = std::stod(Significant(value, 2));
+  return rounded >= 100.0 ? test_util::Fixed(rounded, 0) : Significant(value, 2);
+}
+
+}  // namespace
+
 BOOST_AUTO_TEST_SUITE(diagnose_cli)
 
 // `--report .` in a user's working directory (inputs and other files in it) is refused before
@@ -297,6 +327,8 @@ BOOST_AUTO_TEST_CASE(finds_coulomb_friction_in_the_pendulum_env) {
   // The bar: 5x better free run and the coefficient within 2%.
   BOOST_TEST(loop.old_rmse > 5.0 * loop.new_rmse);
   BOOST_TEST(std::abs(recovered - truth) < 0.02 * std::abs(truth));
+  CheckReadme("is ranked first and comes back as " + Signed(recovered, 6) + " against the env's exact " +
+              Signed(truth, 3));
 }
 
 // An actuator that acts one or two samples late: the delay candidate with that lag ranks first.
@@ -344,6 +376,11 @@ BOOST_AUTO_TEST_CASE(finds_coulomb_friction_in_a_cvode_pendulum) {
                      << loop.old_rmse << " -> " << loop.new_rmse << ", coefficient " << recovered);
   BOOST_TEST(loop.old_rmse > 5.0 * loop.new_rmse);
   BOOST_TEST(std::abs(recovered + kPendulumFriction) < 0.02 * kPendulumFriction);
+  CheckReadme("the free-run RMSE falls " + Ratio(loop.old_rmse / loop.new_rmse) + "\u00D7 (" +
+              Significant(loop.old_rmse, 3) + " to " + Significant(loop.new_rmse, 2) +
+              ") and the friction coefficient is within " +
+              Significant(100.0 * std::abs(recovered + kPendulumFriction) / kPendulumFriction, 1) +
+              "%");
 }
 
 // A cart with quadratic drag: drag ranks first, the free run improves 5x, c within 2%.
@@ -361,6 +398,8 @@ BOOST_AUTO_TEST_CASE(finds_quadratic_drag_on_a_cart) {
                                                  << ", coefficient " << recovered);
   BOOST_TEST(loop.old_rmse > 5.0 * loop.new_rmse);
   BOOST_TEST(std::abs(recovered + kCartDrag) < 0.02 * kCartDrag);
+  CheckReadme("quadratic drag on a cart is ranked first (" + Signed(recovered, 6) + " for " +
+              Signed(-kCartDrag, 1) + ")");
 }
 
 // Both continuous systems with 1% measurement noise and Savitzky-Golay derivatives: the effect
