@@ -425,4 +425,34 @@ BOOST_AUTO_TEST_CASE(bad_input_exits_2_naming_the_option) {
   BOOST_TEST(Contains(r.err, "no summary.json"));
 }
 
+// scripts/rl-sweep, which makes the shipped runs, runs every agent for the run lengths of the
+// protocol table (envs::EnvProtocol::dyna_steps, sac_steps, mbpo_steps) that `sindy train` takes
+// by default; only the rl-zoo runs may give their own (the zoo's budget, or less).
+BOOST_AUTO_TEST_CASE(the_sweep_script_runs_the_protocols_run_lengths) {
+  std::istringstream script(test_util::ReadText(std::string(SINDY_SOURCE_DIR) + "/scripts/rl-sweep"));
+  const auto value = [](const std::string& line, const std::string& option) {
+    const std::size_t at = line.find(" " + option + " ");
+    if (at == std::string::npos) return std::string();
+    const std::size_t from = at + option.size() + 2;
+    return line.substr(from, line.find(' ', from) - from);
+  };
+  int checked = 0;
+  for (std::string line; std::getline(script, line);) {
+    if (line.rfind("sweep --env ", 0) != 0 || line.find("rl-zoo") != std::string::npos) continue;
+    const std::string agent = value(line, "--agent");
+    const std::string steps = value(line, "--steps");
+    BOOST_TEST_REQUIRE(!steps.empty(), line);
+    std::istringstream envs_list(value(line, "--env"));
+    for (std::string env; std::getline(envs_list, env, ',');) {
+      const envs::EnvProtocol& p = envs::Protocol(env);
+      const long expected = agent == "dyna-sindy" ? p.dyna_steps
+                            : agent == "sac"      ? p.sac_steps
+                                                  : p.mbpo_steps;
+      BOOST_TEST(std::stol(steps) == expected, line);
+      ++checked;
+    }
+  }
+  BOOST_TEST(checked >= 11);  // 4 dyna-sindy, 4 sac, 3 mbpo
+}
+
 BOOST_AUTO_TEST_SUITE_END()
