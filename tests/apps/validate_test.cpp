@@ -289,6 +289,24 @@ BOOST_AUTO_TEST_CASE(readme_ablation_table_is_what_the_command_prints,
                                                            << written.size() << " lines");
   for (std::size_t i = 0; i < printed.size(); ++i) BOOST_TEST(written[i] == printed[i]);
   BOOST_TEST(test_util::Contains(result.out, "Recipe ablation over seeds 0-4"));
+  // docs/paper-vs-project.md's fitter row quotes the literal and the gated recipes' passes.
+  std::map<std::string, std::string> literal, gated;
+  for (const std::string& line : printed) {
+    const std::vector<std::string> cells = Cells(line);
+    if (cells.size() < 4 || cells[0] == "env" || cells[0].rfind("---", 0) == 0) continue;
+    const std::string passed = cells[3].substr(0, cells[3].find('/'));
+    if (cells[1].rfind("paper's", 0) == 0 && cells[2] == "STLSQ") literal[cells[0]] = passed;
+    if (cells[1].rfind("project's", 0) == 0 && cells[2] == "best-subset") gated[cells[0]] = passed;
+  }
+  const std::string p = "Pendulum-v1", m = "MountainCarContinuous-v0", c = "CartPole-v1",
+                    i = "InvertedPendulum-v4";
+  const std::string doc =
+      test_util::ReadText(std::filesystem::path(SINDY_DOCS_DIR) / "paper-vs-project.md");
+  BOOST_TEST(test_util::Contains(
+      doc, "the literal STLSQ passes the gate on " + literal[p] + " of 5 (Pendulum), " + literal[m] +
+               " (MountainCar), " + literal[c] + " (CartPole), " + literal[i] +
+               " (InvertedPendulum), the gated recipe on " + gated[p] + ", " + gated[m] + ", " +
+               gated[c] + " and " + gated[i]));
   std::string flat = section;  // the prose with its line breaks as spaces
   std::replace(flat.begin(), flat.end(), '\n', ' ');
   BOOST_TEST(test_util::Contains(flat, "on seeds 0 to 4"));
