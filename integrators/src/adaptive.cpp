@@ -257,13 +257,8 @@ SimulationResult AdaptiveIntegrator::Integrate(const OdeSystem& system, const Ei
     case AdaptiveOptions::Method::kAuto:
       return IntegrateAuto(system, x0, times, controls);
     case AdaptiveOptions::Method::kErk:
+      // A system with switching functions gets event location (ERKStep's root finding).
       result = internal::IntegrateErk(system, x0, times, controls, options_.ToErk(), nullptr).result;
-      if (!result.ok() && system.switch_dim() > 0) {
-        result.message += " [the system has " + std::to_string(system.switch_dim()) +
-                          " switching function(s) (sign/abs terms): ERK does not locate their "
-                          "events and may chatter across them; method auto runs CVODE with "
-                          "event location]";
-      }
       break;
     case AdaptiveOptions::Method::kBdf:
     case AdaptiveOptions::Method::kAdams: {

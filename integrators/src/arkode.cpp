@@ -4,8 +4,12 @@
 #include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
+#include <optional>
+#include <vector>
 #include <exception>
 #include <iomanip>
 #include <memory>
@@ -14,6 +18,7 @@
 #include <string>
 
 #include "erk_run.hpp"
+#include "integrators/switching.hpp"
 #include "simulation_inputs.hpp"
 #include "sundials_callbacks.hpp"
 
@@ -165,6 +170,7 @@ int CreepTo(ErkSession& session, CallbackData& data, double t_start,
     const double t_before = session.accepted_time();
     const int flag = session.Evolve(target, ARK_ONE_STEP);
     if (data.exception) std::rethrow_exception(data.exception);
+    if (flag == ARK_ROOT_RETURN) return flag;  // an event: the caller changes the modes
     if (flag >= 0 && session.accepted_time() >= target) {
       // At the stop time (ARK_TSTOP_RETURN) or at target, y() is the solution there; past an
       // output inside the run, the dense output gives it.
@@ -195,13 +201,14 @@ bool OutputsInsideRuns(const Eigen::MatrixXd& controls, bool linear, Eigen::Inde
   return false;
 }
 
-// Integrates from sample i − 1 (state `previous`) to sample i of the run ending at `end`: inside
+// Integrates from (t_previous, previous), sample i − 1 or an event since, to sample i of the run
+// ending at `end`: inside
 // the run ERKStep steps freely and returns its dense output at times[i]; at the run's end it stops
 // there exactly. A non-finite evaluation repeats the interval creeping (CreepTo). Returns the flag,
 // the state at times[i] in session.y() on success.
 int ReachSample(ErkSession& session, CallbackData& data, const Eigen::VectorXd& times,
-                Eigen::Index i, Eigen::Index end, const Eigen::VectorXd& previous,
-                long max_steps) {
+                Eigen::Index i, Eigen::Index end, double t_previous,
+                const Eigen::VectorXd& previous, long max_steps) {
   const long steps_before = session.steps();
   data.non_finite_evaluations = 0;
   const int flag = session.Evolve(times[i], ARK_NORMAL);
@@ -209,7 +216,7 @@ int ReachSample(ErkSession& session, CallbackData& data, const Eigen::VectorXd& 
   const bool retry = flag == ARK_UNREC_RHSFUNC_ERR && data.non_finite_evaluations > 0 &&
                      data.non_finite_evaluations < internal::kMaxNonFiniteRetries;
   if (!retry) return flag;
-  return CreepTo(session, data, times[i - 1], previous, times[i], times[end], max_steps,
+  return CreepTo(session, data, t_previous, previous, times[i], times[end], max_steps,
                  steps_before);
 }
 
@@ -245,7 +252,31 @@ ErkRun IntegrateErk(const OdeSystem& system, const Eigen::VectorXd& x0,
 
   CallbackData data;
   InitCallbackData(data, system, times, controls, options.control_hold);
+  // A system with switching functions: ERKStep integrates it in its current modes and locates
+  // the events with its root finding, as CVODE does (integrators/switching.hpp).
+  std::optional<SwitchingModes> modes;
+  std::optional<ModalSystem> modal;
+  if (system.switch_dim() > 0) {
+    modes.emplace(system);
+    UpdateControl(data, times[0]);
+    modes->Reset(times[0], x0, data.u);
+    modal.emplace(system, *modes);
+    data.system = &*modal;
+    data.modes = &*modes;
+  }
   ErkSession session(options, data, times[0], x0);
+  std::vector<int> roots_found;
+  const auto set_directions = [&] {
+    std::vector<int> directions = modes->directions();
+    CheckSetup(ERKStepSetRootDirection(session.memory(), directions.data()),
+               "ERKStepSetRootDirection");
+  };
+  if (modes) {
+    CheckSetup(ERKStepRootInit(session.memory(), modes->num_event_functions(), RootCallback),
+               "ERKStepRootInit");
+    roots_found.assign(static_cast<std::size_t>(modes->num_event_functions()), 0);
+    set_directions();
+  }
   const double min_step = options.min_step_relative * ShortestInterval(times);
   if (min_step > 0.0) CheckSetup(ERKStepSetMinStep(session.memory(), min_step), "ERKStepSetMinStep");
   const Eigen::Map<const Eigen::VectorXd> y(NV_DATA_S(session.y()), n);
@@ -286,12 +317,49 @@ ErkRun IntegrateErk(const OdeSystem& system, const Eigen::VectorXd& x0,
       // The control jumps at times[k]: restart from the state there (still in y()) with the new
       // control, keeping the step the controller proposed.
       CopyControlRow(controls, k, data.u);
+      if (modes) {
+        modes->Update(times[k], y, data.u);
+        Eigen::Map<Eigen::VectorXd> state(NV_DATA_S(session.y()), n);
+        modes->ProjectOntoSurfaces(times[k], state, data.u);
+      }
       session.Restart(times[k], y, session.current_step(), times[end]);
+      if (modes) set_directions();
     }
     for (Eigen::Index i = k + 1; i <= end; ++i) {
       const long steps_before = session.steps();
-      const int flag = ReachSample(session, data, times, i, end, previous,
-                                   options.max_steps_per_interval);
+      int flag = ReachSample(session, data, times, i, end, times[i - 1], previous,
+                             options.max_steps_per_interval);
+      // Events: change the modes at the located time and restart there, until times[i].
+      long events = 0;
+      while (flag == ARK_ROOT_RETURN) {
+        const double t_root = session.accepted_time();
+        if (++events > SwitchingModes::kMaxEventsPerInterval) {
+          std::ostringstream message;
+          message << std::setprecision(10) << "ARK_TOO_MANY_EVENTS: more than "
+                  << SwitchingModes::kMaxEventsPerInterval << " switching events between t = "
+                  << times[i - 1] << " and t = " << times[i]
+                  << " (the model chatters across a switching surface; last: "
+                  << modes->last_event() << ")";
+          return finish(SimulationStatus::kSolverFailure, i, message.str());
+        }
+        CheckSetup(ERKStepGetRootInfo(session.memory(), roots_found.data()), "ERKStepGetRootInfo");
+        UpdateControl(data, t_root);
+        modes->OnEvent(t_root, y, data.u, roots_found.data());
+        Eigen::Map<Eigen::VectorXd> state(NV_DATA_S(session.y()), n);
+        modes->ProjectOntoSurfaces(t_root, state, data.u);
+        // A root this close to the sample is the sample: the solver cannot restart to reach it.
+        const double gap = times[i] - t_root;
+        if (gap <= 8.0 * std::numeric_limits<double>::epsilon() *
+                       std::max({std::abs(times[i]), std::abs(t_root), 1.0})) {
+          flag = ARK_SUCCESS;
+          break;
+        }
+        const Eigen::VectorXd at_root = y;
+        session.Restart(t_root, at_root, session.current_step(), times[end]);
+        set_directions();
+        flag = ReachSample(session, data, times, i, end, t_root, at_root,
+                           options.max_steps_per_interval);
+      }
       if (flag < 0) {
         const bool not_finite = data.non_finite_evaluations > 0;
         return finish(not_finite ? SimulationStatus::kNonFinite : SimulationStatus::kSolverFailure,

@@ -70,21 +70,6 @@ int JacobianCallback(sunrealtype t, N_Vector y, N_Vector /*fy*/, SUNMatrix jacob
   return dfdx.allFinite() ? 0 : internal::NonFinite(data, t);
 }
 
-// The event functions of SwitchingModes for CVODE's root finding (CVRootFn). Same return
-// convention as RhsCallback.
-int RootCallback(sunrealtype t, N_Vector y, sunrealtype* gout, void* user_data) noexcept {
-  auto& data = *static_cast<CallbackData*>(user_data);
-  const Eigen::Map<const Eigen::VectorXd> x(NV_DATA_S(y), data.state_dim);
-  try {
-    internal::UpdateControl(data, t);
-    data.modes->EventFunctions(t, x, data.u, gout);
-  } catch (...) {
-    data.exception = std::current_exception();
-    return -1;
-  }
-  return 0;
-}
-
 // One CVODE solver with its vector, matrix and linear solver, created once per Integrate() call.
 // Members are destroyed in reverse order: the CVODE memory first, the context last.
 class CvodeSession {
@@ -199,7 +184,7 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
                "CVodeSetRootDirection");
   };
   if (modes) {
-    CheckSetup(CVodeRootInit(session.memory(), modes->num_event_functions(), RootCallback),
+    CheckSetup(CVodeRootInit(session.memory(), modes->num_event_functions(), internal::RootCallback),
                "CVodeRootInit");
     roots_found.assign(static_cast<std::size_t>(modes->num_event_functions()), 0);
     set_directions();

@@ -43,6 +43,19 @@ void UpdateControl(CallbackData& data, sunrealtype t) {
   }
 }
 
+int RootCallback(sunrealtype t, N_Vector y, sunrealtype* gout, void* user_data) noexcept {
+  auto& data = *static_cast<CallbackData*>(user_data);
+  const Eigen::Map<const Eigen::VectorXd> x(NV_DATA_S(y), data.state_dim);
+  try {
+    UpdateControl(data, t);
+    data.modes->EventFunctions(t, x, data.u, gout);
+  } catch (...) {
+    data.exception = std::current_exception();
+    return -1;
+  }
+  return 0;
+}
+
 int RhsCallback(sunrealtype t, N_Vector y, N_Vector ydot, void* user_data) noexcept {
   auto& data = *static_cast<CallbackData*>(user_data);
   ++data.rhs_evaluations;

@@ -73,8 +73,8 @@ struct CallbackData {
   std::exception_ptr exception;
   // The solver's explanation of its last error, from the error handler.
   std::string solver_message;
-  // The modes of a system with switching functions (CVODE's root function evaluates its event
-  // functions); null for a smooth system.
+  // The modes of a system with switching functions (the solvers' root function evaluates its
+  // event functions); null for a smooth system.
   SwitchingModes* modes = nullptr;
 };
 
@@ -95,6 +95,10 @@ void UpdateControl(CallbackData& data, sunrealtype t);
 /// NonFinite() when x or f is not finite, and -1 (fatal) when the system throws; the exception is
 /// kept in data.exception, never allowed to unwind through the solver's C frames.
 int RhsCallback(sunrealtype t, N_Vector y, N_Vector ydot, void* user_data) noexcept;
+
+/// The event functions of data.modes (SwitchingModes::EventFunctions) for the solvers' root
+/// finding (CVRootFn and ARKRootFn have this signature). Same return convention as RhsCallback.
+int RootCallback(sunrealtype t, N_Vector y, sunrealtype* gout, void* user_data) noexcept;
 
 /// Keeps the solver's error text in data.solver_message instead of printing it to stderr; drops
 /// warnings (e.g. "t + h = t on the next step"). CVErrHandlerFn / ARKErrHandlerFn.

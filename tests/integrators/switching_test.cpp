@@ -107,18 +107,27 @@ BOOST_AUTO_TEST_CASE(coulomb_friction_matches_the_exact_piecewise_solution) {
   const double rk4_error = (fixed.states - exact).cwiseAbs().maxCoeff();
   BOOST_TEST(rk4_error < 1e-9, "RK4 with events: max error " << rk4_error);
 
-  // Without event location (ERK requested) the velocity chatters around zero instead of sticking.
+  // ERK requested: ERKStep's root finding locates the same events (Dormand–Prince 5(4) at rtol
+  // 1e-11: the same 1e-7 bound as CVODE), and stuck samples stay stuck.
   integrators::AdaptiveOptions erk = Tight();
   erk.method = integrators::AdaptiveOptions::Method::kErk;
-  const SimulationResult chattering =
+  const SimulationResult explicit_run =
       integrators::AdaptiveIntegrator(erk).Integrate(system, Eigen::Vector2d(0, 0), times,
                                                      controls);
-  if (chattering.ok()) {
-    BOOST_TEST(chattering.rhs_evaluations > 5 * automatic.rhs_evaluations);
-  } else {
-    BOOST_TEST(chattering.message.find("method auto runs CVODE with event location") !=
-               std::string::npos, chattering.message);
+  BOOST_TEST_REQUIRE(explicit_run.ok(), explicit_run.message);
+  BOOST_TEST(explicit_run.method == "erk");
+  const double erk_error = (explicit_run.states - exact).cwiseAbs().maxCoeff();
+  BOOST_TEST_MESSAGE("max error: CVODE " << cvode_error << " (" << automatic.rhs_evaluations
+                                         << " evaluations), ERK " << erk_error << " ("
+                                         << explicit_run.rhs_evaluations << "), RK4 " << rk4_error);
+  BOOST_TEST(erk_error < 1e-7, "ERK with events: max error " << erk_error);
+  for (Eigen::Index k = 1; k < exact.rows(); ++k) {
+    if (exact(k, 1) == 0.0 && exact(k - 1, 1) == 0.0) {
+      BOOST_TEST(std::abs(explicit_run.states(k, 1)) < 1e-12, "sample " << k);
+    }
   }
+  // Without events ERK would chatter at v = 0; with them it costs no more than CVODE's run.
+  BOOST_TEST(explicit_run.rhs_evaluations < 5 * automatic.rhs_evaluations);
 }
 
 BOOST_AUTO_TEST_CASE(a_mass_at_rest_sticks_until_the_force_exceeds_friction) {

@@ -43,8 +43,8 @@
 //      time t = 1 with x = 2e9 before failing in the next interval; CVODE stops short of it).
 // A system with switching functions (OdeSystem::switch_dim() > 0: sign/abs terms) runs, under
 // kAuto, with CVODE and event location (integrators/switching.hpp): BDF when rule 1 says stiff,
-// else Adams. A requested kErk integrates such a system without event location (f as Rhs gives
-// it), as before.
+// else Adams. A requested kErk locates the events too (ErkIntegrator, with ERKStep's root
+// finding).
 // Robertson's kinetics (ρ = 0.04 1/s at the start, ~2e3 1/s once the intermediate has formed) is
 // caught by 2; a BDF run never switches back. The trade-off of the sample interval as yardstick
 // in 1: a mildly stiff model (σ between ~1 and 10) whose control is held over many samples starts

@@ -55,8 +55,13 @@ struct ErkOptions {
 /// the last stage still holds). A NaN or Inf from f restarts the step from the
 /// last accepted state with a quarter of the step, up to a bound; if it persists the result is
 /// kNonFinite. Other give-ups (ARK_TOO_MUCH_WORK, ARK_ERR_FAILURE) are kSolverFailure. Either way
-/// `message` starts with ARKODE's flag name. Integrate() keeps all solver state local, so one
-/// integrator can serve several threads.
+/// `message` starts with ARKODE's flag name. A system with switching functions
+/// (OdeSystem::switch_dim() > 0) is integrated in its current modes with ERKStep's root finding on
+/// the event functions of SwitchingModes, restarting at each event in the new modes, as
+/// CvodeIntegrator does (integrators/switching.hpp); more than
+/// SwitchingModes::kMaxEventsPerInterval events in one sample interval is a kSolverFailure
+/// ("ARK_TOO_MANY_EVENTS"). Integrate() keeps all solver state local, so one integrator can serve
+/// several threads.
 class ErkIntegrator final : public Integrator {
  public:
   explicit ErkIntegrator(const ErkOptions& options = {});
