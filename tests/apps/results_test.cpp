@@ -97,4 +97,23 @@ BOOST_AUTO_TEST_CASE(readme_names_the_dyna_sindy_runs_that_do_not_end_solved) {
                                       "run length except " + list + ":");
 }
 
+// The README's reading of MBPO on MountainCar: none of its 3 runs reaches 90, and each ends on
+// not pushing: a return within 1 of 0 (the action cost is 0.1·a² per step, so full pushes over
+// the 999 steps of an episode would cost about 100, and the goal pays 100).
+BOOST_AUTO_TEST_CASE(mbpo_on_mountaincar_settles_on_not_pushing) {
+  const rl::SweepAggregate aggregate = rl::AggregateSweep(kResults / "rl-runs");
+  const rl::SweepEnv& car = aggregate.envs.at("MountainCarContinuous-v0");
+  const auto mbpo = car.agents.find("mbpo");
+  BOOST_TEST_REQUIRE((mbpo != car.agents.end()));
+  BOOST_TEST(mbpo->second.runs.size() == 3u);
+  BOOST_TEST(mbpo->second.reached() == 0u);
+  for (const rl::SweepRunResult& r : mbpo->second.results) {
+    BOOST_TEST_REQUIRE(r.final_return.has_value());
+    BOOST_TEST((*r.final_return > -1.0 && *r.final_return <= 0.0), "seed " << r.seed);
+  }
+  test_util::CheckReadmeText("## Does a policy trained on the model work on the real system?",
+                             "On MountainCar it never reaches 90 in 10,000 real steps (3 of 3 "
+                             "seeds): its policy settles on not pushing");
+}
+
 BOOST_AUTO_TEST_SUITE_END()

@@ -115,7 +115,8 @@ struct EnvProtocol {
   /// CartPole 60,000 (at 20,000 seed 11 first crossed 475 and ended at 352), Pendulum 10,000,
   /// MountainCar 30,000, InvertedPendulum 25,000; sac (this project's defaults) 50,000 for the
   /// cart-poles, 12,000 Pendulum, 30,000 MountainCar (it never solves it); mbpo Pendulum 6,000,
-  /// InvertedPendulum 4,000, MountainCar 10,000 (not run here), CartPole 0 (no Box actions).
+  /// InvertedPendulum 4,000, MountainCar 10,000 (where it never solves it), CartPole 0 (no Box
+  /// actions).
   long dyna_steps = 20000;
   long sac_steps = 20000;
   long mbpo_steps = 0;
