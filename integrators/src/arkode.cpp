@@ -334,23 +334,11 @@ ErkRun IntegrateErk(const OdeSystem& system, const Eigen::VectorXd& x0,
       while (flag == ARK_ROOT_RETURN) {
         const double t_root = session.accepted_time();
         if (++events > SwitchingModes::kMaxEventsPerInterval) {
-          std::ostringstream message;
-          message << std::setprecision(10) << "ARK_TOO_MANY_EVENTS: more than "
-                  << SwitchingModes::kMaxEventsPerInterval << " switching events between t = "
-                  << times[i - 1] << " and t = " << times[i]
-                  << " (the model chatters across a switching surface; last: "
-                  << modes->last_event() << ")";
-          return finish(SimulationStatus::kSolverFailure, i, message.str());
+          return finish(SimulationStatus::kSolverFailure, i,
+                        TooManyEventsMessage("ARK_TOO_MANY_EVENTS", times[i - 1], times[i], *modes));
         }
         CheckSetup(ERKStepGetRootInfo(session.memory(), roots_found.data()), "ERKStepGetRootInfo");
-        UpdateControl(data, t_root);
-        modes->OnEvent(t_root, y, data.u, roots_found.data());
-        Eigen::Map<Eigen::VectorXd> state(NV_DATA_S(session.y()), n);
-        modes->ProjectOntoSurfaces(t_root, state, data.u);
-        // A root this close to the sample is the sample: the solver cannot restart to reach it.
-        const double gap = times[i] - t_root;
-        if (gap <= 8.0 * std::numeric_limits<double>::epsilon() *
-                       std::max({std::abs(times[i]), std::abs(t_root), 1.0})) {
+        if (HandleEvent(data, t_root, times[i], session.y(), roots_found.data())) {
           flag = ARK_SUCCESS;
           break;
         }

@@ -242,23 +242,12 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
       long events = 0;
       while (flag == CV_ROOT_RETURN) {
         if (++events > SwitchingModes::kMaxEventsPerInterval) {
-          std::ostringstream message;
-          message << std::setprecision(10) << "CV_TOO_MANY_EVENTS: more than "
-                  << SwitchingModes::kMaxEventsPerInterval << " switching events between t = "
-                  << times[i - 1] << " and t = " << times[i]
-                  << " (the model chatters across a switching surface; last: "
-                  << modes->last_event() << ")";
-          return fail(SimulationStatus::kSolverFailure, t_returned, i, message.str());
+          return fail(SimulationStatus::kSolverFailure, t_returned, i,
+                      internal::TooManyEventsMessage("CV_TOO_MANY_EVENTS", times[i - 1], times[i],
+                                                     *modes));
         }
         CheckSetup(CVodeGetRootInfo(session.memory(), roots_found.data()), "CVodeGetRootInfo");
-        internal::UpdateControl(data, t_returned);
-        modes->OnEvent(t_returned, y, data.u, roots_found.data());
-        Eigen::Map<Eigen::VectorXd> state(NV_DATA_S(session.y()), n);
-        modes->ProjectOntoSurfaces(t_returned, state, data.u);
-        // A root this close to the sample is the sample: CVODE cannot restart to reach it.
-        const double gap = times[i] - t_returned;
-        if (gap <= 8.0 * std::numeric_limits<double>::epsilon() *
-                       std::max({std::abs(times[i]), std::abs(t_returned), 1.0})) {
+        if (internal::HandleEvent(data, t_returned, times[i], session.y(), roots_found.data())) {
           flag = CV_SUCCESS;
           break;
         }

@@ -1,6 +1,10 @@
 #include "sundials_callbacks.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdlib>
+#include <iomanip>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -41,6 +45,27 @@ void UpdateControl(CallbackData& data, sunrealtype t) {
   if (data.linear) {
     InterpolateControl(ControlHold::kLinear, *data.times, *data.controls, t, data.cursor, data.u);
   }
+}
+
+std::string TooManyEventsMessage(const char* flag, double t0, double t1,
+                                 const SwitchingModes& modes) {
+  std::ostringstream message;
+  message << std::setprecision(10) << flag << ": more than "
+          << SwitchingModes::kMaxEventsPerInterval << " switching events between t = " << t0
+          << " and t = " << t1 << " (the model chatters across a switching surface; last: "
+          << modes.last_event() << ")";
+  return message.str();
+}
+
+bool HandleEvent(CallbackData& data, double t_root, double t_sample, N_Vector y,
+                 const int* fired) {
+  Eigen::Map<Eigen::VectorXd> state(NV_DATA_S(y), data.state_dim);
+  UpdateControl(data, t_root);
+  data.modes->OnEvent(t_root, state, data.u, fired);
+  data.modes->ProjectOntoSurfaces(t_root, state, data.u);
+  const double gap = t_sample - t_root;
+  return gap <= 8.0 * std::numeric_limits<double>::epsilon() *
+                    std::max({std::abs(t_sample), std::abs(t_root), 1.0});
 }
 
 int RootCallback(sunrealtype t, N_Vector y, sunrealtype* gout, void* user_data) noexcept {

@@ -100,6 +100,18 @@ int RhsCallback(sunrealtype t, N_Vector y, N_Vector ydot, void* user_data) noexc
 /// finding (CVRootFn and ARKRootFn have this signature). Same return convention as RhsCallback.
 int RootCallback(sunrealtype t, N_Vector y, sunrealtype* gout, void* user_data) noexcept;
 
+/// The message of a run stopped by more than SwitchingModes::kMaxEventsPerInterval events between
+/// samples t0 and t1: "<flag>: more than 1000 switching events between t = ... (the model
+/// chatters ...; last: <the last event>)".
+std::string TooManyEventsMessage(const char* flag, double t0, double t1,
+                                 const SwitchingModes& modes);
+
+/// A located event at t_root on the way to the sample time t_sample: the modes of data.modes
+/// change (SwitchingModes::OnEvent, `fired` the solver's root info), and the state y, in place,
+/// is put onto its sliding surfaces. Returns true when the root is the sample itself (within 8
+/// ulps), where the solver cannot restart to reach it.
+bool HandleEvent(CallbackData& data, double t_root, double t_sample, N_Vector y, const int* fired);
+
 /// Keeps the solver's error text in data.solver_message instead of printing it to stderr; drops
 /// warnings (e.g. "t + h = t on the next step"). CVErrHandlerFn / ARKErrHandlerFn.
 void ErrorHandler(int error_code, const char* module, const char* function, char* message,

@@ -61,6 +61,19 @@ int Term(const sysid::SparseModel& model, const std::string& text) {
   return model.library().IndexOf(text);
 }
 
+// 5 s of the drive, measured, and the linear model fitted to it (the diagnosis cases' start).
+struct LinearDrive {
+  Measured measured;
+  sysid::SparseModel model;
+};
+LinearDrive FitLinearDrive() {
+  validation::StickSlipOptions options;
+  options.duration = 5.0;
+  Measured m = Measure(options);
+  sysid::SparseModel model = Fit(m, {}).model;
+  return {std::move(m), std::move(model)};
+}
+
 }  // namespace
 
 BOOST_AUTO_TEST_SUITE(stick_slip)
@@ -230,10 +243,9 @@ BOOST_AUTO_TEST_CASE(automatic_substeps_keep_eight_for_a_fast_oscillator) {
 // held-out simulation error: they are refuted, ranked after every candidate that is not, and the
 // winner is confirmed by simulation.
 BOOST_AUTO_TEST_CASE(a_candidate_the_simulation_refutes_is_never_first) {
-  validation::StickSlipOptions options;
-  options.duration = 5.0;
-  const Measured m = Measure(options);
-  const sysid::SparseModel model = Fit(m, {}).model;
+  const LinearDrive drive = FitLinearDrive();
+  const Measured& m = drive.measured;
+  const sysid::SparseModel& model = drive.model;
   const validation::Diagnosis d = validation::Diagnose(model, m.data, {});
   const auto& candidates = d.ranking.candidates;
   const auto winner = d.ranking.winner();
@@ -257,10 +269,9 @@ BOOST_AUTO_TEST_CASE(a_candidate_the_simulation_refutes_is_never_first) {
 // A form outside the catalogue that the catalogue already proposes (x^3, cubic stiffness on the
 // position x) is that candidate, not a second one that would tie with it; a new form stays.
 BOOST_AUTO_TEST_CASE(a_form_the_catalogue_proposes_is_not_listed_twice) {
-  validation::StickSlipOptions options;
-  options.duration = 5.0;
-  const Measured m = Measure(options);
-  const sysid::SparseModel model = Fit(m, {}).model;
+  const LinearDrive drive = FitLinearDrive();
+  const Measured& m = drive.measured;
+  const sysid::SparseModel& model = drive.model;
   const validation::ModelResiduals residuals = validation::ComputeModelResiduals(model, m.data, {});
   validation::EffectOptions effects;
   effects.roles = {{"x", validation::VariableRole::kPosition}};
@@ -282,10 +293,9 @@ BOOST_AUTO_TEST_CASE(a_form_the_catalogue_proposes_is_not_listed_twice) {
 }
 
 BOOST_AUTO_TEST_CASE(declared_roles_choose_the_families) {
-  validation::StickSlipOptions options;
-  options.duration = 5.0;
-  const Measured m = Measure(options);
-  const sysid::SparseModel model = Fit(m, {}).model;
+  const LinearDrive drive = FitLinearDrive();
+  const Measured& m = drive.measured;
+  const sysid::SparseModel& model = drive.model;
   // Inferred (x' = v): x a position or angle, so rotated gravity (cos x) is among the candidates;
   // declared a position (a linear axis in metres), it is not, and stiffness still is.
   const auto families = [&](const validation::EffectOptions& effects) {
