@@ -275,8 +275,13 @@ void PrintUnexplained(std::ostream& text, const validation::Diagnosis& d) {
          << variables << " (" << u.finding << "), but no catalogue effect";
     if (!tried.empty()) text << " and none of the forms tried (" << tried << ")";
     text << " explains it in a way the held-out simulation confirms. Try other terms of "
-         << variables << " with --term (another power, a product, a ratio), or suspect an "
-         << "unmeasured state or input.\n";
+         << variables << " with --term";
+    if (!u.suggested.empty()) {
+      text << ", for instance";
+      for (const std::string& t : u.suggested) text << " --term " << ShellQuote(t);
+    }
+    text << " (another power, a kink, a product, a ratio), or suspect an unmeasured state or "
+         << "input.\n";
   }
 }
 

@@ -513,4 +513,31 @@ BOOST_AUTO_TEST_CASE(points_to_the_cubic_stiffness_of_the_silverbox) {
   BOOST_TEST(before > 5.0 * after);
 }
 
+// A hidden bump no catalogue effect or tried form captures: v' = −x − 0.3 v + u + 0.8
+// exp(−(x/0.1)²). The report says the residual is structured but unexplained, names x, and gives
+// forms to try next as --term options; the JSON lists them.
+BOOST_AUTO_TEST_CASE(an_unexplained_residual_gets_forms_to_try) {
+  const TempDir dir("diagnose_unexplained");
+  const Recording rec = Continuous(
+      {"x", "v", "u"}, Eigen::Vector2d(-0.4, 0.0), 0.01, 3001,
+      [](double t) { return 0.8 * std::sin(0.9 * t) + 0.4 * std::sin(2.3 * t + 0.7); },
+      [](const Eigen::VectorXd& x, double u, Eigen::Ref<Eigen::VectorXd> dxdt) {
+        dxdt[0] = x[1];
+        dxdt[1] = -x[0] - 0.3 * x[1] + u + 0.8 * std::exp(-(x[0] / 0.1) * (x[0] / 0.1));
+      });
+  const LoopResult loop = RunLoop(dir, rec, "--state x,v --control u --library poly:1 "
+                                            "--derivative fd4 --threshold 1e-3",
+                                  "v", /*refit=*/false);
+  const nlohmann::json& unexplained = loop.diagnosis.at("unexplained");
+  BOOST_TEST_REQUIRE(unexplained.size() == 1u, loop.diagnosis.dump());
+  BOOST_TEST(unexplained[0].at("state") == "v");
+  const std::vector<std::string> suggested = unexplained[0].at("suggested");
+  BOOST_TEST_REQUIRE(!suggested.empty());
+  const auto text = RunSindy("diagnose " + Quote(dir / "old.json") + " " + Quote(dir / "data.csv"),
+                             dir.path());
+  BOOST_TEST_REQUIRE(text.exit_code == 0, text.err);
+  BOOST_TEST(Contains(text.out, "v equation: the residual is structured but unexplained"));
+  BOOST_TEST(Contains(text.out, "for instance --term '" + suggested.front() + "'"));
+}
+
 BOOST_AUTO_TEST_SUITE_END()

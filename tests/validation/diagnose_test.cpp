@@ -216,6 +216,14 @@ BOOST_AUTO_TEST_CASE(an_effect_no_form_explains_is_reported_as_unexplained) {
   const auto& variables = d.unexplained[0].variables;
   BOOST_TEST((std::find(variables.begin(), variables.end(), "x") != variables.end()));
   BOOST_TEST(!d.unexplained[0].tried.empty());
+  // Forms to try next: new ones of the variables (x^4, abs(x), ...), none already tried.
+  const auto& suggested = d.unexplained[0].suggested;
+  BOOST_TEST(!suggested.empty());
+  BOOST_TEST((std::find(suggested.begin(), suggested.end(), "abs(x)") != suggested.end()));
+  for (const std::string& t : suggested) {
+    BOOST_TEST((std::find(d.unexplained[0].tried.begin(), d.unexplained[0].tried.end(), t) ==
+                d.unexplained[0].tried.end()), t);
+  }
   for (const validation::TermRemoval& r : d.removals) {
     if (r.state == "v") BOOST_TEST(!r.spurious, r.term << " in v' flagged spurious");
   }

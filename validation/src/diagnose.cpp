@@ -425,8 +425,30 @@ Diagnosis Diagnose(const sysid::SparseModel& model, const sysid::Trajectory& dat
           return c.state == eq.state && c.significant && c.simulation_check >= 0;
         });
     if (explained) continue;
-    d.unexplained.push_back(
-        {eq.state, StructureVariables(eq, residual_options), forms, eq.findings.front()});
+    Diagnosis::Unexplained u{eq.state, StructureVariables(eq, residual_options), forms,
+                             eq.findings.front(), {}};
+    std::vector<std::string> next;
+    for (const std::string& v : u.variables) {
+      for (const std::string& t : {v + "^4", "abs(" + v + ")", v + "*abs(" + v + ")"}) {
+        next.push_back(t);
+      }
+    }
+    if (u.variables.size() > 1) {
+      const std::string& a = u.variables[0];
+      const std::string& b = u.variables[1];
+      next.push_back(a + "^2*" + b + "^2");
+      next.push_back(a + "*abs(" + b + ")");
+    }
+    for (const std::string& t : next) {
+      const std::string canonical = sysid::Expression::Parse(t).ToString();
+      const int row = model.library().IndexOf(canonical);
+      const bool active = row >= 0 && model.coefficients()(row, static_cast<Eigen::Index>(i)) != 0.0;
+      const bool seen = std::find(forms.begin(), forms.end(), canonical) != forms.end() ||
+                        std::find(u.suggested.begin(), u.suggested.end(), canonical) !=
+                            u.suggested.end();
+      if (!active && !seen) u.suggested.push_back(canonical);
+    }
+    d.unexplained.push_back(std::move(u));
   }
   d.removals = RankTermRemovals(model, d.residuals, effect_options);
   // The terms the criterion flags: spurious only if dropping them (and refitting) does not make
@@ -554,7 +576,8 @@ std::string DiagnosisJson(const Diagnosis& d) {
   json unexplained = json::array();
   for (const Diagnosis::Unexplained& u : d.unexplained) {
     unexplained.push_back(
-        {{"state", u.state}, {"variables", u.variables}, {"tried", u.tried}, {"finding", u.finding}});
+        {{"state", u.state},     {"variables", u.variables}, {"tried", u.tried},
+         {"finding", u.finding}, {"suggested", u.suggested}});
   }
   doc["unexplained"] = unexplained;
   json ties = json::array();

@@ -83,6 +83,10 @@ struct Diagnosis {
     std::vector<std::string> variables;
     std::vector<std::string> tried;
     std::string finding;  // the first finding, in words
+    /// Forms of `variables` not tried yet, to try next with `--term`: a higher power, a kink
+    /// (abs), an odd kink (v·|v|), and for two variables the products a²b² and a·|b| (canonical
+    /// expression texts; those already in the model or tried are left out).
+    std::vector<std::string> suggested;
   };
   std::vector<Unexplained> unexplained;
   long num_episodes = 0;
