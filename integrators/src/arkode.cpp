@@ -4,11 +4,8 @@
 #include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
 
-#include <algorithm>
 #include <cmath>
 #include <cstdlib>
-#include <limits>
-#include <optional>
 #include <vector>
 #include <exception>
 #include <iomanip>
@@ -254,16 +251,8 @@ ErkRun IntegrateErk(const OdeSystem& system, const Eigen::VectorXd& x0,
   InitCallbackData(data, system, times, controls, options.control_hold);
   // A system with switching functions: ERKStep integrates it in its current modes and locates
   // the events with its root finding, as CVODE does (integrators/switching.hpp).
-  std::optional<SwitchingModes> modes;
-  std::optional<ModalSystem> modal;
-  if (system.switch_dim() > 0) {
-    modes.emplace(system);
-    UpdateControl(data, times[0]);
-    modes->Reset(times[0], x0, data.u);
-    modal.emplace(system, *modes);
-    data.system = &*modal;
-    data.modes = &*modes;
-  }
+  RunModes run_modes(data, system, times[0], x0);
+  SwitchingModes* const modes = run_modes.get();
   ErkSession session(options, data, times[0], x0);
   std::vector<int> roots_found;
   const auto set_directions = [&] {
@@ -317,11 +306,7 @@ ErkRun IntegrateErk(const OdeSystem& system, const Eigen::VectorXd& x0,
       // The control jumps at times[k]: restart from the state there (still in y()) with the new
       // control, keeping the step the controller proposed.
       CopyControlRow(controls, k, data.u);
-      if (modes) {
-        modes->Update(times[k], y, data.u);
-        Eigen::Map<Eigen::VectorXd> state(NV_DATA_S(session.y()), n);
-        modes->ProjectOntoSurfaces(times[k], state, data.u);
-      }
+      run_modes.AtControlChange(data, times[k], session.y());
       session.Restart(times[k], y, session.current_step(), times[end]);
       if (modes) set_directions();
     }

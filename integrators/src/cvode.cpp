@@ -13,7 +13,6 @@
 #include <exception>
 #include <iomanip>
 #include <memory>
-#include <optional>
 #include <vector>
 #include <sstream>
 #include <stdexcept>
@@ -165,16 +164,8 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
   internal::InitCallbackData(data, system, times, controls, options_.control_hold);
   // A system with switching functions: CVODE integrates it in its current modes and locates the
   // events with its root finding (integrators/switching.hpp).
-  std::optional<SwitchingModes> modes;
-  std::optional<ModalSystem> modal;
-  if (system.switch_dim() > 0) {
-    modes.emplace(system);
-    internal::UpdateControl(data, times[0]);
-    modes->Reset(times[0], x0, data.u);
-    modal.emplace(system, *modes);
-    data.system = &*modal;
-    data.modes = &*modes;
-  }
+  internal::RunModes run_modes(data, system, times[0], x0);
+  SwitchingModes* const modes = run_modes.get();
   const bool use_jacobian = options_.use_jacobian && system.has_jacobian();
   CvodeSession session(options_, use_jacobian, data, times[0], x0);
   std::vector<int> roots_found;
@@ -222,9 +213,7 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
       const sunrealtype initial_step = session.ReusableInitialStep();
       internal::CopyControlRow(controls, k, data.u);
       if (modes) {
-        modes->Update(times[k], y, data.u);
-        Eigen::Map<Eigen::VectorXd> state(NV_DATA_S(session.y()), n);
-        modes->ProjectOntoSurfaces(times[k], state, data.u);
+        run_modes.AtControlChange(data, times[k], session.y());
         set_directions();
       }
       CheckSetup(CVodeReInit(session.memory(), times[k], session.y()), "CVodeReInit");

@@ -47,6 +47,24 @@ void UpdateControl(CallbackData& data, sunrealtype t) {
   }
 }
 
+RunModes::RunModes(CallbackData& data, const OdeSystem& system, double t0,
+                   const Eigen::VectorXd& x0) {
+  if (system.switch_dim() == 0) return;
+  modes_.emplace(system);
+  UpdateControl(data, t0);
+  modes_->Reset(t0, x0, data.u);
+  modal_.emplace(system, *modes_);
+  data.system = &*modal_;
+  data.modes = &*modes_;
+}
+
+void RunModes::AtControlChange(CallbackData& data, double t, N_Vector y) {
+  if (!modes_) return;
+  Eigen::Map<Eigen::VectorXd> state(NV_DATA_S(y), data.state_dim);
+  modes_->Update(t, state, data.u);
+  modes_->ProjectOntoSurfaces(t, state, data.u);
+}
+
 std::string TooManyEventsMessage(const char* flag, double t0, double t1,
                                  const SwitchingModes& modes) {
   std::ostringstream message;

@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 #include <exception>
 #include <memory>
+#include <optional>
 #include <string>
 #include <type_traits>
 
@@ -99,6 +100,26 @@ int RhsCallback(sunrealtype t, N_Vector y, N_Vector ydot, void* user_data) noexc
 /// The event functions of data.modes (SwitchingModes::EventFunctions) for the solvers' root
 /// finding (CVRootFn and ARKRootFn have this signature). Same return convention as RhsCallback.
 int RootCallback(sunrealtype t, N_Vector y, sunrealtype* gout, void* user_data) noexcept;
+
+/// The modes of one run of a system with switching functions, which both solvers integrate the
+/// same way (integrators/switching.hpp): decided at the start (t0, x0, the control there), with
+/// data.system pointed at the modal system (smooth between events) and data.modes at the modes.
+/// For a smooth system it holds nothing and get() is null. Neither copied nor moved: data points
+/// into it.
+class RunModes {
+ public:
+  RunModes(CallbackData& data, const OdeSystem& system, double t0, const Eigen::VectorXd& x0);
+  RunModes(const RunModes&) = delete;
+  RunModes& operator=(const RunModes&) = delete;
+  SwitchingModes* get() { return modes_ ? &*modes_ : nullptr; }
+  /// At a control jump to data.u at time t: the modes are decided again for the new control
+  /// (SwitchingModes::Update) and the state y, in place, is put onto its sliding surfaces.
+  void AtControlChange(CallbackData& data, double t, N_Vector y);
+
+ private:
+  std::optional<SwitchingModes> modes_;
+  std::optional<ModalSystem> modal_;
+};
 
 /// The message of a run stopped by more than SwitchingModes::kMaxEventsPerInterval events between
 /// samples t0 and t1: "<flag>: more than 1000 switching events between t = ... (the model
