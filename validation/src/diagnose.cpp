@@ -259,28 +259,56 @@ std::vector<std::string> StructureVariables(const EquationResiduals& eq,
   return out;
 }
 
+// `texts` as the expression grammar prints them, each once, without the model's active terms in
+// equation `state` and without those in `exclude`.
+std::vector<std::string> NewTerms(const std::vector<std::string>& texts,
+                                  const sysid::SparseModel& model, int state,
+                                  const std::vector<std::string>& exclude = {}) {
+  std::vector<std::string> out;
+  for (const std::string& t : texts) {
+    const std::string canonical = sysid::Expression::Parse(t).ToString();
+    const int row = model.library().IndexOf(canonical);
+    if (row >= 0 && model.coefficients()(row, state) != 0.0) continue;
+    if (std::find(exclude.begin(), exclude.end(), canonical) != exclude.end()) continue;
+    if (std::find(out.begin(), out.end(), canonical) == out.end()) out.push_back(canonical);
+  }
+  return out;
+}
+
 // Powers and products of those variables: a², a³, and with a second variable b: a·b, a²·b, a·b²,
 // b², b³ (as the expression grammar prints them), without the model's active terms.
 std::vector<std::string> StructureForms(const std::vector<std::string>& variables,
                                         const sysid::SparseModel& model, int state) {
-  std::vector<std::string> texts;
-  if (variables.empty()) return texts;
+  if (variables.empty()) return {};
   const std::string& a = variables[0];
-  texts = {a + "^2", a + "^3"};
+  std::vector<std::string> texts = {a + "^2", a + "^3"};
   if (variables.size() > 1) {
     const std::string& b = variables[1];
     for (const std::string& t : {a + "*" + b, a + "^2*" + b, a + "*" + b + "^2", b + "^2", b + "^3"}) {
       texts.push_back(t);
     }
   }
-  std::vector<std::string> out;
-  for (const std::string& t : texts) {
-    const std::string canonical = sysid::Expression::Parse(t).ToString();
-    const int row = model.library().IndexOf(canonical);
-    if (row >= 0 && model.coefficients()(row, state) != 0.0) continue;
-    if (std::find(out.begin(), out.end(), canonical) == out.end()) out.push_back(canonical);
+  return NewTerms(texts, model, state);
+}
+
+// The forms to try next after StructureForms' (`tried`) explained nothing: per variable a⁴, |a|
+// and a·|a|, and with a second variable b: a²b² and a·|b|; without the tried and active ones.
+std::vector<std::string> NextForms(const std::vector<std::string>& variables,
+                                   const sysid::SparseModel& model, int state,
+                                   const std::vector<std::string>& tried) {
+  std::vector<std::string> texts;
+  for (const std::string& v : variables) {
+    for (const std::string& t : {v + "^4", "abs(" + v + ")", v + "*abs(" + v + ")"}) {
+      texts.push_back(t);
+    }
   }
-  return out;
+  if (variables.size() > 1) {
+    const std::string& a = variables[0];
+    const std::string& b = variables[1];
+    texts.push_back(a + "^2*" + b + "^2");
+    texts.push_back(a + "*abs(" + b + ")");
+  }
+  return NewTerms(texts, model, state, tried);
 }
 
 // Held-out k-step and free-run errors both below this fraction of the first candidate's put a
@@ -427,27 +455,7 @@ Diagnosis Diagnose(const sysid::SparseModel& model, const sysid::Trajectory& dat
     if (explained) continue;
     Diagnosis::Unexplained u{eq.state, StructureVariables(eq, residual_options), forms,
                              eq.findings.front(), {}};
-    std::vector<std::string> next;
-    for (const std::string& v : u.variables) {
-      for (const std::string& t : {v + "^4", "abs(" + v + ")", v + "*abs(" + v + ")"}) {
-        next.push_back(t);
-      }
-    }
-    if (u.variables.size() > 1) {
-      const std::string& a = u.variables[0];
-      const std::string& b = u.variables[1];
-      next.push_back(a + "^2*" + b + "^2");
-      next.push_back(a + "*abs(" + b + ")");
-    }
-    for (const std::string& t : next) {
-      const std::string canonical = sysid::Expression::Parse(t).ToString();
-      const int row = model.library().IndexOf(canonical);
-      const bool active = row >= 0 && model.coefficients()(row, static_cast<Eigen::Index>(i)) != 0.0;
-      const bool seen = std::find(forms.begin(), forms.end(), canonical) != forms.end() ||
-                        std::find(u.suggested.begin(), u.suggested.end(), canonical) !=
-                            u.suggested.end();
-      if (!active && !seen) u.suggested.push_back(canonical);
-    }
+    u.suggested = NextForms(u.variables, model, static_cast<int>(i), forms);
     d.unexplained.push_back(std::move(u));
   }
   d.removals = RankTermRemovals(model, d.residuals, effect_options);
