@@ -9,7 +9,7 @@
 // up to the numbers in it (every number free; whitespace, line breaks included, matched as
 // whitespace). Only numbers change: a line or sentence whose words changed still fails, and so
 // does one whose shape matches twice (which one to rewrite is then unclear). README.md is written
-// to a temporary file and renamed.
+// atomically (sysid::WriteFileAtomically).
 
 #include <cstdlib>
 #include <filesystem>
@@ -20,6 +20,9 @@
 #include <vector>
 
 #include <boost/test/unit_test.hpp>
+
+#include "sysid/csv.hpp"
+#include "test_util.hpp"
 
 namespace test_util {
 
@@ -32,23 +35,12 @@ inline std::filesystem::path ReadmePath() {
   return std::filesystem::path(SINDY_SOURCE_DIR) / "README.md";
 }
 
-inline std::string ReadWholeReadme() {
-  std::ifstream in(ReadmePath(), std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
+inline std::string ReadWholeReadme() { return ReadText(ReadmePath()); }
 
+// Temporary file and rename (sysid::WriteFileAtomically): an interrupted update leaves the old
+// README.
 inline void WriteWholeReadme(const std::string& text) {
-  const std::filesystem::path path = ReadmePath();
-  const std::filesystem::path temporary =
-      path.string() + ".tmp." + std::to_string(static_cast<long>(::getpid()));
-  {
-    std::ofstream out(temporary, std::ios::binary);
-    out << text;
-    if (!out) throw std::runtime_error("cannot write " + temporary.string());
-  }
-  std::filesystem::rename(temporary, path);
+  sysid::WriteFileAtomically(ReadmePath(), text);
 }
 
 // A number as the README and the tool print them: an optional sign (ASCII or U+2212), digits
