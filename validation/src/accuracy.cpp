@@ -465,16 +465,19 @@ struct ProtocolData {
   std::vector<Rollout> tests;
   long cut = 0;  // test transitions after a clip or wall, not scored
   int min_horizon = 0;
-  std::string paper_policy;
-  Rollout paper_rollout;
-  Coverage paper_coverage;  // after_termination only; the rest is filled by the fit
-  std::string project_policy;
-  Rollout project_rollout;
-  Coverage project_coverage;
-  // The RL trainer's exploration (EnvProtocol::training_exploration), when asked for.
-  std::string training_policy;
-  Rollout training_rollout;
-  Coverage training_coverage;
+  // One fitting rollout per AblationExploration: the paper's, the project's and (when asked for)
+  // the RL trainer's (EnvProtocol::training_exploration).
+  struct Fitting {
+    std::string policy;
+    Rollout rollout;
+    Coverage coverage;  // after_termination only; the rest is filled by the fit
+  };
+  Fitting paper, project, training;
+  const Fitting& of(AblationExploration exploration) const {
+    return exploration == AblationExploration::kPaper     ? paper
+           : exploration == AblationExploration::kTraining ? training
+                                                          : project;
+  }
 };
 
 // Whether the env's training exploration differs from its validation exploration (the ablation
@@ -494,32 +497,30 @@ ProtocolData CollectProtocolData(envs::Env& env, const ValidationOptions& option
   data.tests = TestRollouts(env, options, &data.cut);
 
   // The paper's one real rollout (N_e = 1) of R steps, stepped on after a termination.
-  data.paper_policy = protocol.validation_exploration;
-  data.paper_rollout = RunRollout(env, data.paper_policy, options.seed, protocol.rollout_steps,
+  data.paper.policy = protocol.validation_exploration;
+  data.paper.rollout = RunRollout(env, data.paper.policy, options.seed, protocol.rollout_steps,
                                   /*continue_past_termination=*/true,
-                                  &data.paper_coverage.after_termination);
+                                  &data.paper.coverage.after_termination);
 
   // The gated recipe's rollout: the same one, except for the approximate envs when the paper's
   // open-loop pushes end the episode within R steps (the pole falls in ~15 steps under them and
   // the rest of the rollout lies outside the small-angle region the library assumes): then a
   // rollout of the protocol's fallback exploration ("balance": noisy PD pushes toward the pole's
   // lean), with the same R and seed.
-  if (task.TrueModel().empty() && data.paper_coverage.after_termination > 0 &&
+  if (task.TrueModel().empty() && data.paper.coverage.after_termination > 0 &&
       !protocol.validation_fallback_exploration.empty()) {
-    data.project_policy = protocol.validation_fallback_exploration;
-    data.project_rollout = RunRollout(env, data.project_policy, options.seed,
+    data.project.policy = protocol.validation_fallback_exploration;
+    data.project.rollout = RunRollout(env, data.project.policy, options.seed,
                                       protocol.rollout_steps, true,
-                                      &data.project_coverage.after_termination);
+                                      &data.project.coverage.after_termination);
   } else {
-    data.project_policy = data.paper_policy;
-    data.project_rollout = data.paper_rollout;
-    data.project_coverage.after_termination = data.paper_coverage.after_termination;
+    data.project = data.paper;
   }
   if (with_training && TrainingExplorationDiffers(protocol)) {
-    data.training_policy = protocol.training_exploration;
-    data.training_rollout = RunRollout(env, data.training_policy, options.seed,
+    data.training.policy = protocol.training_exploration;
+    data.training.rollout = RunRollout(env, data.training.policy, options.seed,
                                        protocol.rollout_steps, true,
-                                       &data.training_coverage.after_termination);
+                                       &data.training.coverage.after_termination);
   }
   return data;
 }
@@ -528,18 +529,10 @@ ProtocolData CollectProtocolData(envs::Env& env, const ValidationOptions& option
 RecipeResult RunOn(const ProtocolData& data, AblationExploration exploration,
                    AblationFitter fitter, const envs::Task& task,
                    const ValidationOptions& options) {
-  const bool paper = exploration == AblationExploration::kPaper;
-  const bool training = exploration == AblationExploration::kTraining;
-  const Rollout& rollout = paper      ? data.paper_rollout
-                           : training ? data.training_rollout
-                                      : data.project_rollout;
-  const Coverage& coverage = paper      ? data.paper_coverage
-                             : training ? data.training_coverage
-                                        : data.project_coverage;
-  RecipeResult recipe =
-      RunRecipe(fitter, rollout, task, data.tests, options, data.min_horizon, coverage);
-  recipe.exploration = paper ? data.paper_policy : training ? data.training_policy
-                                                            : data.project_policy;
+  const ProtocolData::Fitting& fitting = data.of(exploration);
+  RecipeResult recipe = RunRecipe(fitter, fitting.rollout, task, data.tests, options,
+                                  data.min_horizon, fitting.coverage);
+  recipe.exploration = fitting.policy;
   recipe.check.prediction.transitions_at_limits = data.cut;
   return recipe;
 }
@@ -661,7 +654,7 @@ std::vector<AblationRow> RecipeAblation(std::string_view env_name, int seeds,
     ValidationOptions seed_options = options;
     seed_options.seed = options.seed + static_cast<std::uint64_t>(i);
     const ProtocolData data = CollectProtocolData(*env, seed_options, training);
-    same = same && data.project_policy == data.paper_policy;
+    same = same && data.project.policy == data.paper.policy;
     for (AblationRow& row : rows) {
       const RecipeResult recipe = RunOn(data, row.exploration, row.fitter, task, seed_options);
       AblationSeed outcome;
