@@ -1,6 +1,7 @@
 // docs/paper-vs-project.md: its per-env table is the protocol table the code reads
 // (envs::Protocol), cell by cell, and the MBPO parameter count it quotes is the ensemble's.
 #include <boost/test/unit_test.hpp>
+#include <cmath>
 #include <filesystem>
 #include <sstream>
 #include <string>
@@ -8,6 +9,7 @@
 
 #include "envs/protocol.hpp"
 #include "rl/gaussian_ensemble.hpp"
+#include "rl/sweep.hpp"
 #include "test_util.hpp"
 
 namespace {
@@ -67,6 +69,39 @@ BOOST_AUTO_TEST_CASE(the_per_env_table_is_the_protocol_table) {
   const rl::GaussianEnsemble pendulum(3 + 1, 3 + 1, rl::GaussianEnsembleOptions{});
   BOOST_TEST(pendulum.num_parameters() == 862464);
   BOOST_TEST(test_util::Contains(doc, "862,464"));
+}
+
+// The numbers the table of points repeats from elsewhere are those of their sources: the gate's
+// share of Pendulum's real steps from the shipped runs (docs/results/rl-runs), and the gated
+// fits' errors from the README's validate table (which apps.validate checks against the code).
+BOOST_AUTO_TEST_CASE(the_points_quote_their_sources) {
+  const std::string doc =
+      test_util::ReadText(std::filesystem::path(SINDY_DOCS_DIR) / "paper-vs-project.md");
+  const rl::SweepAggregate aggregate =
+      rl::AggregateSweep(std::filesystem::path(SINDY_DOCS_DIR) / "results" / "rl-runs");
+  const rl::SweepGroup& dyna = aggregate.envs.at("Pendulum-v1").agents.at("dyna-sindy");
+  const auto grouped = [](double value) {
+    std::string digits = std::to_string(std::lround(value));
+    for (int at = static_cast<int>(digits.size()) - 3; at > 0; at -= 3) digits.insert(at, ",");
+    return digits;
+  };
+  BOOST_TEST(test_util::Contains(doc, grouped(dyna.gate_real_steps.mean) + " of Pendulum's " +
+                                          grouped(dyna.real_steps_to_threshold.mean) +
+                                          " real steps"));
+  const std::string readme =
+      test_util::ReadText(std::filesystem::path(SINDY_SOURCE_DIR) / "README.md");
+  const auto gated_error = [&](const std::string& row_start) {
+    const std::size_t row = readme.find("\n| " + row_start);
+    BOOST_TEST_REQUIRE(row != std::string::npos, row_start);
+    const std::string line = readme.substr(row + 1, readme.find('\n', row + 1) - row - 1);
+    const std::size_t at = line.find("exact support, max error ");
+    BOOST_TEST_REQUIRE(at != std::string::npos, line);
+    const std::size_t from = at + 25;
+    return line.substr(from, line.find(',', from) - from);
+  };
+  BOOST_TEST(test_util::Contains(doc, "Pendulum's error " + gated_error("Pendulum-v1, R = ") +
+                                          ", MountainCar's " +
+                                          gated_error("MountainCarContinuous-v0, R = ")));
 }
 
 BOOST_AUTO_TEST_SUITE_END()
