@@ -101,6 +101,32 @@ inline std::pair<std::size_t, std::size_t> SectionRange(const std::string& readm
   return {begin, end == std::string::npos ? readme.size() : end + 1};
 }
 
+/// The README's section under `heading` (from the heading line to the next "## "), or "" when
+/// there is none.
+inline std::string ReadmeSection(const std::string& heading) {
+  const std::string readme = ReadWholeReadme();
+  const auto [begin, end] = SectionRange(readme, heading);
+  return begin == std::string::npos ? std::string() : readme.substr(begin, end - begin);
+}
+
+/// The non-empty lines of the ```text blocks in the README section under `heading`: the output a
+/// walk-through quotes.
+inline std::vector<std::string> ReadmeTextLines(const std::string& heading) {
+  std::istringstream section(ReadmeSection(heading));
+  std::vector<std::string> quoted;
+  bool block = false;
+  for (std::string line; std::getline(section, line);) {
+    if (line == "```text") {
+      block = true;
+    } else if (line.rfind("```", 0) == 0) {
+      block = false;
+    } else if (block && !line.empty()) {
+      quoted.push_back(line);
+    }
+  }
+  return quoted;
+}
+
 // The parts of a quoted line between its elisions ("..."), in order; a line without one is
 // one part.
 inline std::vector<std::string> QuotedParts(const std::string& q) {

@@ -144,48 +144,6 @@ inline pid_t SpawnSindy(const std::vector<std::string>& args, const std::filesys
   return pid;
 }
 
-/// The non-empty lines of the ```text blocks in the README section whose heading starts with
-/// `heading` (up to the next "## " heading): the output a walk-through quotes.
-inline std::vector<std::string> ReadmeTextLines(const std::string& heading) {
-  std::ifstream readme(std::string(SINDY_SOURCE_DIR) + "/README.md");
-  std::string line;
-  bool inside = false, block = false;
-  std::vector<std::string> quoted;
-  while (std::getline(readme, line)) {
-    if (line.rfind(heading, 0) == 0) {
-      inside = true;
-      continue;
-    }
-    if (inside && line.rfind("## ", 0) == 0) break;
-    if (!inside) continue;
-    if (line == "```text") {
-      block = true;
-    } else if (line.rfind("```", 0) == 0) {
-      block = false;
-    } else if (block && !line.empty()) {
-      quoted.push_back(line);
-    }
-  }
-  return quoted;
-}
-
-/// The README's section under `heading` (from the heading line to the next "## "), or "" when
-/// there is none.
-inline std::string ReadmeSection(const std::string& heading) {
-  std::ifstream readme(std::string(SINDY_SOURCE_DIR) + "/README.md");
-  std::string line, text;
-  bool inside = false;
-  while (std::getline(readme, line)) {
-    if (!inside && line.rfind(heading, 0) == 0) {
-      inside = true;
-    } else if (inside && line.rfind("## ", 0) == 0) {
-      break;
-    }
-    if (inside) text += line + "\n";
-  }
-  return text;
-}
-
 /// `value` with `decimals` digits after the point, as the README prints it.
 inline std::string Fixed(double value, int decimals) {
   std::ostringstream out;
