@@ -144,6 +144,18 @@ inline pid_t SpawnSindy(const std::vector<std::string>& args, const std::filesys
   return pid;
 }
 
+/// The cells of a markdown table row "| a | b |", trimmed.
+inline std::vector<std::string> TableCells(const std::string& row) {
+  std::vector<std::string> cells;
+  std::istringstream fields(row.substr(1));
+  for (std::string cell; std::getline(fields, cell, '|');) {
+    const auto begin = cell.find_first_not_of(' ');
+    const auto end = cell.find_last_not_of(' ');
+    cells.push_back(begin == std::string::npos ? "" : cell.substr(begin, end - begin + 1));
+  }
+  return cells;
+}
+
 /// `value` with `decimals` digits after the point, as the README prints it.
 inline std::string Fixed(double value, int decimals) {
   std::ostringstream out;

@@ -14,18 +14,6 @@
 
 namespace {
 
-// The cells of a markdown table row "| a | b |" (trimmed).
-std::vector<std::string> Cells(const std::string& row) {
-  std::vector<std::string> cells;
-  std::stringstream in(row.substr(1));
-  for (std::string cell; std::getline(in, cell, '|');) {
-    const auto begin = cell.find_first_not_of(' ');
-    const auto end = cell.find_last_not_of(' ');
-    cells.push_back(begin == std::string::npos ? "" : cell.substr(begin, end - begin + 1));
-  }
-  return cells;
-}
-
 std::string Shortest(double value) {
   std::ostringstream out;
   out << value;
@@ -43,7 +31,7 @@ BOOST_AUTO_TEST_CASE(the_per_env_table_is_the_protocol_table) {
   std::istringstream in(doc);
   for (std::string line; std::getline(in, line);) {
     if (line.rfind("| ", 0) != 0) continue;
-    const std::vector<std::string> cells = Cells(line);
+    const std::vector<std::string> cells = test_util::TableCells(line);
     const envs::EnvProtocol* protocol = envs::FindProtocol(cells[0]);
     if (protocol == nullptr) continue;  // the header
     BOOST_TEST_CONTEXT(protocol->env_id) {

@@ -57,18 +57,6 @@ std::vector<std::string> TableLines(const std::string& text, const std::string& 
   return lines;
 }
 
-// The cells of a table row "| a | b |", trimmed.
-std::vector<std::string> Cells(const std::string& row) {
-  std::vector<std::string> cells;
-  std::istringstream fields(row.substr(1));
-  for (std::string cell; std::getline(fields, cell, '|');) {
-    while (!cell.empty() && cell.back() == ' ') cell.pop_back();
-    while (!cell.empty() && cell.front() == ' ') cell.erase(cell.begin());
-    cells.push_back(cell);
-  }
-  return cells;
-}
-
 // A number as `sindy validate` prints it in its report: 3 significant digits (1.03e-15, 0.991).
 std::string Short(double value) {
   std::ostringstream out;
@@ -210,7 +198,7 @@ BOOST_AUTO_TEST_CASE(the_noise_table_in_the_docs_is_what_the_code_computes,
       std::istringstream doc_lines(doc);
       for (std::string d; std::getline(doc_lines, d) && row.empty();) {
         const auto one = TableRows(d, 4);
-        if (!one.empty() && one.begin()->first == key && one.begin()->second.size() == Cells(line).size()) row = d;
+        if (!one.empty() && one.begin()->first == key && one.begin()->second.size() == test_util::TableCells(line).size()) row = d;
       }
       if (row.empty() || !test_util::UpdateReadmeLine("## Noisy data", line, row)) {
         BOOST_TEST(false, "README row not in the docs' tables: " << line);
@@ -292,7 +280,7 @@ BOOST_AUTO_TEST_CASE(readme_ablation_table_is_what_the_command_prints,
   // docs/paper-vs-project.md's fitter row quotes the literal and the gated recipes' passes.
   std::map<std::string, std::string> literal, gated;
   for (const std::string& line : printed) {
-    const std::vector<std::string> cells = Cells(line);
+    const std::vector<std::string> cells = test_util::TableCells(line);
     if (cells.size() < 4 || cells[0] == "env" || cells[0].rfind("---", 0) == 0) continue;
     const std::string passed = cells[3].substr(0, cells[3].find('/'));
     if (cells[1].rfind("paper's", 0) == 0 && cells[2] == "STLSQ") literal[cells[0]] = passed;
@@ -416,7 +404,7 @@ BOOST_AUTO_TEST_CASE(readme_validate_table_is_what_validate_computes, *test_util
   const std::vector<std::string> table = TableLines(section, "| env | P (ours) / P' |");
   BOOST_TEST_REQUIRE(table.size() == 6u, "the README's validate table was not found");
   for (std::size_t i = 2; i < table.size(); ++i) {
-    const std::vector<std::string> cells = Cells(table[i]);
+    const std::vector<std::string> cells = test_util::TableCells(table[i]);
     BOOST_TEST_REQUIRE(!cells.empty());
     const std::string id = cells[0].substr(0, cells[0].find(','));
     BOOST_TEST_CONTEXT(id) {
