@@ -255,8 +255,9 @@ ErkRun IntegrateErk(const OdeSystem& system, const Eigen::VectorXd& x0,
   SwitchingModes* const modes = run_modes.get();
   ErkSession session(options, data, times[0], x0);
   std::vector<int> roots_found;
+  std::vector<int> directions;  // the solver takes a mutable array: a copy, reused
   const auto set_directions = [&] {
-    std::vector<int> directions = modes->directions();
+    directions = modes->directions();
     CheckSetup(ERKStepSetRootDirection(session.memory(), directions.data()),
                "ERKStepSetRootDirection");
   };

@@ -169,8 +169,9 @@ SimulationResult CvodeIntegrator::Integrate(const OdeSystem& system, const Eigen
   const bool use_jacobian = options_.use_jacobian && system.has_jacobian();
   CvodeSession session(options_, use_jacobian, data, times[0], x0);
   std::vector<int> roots_found;
+  std::vector<int> directions;  // the solver takes a mutable array: a copy, reused
   const auto set_directions = [&] {
-    std::vector<int> directions = modes->directions();
+    directions = modes->directions();
     CheckSetup(CVodeSetRootDirection(session.memory(), directions.data()),
                "CVodeSetRootDirection");
   };
