@@ -94,11 +94,10 @@ class SwitchingModes {
   /// Changes with every change of the modes (Reset, Update, OnEvent): a key for caches of values
   /// that depend on them.
   long generation() const { return generation_; }
-  /// The system's time_invariant(): caches keyed on (t, x, u) ignore t.
-  bool time_invariant() const { return time_invariant_; }
   /// True when (t, x, u) and (t2, x2, u2) are the same point for the caches: the same state and
-  /// control bit for bit, and (unless time_invariant()) the same time to rounding (the end of
-  /// one step and the start of the next are computed along different sums).
+  /// control bit for bit, and, unless the system is OdeSystem::time_invariant(), the same time
+  /// to rounding (the end of one step and the start of the next are computed along different
+  /// sums).
   bool SamePoint(double t, const Eigen::Ref<const Eigen::VectorXd>& x,
                  const Eigen::Ref<const Eigen::VectorXd>& u, double t2,
                  const Eigen::Ref<const Eigen::VectorXd>& x2,
